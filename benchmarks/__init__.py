@@ -1,0 +1,1 @@
+"""Benchmark scripts (accuracy, cost, env speed); run as ``python -m benchmarks.NAME``."""

@@ -1,0 +1,27 @@
+"""fracdamp_env: control of a mass-spring-damper whose damper has a state-dependent fractional order."""
+
+from .laws import LAW_NAMES, LeftGuideError, OrderLaw, OrderRangeError, make_law
+from .solver import BatchSolver, OscillatorParams, Solver, Trajectory, simulate
+
+__all__ = [
+    "LAW_NAMES",
+    "BatchSolver",
+    "LeftGuideError",
+    "OrderLaw",
+    "OrderRangeError",
+    "OscillatorParams",
+    "Solver",
+    "Trajectory",
+    "exact_constant_order",
+    "make_law",
+    "simulate",
+]
+__version__ = "0.1.0"
+
+
+def __getattr__(name: str):
+    if name == "exact_constant_order":
+        from .exact import exact_constant_order
+
+        return exact_constant_order
+    raise AttributeError(f"module 'fracdamp_env' has no attribute {name!r}")

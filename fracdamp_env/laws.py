@@ -1,0 +1,138 @@
+"""Order laws q(x, v) of the variable-order damper (paper, section 4).
+
+The damping force is ``c * D^q x`` with an order ``q`` that follows the state:
+
+* ``"viscoelastic"``: q = 0.5 + 0.5 tanh|v|, eq. (4.1.8); q in [0.5, 1).
+* ``"viscous-viscoelastic"``: q = (1 + (x/L)^2) / 2, eq. (4.2.1); q in [0.5, 1] on the guide.
+* ``"viscoelastic-viscous"``: q = (1 - (x/L)^2) / 2, eq. (4.2.1); q in (0, 0.5] inside the guide.
+* a constant order in (0, 1];
+* any callable ``q(x, v)`` returning a float in (0, 1].
+
+The position laws are defined only on the guide |x| <= L (the paper: "no information
+about the viscoelastic force is known beyond the limit of the guide"). The
+viscoelastic-viscous law reaches q = 0 at |x| = L, where the damper stops being a
+fractional derivative of positive order. Behaviour chosen: the solver never uses an
+order outside (0, 1]. A step that would need one is rejected and leaves the solver
+state as it was; :class:`LeftGuideError` is raised when a position law leaves its
+guide (|x| > L, or |x| >= L for the viscoelastic-viscous law), and
+:class:`OrderRangeError` for any other order outside (0, 1] (both subclass
+``ValueError``). The environment turns the former into ``terminated=True`` with
+``info["termination"] == "left_guide"``.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable
+from dataclasses import dataclass, field
+
+from ._validation import finite, positive
+
+# Integer codes used by the compiled kernels (fracdamp_env._kernel).
+CONSTANT = 0
+VISCOELASTIC = 1
+VISCOUS_VISCOELASTIC = 2
+VISCOELASTIC_VISCOUS = 3
+CALLABLE = 4
+
+LAW_NAMES = ("viscoelastic", "viscous-viscoelastic", "viscoelastic-viscous")
+_CODES = {
+    "viscoelastic": VISCOELASTIC,
+    "viscous-viscoelastic": VISCOUS_VISCOELASTIC,
+    "viscoelastic-viscous": VISCOELASTIC_VISCOUS,
+}
+
+
+class OrderRangeError(ValueError):
+    """The order law gave q outside (0, 1] (or a non-finite q) at a state the solver reached."""
+
+
+class LeftGuideError(OrderRangeError):
+    """A position-dependent order law was evaluated off its guide |x| <= L."""
+
+
+@dataclass(frozen=True)
+class OrderLaw:
+    """An order law q(x, v) of the damper, as frozen data.
+
+    Attributes:
+        code: kernel code (CONSTANT, VISCOELASTIC, VISCOUS_VISCOELASTIC,
+            VISCOELASTIC_VISCOUS or CALLABLE).
+        name: the paper's name of the law, ``"constant"`` or ``"callable"``.
+        value: the order for a constant law (unused otherwise).
+        guide_length: half-length L of the guide in metres (position laws only).
+        func: the user's callable for ``CALLABLE`` laws.
+    """
+
+    code: int
+    name: str
+    value: float = 1.0
+    guide_length: float = 1.0
+    func: Callable[[float, float], float] | None = field(default=None, compare=False)
+
+    @property
+    def has_guide(self) -> bool:
+        """True for the position laws of eq. (4.2.1), which are defined only for |x| <= L."""
+        return self.code in (VISCOUS_VISCOELASTIC, VISCOELASTIC_VISCOUS)
+
+    def on_guide(self, x: float) -> bool:
+        """Whether position ``x`` (m) is where this law is defined."""
+        if self.code == VISCOUS_VISCOELASTIC:
+            return abs(x) <= self.guide_length
+        if self.code == VISCOELASTIC_VISCOUS:
+            return abs(x) < self.guide_length
+        return True
+
+    def __call__(self, x: float, v: float) -> float:
+        """The order q at position ``x`` (m) and velocity ``v`` (m/s), unchecked."""
+        if self.code == CONSTANT:
+            return self.value
+        if self.code == VISCOELASTIC:
+            return 0.5 + 0.5 * math.tanh(abs(v))
+        if self.code == VISCOUS_VISCOELASTIC:
+            r = x / self.guide_length
+            return 0.5 * (1.0 + r * r)
+        if self.code == VISCOELASTIC_VISCOUS:
+            r = x / self.guide_length
+            return 0.5 * (1.0 - r * r)
+        return float(self.func(x, v))  # type: ignore[misc]
+
+    def checked(self, x: float, v: float) -> float:
+        """The order at (x, v), raising LeftGuideError / OrderRangeError outside (0, 1]."""
+        if not self.on_guide(x):
+            raise LeftGuideError(
+                f"'x' = {x!r} is off the guide |x| <= L = {self.guide_length!r} "
+                f"of the {self.name} law, where the damper is not defined"
+            )
+        q = self(x, v)
+        if not (0.0 < q <= 1.0):
+            raise OrderRangeError(
+                f"'law' ({self.name}) gave q = {q!r} at x = {x!r}, v = {v!r}; "
+                "the order must lie in (0, 1]"
+            )
+        return q
+
+
+def make_law(law: object, guide_length: float = 1.0) -> OrderLaw:
+    """Build an :class:`OrderLaw` from a name, a constant order or a callable q(x, v).
+
+    Raises ValueError/TypeError naming ``law`` for anything else.
+    """
+    guide_length = positive("guide_length", guide_length)
+    if isinstance(law, OrderLaw):
+        return law
+    if isinstance(law, str):
+        if law not in _CODES:
+            raise ValueError(f"'law' must be one of {LAW_NAMES}, a number or a callable, got {law!r}")
+        return OrderLaw(_CODES[law], law, guide_length=guide_length)
+    if callable(law):
+        return OrderLaw(CALLABLE, "callable", guide_length=guide_length, func=law)
+    if isinstance(law, bool):
+        raise TypeError(f"'law' must be a name, a number or a callable, got {law!r}")
+    try:
+        q = finite("law", law)
+    except TypeError as exc:
+        raise TypeError(f"'law' must be a name, a number or a callable, got {law!r}") from exc
+    if not (0.0 < q <= 1.0):
+        raise ValueError(f"'law' as a constant order must lie in (0, 1], got {q!r}")
+    return OrderLaw(CONSTANT, "constant", value=q, guide_length=guide_length)

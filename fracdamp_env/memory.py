@@ -1,0 +1,129 @@
+"""Fixed-node sum-of-exponentials memory of the Caputo kernel.
+
+The kernel of the Caputo derivative has the integral representation
+
+    tau^(-q) / Gamma(1-q) = (sin(pi q) / pi) * Int_R exp(q u - e^u tau) du,   0 < q < 1,
+
+so the trapezoid rule in u with step ``du`` on nodes u_j = u_0 + j du gives
+
+    tau^(-q) / Gamma(1-q) ~= sum_j w_j(q) exp(-omega_j tau),  omega_j = e^{u_j},
+    w_j(q) = (sin(pi q) / pi) du e^{q u_j}.
+
+The nodes omega_j do not depend on q; only the weights do, so the memory modes
+Phi_j(t) = Int_0^{t-h} exp(-omega_j (t - s)) y(s) ds are updated exactly every step and
+never rebuilt when q changes. The nodes below u_0 (frequencies << 1/T) are lumped
+into one zero-frequency mode Phi_0 = Int_0^{t-h} y ds with the weight of the
+geometric tail of the trapezoid sum, sum_{j<0} w_j = (sin(pi q)/pi) du e^{q u_0} / (e^{q du} - 1).
+Because u_j is an arithmetic sequence, sum_j w_j Phi_j is a polynomial in e^{q du}
+and is evaluated by Horner's rule with one exponential per order.
+
+References: Montseny (1998), Trigeassou & Maamri (diffusive representation);
+Jiang, Zhang, Zhang & Zhang (2017), Baffet & Hesthaven (2017).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+from scipy.special import gamma as _gamma
+
+from ._validation import positive
+
+# Accuracy presets: (du, low, high). Nodes run from log(low / horizon) to log(high / h).
+# "default" keeps the relative kernel error on [h, horizon] near 1e-6 for q in [0.05, 0.99]
+# (about 40 modes); "fine" near 5e-8 (about 55 modes), used for references.
+PRESETS = {
+    "default": (0.6, 1e-5, 36.0),
+    "fine": (0.5, 1e-6, 40.0),
+}
+
+
+@dataclass(frozen=True)
+class MemoryNodes:
+    """The fixed exponential nodes and the exact one-step mode-update coefficients.
+
+    Attributes:
+        h: the time step (s) that the coefficients are built for.
+        horizon: the longest time span (s) over which the kernel is resolved; past it
+            the lumped zero-frequency mode keeps the memory approximately.
+        du: trapezoid step in u = log(omega).
+        u0: the lowest explicit node log(omega_0).
+        omega: node frequencies omega_j (1/s), shape (J,).
+        decay, coef_new, coef_old: mode update Phi_j <- decay_j Phi_j + coef_new_j y_n
+            + coef_old_j y_{n-1}, exact for y linear on [t_{n-1}, t_n].
+    """
+
+    h: float
+    horizon: float
+    du: float
+    u0: float
+    omega: np.ndarray
+    decay: np.ndarray
+    coef_new: np.ndarray
+    coef_old: np.ndarray
+
+    @property
+    def n_modes(self) -> int:
+        """Number of explicit exponential modes (the zero-frequency mode not counted)."""
+        return int(self.omega.size)
+
+    def kernel(self, tau: np.ndarray, q: float) -> np.ndarray:
+        """The approximated kernel sum_j w_j(q) exp(-omega_j tau) + lumped tail, for checks."""
+        tau = np.asarray(tau, dtype=float)
+        s = math.sin(math.pi * q) / math.pi
+        w = s * self.du * np.exp(q * (self.u0 + self.du * np.arange(self.n_modes)))
+        tail = s * self.du * math.exp(q * self.u0) / math.expm1(q * self.du)
+        return np.exp(-np.multiply.outer(tau, self.omega)) @ w + tail
+
+
+def _phi12(z: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """phi1(z) = Int_0^1 e^{-z s} ds and phi2(z) = Int_0^1 s e^{-z s} ds, accurate for all z >= 0."""
+    z = np.asarray(z, dtype=float)
+    p1 = np.empty_like(z)
+    p2 = np.empty_like(z)
+    small = z < 1.0
+    zs = z[small]
+    # Taylor series: sum_k (-z)^k / (k! (k+1)) and sum_k (-z)^k / (k! (k+2)); 25 terms is exact for z < 1.
+    term = np.ones_like(zs)
+    a1 = np.zeros_like(zs)
+    a2 = np.zeros_like(zs)
+    for k in range(25):
+        a1 += term / (k + 1)
+        a2 += term / (k + 2)
+        term = term * (-zs) / (k + 1)
+    p1[small] = a1
+    p2[small] = a2
+    zl = z[~small]
+    em = -np.expm1(-zl)
+    p1[~small] = em / zl
+    p2[~small] = (em - zl * np.exp(-zl)) / zl**2
+    return p1, p2
+
+
+def make_nodes(h: float, horizon: float, accuracy: str = "default") -> MemoryNodes:
+    """Design the nodes for step ``h`` (s) and memory ``horizon`` (s) at an accuracy preset."""
+    h = positive("h", h)
+    horizon = positive("horizon", horizon)
+    if accuracy not in PRESETS:
+        raise ValueError(f"'accuracy' must be one of {tuple(PRESETS)}, got {accuracy!r}")
+    du, low, high = PRESETS[accuracy]
+    horizon = max(horizon, h)
+    u0 = math.log(low / horizon)
+    u1 = math.log(high / h)
+    n = int(math.ceil((u1 - u0) / du)) + 1
+    u = u0 + du * np.arange(n)
+    omega = np.exp(u)
+    z = omega * h
+    p1, p2 = _phi12(z)
+    decay = np.exp(-z)
+    # Contribution of [t_{n-1}, t_n] to Phi_j(t_{n+1}): e^{-z} h [(phi1 - phi2) y_n + phi2 y_{n-1}].
+    coef_new = decay * h * (p1 - p2)
+    coef_old = decay * h * p2
+    return MemoryNodes(h, horizon, du, u0, omega, decay, coef_new, coef_old)
+
+
+def exact_kernel(tau: np.ndarray, q: float) -> np.ndarray:
+    """The exact Caputo kernel tau^(-q) / Gamma(1 - q) for 0 < q < 1."""
+    return np.asarray(tau, dtype=float) ** (-q) / _gamma(1.0 - q)

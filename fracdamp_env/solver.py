@@ -1,0 +1,456 @@
+"""Time stepping of the variable-order fractional oscillator (paper, eqs. 4.1.7 and 4.2.3).
+
+The model
+---------
+    m x'' + c D^{q(t)} x + k x = F(t),   x(0) = x0,  x'(0) = v0,   q(t) = q(x(t), v(t)),
+
+with k = m omega_n^2 and c = 2 eta m omega_n^(3/2) (paper, section 6). The derivative is
+of Caputo type with the order taken at the current time (Coimbra 2003; Lorenzo &
+Hartley 2002, "type A"):
+
+    D^{q(t)} x(t) = 1/Gamma(1 - q(t)) Int_0^t (t - s)^(-q(t)) x'(s) ds,  0 < q < 1;  D^1 x = x'.
+
+With x(0) = 0 (both cases of the paper) it coincides with the Riemann-Liouville form.
+
+The scheme (second order in the step h)
+---------------------------------------
+Write x = x0 + v0 t + w, so that D^q x = v0 t^(1-q)/Gamma(2-q) + D^q w. The first
+(weakly singular) part is known in closed form and is integrated exactly in time; the
+naive scheme would converge with order 2 - q only. The regular part D^q w is the
+convolution of the kernel with y = w' = v - v0, which is piecewise linear in time:
+
+* over [0, t_n] it is the fixed-node exponential memory of :mod:`fracdamp_env.memory`
+  (O(1) work and memory per step, whatever the history length), or, for
+  ``method="direct"``, the exact product-integration sum (O(n) per step);
+* over the last interval [t_n, t_{n+1}] it is integrated exactly against the kernel:
+  h^(1-q)/Gamma(3-q) (y_{n+1} + (1-q) y_n).
+
+The equations of motion are advanced with the trapezoidal rule, x' = v and
+m v' = F - k x - c D^q x, with the force held constant over each step (zero-order
+hold). The new order enters the derivative at t_{n+1}, so each step is implicit in q:
+for a given q_{n+1} the step is linear in v_{n+1} and solved in closed form, and
+q_{n+1} = q(x_{n+1}, v_{n+1}) is found by fixed-point iteration to 1e-13 (taking q
+from the previous step instead would make the scheme first order). A control
+interval ``dt`` is split into ``substeps`` equal steps h = dt / substeps; the
+defaults (4 sub-steps, 40-50 memory modes) keep max |x - x_exact| <= 1e-5 over the
+paper's horizon (see ``python -m benchmarks.accuracy``).
+"""
+
+from __future__ import annotations
+
+import copy as _copy
+import math
+from collections.abc import Callable
+from dataclasses import dataclass
+
+import numpy as np
+
+from . import _kernel as kn
+from ._validation import finite, finite_array, non_negative, positive, positive_int
+from .laws import CALLABLE, LeftGuideError, OrderLaw, OrderRangeError, make_law
+from .memory import MemoryNodes, make_nodes
+
+DEFAULT_SUBSTEPS = 4
+
+STATUS_MESSAGES = {
+    kn.LEFT_GUIDE: "left_guide",
+    kn.ORDER_RANGE: "order_out_of_range",
+    kn.NON_FINITE: "non_finite_state",
+    kn.NO_CONVERGENCE: "order_iteration_diverged",
+}
+
+
+@dataclass(frozen=True)
+class OscillatorParams:
+    """Physical parameters of the oscillator (paper, section 6).
+
+    Attributes:
+        mass: m in kg (> 0).
+        omega_n: natural angular frequency in rad/s (> 0); k = m omega_n^2.
+        eta: damping ratio (>= 0); c = 2 eta m omega_n^(3/2).
+        guide_length: half-length L of the guide in m (> 0), used by position laws.
+    """
+
+    mass: float = 1.0
+    omega_n: float = 2.0
+    eta: float = 0.5
+    guide_length: float = 1.0
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "mass", positive("mass", self.mass))
+        object.__setattr__(self, "omega_n", positive("omega_n", self.omega_n))
+        object.__setattr__(self, "eta", non_negative("eta", self.eta))
+        object.__setattr__(self, "guide_length", positive("guide_length", self.guide_length))
+
+    @property
+    def stiffness(self) -> float:
+        """Spring constant k = m omega_n^2 in N/m."""
+        return self.mass * self.omega_n**2
+
+    @property
+    def damping(self) -> float:
+        """Damping coefficient c = 2 eta m omega_n^(3/2) in N s^q / m (paper, section 6)."""
+        return 2.0 * self.eta * self.mass * self.omega_n**1.5
+
+
+def _status_error(status: int, law: OrderLaw, x: float, v: float, t: float) -> ValueError:
+    if status == kn.LEFT_GUIDE:
+        return LeftGuideError(
+            f"the {law.name} law left its guide |x| <= L = {law.guide_length!r} at t = {t:.6g}: "
+            f"'x' would be {x!r}; the damper is not defined there"
+        )
+    if status == kn.ORDER_RANGE:
+        return OrderRangeError(
+            f"'law' ({law.name}) gave an order outside (0, 1] near t = {t:.6g}, x = {x!r}, v = {v!r}"
+        )
+    if status == kn.NON_FINITE:
+        return OrderRangeError(f"the state became non-finite near t = {t:.6g} (x = {x!r}, v = {v!r})")
+    return OrderRangeError(f"the order iteration did not converge near t = {t:.6g} (x = {x!r}, v = {v!r})")
+
+
+class BatchSolver:
+    """N independent variable-order oscillators sharing one order law and one memory grid.
+
+    This is the stepping object of the package: the single :class:`Solver`, the
+    Gymnasium environment and the vector environment all step through it, so the
+    physics is written once (in :mod:`fracdamp_env._kernel`).
+
+    Args:
+        law: order law (see :func:`fracdamp_env.laws.make_law`).
+        num: number of oscillators N.
+        params: one :class:`OscillatorParams` for all, or a sequence of N of them.
+        dt: control interval in s; forces are held constant over it.
+        substeps: internal steps per control interval.
+        horizon: time span in s over which the memory kernel is resolved to its
+            accuracy (longer runs keep working, with the far memory lumped).
+        accuracy: memory-node preset, ``"default"`` or ``"fine"``.
+    """
+
+    def __init__(
+        self,
+        law: object,
+        num: int = 1,
+        params: OscillatorParams | list[OscillatorParams] | None = None,
+        *,
+        dt: float = 0.01,
+        substeps: int = DEFAULT_SUBSTEPS,
+        horizon: float = 6.0,
+        accuracy: str = "default",
+    ) -> None:
+        self.num = positive_int("num", num)
+        self.dt = positive("dt", dt)
+        self.substeps = positive_int("substeps", substeps)
+        horizon = positive("horizon", horizon)
+        if params is None:
+            params = OscillatorParams()
+        plist = [params] * self.num if isinstance(params, OscillatorParams) else list(params)
+        if len(plist) != self.num:
+            raise ValueError(f"'params' must hold {self.num} entries, got {len(plist)}")
+        guide = plist[0].guide_length
+        self.law = make_law(law, guide)
+        self.h = self.dt / self.substeps
+        self.nodes: MemoryNodes = make_nodes(self.h, horizon, accuracy)
+        self.params = np.zeros((self.num, kn.N_PARAMS))
+        self.set_params(plist)
+        self.state = np.zeros((self.num, kn.N_SCALARS + self.nodes.n_modes))
+        self._status = np.zeros(self.num, dtype=np.int64)
+        self._all = np.arange(self.num, dtype=np.int64)
+
+    # ------------------------------------------------------------------ parameters
+    def set_params(self, params: list[OscillatorParams], idx: np.ndarray | None = None) -> None:
+        """Set the physical parameters of rows ``idx`` (all rows by default)."""
+        rows = np.arange(self.num) if idx is None else np.asarray(idx)
+        if len(params) != rows.size:
+            raise ValueError(f"'params' must hold {rows.size} entries, got {len(params)}")
+        for i, p in zip(rows, params, strict=True):
+            if not isinstance(p, OscillatorParams):
+                raise TypeError(f"'params' entries must be OscillatorParams, got {p!r}")
+            self.params[i] = (p.mass, p.stiffness, p.damping, p.guide_length, self.law.value)
+
+    # ------------------------------------------------------------------ state access
+    @property
+    def t(self) -> np.ndarray:
+        """Time since reset (s), shape (N,)."""
+        return self.state[:, kn.T]
+
+    @property
+    def x(self) -> np.ndarray:
+        """Positions (m), shape (N,)."""
+        return self.state[:, kn.X]
+
+    @property
+    def v(self) -> np.ndarray:
+        """Velocities (m/s), shape (N,)."""
+        return self.state[:, kn.V]
+
+    @property
+    def q(self) -> np.ndarray:
+        """Current damper orders, shape (N,)."""
+        return self.state[:, kn.Q]
+
+    @property
+    def memory(self) -> np.ndarray:
+        """Memory state: zero-frequency mode and the J exponential modes (m), shape (N, J+1)."""
+        return self.state[:, kn.PHI0 :]
+
+    def derivative(self) -> np.ndarray:
+        """D^q x at the current time (m / s^q), shape (N,)."""
+        out = np.empty(self.num)
+        kn.derivative(self.state, out)
+        return out
+
+    def get_state(self) -> np.ndarray:
+        """A copy of the full solver state, for :meth:`set_state`."""
+        return self.state.copy()
+
+    def set_state(self, state: np.ndarray) -> None:
+        """Restore a state returned by :meth:`get_state`."""
+        arr = np.asarray(state, dtype=np.float64)
+        if arr.shape != self.state.shape:
+            raise ValueError(f"'state' must have shape {self.state.shape}, got {arr.shape}")
+        self.state[:] = arr
+
+    def copy(self) -> BatchSolver:
+        """An independent deep copy (state, parameters and nodes)."""
+        return _copy.deepcopy(self)
+
+    # ------------------------------------------------------------------ reset / step
+    def reset(self, x0: object, v0: object, idx: np.ndarray | None = None) -> np.ndarray:
+        """Reset rows ``idx`` (all by default) to (x0, v0) with no past history.
+
+        Returns the status per reset row (0 = ok, 1 = off the guide, 2 = order out of
+        range); rows with a non-zero status are left unchanged.
+        """
+        rows = self._all if idx is None else np.asarray(idx, dtype=np.int64)
+        x0a = np.broadcast_to(finite_array("x0", x0), rows.shape).astype(np.float64)
+        v0a = np.broadcast_to(finite_array("v0", v0), rows.shape).astype(np.float64)
+        status = np.zeros(rows.size, dtype=np.int64)
+        if self.law.code == CALLABLE:
+            for n, i in enumerate(rows):
+                try:
+                    q = self.law.checked(float(x0a[n]), float(v0a[n]))
+                except LeftGuideError:
+                    status[n] = kn.LEFT_GUIDE
+                    continue
+                except OrderRangeError:
+                    status[n] = kn.ORDER_RANGE
+                    continue
+                row = self.state[i]
+                row[:] = 0.0
+                row[[kn.X, kn.XI]] = x0a[n]
+                row[[kn.V, kn.VI]] = v0a[n]
+                row[kn.Q] = q
+        else:
+            kn.reset_rows(self.state, self.params, self.law.code, rows, x0a, v0a, status)
+        return status
+
+    def step(self, force: object) -> np.ndarray:
+        """Advance all rows by one control interval dt under constant ``force`` (N), shape (N,).
+
+        Returns the status per row (0 = ok; see :data:`STATUS_MESSAGES`); a row that
+        failed keeps its state from before the call. Non-finite forces raise ValueError
+        before anything is changed.
+        """
+        f = finite_array("force", force)
+        if f.shape != (self.num,):
+            f = np.broadcast_to(f, (self.num,)).astype(np.float64)
+        nd = self.nodes
+        if self.law.code == CALLABLE:
+            self._step_python(f)
+        else:
+            kn.step_batch(self.state, self.params, f, self.law.code, self.substeps, self.h,
+                          nd.u0, nd.du, nd.decay, nd.coef_new, nd.coef_old, self._status)
+        return self._status
+
+    def _step_python(self, force: np.ndarray) -> None:
+        """The step for a Python order law: the same compiled row functions, q from Python."""
+        nd = self.nodes
+        for i in range(self.num):
+            row = self.state[i].copy()
+            p = self.params[i]
+            st = kn.OK
+            for _ in range(self.substeps):
+                kn.advance_modes(row, self.h, nd.decay, nd.coef_new, nd.coef_old)
+                q1 = row[kn.Q]
+                st = kn.NO_CONVERGENCE
+                for _it in range(kn.MAX_ITER):
+                    x1, v1, r1 = kn.solve_row(row, p, force[i], q1, self.h, nd.u0, nd.du)
+                    if not (math.isfinite(x1) and math.isfinite(v1)):
+                        st = kn.NON_FINITE
+                        break
+                    try:
+                        qn = self.law.checked(x1, v1)
+                    except LeftGuideError:
+                        st = kn.LEFT_GUIDE
+                        break
+                    except OrderRangeError:
+                        st = kn.ORDER_RANGE
+                        break
+                    if abs(qn - q1) <= kn.Q_TOL:
+                        st = kn.OK
+                        break
+                    q1 = qn
+                if st != kn.OK:
+                    break
+                kn.commit_row(row, x1, v1, r1, q1, self.h)
+            if st == kn.OK:
+                self.state[i] = row
+            self._status[i] = st
+
+
+class Solver:
+    """One variable-order oscillator: the batch solver with N = 1 and errors raised.
+
+    Args: as :class:`BatchSolver` (``params`` a single :class:`OscillatorParams`).
+    """
+
+    def __init__(self, law: object, params: OscillatorParams | None = None, **kwargs: object) -> None:
+        self.batch = BatchSolver(law, 1, params or OscillatorParams(), **kwargs)  # type: ignore[arg-type]
+
+    law = property(lambda self: self.batch.law, doc="The order law.")
+    dt = property(lambda self: self.batch.dt, doc="Control interval (s).")
+    t = property(lambda self: float(self.batch.state[0, kn.T]), doc="Time since reset (s).")
+    x = property(lambda self: float(self.batch.state[0, kn.X]), doc="Position (m).")
+    v = property(lambda self: float(self.batch.state[0, kn.V]), doc="Velocity (m/s).")
+    q = property(lambda self: float(self.batch.state[0, kn.Q]), doc="Current order q.")
+    memory = property(lambda self: self.batch.memory[0].copy(), doc="Memory modes (J+1,).")
+
+    def derivative(self) -> float:
+        """D^q x at the current time (m / s^q)."""
+        return float(self.batch.derivative()[0])
+
+    def reset(self, x0: float = 0.0, v0: float = 1.0) -> None:
+        """Restart from position x0 (m) and velocity v0 (m/s) with no history."""
+        x0 = finite("x0", x0)
+        v0 = finite("v0", v0)
+        st = int(self.batch.reset(x0, v0)[0])
+        if st != kn.OK:
+            self.law.checked(x0, v0)  # raises the precise error
+            raise OrderRangeError(f"'x0', 'v0' = ({x0!r}, {v0!r}) give no valid order")
+
+    def step(self, force: float = 0.0) -> None:
+        """Advance one interval dt with constant force (N); raises and keeps the state on failure."""
+        f = finite("force", force)
+        st = int(self.batch.step(np.array([f]))[0])
+        if st != kn.OK:
+            raise _status_error(st, self.law, self.x, self.v, self.t)
+
+    def get_state(self) -> np.ndarray:
+        """A copy of the solver state."""
+        return self.batch.get_state()
+
+    def set_state(self, state: np.ndarray) -> None:
+        """Restore a state from :meth:`get_state`."""
+        self.batch.set_state(state)
+
+    def copy(self) -> Solver:
+        """An independent deep copy."""
+        return _copy.deepcopy(self)
+
+
+@dataclass
+class Trajectory:
+    """A simulated trajectory on the grid t_n = n dt.
+
+    Attributes (NumPy arrays of length N+1 unless noted):
+        t: times (s); x: positions (m); v: velocities (m/s); q: orders;
+        u: external force applied on [t_n, t_{n+1}) (N), length N+1 with u[-1] = nan;
+        d: D^q x (m / s^q).
+    """
+
+    t: np.ndarray
+    x: np.ndarray
+    v: np.ndarray
+    q: np.ndarray
+    u: np.ndarray
+    d: np.ndarray
+
+
+def _check_common(eta, omega_n, mass, guide_length, x0, v0, t_final, dt) -> tuple:
+    params = OscillatorParams(mass=mass, omega_n=omega_n, eta=eta, guide_length=guide_length)
+    x0 = finite("x0", x0)
+    v0 = finite("v0", v0)
+    dt = positive("dt", dt)
+    t_final = positive("t_final", t_final)
+    if t_final < dt:
+        raise ValueError(f"'t_final' must be >= dt = {dt!r}, got {t_final!r}")
+    n = int(round(t_final / dt))
+    if abs(n * dt - t_final) > 1e-9 * t_final:
+        raise ValueError(f"'t_final' = {t_final!r} must be a whole number of steps dt = {dt!r}")
+    return params, x0, v0, dt, t_final, n
+
+
+def _control_fn(control: object, n: int) -> Callable[[float, float, float, float, int], float]:
+    if control is None:
+        return lambda t, x, v, q, i: 0.0
+    if callable(control):
+        def f(t, x, v, q, i):
+            val = control(t, x, v, q)
+            return finite("control", val)
+        return f
+    arr = finite_array("control", control)
+    if arr.shape != (n,):
+        raise ValueError(f"'control' must hold one force per step, shape ({n},), got shape {arr.shape}")
+    return lambda t, x, v, q, i: float(arr[i])
+
+
+def simulate(
+    law: object,
+    *,
+    eta: float = 0.5,
+    omega_n: float = 2.0,
+    mass: float = 1.0,
+    guide_length: float = 1.0,
+    x0: float = 0.0,
+    v0: float = 1.0,
+    t_final: float = 6.0,
+    dt: float = 0.01,
+    control: object = None,
+    method: str = "fast",
+    substeps: int | None = None,
+    accuracy: str = "default",
+) -> Trajectory:
+    """Solve m x'' + c D^q x + k x = F(t), q = q(x, v), on [0, t_final] (eqs. 4.1.7, 4.2.3).
+
+    Args:
+        law: ``"viscoelastic"`` (eq. 4.1.8), ``"viscous-viscoelastic"`` or
+            ``"viscoelastic-viscous"`` (eq. 4.2.1), a constant order in (0, 1], or a
+            callable q(x, v).
+        eta, omega_n, mass, guide_length: physical parameters (:class:`OscillatorParams`).
+        x0, v0: initial position (m) and velocity (m/s).
+        t_final, dt: horizon and output step (s); t_final must be a multiple of dt.
+        control: None (F = 0), an array of N = t_final/dt forces (N), or a callable
+            f(t, x, v, q) giving the total external force on [t, t + dt).
+        method: ``"fast"`` (fixed-node memory, O(1) per step) or ``"direct"``
+            (product integration over the whole history, O(n) per step).
+        substeps: internal steps per dt (default 4 for "fast", 1 for "direct").
+        accuracy: memory preset of the fast method, ``"default"`` or ``"fine"``.
+
+    Raises:
+        ValueError / TypeError naming the argument for bad input;
+        LeftGuideError / OrderRangeError if the order law is evaluated where q is not
+        in (0, 1] (e.g. a position law beyond its guide).
+    """
+    params, x0, v0, dt, t_final, n = _check_common(eta, omega_n, mass, guide_length, x0, v0, t_final, dt)
+    if method not in ("fast", "direct"):
+        raise ValueError(f"'method' must be 'fast' or 'direct', got {method!r}")
+    law_obj = make_law(law, params.guide_length)
+    force = _control_fn(control, n)
+    if method == "direct":
+        from .direct import simulate_direct
+
+        return simulate_direct(law_obj, params, x0, v0, n, dt, force, 1 if substeps is None else substeps)
+    solver = Solver(law_obj, params, dt=dt, substeps=DEFAULT_SUBSTEPS if substeps is None else substeps,
+                    horizon=t_final, accuracy=accuracy)
+    solver.reset(x0, v0)
+    out = {k: np.empty(n + 1) for k in ("x", "v", "q", "u", "d")}
+    out["u"][-1] = np.nan
+    for i in range(n + 1):
+        out["x"][i], out["v"][i], out["q"][i] = solver.x, solver.v, solver.q
+        out["d"][i] = solver.derivative()
+        if i == n:
+            break
+        f = force(i * dt, solver.x, solver.v, solver.q, i)
+        out["u"][i] = f
+        solver.step(f)
+    return Trajectory(t=dt * np.arange(n + 1), **out)
