@@ -37,6 +37,7 @@ NO_CONVERGENCE = 4
 
 MAX_ITER = 30
 Q_TOL = 1e-13
+Q_NOISE = 1e-10  # a contraction that stops shrinking below this is at rounding noise
 _INV_PI = 1.0 / math.pi
 
 
@@ -117,6 +118,14 @@ def advance_modes(row, h, decay, cnew, cold):
 
 
 @njit(cache=True)
+def _power_step(t, h, a):
+    """(t + h)^a - t^a without cancellation at t >> h (a > 0)."""
+    if t <= 0.0:
+        return h**a
+    return t**a * math.expm1(a * math.log1p(h / t))
+
+
+@njit(cache=True)
 def implicit_update(m, k, c, h, force, x, v, v0, r_old, q0, q1, t, hist):
     """One trapezoidal step of m x'' + c D^q x + k x = force for a given new order q1.
 
@@ -131,9 +140,8 @@ def implicit_update(m, k, c, h, force, x, v, v0, r_old, q0, q1, t, hist):
     else:
         beta = h ** (1.0 - q1) / math.gamma(3.0 - q1)
     rg = hist + beta * (1.0 - q1) * yn
-    t1 = t + h
-    i0 = v0 * (t1 ** (2.0 - q0) - t ** (2.0 - q0)) / math.gamma(3.0 - q0)
-    i1 = v0 * (t1 ** (2.0 - q1) - t ** (2.0 - q1)) / math.gamma(3.0 - q1)
+    i0 = v0 * _power_step(t, h, 2.0 - q0) / math.gamma(3.0 - q0)
+    i1 = v0 * _power_step(t, h, 2.0 - q1) / math.gamma(3.0 - q1)
     a = m + 0.25 * h * h * k + 0.5 * c * h * beta
     rhs = (m * v + h * force - h * k * x - 0.25 * h * h * k * v
            - 0.5 * c * h * (r_old + rg - beta * v0) - 0.5 * c * (i0 + i1))
@@ -161,11 +169,18 @@ def commit_row(row, x1, v1, r1, q1, h):
 
 
 @njit(cache=True)
+def converged(dq, dq_old):
+    """Stop the q iteration: change below Q_TOL, or stalled at rounding level (< Q_NOISE)."""
+    return dq <= Q_TOL or (dq <= Q_NOISE and dq >= 0.5 * dq_old)
+
+
+@njit(cache=True)
 def step_batch(state, params, force, law, nsub, h, u0, du, decay, cnew, cold, status):
     """Advance every row of ``state`` by ``nsub`` sub-steps of size h under constant ``force``.
 
     The new order is found by fixed-point iteration q <- q(x_{n+1}, v_{n+1}) within each
-    sub-step until it changes by less than Q_TOL, so the scheme is implicit in q.
+    sub-step until it changes by less than Q_TOL (or stalls at rounding level below
+    Q_NOISE), so the scheme is implicit in q.
     A row whose step fails (order law off its guide or out of (0, 1], non-finite state,
     no convergence) is restored to its state before the call and ``status`` says why.
     """
@@ -182,6 +197,7 @@ def step_batch(state, params, force, law, nsub, h, u0, du, decay, cnew, cold, st
             q1 = row[Q]
             st = NO_CONVERGENCE
             x1 = v1 = r1 = 0.0
+            dq_old = math.inf
             for _it in range(MAX_ITER):
                 x1, v1, r1 = solve_row(row, p, f, q1, h, u0, du)
                 if not (math.isfinite(x1) and math.isfinite(v1)):
@@ -190,8 +206,10 @@ def step_batch(state, params, force, law, nsub, h, u0, du, decay, cnew, cold, st
                 qn, st = order(law, p, x1, v1)
                 if st != OK:
                     break
-                if abs(qn - q1) <= Q_TOL:
+                dq = abs(qn - q1)
+                if converged(dq, dq_old):
                     break
+                dq_old = dq
                 q1 = qn
                 st = NO_CONVERGENCE
             if st != OK:

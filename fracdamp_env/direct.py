@@ -79,14 +79,17 @@ def simulate_direct(law: OrderLaw, params, x0: float, v0: float, n: int, dt: flo
         out["u"][i] = f
         for _ in range(substeps):
             q1 = q
+            dq_old = math.inf
             for _it in range(kn.MAX_ITER):
                 hist = _history(y, step, q1, h, logj)
                 x1, v1, r1 = kn.implicit_update(m, k, c, h, f, x, v, v0, r, q, q1, t, hist)
                 qn, st = _order(law, p, x1, v1)
                 if st != kn.OK:
                     raise _status_error(st, law, x1, v1, t + h)
-                if abs(qn - q1) <= kn.Q_TOL:
+                dq = abs(qn - q1)
+                if kn.converged(dq, dq_old):
                     break
+                dq_old = dq
                 q1 = qn
             else:
                 raise _status_error(kn.NO_CONVERGENCE, law, x1, v1, t + h)

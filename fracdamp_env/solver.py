@@ -273,6 +273,7 @@ class BatchSolver:
                 kn.advance_modes(row, self.h, nd.decay, nd.coef_new, nd.coef_old)
                 q1 = row[kn.Q]
                 st = kn.NO_CONVERGENCE
+                dq_old = math.inf
                 for _it in range(kn.MAX_ITER):
                     x1, v1, r1 = kn.solve_row(row, p, force[i], q1, self.h, nd.u0, nd.du)
                     if not (math.isfinite(x1) and math.isfinite(v1)):
@@ -286,9 +287,11 @@ class BatchSolver:
                     except OrderRangeError:
                         st = kn.ORDER_RANGE
                         break
-                    if abs(qn - q1) <= kn.Q_TOL:
+                    dq = abs(qn - q1)
+                    if kn.converged(dq, dq_old):
                         st = kn.OK
                         break
+                    dq_old = dq
                     q1 = qn
                 if st != kn.OK:
                     break

@@ -1,0 +1,222 @@
+"""Numerical checks of the core solver against exact solutions (issue: core solver)."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+from scipy.special import gamma, hyp1f1
+
+from fracdamp_env import LeftGuideError, OrderRangeError, OscillatorParams, Solver, simulate
+from fracdamp_env.exact import exact_constant_order, half_order_closed_form
+from fracdamp_env.memory import exact_kernel, make_nodes
+
+
+def _order(errors: list[float]) -> float:
+    return min(math.log2(a / b) for a, b in zip(errors, errors[1:], strict=False))
+
+
+@pytest.mark.parametrize("q", [0.5, 0.88])
+def test_convergence_order_against_exact(q):
+    """Second order in h from t = 0 despite the v0 singularity (naive schemes give 2 - q)."""
+    t = np.arange(0, 601, 25) * 0.01
+    ref = half_order_closed_form(t) if q == 0.5 else exact_constant_order(t, q)[0]
+    errs = []
+    for sub in (1, 2, 4):
+        tr = simulate(q, eta=0.5, substeps=sub, accuracy="fine")
+        errs.append(np.max(np.abs(tr.x[::25] - ref)))
+    assert _order(errs) >= 1.9, errs
+    assert errs[-1] <= 1e-5
+
+
+def test_half_order_closed_form_matches_talbot():
+    t = np.linspace(0.05, 6, 7)
+    assert np.max(np.abs(half_order_closed_form(t, eta=1.0) - exact_constant_order(t, 0.5, eta=1.0)[0])) < 1e-12
+
+
+def _classical(t, m, k, c, x0, v0):
+    """Textbook damped oscillator m x'' + c x' + k x = 0 (under- or over-damped)."""
+    wn = math.sqrt(k / m)
+    z = c / (2 * math.sqrt(k * m))
+    if z < 1:
+        wd = wn * math.sqrt(1 - z * z)
+        return np.exp(-z * wn * t) * (x0 * np.cos(wd * t) + (v0 + z * wn * x0) / wd * np.sin(wd * t))
+    s = wn * math.sqrt(z * z - 1)
+    return np.exp(-z * wn * t) * (x0 * np.cosh(s * t) + (v0 + z * wn * x0) / s * np.sinh(s * t))
+
+
+@pytest.mark.parametrize("eta", [0.05, 0.5, math.sqrt(math.pi)])
+def test_integer_order_matches_classical_closed_form(eta):
+    p = OscillatorParams(eta=eta)
+    tr = simulate(1.0, eta=eta, x0=0.3, v0=1.0)
+    ref = _classical(tr.t, p.mass, p.stiffness, p.damping, 0.3, 1.0)
+    assert np.max(np.abs(tr.x - ref)) <= 1e-5
+    assert np.allclose(tr.d[1:], tr.v[1:], atol=1e-14)  # D^1 x = x'
+
+
+@pytest.mark.parametrize("law", ["viscoelastic", "viscous-viscoelastic", "viscoelastic-viscous", 0.3])
+def test_fast_agrees_with_direct(law):
+    d = simulate(law, eta=0.5, method="direct")
+    f = simulate(law, eta=0.5, substeps=1, accuracy="fine")
+    g = simulate(law, eta=0.5, substeps=1)
+    assert np.max(np.abs(f.x - d.x)) < 5e-9
+    assert np.max(np.abs(g.x - d.x)) < 2e-7
+    assert np.max(np.abs(f.q - d.q)) < 5e-9
+
+
+def test_memory_kernel_accuracy():
+    nodes = make_nodes(0.0025, 6.0)
+    tau = np.geomspace(0.0025, 6.0, 500)
+    for q in (0.05, 0.3, 0.5, 0.88, 0.99):
+        rel = np.abs(nodes.kernel(tau, q) / exact_kernel(tau, q) - 1)
+        assert rel.max() < 2e-6, (q, rel.max())
+
+
+def _manufactured(law_fn, t):
+    """Force that makes x = t^2 e^{-t} exact: F = m x'' + c D^{q(x,v)} x + k x."""
+    p = OscillatorParams(eta=0.5)
+    x = t * t * np.exp(-t)
+    v = (2 * t - t * t) * np.exp(-t)
+    a = (2 - 4 * t + t * t) * np.exp(-t)
+    q = law_fn(x, v)
+    dq = 2 * t ** (2 - q) * hyp1f1(3, 3 - q, -t) / gamma(3 - q)
+    return p.mass * a + p.damping * dq + p.stiffness * x, x
+
+
+@pytest.mark.parametrize(
+    "law,fn",
+    [
+        ("viscoelastic", lambda x, v: 0.5 + 0.5 * np.tanh(np.abs(v))),
+        ("viscous-viscoelastic", lambda x, v: 0.5 * (1 + x * x)),
+    ],
+)
+def test_manufactured_variable_order_solution(law, fn):
+    errs = []
+    for dt in (0.02, 0.01, 0.005, 0.0025):  # 0.0025 is the default internal step (dt 0.01, 4 sub-steps)
+        n = int(round(4.0 / dt))
+        f, _ = _manufactured(fn, dt * (np.arange(n) + 0.5))  # midpoint of each hold interval
+        tr = simulate(law, eta=0.5, x0=0.0, v0=0.0, t_final=4.0, dt=dt, control=f, substeps=1, accuracy="fine")
+        _, xe = _manufactured(fn, tr.t)
+        errs.append(np.max(np.abs(tr.x - xe)))
+    assert _order(errs) >= 1.9, errs
+    assert errs[-1] < 1e-5
+
+
+def test_python_callable_law_matches_builtin():
+    a = simulate("viscoelastic", eta=0.5)
+    b = simulate(lambda x, v: 0.5 + 0.5 * math.tanh(abs(v)), eta=0.5)
+    assert np.max(np.abs(a.x - b.x)) < 1e-13
+    assert np.max(np.abs(a.q - b.q)) < 1e-13
+
+
+def test_order_is_implicit_in_state():
+    """The order used at t_n is the law at the state of t_n (to the iteration tolerance)."""
+    tr = simulate("viscoelastic", eta=0.5)
+    assert np.max(np.abs(tr.q - (0.5 + 0.5 * np.tanh(np.abs(tr.v))))) < 1e-12
+    tr = simulate("viscous-viscoelastic", eta=0.05, v0=0.5)
+    assert np.max(np.abs(tr.q - 0.5 * (1 + tr.x**2))) < 1e-12
+
+
+# ---------------------------------------------------------------- order laws
+def test_law_values_and_ranges():
+    from fracdamp_env import make_law
+
+    ve = make_law("viscoelastic")
+    assert ve(0.0, 0.0) == 0.5
+    assert ve(0.0, 1.0) == pytest.approx(0.8807970779778823, abs=1e-15)  # paper eq. 5.1.6
+    v = np.linspace(-50, 50, 1001)
+    qs = np.array([ve(0.0, vi) for vi in v])
+    assert qs.min() >= 0.5 and qs.max() <= 1.0
+    vve = make_law("viscous-viscoelastic", guide_length=2.0)
+    assert vve(0.0, 3.0) == 0.5 and vve(2.0, 0.0) == 1.0 and vve(1.0, 0.0) == 0.625
+    vev = make_law("viscoelastic-viscous", guide_length=2.0)
+    assert vev(0.0, 0.0) == 0.5 and vev(1.0, 0.0) == 0.375
+    xs = np.linspace(-1.999, 1.999, 101)
+    assert all(0.5 <= vve.checked(x, 0.0) <= 1 for x in xs)
+    assert all(0 < vev.checked(x, 0.0) <= 0.5 for x in xs)
+    with pytest.raises(LeftGuideError, match="guide"):
+        vve.checked(2.01, 0.0)
+    with pytest.raises(LeftGuideError):
+        vev.checked(2.0, 0.0)  # q = 0 is not a fractional order: off the guide
+    assert make_law(0.7)(5.0, 5.0) == 0.7
+
+
+def test_leaving_the_guide_raises_and_keeps_state():
+    with pytest.raises(LeftGuideError, match="left its guide"):
+        simulate("viscoelastic-viscous", eta=0.05, v0=3.0)
+    s = Solver("viscoelastic-viscous", OscillatorParams(eta=0.05))
+    s.reset(0.0, 3.0)
+    before = None
+    with pytest.raises(LeftGuideError):
+        for _ in range(1000):
+            before = s.get_state()
+            s.step(0.0)
+    assert np.array_equal(s.get_state(), before)
+    assert abs(s.x) < 1.0
+
+
+def test_state_roundtrip_and_copy():
+    s = Solver("viscoelastic")
+    s.reset(0.2, -0.5)
+    for _ in range(50):
+        s.step(0.3)
+    snap, twin = s.get_state(), s.copy()
+    xs = []
+    for _ in range(50):
+        s.step(-0.2)
+        xs.append(s.x)
+    s.set_state(snap)
+    for i in range(50):
+        s.step(-0.2)
+        twin.step(-0.2)
+        assert s.x == xs[i] == twin.x
+
+
+# ---------------------------------------------------------------- bad input
+@pytest.mark.parametrize(
+    "kwargs,name",
+    [
+        ({"mass": 0.0}, "mass"),
+        ({"mass": -1.0}, "mass"),
+        ({"omega_n": 0.0}, "omega_n"),
+        ({"omega_n": -2.0}, "omega_n"),
+        ({"eta": -0.1}, "eta"),
+        ({"dt": 0.0}, "dt"),
+        ({"dt": -0.01}, "dt"),
+        ({"t_final": 0.001}, "t_final"),
+        ({"x0": math.nan}, "x0"),
+        ({"v0": math.inf}, "v0"),
+        ({"control": np.r_[np.zeros(599), np.nan]}, "control"),
+        ({"control": lambda t, x, v, q: math.inf}, "control"),
+    ],
+)
+def test_bad_input_names_argument_and_value(kwargs, name):
+    with pytest.raises(ValueError) as exc:
+        simulate("viscoelastic", **kwargs)
+    msg = str(exc.value)
+    assert f"'{name}'" in msg
+    if name != "control":
+        assert repr(float(next(iter(kwargs.values())))) in msg
+
+
+def test_law_out_of_range_raises_value_error():
+    with pytest.raises(OrderRangeError, match="'law'") as exc:
+        simulate(lambda x, v: 1.0 + abs(v), eta=0.5)
+    assert isinstance(exc.value, ValueError)
+    with pytest.raises(ValueError, match="'law'.*1.5"):
+        simulate(1.5)
+    with pytest.raises(ValueError, match="'law'.*0.0"):
+        simulate(0.0)
+    with pytest.raises(ValueError, match="'law'"):
+        simulate("bogus")
+
+
+def test_bad_force_leaves_state_untouched():
+    s = Solver(0.5)
+    s.reset(0.1, 0.2)
+    s.step(0.5)
+    snap = s.get_state()
+    with pytest.raises(ValueError, match="'force'"):
+        s.step(math.nan)
+    assert np.array_equal(snap, s.get_state())
