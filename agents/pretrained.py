@@ -1,0 +1,92 @@
+"""Pretrained Stable-Baselines3 agents shipped with the package (``agents/pretrained/``).
+
+Each agent is ``<algo>_<env_id>.zip`` (the SB3 model, without replay buffer), an
+optional ``<algo>_<env_id>.obs_norm.json`` with the observation normalisation of
+VecNormalize (mean, var, epsilon, clip), and ``<algo>_<env_id>.yml`` with the resolved
+training configuration and its evaluation score.
+"""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+PRETRAINED_DIR = Path(__file__).with_name("pretrained")
+
+
+def pretrained_path(algo: str, env_id: str) -> Path:
+    """Path of the shipped model zip for ``algo`` on ``env_id`` (it may not exist)."""
+    return PRETRAINED_DIR / f"{algo}_{env_id}.zip"
+
+
+def available() -> list[tuple[str, str]]:
+    """The (algo, env_id) pairs that have a shipped model."""
+    out = []
+    for p in sorted(PRETRAINED_DIR.glob("*.zip")):
+        algo, _, env_id = p.stem.partition("_")
+        out.append((algo, env_id))
+    return out
+
+
+class PretrainedAgent:
+    """An SB3 model plus its observation normalisation, with SB3's ``predict`` signature.
+
+    Attributes:
+        model: the SB3 algorithm instance.
+        obs_norm: dict with mean, var, epsilon, clip (or None).
+    """
+
+    def __init__(self, model: Any, obs_norm: dict | None = None) -> None:
+        self.model = model
+        self.obs_norm = obs_norm
+
+    def normalize(self, obs: np.ndarray) -> np.ndarray:
+        """Apply the training-time observation normalisation (identity without one)."""
+        if self.obs_norm is None:
+            return obs
+        n = self.obs_norm
+        z = (np.asarray(obs, dtype=np.float64) - n["mean"]) / np.sqrt(n["var"] + n["epsilon"])
+        return np.clip(z, -n["clip"], n["clip"]).astype(np.float32)
+
+    def predict(self, observation, state=None, episode_start=None, deterministic: bool = True):
+        """Action in [-1, 1] for ``observation``; same signature and return as SB3's predict."""
+        return self.model.predict(self.normalize(observation), state=state, episode_start=episode_start,
+                                  deterministic=deterministic)
+
+
+def save_obs_norm(vecnormalize: Any, path: Path) -> None:
+    """Write the observation statistics of an SB3 VecNormalize to JSON."""
+    rms = vecnormalize.obs_rms
+    data = {"mean": rms.mean.tolist(), "var": rms.var.tolist(), "epsilon": float(vecnormalize.epsilon),
+            "clip": float(vecnormalize.clip_obs)}
+    Path(path).write_text(json.dumps(data))
+
+
+def load_obs_norm(path: Path) -> dict | None:
+    """Read the JSON written by :func:`save_obs_norm` (None if absent)."""
+    path = Path(path)
+    if not path.exists():
+        return None
+    d = json.loads(path.read_text())
+    return {"mean": np.asarray(d["mean"]), "var": np.asarray(d["var"]), "epsilon": d["epsilon"], "clip": d["clip"]}
+
+
+def load_model(algo: str, zip_path: Path, obs_norm_path: Path | None = None) -> PretrainedAgent:
+    """Load an SB3 model zip (CPU) and its optional observation normalisation."""
+    from training.config import algo_class
+
+    model = algo_class(algo).load(str(zip_path), device="cpu")
+    return PretrainedAgent(model, load_obs_norm(obs_norm_path) if obs_norm_path else None)
+
+
+def load_pretrained(algo: str, env_id: str) -> PretrainedAgent:
+    """The shipped agent for ``algo`` on ``env_id``; ValueError naming both if there is none."""
+    path = pretrained_path(algo, env_id)
+    if not path.exists():
+        raise ValueError(
+            f"no pretrained model for 'algo' = {algo!r} on 'env_id' = {env_id!r}; available: {available()}"
+        )
+    return load_model(algo, path, path.with_suffix(".obs_norm.json"))

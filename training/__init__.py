@@ -1,0 +1,1 @@
+"""Training, evaluation and reproduction scripts of fracdamp_env (run as ``python -m training.NAME``)."""

@@ -1,0 +1,76 @@
+"""Hyperparameters in RL-Zoo format: load, override and resolve into SB3 constructor kwargs.
+
+Files live in ``training/hyperparams/<algo>.yml`` keyed by env id and are read with
+``yaml.safe_load``. ``policy_kwargs`` is a YAML mapping (never a string to ``eval``);
+an ``activation_fn`` is given by name ("tanh", "relu", "elu", "leaky_relu").
+Keys that are not SB3 constructor arguments: ``n_timesteps``, ``n_envs``, ``normalize``
+(VecNormalize of observations and rewards), ``noise_type``/``noise_std`` (action noise
+for TD3/DDPG).
+"""
+
+from __future__ import annotations
+
+import copy
+from pathlib import Path
+from typing import Any
+
+import yaml
+
+HYPERPARAMS_DIR = Path(__file__).with_name("hyperparams")
+ALGOS = ("sac", "td3", "ppo", "a2c", "ddpg", "tqc")
+ON_POLICY = ("ppo", "a2c")
+_META_KEYS = ("n_timesteps", "n_envs", "normalize", "noise_type", "noise_std")
+
+
+def algo_class(algo: str):
+    """The SB3 (or sb3-contrib) class for ``algo``."""
+    import stable_baselines3 as sb3
+
+    if algo == "tqc":
+        from sb3_contrib import TQC
+
+        return TQC
+    classes = {"sac": sb3.SAC, "td3": sb3.TD3, "ppo": sb3.PPO, "a2c": sb3.A2C, "ddpg": sb3.DDPG}
+    if algo not in classes:
+        raise ValueError(f"'algo' must be one of {ALGOS}, got {algo!r}")
+    return classes[algo]
+
+
+def load_hyperparams(algo: str, env_id: str) -> dict[str, Any]:
+    """The raw hyperparameter mapping for ``algo`` on ``env_id`` (a deep copy)."""
+    if algo not in ALGOS:
+        raise ValueError(f"'algo' must be one of {ALGOS}, got {algo!r}")
+    path = HYPERPARAMS_DIR / f"{algo}.yml"
+    if not path.exists():
+        raise ValueError(f"'algo' = {algo!r} has no hyperparameter file {path}")
+    table = yaml.safe_load(path.read_text())
+    if env_id not in table:
+        raise ValueError(f"'env' = {env_id!r} has no entry in {path.name}; known: {sorted(table)}")
+    return copy.deepcopy(table[env_id])
+
+
+def split_hyperparams(hp: dict[str, Any]) -> tuple[dict[str, Any], dict[str, Any]]:
+    """Split into (meta, SB3 kwargs), resolving activation names and action noise."""
+    import numpy as np
+    import torch.nn as nn
+
+    hp = copy.deepcopy(hp)
+    meta = {k: hp.pop(k) for k in _META_KEYS if k in hp}
+    pk = hp.get("policy_kwargs")
+    if pk is not None:
+        if not isinstance(pk, dict):
+            raise TypeError(f"'policy_kwargs' must be a mapping, got {pk!r}")
+        act = pk.get("activation_fn")
+        if isinstance(act, str):
+            acts = {"tanh": nn.Tanh, "relu": nn.ReLU, "elu": nn.ELU, "leaky_relu": nn.LeakyReLU}
+            if act not in acts:
+                raise ValueError(f"'activation_fn' must be one of {sorted(acts)}, got {act!r}")
+            pk["activation_fn"] = acts[act]
+    if meta.get("noise_type"):
+        from stable_baselines3.common.noise import NormalActionNoise
+
+        if meta["noise_type"] != "normal":
+            raise ValueError(f"'noise_type' must be 'normal', got {meta['noise_type']!r}")
+        std = float(meta.get("noise_std", 0.1))
+        hp["action_noise"] = NormalActionNoise(np.zeros(1), std * np.ones(1))
+    return meta, hp
