@@ -1,0 +1,456 @@
+"""The seed paper's own method: successive iteration with a frozen order (sections 5.1, 5.2).
+
+At each time t_n = n dt the paper computes the order q from the state of the previous
+step (eq. 5.1.3 for case 1, eq. 5.2.3 for case 2) and takes x(t_n) to be the
+*constant-order* solution with that order, started afresh from t = 0 and evaluated at
+t_n: the successive-iteration series (5.1.11) / (5.2.11),
+
+    x(t) = v0 * sum_{r,j >= 0} (-b)^r (-a)^j C(j+r, r) t^(2r+1+(2-q)j) / Gamma(2r+2+(2-q)j),
+
+with a = c/m = 2 eta omega_n^(3/2) and b = k/m = omega_n^2; the n-th iterate x_n of the
+paper is the shell r + j = n. Case 1 has v0 = 1 (x(0) = 0, x'(0) = 1); case 2 has the
+impulse F = delta(t), whose iterate x_0 = t/m is the same series with v0 = 1/m. The
+velocity fed to the next order is the time derivative of the series.
+
+Two evaluations of that same constant-order solution are provided:
+
+* :func:`constant_order_series`: the series itself, summed in mpmath with a precision
+  chosen from the magnitude of its largest term (the alternating series loses every
+  digit in double precision for large arguments), optionally truncated to the paper's
+  first ``n_iterates`` iterates (the paper prints 4);
+* :func:`constant_order_response`: the inverse Laplace transform of
+  v0 / (s^2 + a s^q + b) (which the series expands), in double precision: the residues
+  of the two complex-conjugate poles on the principal sheet are taken exactly and the
+  pole-free remainder is inverted on a fixed Talbot contour (Abate & Valko 2004). It
+  agrees with the series to ~1e-12 and costs ~0.1 ms, so 600 steps x 8 runs take a
+  second. (The plain Talbot contour misses the poles near +-i omega_n at large t; the
+  pole subtraction removes that failure mode.)
+
+The module also measures effective damped frequencies and decay rates of free
+responses (the open question of section 6 (ii)): :func:`measure_free_response`,
+:func:`equivalent_linearisation`, :func:`complex_pole`.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from ._validation import finite, finite_array, non_negative, positive, positive_int
+from .laws import make_law
+from .solver import OscillatorParams, Trajectory
+
+#: The damping ratios of the paper's figures 5-7.
+PAPER_ETAS = (0.05, 0.5, 1.0, math.sqrt(math.pi))
+
+_TALBOT_M = 24
+_K = np.arange(1, _TALBOT_M)
+_TH = _K * np.pi / _TALBOT_M
+_COT = 1.0 / np.tan(_TH)
+_SIG = _TH + (_TH * _COT - 1.0) * _COT
+
+
+def _ab(eta: float, omega_n: float, mass: float) -> tuple[float, float]:
+    p = OscillatorParams(mass=mass, omega_n=omega_n, eta=eta)
+    return p.damping / p.mass, p.stiffness / p.mass
+
+
+def _order(q: object) -> float:
+    q = finite("q", q)
+    if not (0.0 < q <= 1.0):
+        raise ValueError(f"'q' must lie in (0, 1], got {q!r}")
+    return q
+
+
+# ---------------------------------------------------------------------------- the series
+def constant_order_series(
+    t: float,
+    q: float,
+    *,
+    eta: float,
+    omega_n: float = 2.0,
+    mass: float = 1.0,
+    v0: float = 1.0,
+    n_iterates: int | None = None,
+    damping_sign: float = 1.0,
+    digits: int = 20,
+) -> tuple[float, float]:
+    """(x, v) at time ``t`` (s) from the successive-iteration series (5.1.11) / (5.2.11).
+
+    The sum runs over the iterates x_0, x_1, ... (shells r + j = n of the double series in
+    the module docstring), all of them until the terms fall below 10^-digits (default), or
+    the first ``n_iterates`` only (the paper's eqs. 5.1.8 and 5.2.8 keep 4). It is summed
+    in mpmath with ``digits`` significant digits beyond the largest term, which is
+    estimated beforehand in double precision from log-gamma (no cancellation there).
+    ``v`` is the term-by-term time derivative. ``damping_sign = -1`` flips the sign of
+    c (used to reproduce the slip in the paper's printed case-2 value; see docs/paper.md).
+    ``v0`` (m/s) scales the response: 1 for case 1, 1/m for the impulse of case 2.
+    """
+    import mpmath as mp
+
+    t = finite("t", t)
+    if t < 0:
+        raise ValueError(f"'t' must be >= 0, got {t!r}")
+    q = _order(q)
+    a, b = _ab(eta, omega_n, mass)
+    v0 = finite("v0", v0)
+    damping_sign = finite("damping_sign", damping_sign)
+    digits = positive_int("digits", digits)
+    if n_iterates is not None:
+        n_iterates = positive_int("n_iterates", n_iterates)
+    if t == 0.0:
+        return 0.0, v0
+    a_s = a * damping_sign
+    alpha = 2.0 - q
+    # Magnitudes of the terms in double precision: log|term(r, j)|.
+    size = 32
+    while True:
+        r, j = np.meshgrid(np.arange(size), np.arange(size), indexing="ij")
+        p = 2 * r + 1 + alpha * j
+        with np.errstate(divide="ignore"):
+            logt = (r * math.log(b) if b > 0 else np.where(r == 0, 0.0, -np.inf)) + (
+                j * math.log(abs(a_s)) if a_s != 0 else np.where(j == 0, 0.0, -np.inf))
+        lc = np.vectorize(math.lgamma)
+        logt = logt + lc(j + r + 1.0) - lc(j + 1.0) - lc(r + 1.0) + p * math.log(t) - lc(p + 1.0)
+        if n_iterates is not None:
+            logt = np.where(r + j < n_iterates, logt, -np.inf)
+        lmax = float(np.max(logt))
+        cut = min(lmax, 0.0) - (digits + 3) * math.log(10)  # absolute accuracy 10^-digits (or finer)
+        edge = max(float(np.max(logt[-1, :])), float(np.max(logt[:, -1])))
+        if edge < cut - math.log(10) or size >= 4096:
+            break
+        size *= 2
+    keep = logt > cut
+    dps = int(max(lmax, 0.0) / math.log(10)) + digits + 10
+    with mp.workdps(dps):
+        mt, ma, mb, mq = mp.mpf(t), mp.mpf(a_s), mp.mpf(b), mp.mpf(q)
+        mal = 2 - mq
+        sx = mp.mpf(0)
+        sv = mp.mpf(0)
+        for jj in range(size):
+            rows = np.nonzero(keep[:, jj])[0]
+            if rows.size == 0:
+                continue
+            rmax = int(rows[-1])
+            pw = mal * jj + 1
+            term = (-ma) ** jj * mt**pw / mp.gamma(pw + 1)
+            for rr in range(rmax + 1):
+                if keep[rr, jj]:
+                    sx += term
+                    sv += term * pw / mt
+                # term(r+1, j) / term(r, j)
+                term = term * (-mb) * mt**2 * (jj + rr + 1) / ((rr + 1) * (pw + 1) * (pw + 2))
+                pw = pw + 2
+        return float(v0 * sx), float(v0 * sv)
+
+
+# ---------------------------------------------------------------------- exact evaluation
+def complex_pole(q: float, *, eta: float, omega_n: float = 2.0, mass: float = 1.0,
+                 guess: complex | None = None) -> complex | None:
+    """The root p (Im p > 0) of s^2 + (c/m) s^q + k/m = 0 on the principal sheet, or None.
+
+    For 0 < q < 1 the characteristic function has one complex-conjugate pair of roots on
+    the principal sheet (Beyer & Kempfle 1995); -Re p (1/s) is the decay rate and Im p
+    (rad/s) the frequency of the oscillatory part of the constant-order response. For
+    q = 1 the classical roots are returned (None when they are real: overdamped).
+    """
+    q = _order(q)
+    a, b = _ab(eta, omega_n, mass)
+    if q == 1.0:
+        disc = b - 0.25 * a * a
+        return complex(-0.5 * a, math.sqrt(disc)) if disc > 0 else None
+    starts = [guess] if guess is not None else []
+    w = math.sqrt(b)
+    starts += [complex(-0.5 * a * w ** (q - 1) * math.sin(q * math.pi / 2), w), complex(-0.5 * a, w),
+               complex(-a, 2 * w), complex(-0.1, 3 * w), 1j * (a + w)]
+    for s in starts:
+        s = complex(s)
+        for _ in range(200):
+            f = s * s + a * s**q + b
+            fp = 2 * s + a * q * s ** (q - 1)
+            ds = f / fp
+            s -= ds
+            if s.imag < 0:
+                s = s.conjugate()
+            if abs(ds) <= 1e-15 * abs(s):
+                break
+        if s.imag > 0 and abs(s * s + a * s**q + b) <= 1e-10 * (abs(s) ** 2 + b):
+            return s
+    return None
+
+
+def constant_order_response(t: float, q: float, *, eta: float, omega_n: float = 2.0, mass: float = 1.0,
+                            v0: float = 1.0, pole: complex | None = None) -> tuple[float, float]:
+    """Exact (x, v) at time ``t`` (s) of m x'' + c D^q x + k x = 0, x(0) = 0, x'(0) = v0, q fixed.
+
+    This is the function the series (5.1.11) / (5.2.11) expands (for case 2, v0 = 1/m).
+    Double precision, absolute error ~1e-12 for t <= 20 s (tests compare it with the
+    mpmath series and with :func:`fracdamp_env.exact_constant_order`). ``pole`` is an
+    optional starting guess for :func:`complex_pole`.
+    """
+    t = finite("t", t)
+    if t < 0:
+        raise ValueError(f"'t' must be >= 0, got {t!r}")
+    if t == 0.0:
+        return 0.0, finite("v0", v0)
+    x, v, _ = _response(t, _order(q), *_ab(eta, omega_n, mass), finite("v0", v0), pole)
+    return x, v
+
+
+def _response(t: float, q: float, a: float, b: float, v0: float, guess: complex | None):
+    if q == 1.0:
+        return _classical(t, a, b, v0)
+    # a = 0 (undamped): the pole is exactly i sqrt(b).
+    p = complex(0.0, math.sqrt(b)) if a == 0 else _pole_ab(q, a, b, guess)
+    r = 2 * _TALBOT_M / (5 * t)
+    s = np.concatenate(([complex(r)], r * _TH * (_COT + 1j)))
+    g = 1.0 / (s * s + a * s**q + b)
+    w = np.concatenate(([0.5 * math.exp(r * t)], np.exp(t * s[1:]) * (1 + 1j * _SIG)))
+    if p is None:  # no pole found: plain Talbot (accurate while the contour encloses the poles)
+        x = r / _TALBOT_M * float(np.sum((w * g).real))
+        v = r / _TALBOT_M * float(np.sum((w * s * g).real))
+        return v0 * x, v0 * v, None
+    res = 1.0 / (2 * p + a * q * p ** (q - 1))
+    pc, rc = p.conjugate(), res.conjugate()
+    hx = g - res / (s - p) - rc / (s - pc)
+    hv = s * g - p * res / (s - p) - pc * rc / (s - pc)
+    ept = np.exp(p * t)
+    x = r / _TALBOT_M * float(np.sum((w * hx).real)) + 2.0 * (res * ept).real
+    v = r / _TALBOT_M * float(np.sum((w * hv).real)) + 2.0 * (p * res * ept).real
+    return v0 * x, v0 * v, p
+
+
+def _pole_ab(q: float, a: float, b: float, guess: complex | None) -> complex | None:
+    # complex_pole with (a, b) given directly (m = 1, omega_n = sqrt(b)).
+    omega_n = math.sqrt(b)
+    return complex_pole(q, eta=a / (2 * omega_n**1.5), omega_n=omega_n, mass=1.0, guess=guess)
+
+
+def _classical(t: float, a: float, b: float, v0: float) -> tuple[float, float, None]:
+    # x'' + a x' + b x = 0, x(0) = 0, x'(0) = v0.
+    sig = 0.5 * a
+    disc = b - sig * sig
+    e = math.exp(-sig * t)
+    if disc > 1e-14 * b:
+        w = math.sqrt(disc)
+        x = e * math.sin(w * t) / w
+        v = e * (math.cos(w * t) - sig * math.sin(w * t) / w)
+    elif disc < -1e-14 * b:
+        w = math.sqrt(-disc)
+        x = e * math.sinh(w * t) / w
+        v = e * (math.cosh(w * t) - sig * math.sinh(w * t) / w)
+    else:
+        x = t * e
+        v = e * (1 - sig * t)
+    return v0 * x, v0 * v, None
+
+
+# -------------------------------------------------------------------- the paper's method
+def frozen_order(
+    law: object,
+    *,
+    eta: float,
+    omega_n: float = 2.0,
+    mass: float = 1.0,
+    guide_length: float = 1.0,
+    v0: float = 1.0,
+    dt: float = 0.01,
+    t_final: float = 6.0,
+    n_terms: int | None = None,
+) -> Trajectory:
+    """The paper's successive-iteration method for any order law, from x(0) = 0, x'(0) = v0.
+
+    For n >= 1, x(t_n) and v(t_n) are the constant-order solution with the order of the
+    previous state, q_{n-1} = q(x_{n-1}, v_{n-1}), started at t = 0 and evaluated at t_n
+    (eqs. 5.1.3-5.1.11 and 5.2.3-5.2.11). ``q[n]`` is the order the law gives at the state
+    of t_n (the paper's printed "q(0.01) = 0.877492"), i.e. the order used for x[n+1].
+    With ``n_terms`` the paper's truncated series of that many iterates is used (mpmath;
+    slow), otherwise the exact constant-order solution (:func:`constant_order_response`).
+
+    Returns a :class:`Trajectory`; ``u`` is zero (nan in the last slot) and ``d`` is nan
+    (the method defines no consistent D^q x). Raises ``LeftGuideError`` when a position
+    law is evaluated off its guide, like :func:`fracdamp_env.simulate`.
+    """
+    p = OscillatorParams(mass=mass, omega_n=omega_n, eta=eta, guide_length=guide_length)
+    v0 = finite("v0", v0)
+    dt = positive("dt", dt)
+    t_final = positive("t_final", t_final)
+    n = int(round(t_final / dt))
+    if n < 1 or abs(n * dt - t_final) > 1e-9 * t_final:
+        raise ValueError(f"'t_final' = {t_final!r} must be a whole number (>= 1) of steps dt = {dt!r}")
+    if n_terms is not None:
+        n_terms = positive_int("n_terms", n_terms)
+    law_obj = make_law(law, p.guide_length)
+    a, b = p.damping / p.mass, p.stiffness / p.mass
+    t = dt * np.arange(n + 1)
+    x = np.zeros(n + 1)
+    v = np.zeros(n + 1)
+    q = np.zeros(n + 1)
+    v[0] = v0
+    q[0] = law_obj.checked(0.0, v0)
+    pole = None
+    for i in range(1, n + 1):
+        if n_terms is None:
+            x[i], v[i], pole = _response(float(t[i]), float(q[i - 1]), a, b, v0, pole)
+        else:
+            x[i], v[i] = constant_order_series(float(t[i]), float(q[i - 1]), eta=p.eta, omega_n=p.omega_n,
+                                               mass=p.mass, v0=v0, n_iterates=n_terms)
+        q[i] = law_obj.checked(float(x[i]), float(v[i]))
+    u = np.zeros(n + 1)
+    u[-1] = np.nan
+    return Trajectory(t=t, x=x, v=v, q=q, u=u, d=np.full(n + 1, np.nan))
+
+
+def successive_iteration(
+    case: int,
+    *,
+    eta: float,
+    omega_n: float = 2.0,
+    mass: float = 1.0,
+    guide_length: float = 1.0,
+    dt: float = 0.01,
+    t_final: float = 6.0,
+    n_terms: int | None = None,
+) -> Trajectory:
+    """The paper's two worked cases by its frozen-order successive iteration (section 5).
+
+    * ``case=1`` (section 5.1): free oscillation, x(0) = 0, x'(0) = 1 m/s, viscoelastic
+      law q = 0.5 + 0.5 tanh|v| (eqs. 4.1.8, 5.1.3); series (5.1.11).
+    * ``case=2`` (section 5.2): impulse F = delta(t) N s from rest, so x_0 = t/m (the
+      response to x'(0+) = 1/m); viscous-viscoelastic law q = (1 + (x/L)^2)/2
+      (eqs. 4.2.1, 5.2.3); series (5.2.11).
+
+    ``eta`` (>= 0), ``omega_n`` (rad/s), ``mass`` (kg), ``guide_length`` L (m), ``dt`` and
+    ``t_final`` (s): as in :func:`fracdamp_env.simulate` (paper: dt = 0.01, t_final = 6).
+    ``n_terms``: keep only that many iterates of the series (None: the exact sum). See
+    :func:`frozen_order` for what ``t, x, v, q, u, d`` hold.
+    """
+    if isinstance(case, bool) or case not in (1, 2):
+        raise ValueError(f"'case' must be 1 or 2, got {case!r}")
+    mass = positive("mass", mass)
+    non_negative("eta", eta)
+    law, v0 = ("viscoelastic", 1.0) if case == 1 else ("viscous-viscoelastic", 1.0 / mass)
+    return frozen_order(law, eta=eta, omega_n=omega_n, mass=mass, guide_length=guide_length, v0=v0,
+                        dt=dt, t_final=t_final, n_terms=n_terms)
+
+
+# ------------------------------------------------------ damped frequency (section 6 (ii))
+def equivalent_linearisation(q: float, *, eta: float, omega_n: float = 2.0,
+                             mass: float = 1.0) -> tuple[float, float] | None:
+    """Self-consistent (omega_d, decay) of the oscillator linearised at its own frequency.
+
+    On x = A cos(w t), c D^q x acts like a stiffness c w^q cos(q pi/2) plus a viscous
+    damper c w^(q-1) sin(q pi/2). The effective oscillator has
+    w0^2 = omega_n^2 + (c/m) w^q cos(q pi/2) and decay sigma = (c/2m) w^(q-1) sin(q pi/2),
+    and its damped frequency sqrt(w0^2 - sigma^2) must equal w. Returns the largest
+    solution (omega_d in rad/s, decay in 1/s), or None when no w > 0 solves it (no
+    oscillation in this approximation). For q = 1 it is the classical
+    omega_d = omega_n sqrt(1 - zeta^2), decay = zeta omega_n with zeta = c / (2 m omega_n).
+    """
+    from scipy.optimize import brentq
+
+    q = _order(q)
+    a, b = _ab(eta, omega_n, mass)
+    cq, sq = math.cos(q * math.pi / 2), math.sin(q * math.pi / 2)
+
+    def sigma(w: float) -> float:
+        return 0.5 * a * w ** (q - 1) * sq
+
+    def g(w: float) -> float:
+        return b + a * w**q * cq - sigma(w) ** 2 - w * w
+
+    grid = np.geomspace(1e-6, 10 * (math.sqrt(b) + a + 1), 4000)
+    vals = np.array([g(w) for w in grid])
+    idx = np.nonzero(np.sign(vals[:-1]) * np.sign(vals[1:]) < 0)[0]
+    if idx.size == 0:
+        return None
+    i = int(idx[-1])
+    w = brentq(g, grid[i], grid[i + 1], xtol=1e-15, rtol=1e-15)
+    return w, sigma(w)
+
+
+@dataclass(frozen=True)
+class FreeResponseMeasure:
+    """Effective frequency and decay measured from a free response x(t).
+
+    Attributes:
+        omega_d: pi / (mean spacing of the zero crossings) in rad/s (nan if < 2 crossings).
+        decay: decay rate in 1/s: minus the slope of a least-squares fit of log|peak|
+            against the peak times (>= 2 peaks), else minus the slope of log|x| over the
+            last third of the response (non-oscillatory tail).
+        n_crossings: zero crossings for t > 0 while the lobes exceed ``rel_tol`` x max|x|.
+        zeta_eff: decay / sqrt(decay^2 + omega_d^2) (nan without oscillation).
+        regime: "undamped" (oscillating, zeta_eff < 0.1), "under" (oscillating),
+            "critical" (no oscillation, tail decay >= 0.8 omega_n) or "over".
+    """
+
+    omega_d: float
+    decay: float
+    n_crossings: int
+    zeta_eff: float
+    regime: str
+
+
+def measure_free_response(t: object, x: object, *, omega_n: float = 2.0,
+                          rel_tol: float = 1e-3) -> FreeResponseMeasure:
+    """Measure omega_d, the decay rate and the regime of a free response (paper, section 6).
+
+    ``t`` (s) and ``x`` (m) are equal-length arrays starting at x(0) = 0. Crossings are
+    located by linear interpolation, peaks by a parabola through the three samples around
+    the largest |x| of each lobe; lobes below ``rel_tol`` x max|x| are ignored (numerical
+    noise at tiny amplitudes). The classification rule is given in
+    :class:`FreeResponseMeasure`; it is this project's reading of the paper's words.
+    """
+    ta = finite_array("t", t)
+    xa = finite_array("x", x)
+    if ta.shape != xa.shape or ta.ndim != 1 or ta.size < 8:
+        raise ValueError(f"'t' and 'x' must be 1-D arrays of the same length >= 8, got {ta.shape} and {xa.shape}")
+    omega_n = positive("omega_n", omega_n)
+    rel_tol = positive("rel_tol", rel_tol)
+    amax = float(np.max(np.abs(xa)))
+    start = int(np.argmax(np.abs(xa) > 1e-12 * amax)) if amax > 0 else 0
+    sgn = np.sign(xa[start:])
+    ic = np.nonzero(sgn[:-1] * sgn[1:] < 0)[0] + start
+    bounds = np.concatenate(([start], ic + 1, [xa.size]))
+    peaks_t, peaks_a = [], []
+    for lo, hi in zip(bounds[:-1], bounds[1:], strict=True):
+        seg = np.abs(xa[lo:hi])
+        if seg.size == 0:
+            continue
+        k = lo + int(np.argmax(seg))
+        if abs(xa[k]) < rel_tol * amax:
+            break
+        tk, ak = float(ta[k]), abs(float(xa[k]))
+        if 0 < k < xa.size - 1:
+            y0, y1, y2 = abs(xa[k - 1]), abs(xa[k]), abs(xa[k + 1])
+            den = y0 - 2 * y1 + y2
+            if den < 0:
+                d = 0.5 * (y0 - y2) / den
+                h = ta[k + 1] - ta[k]
+                tk, ak = tk + d * h, y1 - 0.25 * (y0 - y2) * d
+        if hi < xa.size or lo == start:
+            peaks_t.append(tk)
+            peaks_a.append(ak)
+    n_lobes = len(peaks_t)
+    ic = ic[: max(n_lobes - 1, 0)]
+    tc = ta[ic] - xa[ic] * (ta[ic + 1] - ta[ic]) / (xa[ic + 1] - xa[ic])
+    ncross = int(tc.size)
+    if ncross >= 2:
+        omega_d = math.pi * (ncross - 1) / float(tc[-1] - tc[0])
+    else:
+        omega_d = math.nan
+    if ncross >= 2 and n_lobes >= 2:
+        slope = np.polyfit(np.array(peaks_t), np.log(np.array(peaks_a)), 1)[0]
+        decay = -float(slope)
+        zeta = decay / math.hypot(decay, omega_d)
+        regime = "undamped" if zeta < 0.1 else "under"
+    else:
+        n3 = xa.size - xa.size // 3
+        tail = np.abs(xa[n3:])
+        ok = tail > 0
+        decay = -float(np.polyfit(ta[n3:][ok], np.log(tail[ok]), 1)[0]) if ok.sum() > 2 else math.nan
+        zeta = math.nan
+        regime = "critical" if decay >= 0.8 * omega_n else "over"
+    return FreeResponseMeasure(omega_d=omega_d, decay=decay, n_crossings=ncross, zeta_eff=zeta, regime=regime)
