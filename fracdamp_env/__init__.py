@@ -1,5 +1,6 @@
 """fracdamp_env: control of a mass-spring-damper whose damper has a state-dependent fractional order."""
 
+from .envs import registration as _registration  # noqa: F401  (registers the Gymnasium ids on import)
 from .laws import LAW_NAMES, LeftGuideError, OrderLaw, OrderRangeError, make_law
 from .solver import BatchSolver, OscillatorParams, Solver, Trajectory, simulate
 

@@ -254,11 +254,19 @@ class BatchSolver:
         f = finite_array("force", force)
         if f.shape != (self.num,):
             f = np.broadcast_to(f, (self.num,)).astype(np.float64)
-        nd = self.nodes
+        return self.step_unchecked(np.ascontiguousarray(f))
+
+    def step_unchecked(self, force: np.ndarray) -> np.ndarray:
+        """:meth:`step` without the input checks, for callers that validated ``force``.
+
+        ``force`` must be a finite, C-contiguous float64 array of shape (N,). The returned
+        status array is reused by the next call (copy it to keep it).
+        """
         if self.law.code == CALLABLE:
-            self._step_python(f)
+            self._step_python(force)
         else:
-            kn.step_batch(self.state, self.params, f, self.law.code, self.substeps, self.h,
+            nd = self.nodes
+            kn.step_batch(self.state, self.params, force, self.law.code, self.substeps, self.h,
                           nd.u0, nd.du, nd.decay, nd.coef_new, nd.coef_old, self._status)
         return self._status
 

@@ -1,0 +1,30 @@
+"""Gymnasium environments of the variable-order fractional oscillator.
+
+* :mod:`.core`: the configuration and the pure, batched functions (forces, costs,
+  observations, termination) that both environments use;
+* :mod:`.oscillator`: :class:`FracVarOrderOscillatorEnv`, the single environment;
+* :mod:`.vector`: :class:`FracVarOrderOscillatorVectorEnv`, N environments in one batch;
+* :mod:`.sb3`: the vector env as a Stable-Baselines3 ``VecEnv`` (needs the ``train`` extra);
+* :mod:`.rendering`: pygame drawing (needs the ``render`` extra);
+* :mod:`.registration`: the registered ids.
+
+The environment classes are imported lazily, so ``import fracdamp_env`` stays light.
+"""
+
+from __future__ import annotations
+
+from .registration import ENV_IDS, register_envs
+
+__all__ = ["ENV_IDS", "FracVarOrderOscillatorEnv", "FracVarOrderOscillatorVectorEnv", "register_envs"]
+
+
+def __getattr__(name: str):
+    if name == "FracVarOrderOscillatorEnv":
+        from .oscillator import FracVarOrderOscillatorEnv
+
+        return FracVarOrderOscillatorEnv
+    if name == "FracVarOrderOscillatorVectorEnv":
+        from .vector import FracVarOrderOscillatorVectorEnv
+
+        return FracVarOrderOscillatorVectorEnv
+    raise AttributeError(f"module 'fracdamp_env.envs' has no attribute {name!r}")

@@ -1,0 +1,425 @@
+"""The environment as data plus pure functions, shared by the single and the vector env.
+
+Nothing here holds state: :class:`EnvConfig` is the frozen, validated configuration
+built from the keyword arguments of ``gym.make``; the functions below map arrays over
+N environments (a batch of one for the single env) to forces, costs, observations and
+termination codes. The physics itself is not here: both environments advance a
+:class:`fracdamp_env.BatchSolver`, so the equations of motion exist once, in
+:mod:`fracdamp_env._kernel`.
+
+Conventions (per environment i, control step n, t_n = n dt):
+
+* action a_n in [-1, 1] (clipped), control force u_n = a_n max_force (N);
+* total force on [t_n, t_n + dt): F_n = F0(t_n + dt/2) + u_n, held constant (zero-order
+  hold; F0 sampled at the midpoint of the interval). An impulse forcing is applied as
+  the initial velocity v0 += impulse / mass instead;
+* cost c_n = (w_x x_{n+1}^2 + w_v (v_{n+1}/omega_ref)^2 + rho a_n^2) dt, reward
+  r_n = -c_n - penalty_n; omega_ref is the nominal ``omega_n`` (not the randomised one),
+  so the cost function is the same in every episode;
+* termination when the solver rejects a step (left_guide, order out of range,
+  non-finite, no convergence: the state stays at its last valid value) or when
+  |x| > guide_length or |v| > velocity_limit ("out_of_bounds"); the penalty is then
+  the worst cost rate inside the bounds times the remaining horizon,
+  penalty_n = c_max max(horizon - t_n, dt), c_max = w_x L^2 + w_v (v_lim/omega_ref)^2 + rho,
+  so that leaving the admissible region never costs less than staying in it.
+"""
+
+from __future__ import annotations
+
+import math
+import numbers
+from collections.abc import Callable
+from dataclasses import dataclass, field
+
+import numpy as np
+from numba import njit
+
+from .. import _kernel as kn
+from .._validation import finite, non_negative, positive, positive_int
+from ..laws import make_law
+from ..solver import DEFAULT_SUBSTEPS, STATUS_MESSAGES, OscillatorParams
+
+MAX_EPISODE_STEPS = 600
+"""Registered episode length: t in [0, 6] s at dt = 0.01 s, the paper's horizon."""
+
+OUT_OF_BOUNDS = 5
+TERMINATION_REASONS = {**STATUS_MESSAGES, OUT_OF_BOUNDS: "out_of_bounds"}
+"""info["termination"] for each termination code (0 = not terminated)."""
+
+OBSERVATIONS = ("default", "full")
+FORCINGS = ("none", "impulse", "harmonic")
+N_FULL_SCALARS = 8
+"""Number of scalar entries of the "full" observation before the J scaled memory modes."""
+
+
+@dataclass(frozen=True)
+class Forcing:
+    """External force F0(t) (N), as data.
+
+    Attributes:
+        kind: ``"none"``, ``"impulse"`` (F0 = impulse * delta(t), applied as the initial
+            velocity impulse / mass), ``"harmonic"`` (F0 = amplitude sin(frequency t + phase))
+            or ``"callable"`` (F0 = func(t)).
+        amplitude: harmonic amplitude A (N).
+        frequency: harmonic angular frequency Omega (rad/s).
+        phase: harmonic phase phi (rad).
+        impulse: impulse magnitude (N s).
+        func: the user's F0(t) for ``kind == "callable"``.
+    """
+
+    kind: str = "none"
+    amplitude: float = 0.5
+    frequency: float = 2.0
+    phase: float = 0.0
+    impulse: float = 1.0
+    func: Callable[[float], float] | None = field(default=None, compare=False)
+
+
+def external_force(forcing: Forcing, t: np.ndarray | float) -> np.ndarray | float:
+    """F0(t) in N for a scalar or an array of times t (s); the impulse contributes 0 for t >= 0."""
+    if forcing.kind == "harmonic":
+        if isinstance(t, float):
+            return forcing.amplitude * math.sin(forcing.frequency * t + forcing.phase)
+        return forcing.amplitude * np.sin(forcing.frequency * np.asarray(t, dtype=np.float64) + forcing.phase)
+    if forcing.kind == "callable":
+        if isinstance(t, float):
+            return finite("forcing(t)", forcing.func(t))  # type: ignore[misc]
+        ts = np.asarray(t, dtype=np.float64)
+        return np.array([finite("forcing(t)", forcing.func(float(s))) for s in ts.ravel()]).reshape(ts.shape)  # type: ignore[misc]
+    if isinstance(t, float):
+        return 0.0
+    return np.zeros(np.shape(t))
+
+
+def _range(name: str, value: object, *, lower: float, upper: float = math.inf,
+           strict_lower: bool = False) -> tuple[float, float] | None:
+    """A validated (lo, hi) pair with lower <= lo <= hi <= upper, a number meaning (v, v), or None."""
+    if value is None:
+        return None
+    if isinstance(value, (numbers.Real, np.floating, np.integer)) and not isinstance(value, bool):
+        lo = hi = finite(name, value)
+    else:
+        try:
+            lo_raw, hi_raw = value  # type: ignore[misc]
+        except (TypeError, ValueError) as exc:
+            raise ValueError(f"'{name}' must be None, a number or a pair (low, high), got {value!r}") from exc
+        lo, hi = finite(name, lo_raw), finite(name, hi_raw)
+    if lo > hi:
+        raise ValueError(f"'{name}' must have low <= high, got {value!r}")
+    if lo < lower or (strict_lower and lo <= lower) or hi > upper:
+        lo_b = "(" if strict_lower else "["
+        raise ValueError(f"'{name}' must lie in {lo_b}{lower!r}, {upper!r}], got {value!r}")
+    return (lo, hi)
+
+
+@dataclass(frozen=True)
+class EnvConfig:
+    """Validated configuration of the environments (all the kwargs of ``gym.make``).
+
+    Build it with :func:`make_config`, which checks every field and raises ValueError /
+    TypeError naming the argument and the value. Units: SI (m, s, kg, N).
+
+    Attributes:
+        order_law: the damper's order law: a name of :data:`fracdamp_env.LAW_NAMES`, a
+            constant order in (0, 1] or a callable q(x, v).
+        eta: damping ratio (c = 2 eta m omega_n^1.5); the nominal value if ``eta_range``.
+        omega_n: natural angular frequency (rad/s); the nominal value if
+            ``omega_n_range``; also omega_ref of the velocity cost.
+        mass: mass m (kg).
+        guide_length: guide half-length L (m): the position bound of the observation
+            and of the episode for every law, and the domain of the position laws.
+        dt: control interval (s).
+        max_force: actuator force at |a| = 1 (N).
+        action_cost: rho, weight of a^2 in the cost.
+        position_weight: w_x, weight of x^2 (1/m^2 ... i.e. per m^2).
+        velocity_weight: w_v, weight of (v / omega_n)^2.
+        forcing: the external force :class:`Forcing`.
+        observation: ``"default"`` (x, v, q) or ``"full"`` (Markov state, see the env docs).
+        obs_noise_std: standard deviation of the Gaussian noise added to every
+            observation entry (drawn from ``np_random``); 0 for none.
+        eta_range, omega_n_range: per-episode uniform ranges of eta and omega_n, or None.
+        x0_range, v0_range: uniform ranges of the initial position (m) and velocity (m/s).
+        velocity_limit: velocity bound v_lim (m/s) of the observation and of the episode.
+        horizon: episode horizon (s) used for the memory nodes of the solver and for the
+            termination penalty; defaults to 600 dt.
+        substeps: solver sub-steps per control interval.
+        accuracy: solver memory preset (``"default"`` or ``"fine"``).
+    """
+
+    order_law: object = "viscoelastic"
+    eta: float = 0.5
+    omega_n: float = 2.0
+    mass: float = 1.0
+    guide_length: float = 1.0
+    dt: float = 0.01
+    max_force: float = 1.0
+    action_cost: float = 0.1
+    position_weight: float = 1.0
+    velocity_weight: float = 1.0
+    forcing: Forcing = field(default_factory=Forcing)
+    observation: str = "default"
+    obs_noise_std: float = 0.0
+    eta_range: tuple[float, float] | None = None
+    omega_n_range: tuple[float, float] | None = None
+    x0_range: tuple[float, float] = (-0.5, 0.5)
+    v0_range: tuple[float, float] = (-1.0, 1.0)
+    velocity_limit: float = 5.0
+    horizon: float = 6.0
+    substeps: int = DEFAULT_SUBSTEPS
+    accuracy: str = "default"
+
+    @property
+    def nominal_params(self) -> OscillatorParams:
+        """The physical parameters without domain randomisation."""
+        return OscillatorParams(self.mass, self.omega_n, self.eta, self.guide_length)
+
+    @property
+    def worst_cost_rate(self) -> float:
+        """c_max: the largest cost per second inside the bounds, |x| <= L, |v| <= v_lim, |a| <= 1."""
+        return (self.position_weight * self.guide_length**2
+                + self.velocity_weight * (self.velocity_limit / self.omega_n) ** 2 + self.action_cost)
+
+
+def make_config(
+    order_law: object = "viscoelastic",
+    eta: float = 0.5,
+    omega_n: float = 2.0,
+    mass: float = 1.0,
+    guide_length: float = 1.0,
+    dt: float = 0.01,
+    max_force: float = 1.0,
+    action_cost: float = 0.1,
+    position_weight: float = 1.0,
+    velocity_weight: float = 1.0,
+    forcing: object = None,
+    forcing_amplitude: float = 0.5,
+    forcing_frequency: float | None = None,
+    forcing_phase: float = 0.0,
+    impulse: float = 1.0,
+    observation: str = "default",
+    obs_noise_std: float = 0.0,
+    eta_range: object = None,
+    omega_n_range: object = None,
+    x0_range: object = (-0.5, 0.5),
+    v0_range: object = (-1.0, 1.0),
+    velocity_limit: float = 5.0,
+    horizon: float | None = None,
+    substeps: int = DEFAULT_SUBSTEPS,
+    accuracy: str = "default",
+) -> EnvConfig:
+    """Validate the environment kwargs and build the :class:`EnvConfig` (see its attributes).
+
+    ``forcing`` is None / ``"none"``, ``"impulse"`` (magnitude ``impulse``, N s),
+    ``"harmonic"`` (``forcing_amplitude`` N, ``forcing_frequency`` rad/s defaulting to
+    ``omega_n``, ``forcing_phase`` rad) or a callable F0(t) -> N. Range kwargs accept
+    None, a number (a fixed value) or a pair (low, high).
+    """
+    params = OscillatorParams(mass=mass, omega_n=omega_n, eta=eta, guide_length=guide_length)
+    try:
+        law = make_law(order_law, params.guide_length)
+    except (TypeError, ValueError) as exc:  # make_law names its argument 'law'
+        raise type(exc)(f"'order_law': {exc}") from exc
+    dt = positive("dt", dt)
+    velocity_limit = positive("velocity_limit", velocity_limit)
+    if forcing is None or forcing == "none":
+        frc = Forcing("none")
+    elif callable(forcing):
+        frc = Forcing("callable", func=forcing)  # type: ignore[arg-type]
+    elif isinstance(forcing, str) and forcing in FORCINGS:
+        freq = params.omega_n if forcing_frequency is None else positive("forcing_frequency", forcing_frequency)
+        frc = Forcing(forcing, amplitude=finite("forcing_amplitude", forcing_amplitude), frequency=freq,
+                      phase=finite("forcing_phase", forcing_phase), impulse=finite("impulse", impulse))
+    else:
+        raise ValueError(f"'forcing' must be None, one of {FORCINGS} or a callable F0(t), got {forcing!r}")
+    if observation not in OBSERVATIONS:
+        raise ValueError(f"'observation' must be one of {OBSERVATIONS}, got {observation!r}")
+    L = params.guide_length
+    x0r = _range("x0_range", x0_range, lower=-L, upper=L)
+    v0r = _range("v0_range", v0_range, lower=-velocity_limit, upper=velocity_limit)
+    if x0r is None or v0r is None:
+        raise ValueError(f"'x0_range' and 'v0_range' cannot be None, got {x0_range!r}, {v0_range!r}")
+    if frc.kind == "impulse":
+        kick = frc.impulse / params.mass
+        if max(abs(v0r[0] + kick), abs(v0r[1] + kick)) > velocity_limit:
+            raise ValueError(f"'impulse' = {frc.impulse!r} N s gives an initial velocity beyond "
+                             f"'velocity_limit' = {velocity_limit!r} m/s")
+    if law.has_guide:
+        for x in x0r:
+            law.checked(x, 0.0)  # the position laws must be defined at the initial positions
+    if horizon is None:
+        horizon = MAX_EPISODE_STEPS * dt
+    substeps = positive_int("substeps", substeps)
+    if accuracy not in ("default", "fine"):
+        raise ValueError(f"'accuracy' must be 'default' or 'fine', got {accuracy!r}")
+    return EnvConfig(
+        order_law=order_law,
+        eta=params.eta,
+        omega_n=params.omega_n,
+        mass=params.mass,
+        guide_length=L,
+        dt=dt,
+        max_force=positive("max_force", max_force),
+        action_cost=non_negative("action_cost", action_cost),
+        position_weight=non_negative("position_weight", position_weight),
+        velocity_weight=non_negative("velocity_weight", velocity_weight),
+        forcing=frc,
+        observation=observation,
+        obs_noise_std=non_negative("obs_noise_std", obs_noise_std),
+        eta_range=_range("eta_range", eta_range, lower=0.0),
+        omega_n_range=_range("omega_n_range", omega_n_range, lower=0.0, strict_lower=True),
+        x0_range=x0r,
+        v0_range=v0r,
+        velocity_limit=velocity_limit,
+        horizon=positive("horizon", horizon),
+        substeps=substeps,
+        accuracy=accuracy,
+    )
+
+
+# ---------------------------------------------------------------------- episode start
+def sample_params(config: EnvConfig, rng: np.random.Generator) -> OscillatorParams:
+    """The episode's physical parameters: eta then omega_n drawn uniformly if they have ranges."""
+    eta = config.eta if config.eta_range is None else float(rng.uniform(*config.eta_range))
+    omega_n = config.omega_n if config.omega_n_range is None else float(rng.uniform(*config.omega_n_range))
+    return OscillatorParams(config.mass, omega_n, eta, config.guide_length)
+
+
+def initial_state(config: EnvConfig, rng: np.random.Generator, params: OscillatorParams,
+                  options: dict | None = None) -> tuple[float, float]:
+    """(x0, v0) of an episode: uniform draws (x0 first), plus impulse / mass for an impulse forcing.
+
+    ``options = {"x0": ..., "v0": ...}`` overrides either value exactly (the draws are still
+    made, so the random stream does not depend on the options); the impulse is then not
+    added to an explicit v0. Values outside |x0| <= L, |v0| <= v_lim raise ValueError.
+    """
+    x0 = float(rng.uniform(*config.x0_range))
+    v0 = float(rng.uniform(*config.v0_range))
+    if config.forcing.kind == "impulse":
+        v0 += config.forcing.impulse / params.mass
+    if options:
+        unknown = set(options) - {"x0", "v0"}
+        if unknown:
+            raise ValueError(f"'options' accepts the keys 'x0' and 'v0', got {sorted(unknown)!r}")
+        if "x0" in options:
+            x0 = finite("x0", options["x0"])
+            if abs(x0) > config.guide_length:
+                raise ValueError(f"'x0' must satisfy |x0| <= guide_length = {config.guide_length!r}, got {x0!r}")
+        if "v0" in options:
+            v0 = finite("v0", options["v0"])
+            if abs(v0) > config.velocity_limit:
+                raise ValueError(f"'v0' must satisfy |v0| <= velocity_limit = {config.velocity_limit!r}, got {v0!r}")
+    return x0, v0
+
+
+# ---------------------------------------------------------------------- step
+def clip_actions(actions: np.ndarray) -> np.ndarray:
+    """Actions as float64 (N,) clipped to [-1, 1]; ValueError if any entry is not finite."""
+    a = np.asarray(actions, dtype=np.float64).reshape(-1)
+    if not np.isfinite(a).all():
+        raise ValueError(f"'action' must be finite, got {np.asarray(actions)!r}")
+    return np.clip(a, -1.0, 1.0)
+
+
+def total_force(config: EnvConfig, t: np.ndarray, a: np.ndarray) -> np.ndarray:
+    """F_n = F0(t_n + dt/2) + a_n max_force (N) over arrays t (s) and clipped actions a."""
+    return external_force(config.forcing, t + 0.5 * config.dt) + config.max_force * a
+
+
+def eval_constants(config: EnvConfig) -> np.ndarray:
+    """The config as the constant vector read by :func:`evaluate`."""
+    return np.array([config.position_weight, config.velocity_weight, config.action_cost, config.dt,
+                     config.omega_n, config.guide_length, config.velocity_limit,
+                     1.0 if config.observation == "full" else 0.0])
+
+
+def observation_bounds(config: EnvConfig, n_modes: int) -> tuple[np.ndarray, np.ndarray]:
+    """(low, high) of the observation (float32); see the env docstring for the layout."""
+    L, vl = config.guide_length, config.velocity_limit
+    if config.observation == "default":
+        high = np.array([L, vl, 1.0])
+        low = np.array([-L, -vl, 0.0])
+    else:
+        tmax = 10.0 * config.horizon
+        dmax = 2.0 * vl * max(1.0, tmax)
+        high = np.concatenate([[L, vl, 1.0, dmax, tmax, vl, vl, 2.0 * vl * tmax], np.full(n_modes, 2.0 * vl)])
+        low = -high
+        low[2] = 0.0
+        low[4] = 0.0
+    return low.astype(np.float32), high.astype(np.float32)
+
+
+EVAL_COST, EVAL_CODE, EVAL_DERIV, EVAL_ENERGY = range(4)
+"""Columns of the ``out`` array of :func:`evaluate`."""
+
+
+@njit(cache=True)
+def evaluate(state, params, status, a, const, omega, noise, bounds, obs, out):
+    """Observation, cost, termination code, D^q x and energy of every row after a step.
+
+    ``state``/``params`` are the solver's arrays, ``status`` its step status (0 after a
+    reset), ``a`` the clipped actions (0 after a reset), ``const`` from
+    :func:`eval_constants`, ``omega`` the memory node frequencies, ``noise`` an (N, dim)
+    array added to the observations (or an empty array for none) and ``bounds`` the
+    (2, dim) observation bounds. Writes the clipped float32 observations into ``obs``
+    and cost, termination code, D^q x and energy into the columns of ``out`` (N, 4).
+    """
+    wx, wv, rho, dt, om, xl, vl, full = const[0], const[1], const[2], const[3], const[4], const[5], const[6], const[7]
+    dim = obs.shape[1]
+    raw = np.empty(dim)
+    noisy = noise.shape[0] > 0
+    for i in range(state.shape[0]):
+        row = state[i]
+        x = row[kn.X]
+        v = row[kn.V]
+        q = row[kn.Q]
+        d = kn.singular(row[kn.T], q, row[kn.VI]) + row[kn.R]
+        vs = v / om
+        out[i, EVAL_COST] = (wx * x * x + wv * vs * vs + rho * a[i] * a[i]) * dt
+        if status[i] != 0:
+            code = status[i]
+        elif not (math.isfinite(x) and math.isfinite(v)):
+            code = kn.NON_FINITE
+        elif abs(x) > xl or abs(v) > vl:
+            code = OUT_OF_BOUNDS
+        else:
+            code = 0
+        out[i, EVAL_CODE] = code
+        out[i, EVAL_DERIV] = d
+        out[i, EVAL_ENERGY] = 0.5 * params[i, kn.M] * v * v + 0.5 * params[i, kn.K] * x * x
+        raw[0] = x
+        raw[1] = v
+        raw[2] = q
+        if full != 0.0:
+            raw[3] = d
+            raw[4] = row[kn.T]
+            raw[5] = row[kn.VI]
+            raw[6] = row[kn.YP] + row[kn.VI]
+            raw[7] = row[kn.PHI0]
+            for j in range(omega.shape[0]):
+                raw[N_FULL_SCALARS + j] = omega[j] * row[kn.PHI + j]
+        for k in range(dim):
+            val = raw[k] + noise[i, k] if noisy else raw[k]
+            if not (val >= bounds[0, k]):  # also maps NaN to the lower bound
+                val = bounds[0, k]
+            elif val > bounds[1, k]:
+                val = bounds[1, k]
+            obs[i, k] = val
+
+
+def clip_action(action: object) -> float:
+    """One action as a float clipped to [-1, 1] (the scalar case of :func:`clip_actions`)."""
+    if isinstance(action, np.ndarray) and action.shape == (1,):
+        a = float(action[0])
+    else:
+        arr = np.asarray(action, dtype=np.float64)
+        if arr.shape != (1,):
+            raise ValueError(f"'action' must have shape (1,), got shape {arr.shape}")
+        a = float(arr[0])
+    if not math.isfinite(a):
+        raise ValueError(f"'action' must be finite, got {action!r}")
+    return -1.0 if a < -1.0 else (1.0 if a > 1.0 else a)
+
+
+def penalty(config: EnvConfig, t_start: np.ndarray) -> np.ndarray:
+    """Termination penalty c_max max(horizon - t_n, dt) for episodes ending in the step from t_n."""
+    return config.worst_cost_rate * np.maximum(config.horizon - t_start, config.dt)

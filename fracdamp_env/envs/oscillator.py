@@ -1,0 +1,279 @@
+"""The Gymnasium environment: one variable-order fractional oscillator controlled by a force."""
+
+from __future__ import annotations
+
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+from gymnasium import spaces
+
+from .. import _kernel as kn
+from ..solver import BatchSolver, OscillatorParams
+from . import core
+
+
+class FracVarOrderOscillatorEnv(gym.Env[np.ndarray, np.ndarray]):
+    r"""Vibration control of a mass-spring-damper whose damper has a state-dependent fractional order.
+
+    ## Description
+
+    A mass m on a guide |x| <= L is held by a spring k = m omega_n^2 and a damper whose
+    force is c D^{q(t)} x, a Caputo derivative of variable order q(t) = q(x(t), v(t))
+    (c = 2 eta m omega_n^{3/2}):
+
+        m x'' + c D^{q} x + k x = F0(t) + u(t).
+
+    With the viscoelastic law q = 0.5 + 0.5 tanh|v| the damper is viscoelastic at rest
+    (q = 1/2) and viscous when moving fast (q -> 1); with the viscous-viscoelastic law
+    q = (1 + (x/L)^2)/2 it depends on the position and is defined only on the guide.
+    The damper has memory: the force depends on the whole past motion, which the solver
+    carries as a fixed set of exponential memory modes (see :mod:`fracdamp_env.solver`).
+    The agent applies a bounded force u to bring the mass to rest at x = 0. The default
+    actuator (``max_force = 1`` N) is weaker than the spring at the largest initial
+    displacement (k x = 2 N at x = 0.5 m), so it saturates and control is a real problem.
+
+    One ``step`` advances the solver by ``dt`` (in ``substeps`` internal steps) with the
+    total force F_n = F0(t_n + dt/2) + u_n held constant over [t_n, t_n + dt) (zero-order
+    hold; the external force is sampled at the midpoint), exactly as
+    ``fracdamp_env.simulate(..., control=F)`` does.
+
+    Registered ids (all ``max_episode_steps=600``, i.e. t in [0, 6] s at dt = 0.01 s):
+
+    | id                          | law                  | forcing                          | start           |
+    |-----------------------------|----------------------|----------------------------------|-----------------|
+    | `FracVarOrderOscillator-v0` | viscoelastic         | none (free oscillation)          | random          |
+    | `FracVarOrderImpulse-v0`    | viscous-viscoelastic | impulse 1 N s at t = 0           | rest, v0 = 1/m  |
+    | `FracVarOrderHarmonic-v0`   | viscoelastic         | 0.5 sin(2 t) N (at resonance)    | random          |
+
+    The paper's case 1 is ``gym.make("FracVarOrderOscillator-v0", x0_range=0.0, v0_range=1.0)``;
+    case 2 is ``FracVarOrderImpulse-v0``.
+
+    ## Action Space
+
+    `Box(-1, 1, (1,), float32)`; the control force is u = a max_force (N). A finite action
+    outside [-1, 1] is clipped; a non-finite action raises ValueError and leaves the
+    state untouched.
+
+    | Num | Action                          | Min  | Max |
+    |-----|---------------------------------|------|-----|
+    | 0   | normalised control force a      | -1.0 | 1.0 |
+
+    ## Observation Space
+
+    `observation="default"`: `Box` of shape (3,), float32:
+
+    | Num | Observation      | Min   | Max   | Unit |
+    |-----|------------------|-------|-------|------|
+    | 0   | position x       | -L    | L     | m    |
+    | 1   | velocity v       | -vlim | vlim  | m/s  |
+    | 2   | damper order q   | 0     | 1     | -    |
+
+    (x, v, q) is not a Markov state: the damper remembers the past. `observation="full"`
+    appends the fractional derivative and the solver's memory, shape (8 + J,) with J
+    the number of memory nodes (40 at the defaults), which makes it exactly Markov
+    (up to float32 rounding; the next state is a function of it, the action and the
+    physical parameters):
+
+    | Num   | Observation                                         | Bound (+-)            | Unit   |
+    |-------|-----------------------------------------------------|-----------------------|--------|
+    | 3     | D^q x, the damper's fractional derivative           | 2 vlim max(1, 10 T)   | m/s^q  |
+    | 4     | t, time since the episode start (0 to 10 T)         | 10 T                  | s      |
+    | 5     | v0, the initial velocity of the episode             | vlim                  | m/s    |
+    | 6     | v(t - dt/substeps), velocity one solver step ago    | vlim                  | m/s    |
+    | 7     | Phi_0 = int_0^{t-h} (v - v0) ds, lumped slow memory | 2 vlim 10 T           | m      |
+    | 8+j   | omega_j Phi_j, memory mode j scaled by its node     | 2 vlim                | m/s    |
+
+    where T is the ``horizon`` and Phi_j = int_0^{t-h} exp(-omega_j (t - s)) (v(s) - v0) ds
+    (omega_j: ``env.unwrapped.solver.nodes.omega``); omega_j Phi_j is a weighted average
+    of past velocities. Observations are clipped to the bounds (only the terminal
+    observation of an episode that left them can be affected). With ``obs_noise_std > 0``
+    every entry gets independent Gaussian noise from ``np_random`` before the clipping.
+
+    ## Rewards
+
+    r_n = -(w_x x_{n+1}^2 + w_v (v_{n+1}/omega_n)^2 + rho a_n^2) dt, with the clipped
+    action a_n, the nominal omega_n and defaults w_x = w_v = 1, rho = 0.1: a Riemann sum
+    of the continuous cost int (x^2 + (v/omega_n)^2 + rho a^2) dt, so its meaning does not
+    change with dt. The episode cost J = -sum r_n (without the termination penalty) is
+    what controllers are compared by; ``info["cost"]`` holds each step's share.
+
+    On termination a penalty c_max max(T - t_n, dt) is subtracted, where
+    c_max = w_x L^2 + w_v (vlim/omega_n)^2 + rho is the largest cost rate inside the
+    bounds: leaving the admissible region never costs less than any way of staying in
+    it until the horizon T. It is reported in ``info["penalty"]``.
+
+    ## Starting State
+
+    x0 ~ U(``x0_range``) = U(-0.5, 0.5) m and v0 ~ U(``v0_range``) = U(-1, 1) m/s from
+    ``np_random``, with no past history; an impulse forcing adds impulse/m to v0.
+    ``reset(options={"x0": x, "v0": v})`` sets either value exactly (the impulse is then
+    not added; |x| <= L and |v| <= vlim are required).
+
+    ## Episode End
+
+    Terminated (``info["termination"]`` gives the reason):
+    * ``"out_of_bounds"``: |x| > L or |v| > vlim after a step;
+    * ``"left_guide"``: a position law would leave its guide; the step is rejected and
+      the state stays at its last valid value;
+    * ``"order_out_of_range"``, ``"non_finite_state"``, ``"order_iteration_diverged"``:
+      the solver rejected the step (same handling).
+
+    Truncated: after 600 steps (6 s) by Gymnasium's TimeLimit from the registration;
+    the environment itself never truncates.
+
+    ## Information
+
+    ``info`` holds floats: ``t`` (s), ``q``, ``force`` (total applied force F_n, N), ``u``
+    (control force, N), ``derivative`` (D^q x, m/s^q), ``energy`` (m v^2/2 + k x^2/2, J;
+    the damper's stored memory energy is not included), ``cost`` and ``penalty``; plus
+    ``termination`` (str) when terminated. At reset force = u = cost = penalty = 0.
+
+    ## Arguments
+
+    * `order_law`: ``"viscoelastic"`` (default), ``"viscous-viscoelastic"``,
+      ``"viscoelastic-viscous"``, a constant order in (0, 1] or a callable q(x, v).
+    * `eta`: damping ratio, c = 2 eta m omega_n^1.5 (default 0.5).
+    * `omega_n`: natural angular frequency in rad/s (default 2.0), also the velocity
+      scale of the cost.
+    * `mass`: mass in kg (default 1.0).
+    * `guide_length`: guide half-length L in m (default 1.0): position bound.
+    * `dt`: control interval in s (default 0.01).
+    * `max_force`: actuator force at |a| = 1 in N (default 1.0).
+    * `position_weight`, `velocity_weight`, `action_cost`: w_x, w_v, rho (1, 1, 0.1).
+    * `forcing`: None (default), ``"impulse"``, ``"harmonic"`` or a callable F0(t) in N.
+    * `impulse`: impulse magnitude in N s for ``forcing="impulse"`` (default 1.0).
+    * `forcing_amplitude`, `forcing_frequency`, `forcing_phase`: A in N (0.5), Omega in
+      rad/s (default: omega_n) and phi in rad (0) of F0 = A sin(Omega t + phi).
+    * `observation`: ``"default"`` or ``"full"``.
+    * `obs_noise_std`: standard deviation of the observation noise (default 0).
+    * `eta_range`, `omega_n_range`: (low, high) for per-episode uniform randomisation of
+      eta and omega_n (default None: fixed). eta is drawn before omega_n.
+    * `x0_range`, `v0_range`: (low, high) or a number for the initial state.
+    * `velocity_limit`: vlim in m/s (default 5.0).
+    * `horizon`: T in s (default 600 dt = 6 s): memory span of the solver and the
+      termination penalty's horizon.
+    * `substeps`: solver sub-steps per dt (default 4); `accuracy`: ``"default"`` or ``"fine"``.
+    * `render_mode`: None, ``"rgb_array"`` or ``"human"`` (pygame, the ``render`` extra).
+
+    Invalid arguments raise ValueError (TypeError for a wrong type) naming the argument
+    and the value.
+
+    ## Version History
+
+    * v0: Initial version.
+    """
+
+    metadata = {"render_modes": ["human", "rgb_array"], "render_fps": 30}
+
+    def __init__(self, render_mode: str | None = None, **kwargs: Any) -> None:
+        if render_mode is not None and render_mode not in self.metadata["render_modes"]:
+            raise ValueError(f"'render_mode' must be None or one of {self.metadata['render_modes']}, "
+                             f"got {render_mode!r}")
+        self.render_mode = render_mode
+        self.config = core.make_config(**kwargs)
+        cfg = self.config
+        self.params: OscillatorParams = cfg.nominal_params
+        self.solver = BatchSolver(cfg.order_law, 1, self.params, dt=cfg.dt, substeps=cfg.substeps,
+                                  horizon=cfg.horizon, accuracy=cfg.accuracy)
+        n_modes = self.solver.nodes.n_modes
+        low, high = core.observation_bounds(cfg, n_modes)
+        self._bounds = np.stack([low, high]).astype(np.float64)
+        self.observation_space = spaces.Box(low, high, dtype=np.float32)
+        self.action_space = spaces.Box(-1.0, 1.0, (1,), dtype=np.float32)
+        self._const = core.eval_constants(cfg)
+        self._omega = self.solver.nodes.omega
+        self._out = np.zeros((1, 4))
+        self._no_noise = np.zeros((0, low.size))
+        self._a = np.zeros(1)
+        self._zero = np.zeros(1)
+        self._zero_status = np.zeros(1, dtype=np.int64)
+        self._force = np.zeros(1)
+        self._n = 0
+        self._last_u = 0.0
+        self._renderer = None
+        self.render_fps = self.metadata["render_fps"]
+
+    # ------------------------------------------------------------------ API
+    def external_force(self, t: float) -> float:
+        """The external force F0(t) in N at time t in s (0 for t > 0 with an impulse forcing)."""
+        return float(core.external_force(self.config.forcing, float(t)))
+
+    def reset(self, *, seed: int | None = None, options: dict | None = None) -> tuple[np.ndarray, dict]:
+        super().reset(seed=seed)
+        cfg = self.config
+        self.params = core.sample_params(cfg, self.np_random)
+        x0, v0 = core.initial_state(cfg, self.np_random, self.params, options)
+        self.solver.set_params([self.params])
+        if self.solver.reset(x0, v0)[0] != 0:
+            raise ValueError(f"'x0', 'v0' = ({x0!r}, {v0!r}) are outside the domain of the order law")
+        self._n = 0
+        self._last_u = 0.0
+        obs = self._evaluate(self._zero_status, self._zero)
+        info = self._info(0.0, 0.0)
+        if self.render_mode == "human":
+            self.render()
+        return obs, info
+
+    def step(self, action: np.ndarray) -> tuple[np.ndarray, float, bool, bool, dict]:
+        cfg = self.config
+        a = core.clip_action(action)
+        t_n = self._n * cfg.dt
+        u = cfg.max_force * a
+        self._a[0] = a
+        self._force[0] = self.external_force(t_n + 0.5 * cfg.dt) + u
+        status = self.solver.step_unchecked(self._force)
+        self._n += 1
+        obs = self._evaluate(status, self._a)
+        self._last_u = u
+        out = self._out
+        code = int(out[0, core.EVAL_CODE])
+        cost = float(out[0, core.EVAL_COST])
+        pen = float(core.penalty(cfg, np.array([t_n]))[0]) if code else 0.0
+        info = self._info(float(self._force[0]), u, cost, pen)
+        if code:
+            info["termination"] = core.TERMINATION_REASONS[code]
+        if self.render_mode == "human":
+            self.render()
+        return obs, -cost - pen, code != 0, False, info
+
+    def render(self) -> np.ndarray | None:
+        if self.render_mode is None:
+            spec_id = self.spec.id if self.spec is not None else "FracVarOrderOscillator-v0"
+            gym.logger.warn(
+                "You are calling render method without specifying any render mode. You can specify the "
+                f'render_mode at initialization, e.g. gym.make("{spec_id}", render_mode="rgb_array")'
+            )
+            return None
+        if self._renderer is None:
+            from .rendering import OscillatorRenderer
+
+            self._renderer = OscillatorRenderer(self.config.guide_length, self.config.max_force,
+                                                self.render_mode, self.render_fps)
+        s = self.solver
+        return self._renderer.frame(float(s.x[0]), float(s.q[0]), self._last_u, self._n * self.config.dt)
+
+    def close(self) -> None:
+        if self._renderer is not None:
+            self._renderer.close()
+            self._renderer = None
+
+    # ------------------------------------------------------------------ internals
+    def _evaluate(self, status: np.ndarray, a: np.ndarray) -> np.ndarray:
+        s = self.solver
+        std = self.config.obs_noise_std
+        noise = self.np_random.normal(0.0, std, size=(1, self._bounds.shape[1])) if std > 0.0 else self._no_noise
+        obs = np.empty((1, self._bounds.shape[1]), np.float32)
+        core.evaluate(s.state, s.params, status, a, self._const, self._omega, noise, self._bounds, obs, self._out)
+        return obs.reshape(-1)
+
+    def _info(self, force: float, u: float, cost: float = 0.0, pen: float = 0.0) -> dict:
+        out = self._out
+        return {"t": self._n * self.config.dt, "q": float(self.solver.state[0, kn.Q]), "force": force, "u": u,
+                "derivative": float(out[0, core.EVAL_DERIV]), "energy": float(out[0, core.EVAL_ENERGY]),
+                "cost": cost, "penalty": pen}
+
+    def __getstate__(self) -> dict:
+        state = self.__dict__.copy()
+        state["_renderer"] = None  # pygame surfaces do not pickle; a new one is made on demand
+        return state

@@ -1,0 +1,306 @@
+"""The single Gymnasium environment: checkers, determinism, copies, equality with simulate, edges."""
+
+from __future__ import annotations
+
+import copy
+import math
+import os
+import pickle
+import warnings
+
+import gymnasium as gym
+import numpy as np
+import pytest
+
+import fracdamp_env
+from fracdamp_env.envs import ENV_IDS, core
+
+os.environ.setdefault("SDL_VIDEODRIVER", "dummy")
+
+OBS_MODES = ("default", "full")
+
+
+def rollout(env, actions, seed):
+    obs, info = env.reset(seed=seed)
+    out = [(obs, 0.0, False, False, info)]
+    for a in actions:
+        step = env.step(a)
+        out.append(step)
+        if step[2] or step[3]:
+            break
+    return out
+
+
+def assert_same(r1, r2):
+    assert len(r1) == len(r2)
+    for s1, s2 in zip(r1, r2, strict=True):
+        np.testing.assert_array_equal(s1[0], s2[0])
+        assert s1[1:4] == s2[1:4]
+        assert s1[4] == s2[4]
+
+
+@pytest.mark.parametrize("env_id", ENV_IDS)
+@pytest.mark.parametrize("observation", OBS_MODES)
+def test_checkers_pass_without_warnings(env_id, observation):
+    from gymnasium.utils.env_checker import check_env
+    from stable_baselines3.common.env_checker import check_env as sb3_check_env
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        check_env(gym.make(env_id, observation=observation).unwrapped, skip_render_check=True)
+        check_env(gym.make(env_id, observation=observation, render_mode="rgb_array").unwrapped)
+        sb3_check_env(gym.make(env_id, observation=observation), warn=True)
+
+
+def test_make_with_module_prefix_and_spec():
+    env = gym.make("fracdamp_env:FracVarOrderOscillator-v0")
+    assert env.spec.max_episode_steps == 600
+    assert env.action_space == gym.spaces.Box(-1.0, 1.0, (1,), np.float32)
+    for env_id in ENV_IDS:
+        spec = gym.spec(env_id)
+        assert spec.max_episode_steps == 600
+        assert spec.vector_entry_point is not None and spec.entry_point is not None
+
+
+def test_spaces_and_bounds():
+    env = gym.make("FracVarOrderOscillator-v0")
+    assert env.observation_space.shape == (3,)
+    np.testing.assert_array_equal(env.observation_space.high, [1.0, 5.0, 1.0])
+    np.testing.assert_array_equal(env.observation_space.low, [-1.0, -5.0, 0.0])
+    full = gym.make("FracVarOrderOscillator-v0", observation="full")
+    n_modes = full.unwrapped.solver.nodes.n_modes
+    assert full.observation_space.shape == (core.N_FULL_SCALARS + n_modes,)
+    assert np.all(np.isfinite(full.observation_space.high))
+
+
+@pytest.mark.parametrize("env_id", ENV_IDS)
+def test_seeded_determinism_and_different_seeds(env_id):
+    actions = np.random.default_rng(0).uniform(-1, 1, size=(150, 1)).astype(np.float32)
+    kw = {"obs_noise_std": 0.01, "eta_range": (0.2, 0.8), "omega_n_range": (1.5, 2.5)}
+    r1 = rollout(gym.make(env_id, **kw), actions, seed=3)
+    r2 = rollout(gym.make(env_id, **kw), actions, seed=3)
+    assert_same(r1, r2)
+    r3 = rollout(gym.make(env_id, **kw), actions, seed=4)
+    assert not np.array_equal(r1[5][0], r3[5][0])
+
+
+@pytest.mark.parametrize("observation", OBS_MODES)
+def test_pickle_and_deepcopy_mid_episode(observation):
+    env = gym.make("FracVarOrderHarmonic-v0", observation=observation, obs_noise_std=0.01)
+    env.reset(seed=11)
+    rng = np.random.default_rng(1)
+    for _ in range(57):
+        env.step(rng.uniform(-1, 1, 1).astype(np.float32))
+    clones = [copy.deepcopy(env), pickle.loads(pickle.dumps(env))]
+    actions = rng.uniform(-1, 1, (80, 1)).astype(np.float32)
+    ref = [env.step(a) for a in actions]
+    for clone in clones:
+        got = [clone.step(a) for a in actions]
+        for s1, s2 in zip(ref, got, strict=True):
+            np.testing.assert_array_equal(s1[0], s2[0])
+            assert s1[1:] == s2[1:]
+
+
+@pytest.mark.parametrize("env_id", ENV_IDS)
+def test_env_equals_simulate(env_id):
+    """A fixed action sequence through the env gives simulate's trajectory with the same total forces."""
+    env = gym.make(env_id)
+    u = env.unwrapped
+    cfg = u.config
+    env.reset(seed=5)
+    x0, v0 = float(u.solver.x[0]), float(u.solver.v[0])
+    n = 600
+    actions = 1.3 * np.sin(0.05 * np.arange(n))[:, None].astype(np.float32)  # partly clipped
+    xs, vs, qs, forces = [], [], [], []
+    for i in range(n):
+        _, _, term, trunc, info = env.step(actions[i])
+        assert not term
+        assert trunc == (i == n - 1)
+        xs.append(u.solver.x[0])
+        vs.append(u.solver.v[0])
+        qs.append(info["q"])
+        forces.append(info["force"])
+        a = float(np.clip(actions[i, 0], -1, 1))
+        assert info["force"] == u.external_force(i * cfg.dt + 0.5 * cfg.dt) + cfg.max_force * a
+    traj = fracdamp_env.simulate(cfg.order_law, eta=cfg.eta, omega_n=cfg.omega_n, mass=cfg.mass,
+                                 guide_length=cfg.guide_length, x0=x0, v0=v0, t_final=n * cfg.dt, dt=cfg.dt,
+                                 control=np.array(forces), substeps=cfg.substeps, accuracy=cfg.accuracy)
+    np.testing.assert_allclose(xs, traj.x[1:], rtol=0, atol=1e-12)
+    np.testing.assert_allclose(vs, traj.v[1:], rtol=0, atol=1e-12)
+    np.testing.assert_allclose(qs, traj.q[1:], rtol=0, atol=1e-12)
+
+
+def test_reward_info_and_cost_definition():
+    env = gym.make("FracVarOrderOscillator-v0", action_cost=0.2, position_weight=2.0, velocity_weight=0.5)
+    u = env.unwrapped
+    env.reset(seed=0)
+    obs, r, term, trunc, info = env.step(np.array([3.0], np.float32))  # clipped to 1
+    x, v = u.solver.x[0], u.solver.v[0]
+    expected = (2.0 * x * x + 0.5 * (v / 2.0) ** 2 + 0.2 * 1.0) * 0.01
+    assert isinstance(r, float)
+    assert r == pytest.approx(-expected, rel=1e-14)
+    assert info["cost"] == pytest.approx(expected, rel=1e-14) and info["penalty"] == 0.0
+    assert info["u"] == 1.0 and info["t"] == pytest.approx(0.01)
+    assert info["energy"] == pytest.approx(0.5 * v * v + 0.5 * 4.0 * x * x, rel=1e-14)
+    assert info["derivative"] == pytest.approx(u.solver.derivative()[0], rel=1e-14)
+    assert set(info) == {"t", "q", "force", "u", "derivative", "energy", "cost", "penalty"}
+    # clipping: an out-of-range action acts as the bound
+    e1, e2 = gym.make("FracVarOrderOscillator-v0"), gym.make("FracVarOrderOscillator-v0")
+    assert_same(rollout(e1, [np.array([7.0], np.float32)] * 5, 1), rollout(e2, [np.array([1.0], np.float32)] * 5, 1))
+
+
+def test_non_finite_action_raises_and_keeps_state():
+    env = gym.make("FracVarOrderOscillator-v0")
+    env.reset(seed=0)
+    env.step(np.array([0.1], np.float32))
+    before = env.unwrapped.solver.get_state()
+    for bad in (np.nan, np.inf):
+        with pytest.raises(ValueError, match="'action'"):
+            env.step(np.array([bad], np.float32))
+    np.testing.assert_array_equal(env.unwrapped.solver.get_state(), before)
+    with pytest.raises(ValueError, match="'action'"):
+        env.step(np.zeros(2, np.float32))
+
+
+def test_reset_options_and_paper_cases():
+    env = gym.make("FracVarOrderOscillator-v0")
+    obs, info = env.reset(seed=0, options={"x0": 0.25, "v0": -0.75})
+    assert env.unwrapped.solver.x[0] == 0.25 and env.unwrapped.solver.v[0] == -0.75
+    assert obs[0] == np.float32(0.25) and info["q"] == pytest.approx(0.5 + 0.5 * math.tanh(0.75))
+    with pytest.raises(ValueError, match="'x0'"):
+        env.reset(options={"x0": 3.0})
+    with pytest.raises(ValueError, match="'options'"):
+        env.reset(options={"y": 3.0})
+    # case 1 by kwargs alone: x0 = 0, v0 = 1, no force
+    case1 = gym.make("FracVarOrderOscillator-v0", x0_range=0.0, v0_range=1.0)
+    obs, _ = case1.reset(seed=123)
+    assert case1.unwrapped.solver.x[0] == 0.0 and case1.unwrapped.solver.v[0] == 1.0
+    # case 2: at rest, impulse 1 N s -> v0 = 1 / m, viscous-viscoelastic law, no force afterwards
+    imp = gym.make("FracVarOrderImpulse-v0", mass=2.0)
+    imp.reset(seed=0)
+    assert imp.unwrapped.solver.x[0] == 0.0 and imp.unwrapped.solver.v[0] == 0.5
+    assert imp.unwrapped.config.order_law == "viscous-viscoelastic"
+    assert imp.unwrapped.external_force(0.3) == 0.0
+    harm = gym.make("FracVarOrderHarmonic-v0").unwrapped
+    assert harm.external_force(0.3) == pytest.approx(0.5 * math.sin(2.0 * 0.3))
+
+
+def test_domain_randomisation_per_episode():
+    env = gym.make("FracVarOrderOscillator-v0", eta_range=(0.1, 0.9), omega_n_range=(1.0, 3.0))
+    env.reset(seed=0)
+    seen = set()
+    for _ in range(5):
+        env.reset()
+        p = env.unwrapped.params
+        assert 0.1 <= p.eta <= 0.9 and 1.0 <= p.omega_n <= 3.0
+        np.testing.assert_allclose(env.unwrapped.solver.params[0, :3], [p.mass, p.stiffness, p.damping])
+        seen.add((p.eta, p.omega_n))
+    assert len(seen) == 5
+
+
+def test_observation_noise_and_full_layout():
+    clean = gym.make("FracVarOrderOscillator-v0", observation="full")
+    noisy = gym.make("FracVarOrderOscillator-v0", observation="full", obs_noise_std=0.05)
+    o1, _ = clean.reset(seed=2)
+    o2, _ = noisy.reset(seed=2)
+    assert 0.0 < np.std(o1[:3] - o2[:3]) < 0.2
+    for _ in range(30):
+        o1, *_ = clean.step(np.array([0.5], np.float32))
+    s = clean.unwrapped.solver
+    np.testing.assert_allclose(o1[:4], [s.x[0], s.v[0], s.q[0], s.derivative()[0]], rtol=1e-6)
+    assert o1[4] == pytest.approx(0.3) and o1[5] == np.float32(s.state[0, 4])
+    np.testing.assert_allclose(o1[8:], s.nodes.omega * s.memory[0, 1:], rtol=1e-6, atol=1e-30)
+
+
+def test_termination_out_of_bounds_and_penalty():
+    env = gym.make("FracVarOrderOscillator-v0")
+    u = env.unwrapped
+    env.reset(seed=0, options={"x0": 0.99, "v0": 1.0})
+    n = 0
+    while True:
+        obs, r, term, trunc, info = env.step(np.array([1.0], np.float32))
+        if term or n > 50:
+            break
+        n += 1
+    assert term and info["termination"] == "out_of_bounds"
+    assert env.observation_space.contains(obs)
+    t_n = n * 0.01
+    assert info["penalty"] == pytest.approx(u.config.worst_cost_rate * (6.0 - t_n))
+    assert r == pytest.approx(-info["cost"] - info["penalty"])
+    # leaving never pays: the penalty is at least the cost of any in-bounds continuation up to T
+    c_max = 1.0**2 + (5.0 / 2.0) ** 2 + 0.1
+    assert u.config.worst_cost_rate == pytest.approx(c_max)
+    assert u.solver.x[0] > 1.0
+
+
+def test_termination_left_guide_keeps_last_state():
+    env = gym.make("FracVarOrderImpulse-v0")
+    env.reset(seed=0, options={"x0": 0.995, "v0": 2.0})
+    obs, r, term, trunc, info = env.step(np.array([1.0], np.float32))
+    assert term and info["termination"] == "left_guide"
+    assert env.unwrapped.solver.x[0] == 0.995
+    assert env.observation_space.contains(obs)
+    assert info["penalty"] > 0.0
+
+
+@pytest.mark.parametrize(
+    ("kwargs", "name"),
+    [
+        ({"eta": -1.0}, "eta"), ({"omega_n": 0.0}, "omega_n"), ({"mass": np.nan}, "mass"),
+        ({"dt": -0.1}, "dt"), ({"max_force": 0.0}, "max_force"), ({"action_cost": -1.0}, "action_cost"),
+        ({"order_law": "elastic"}, "order_law"), ({"order_law": 1.5}, "order_law"),
+        ({"observation": "pixels"}, "observation"), ({"forcing": "square"}, "forcing"),
+        ({"obs_noise_std": -0.1}, "obs_noise_std"), ({"eta_range": (0.9, 0.1)}, "eta_range"),
+        ({"omega_n_range": (0.0, 2.0)}, "omega_n_range"), ({"x0_range": (-2.0, 0.0)}, "x0_range"),
+        ({"v0_range": (0.0, 9.0)}, "v0_range"), ({"substeps": 0}, "substeps"),
+        ({"accuracy": "coarse"}, "accuracy"), ({"guide_length": -1.0}, "guide_length"),
+        ({"position_weight": -1.0}, "position_weight"), ({"velocity_weight": np.inf}, "velocity_weight"),
+        ({"forcing": "harmonic", "forcing_frequency": -2.0}, "forcing_frequency"),
+    ],
+)
+def test_bad_kwargs_raise_naming_them(kwargs, name):
+    with pytest.raises(ValueError, match=f"'{name}'"):
+        gym.make("FracVarOrderOscillator-v0", **kwargs)
+
+
+def test_bad_render_mode_raises_naming_it():
+    from fracdamp_env.envs.oscillator import FracVarOrderOscillatorEnv
+
+    with pytest.raises(ValueError, match="'render_mode'"):
+        FracVarOrderOscillatorEnv(render_mode="ascii")
+
+
+def test_callable_forcing_and_law():
+    env = gym.make("FracVarOrderOscillator-v0", forcing=lambda t: 0.2 * t, order_law=lambda x, v: 0.7)
+    env.reset(seed=0)
+    _, _, _, _, info = env.step(np.array([0.0], np.float32))
+    assert info["force"] == pytest.approx(0.2 * 0.005) and info["q"] == 0.7
+
+
+def test_rgb_array_frame_changes_as_the_mass_moves():
+    pytest.importorskip("pygame")
+    env = gym.make("FracVarOrderOscillator-v0", render_mode="rgb_array")
+    env.reset(seed=0, options={"x0": -0.5, "v0": 0.0})
+    f0 = env.render()
+    assert f0.shape == (240, 600, 3) and f0.dtype == np.uint8
+    for _ in range(80):
+        env.step(np.array([1.0], np.float32))
+    f1 = env.render()
+    assert f1.shape == f0.shape
+    assert np.mean(np.any(f0 != f1, axis=2)) > 0.01
+    env.close()
+
+
+def test_record_video(tmp_path):
+    pytest.importorskip("pygame")
+    pytest.importorskip("moviepy")
+    from gymnasium.wrappers import RecordVideo
+
+    env = RecordVideo(gym.make("FracVarOrderOscillator-v0", render_mode="rgb_array"), str(tmp_path / "videos"),
+                      episode_trigger=lambda ep: ep == 0, disable_logger=True)
+    env.reset(seed=0)
+    for _ in range(60):
+        env.step(env.action_space.sample())
+    env.close()
+    videos = list((tmp_path / "videos").glob("*.mp4"))
+    assert len(videos) == 1 and videos[0].stat().st_size > 1000
