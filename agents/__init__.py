@@ -1,0 +1,32 @@
+"""Controllers of the fractional oscillator: passive, tuned PD, LQR, the optimal-control bound (and RL agents).
+
+Every controller has Stable-Baselines3's ``predict(observation, state=None,
+episode_start=None, deterministic=True) -> (action, state)``; build one with
+``make_controller(name, env, **kwargs)``.
+"""
+
+from .base import Controller, ControllerError, Plant, plant_from_env, plant_from_solver
+from .classical import PassiveController, PDController
+from .factory import CONTROLLERS, available_controllers, make_controller, register_controller
+from .lqr import LQRController, continuous_lqr_gain, linear_model
+from .optimal import OptimalControl, OptimalPlan, solve_episode
+
+__all__ = [
+    "CONTROLLERS",
+    "Controller",
+    "ControllerError",
+    "LQRController",
+    "OptimalControl",
+    "OptimalPlan",
+    "PDController",
+    "PassiveController",
+    "Plant",
+    "available_controllers",
+    "continuous_lqr_gain",
+    "linear_model",
+    "make_controller",
+    "plant_from_env",
+    "plant_from_solver",
+    "register_controller",
+    "solve_episode",
+]

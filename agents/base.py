@@ -1,0 +1,240 @@
+"""The controller interface shared by classical, optimal and learned controllers, and the plant data.
+
+Every controller exposes Stable-Baselines3's ``predict(observation, state=None,
+episode_start=None, deterministic=True) -> (action, state)``, so the evaluation
+harness (:mod:`training.evaluate`) runs a PD law, an LQR, the optimal-control bound
+and an SB3 model through the same loop. Actions are the env's normalised actions
+a in [-1, 1]; the applied control force is u = a * max_force (N).
+
+Controllers that need more than the observation (the LQR reads the damper's memory,
+the optimal control plans from the true solver state) hold the env they were made
+for and read ``env.unwrapped.solver``; :meth:`Controller.bind` points them at another
+instance of the same configuration.
+
+:class:`Plant` gathers, as plain data, what a model-based controller knows about one
+episode: the order law, the physical parameter row, the memory nodes, the step
+sizes, the reward weights and the known external force F0 on each control step.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field, replace
+from typing import Any
+
+import numpy as np
+
+from fracdamp_env import _kernel as kn
+from fracdamp_env.laws import CALLABLE
+from fracdamp_env.memory import MemoryNodes
+from fracdamp_env.solver import BatchSolver
+
+DEFAULT_HORIZON = 600
+
+
+class ControllerError(ValueError):
+    """A controller produced an invalid action (NaN, infinite, or of the wrong shape)."""
+
+
+@dataclass(frozen=True)
+class Plant:
+    """What a model-based controller knows about one episode of the oscillator, as data.
+
+    The plant is m x'' + c D^{q(x, v)} x + k x = F0(t) + u(t) stepped by the solver of
+    :mod:`fracdamp_env.solver` (``substeps`` trapezoidal steps of size h per control
+    interval dt, force held over the interval), with episode cost
+
+        J = sum_n dt * (position_weight x_{n+1}^2 + velocity_weight (v_{n+1}/omega_n)^2
+                        + action_cost a_n^2),   u_n = a_n * max_force,  |a_n| <= 1.
+
+    Attributes:
+        law_code: kernel code of the order law (fracdamp_env.laws constants).
+        params: kernel parameter row (M, K, C, L, QC), shape (5,).
+        nodes: the fixed memory nodes of the solver.
+        dt: control interval (s).
+        substeps: solver steps per control interval.
+        max_force: force (N) of a full action a = 1.
+        position_weight, velocity_weight, action_cost: reward weights (dimensionless).
+        omega_n: the velocity scale of the reward (rad/s).
+        forcing: known external force F0(t_n + dt/2) (N) on each of the ``horizon`` steps.
+    """
+
+    law_code: int
+    params: np.ndarray
+    nodes: MemoryNodes
+    dt: float
+    substeps: int
+    max_force: float = 1.0
+    position_weight: float = 1.0
+    velocity_weight: float = 1.0
+    action_cost: float = 0.1
+    omega_n: float = 2.0
+    forcing: np.ndarray = field(default_factory=lambda: np.zeros(DEFAULT_HORIZON))
+
+    @property
+    def h(self) -> float:
+        """Solver step dt / substeps (s)."""
+        return self.dt / self.substeps
+
+    @property
+    def horizon(self) -> int:
+        """Number of control steps in the episode."""
+        return int(self.forcing.size)
+
+    @property
+    def mass(self) -> float:
+        """m (kg)."""
+        return float(self.params[kn.M])
+
+    @property
+    def stiffness(self) -> float:
+        """k (N/m)."""
+        return float(self.params[kn.K])
+
+    @property
+    def damping(self) -> float:
+        """c (N s^q / m)."""
+        return float(self.params[kn.C])
+
+    def with_(self, **changes: Any) -> Plant:
+        """A copy with some fields replaced (e.g. ``forcing`` for a shorter horizon)."""
+        return replace(self, **changes)
+
+    def stage_cost(self, x1: np.ndarray, v1: np.ndarray, a: np.ndarray) -> np.ndarray:
+        """Per-step cost dt (w_x x_{n+1}^2 + w_v (v_{n+1}/omega_n)^2 + c_a a_n^2) = -reward."""
+        return self.dt * (self.position_weight * np.square(x1)
+                          + self.velocity_weight * np.square(np.asarray(v1) / self.omega_n)
+                          + self.action_cost * np.square(a))
+
+
+def plant_from_solver(
+    solver: BatchSolver,
+    row: int = 0,
+    *,
+    horizon: int = DEFAULT_HORIZON,
+    forcing: object = None,
+    max_force: float = 1.0,
+    position_weight: float = 1.0,
+    velocity_weight: float = 1.0,
+    action_cost: float = 0.1,
+    omega_n: float | None = None,
+) -> Plant:
+    """Build a :class:`Plant` from a :class:`BatchSolver` row and the reward weights.
+
+    ``forcing`` is None (no external force), a callable F0(t) evaluated at the
+    mid-points t_n + dt/2 (the env's convention), or an array of ``horizon`` values (N).
+    ``omega_n`` defaults to sqrt(k/m) of the row.
+    """
+    if solver.law.code == CALLABLE:
+        raise TypeError("'solver' uses a Python order law; model-based controllers need a named or constant law")
+    p = solver.params[row].copy()
+    if forcing is None:
+        f0 = np.zeros(horizon)
+    elif callable(forcing):
+        t = solver.dt * (np.arange(horizon) + 0.5)
+        f0 = np.array([float(forcing(ti)) for ti in t])
+    else:
+        f0 = np.asarray(forcing, dtype=float).copy()
+        if f0.shape != (horizon,):
+            raise ValueError(f"'forcing' must hold {horizon} values, got shape {f0.shape}")
+    if not np.all(np.isfinite(f0)):
+        raise ValueError("'forcing' must be finite")
+    wn = math.sqrt(p[kn.K] / p[kn.M]) if omega_n is None else float(omega_n)
+    return Plant(law_code=int(solver.law.code), params=p, nodes=solver.nodes, dt=solver.dt,
+                 substeps=solver.substeps, max_force=float(max_force), position_weight=float(position_weight),
+                 velocity_weight=float(velocity_weight), action_cost=float(action_cost), omega_n=wn, forcing=f0)
+
+
+def episode_horizon(env: Any) -> int:
+    """Control steps of one episode: the TimeLimit's ``max_episode_steps`` (600 if unknown)."""
+    spec = getattr(env, "spec", None)
+    n = getattr(spec, "max_episode_steps", None) if spec is not None else None
+    return int(n) if n else DEFAULT_HORIZON
+
+
+def plant_from_env(env: Any, horizon: int | None = None) -> Plant:
+    """The :class:`Plant` of the episode an env is in, from its current time on.
+
+    Reads ``env.unwrapped.config`` (reward weights, max_force), ``env.unwrapped.solver``
+    (law, parameter row of the episode, nodes, step sizes) and
+    ``env.unwrapped.external_force(t)``; the forcing array starts at the solver's
+    current time t, with F0 taken at the step mid-points t + n dt + dt/2. ``horizon``
+    defaults to the steps left in the episode.
+    """
+    u = env.unwrapped
+    cfg = u.config
+    solver = u.solver
+    t = float(solver.state[0, kn.T])
+    n_done = int(round(t / solver.dt))
+    if horizon is None:
+        horizon = max(episode_horizon(env) - n_done, 0)
+    ts = t + solver.dt * (np.arange(horizon) + 0.5)
+    f0 = np.array([float(u.external_force(ti)) for ti in ts])
+    wn = float(getattr(cfg, "omega_n", math.sqrt(solver.params[0, kn.K] / solver.params[0, kn.M])))
+    return plant_from_solver(solver, 0, horizon=horizon, forcing=f0, max_force=cfg.max_force,
+                             position_weight=cfg.position_weight, velocity_weight=cfg.velocity_weight,
+                             action_cost=cfg.action_cost, omega_n=wn)
+
+
+class Controller:
+    """Base class: SB3's ``predict`` over a per-observation :meth:`act`.
+
+    Subclasses implement ``act(obs) -> a`` for one observation (a float or an array
+    of shape (1,)); batched observations of shape (n, obs_dim) are handled here for
+    controllers that only read the observation (``needs_env = False``).
+    """
+
+    name = "controller"
+    needs_env = False
+
+    def __init__(self, env: Any = None) -> None:
+        self.env = env
+
+    def bind(self, env: Any) -> Controller:
+        """Use ``env`` (same configuration) as the plant to read; returns self."""
+        self.env = env
+        return self
+
+    def reset(self) -> None:
+        """Forget anything kept from the previous episode."""
+
+    def act(self, obs: np.ndarray) -> np.ndarray:
+        """The normalised action in [-1, 1], shape (1,), for one observation."""
+        raise NotImplementedError
+
+    def predict(
+        self,
+        observation: np.ndarray,
+        state: Any = None,
+        episode_start: np.ndarray | None = None,
+        deterministic: bool = True,
+    ) -> tuple[np.ndarray, Any]:
+        """SB3-compatible: action(s) of shape (1,) or (n, 1) as float32, and ``state`` unchanged."""
+        obs = np.asarray(observation, dtype=np.float64)
+        if episode_start is not None and np.any(episode_start):
+            self.reset()
+        if obs.ndim == 2:
+            if self.needs_env and obs.shape[0] != 1:
+                raise ValueError(f"{type(self).__name__} reads the env's solver and takes one observation, "
+                                 f"got a batch of shape {obs.shape}")
+            out = np.stack([np.asarray(self.act(o), dtype=np.float64).reshape(1) for o in obs])
+        else:
+            out = np.asarray(self.act(obs), dtype=np.float64).reshape(1)
+        return np.clip(out, -1.0, 1.0).astype(np.float32), state
+
+
+def check_action(name: str, action: object, shape: tuple[int, ...] = (1,)) -> np.ndarray:
+    """Return ``action`` as a float64 array of ``shape``, raising ControllerError naming the controller.
+
+    Raises ControllerError (a ValueError) for NaN/inf values or a wrong shape, and
+    TypeError for a non-numeric action.
+    """
+    try:
+        arr = np.asarray(action, dtype=np.float64)
+    except (TypeError, ValueError) as exc:
+        raise TypeError(f"controller {name!r} returned a non-numeric action {action!r}") from exc
+    if arr.shape != shape:
+        raise ControllerError(f"controller {name!r} returned an action of shape {arr.shape}, expected {shape}")
+    if not np.all(np.isfinite(arr)):
+        raise ControllerError(f"controller {name!r} returned a non-finite action {arr.tolist()!r}")
+    return arr
