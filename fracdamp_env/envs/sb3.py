@@ -1,0 +1,122 @@
+"""The native vector env as a Stable-Baselines3 ``VecEnv`` (needs the ``train`` extra).
+
+SB3 is imported when :class:`SB3VecEnv` is first used, not when ``fracdamp_env`` is, so
+the core package stays light: ``from fracdamp_env.envs.sb3 import SB3VecEnv``.
+
+SB3 expects SAME_STEP autoreset: a finished env is reset inside the step that finished
+it, its final observation goes to ``info["terminal_observation"]`` and
+``info["TimeLimit.truncated"]`` tells truncation from termination (for bootstrapping).
+The adapter does that on top of the Gymnasium vector env (whose own mode is NEXT_STEP)
+by resetting the finished rows at once and clearing their pending autoreset.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+
+from .vector import FracVarOrderOscillatorVectorEnv
+
+
+def _vecenv_base():
+    try:
+        from stable_baselines3.common.vec_env import VecEnv
+    except ImportError as exc:  # pragma: no cover - depends on the installed extras
+        raise ImportError('SB3VecEnv needs stable-baselines3: pip install "fracdamp_env[train]"') from exc
+    return VecEnv
+
+
+def __getattr__(name: str):
+    if name == "SB3VecEnv":
+        cls = _make_class()
+        globals()["SB3VecEnv"] = cls
+        return cls
+    raise AttributeError(f"module 'fracdamp_env.envs.sb3' has no attribute {name!r}")
+
+
+def make_sb3_vec_env(env_id: str = "FracVarOrderOscillator-v0", num_envs: int = 8, seed: int | None = None,
+                     **kwargs: Any):
+    """``gym.make_vec(env_id, num_envs, vectorization_mode="vector_entry_point", **kwargs)`` wrapped for SB3."""
+    import gymnasium as gym
+
+    venv = gym.make_vec(env_id, num_envs=num_envs, vectorization_mode="vector_entry_point", **kwargs)
+    sb3_env = __getattr__("SB3VecEnv")(venv)
+    if seed is not None:
+        sb3_env.seed(seed)
+    return sb3_env
+
+
+def _make_class():
+    VecEnv = _vecenv_base()
+
+    class SB3VecEnv(VecEnv):
+        """A :class:`FracVarOrderOscillatorVectorEnv` seen by SB3 as a ``VecEnv`` (SAME_STEP autoreset).
+
+        Args:
+            venv: the Gymnasium vector env (``gym.make_vec(..., vectorization_mode="vector_entry_point")``).
+
+        ``seed(s)`` makes the next ``reset()`` seed env i with s + i, as the vector env does;
+        attribute access (``get_attr``/``set_attr``/``env_method``) reaches the one vector env
+        object, which holds all N plants.
+        """
+
+        def __init__(self, venv: Any) -> None:
+            base = venv.unwrapped
+            if not isinstance(base, FracVarOrderOscillatorVectorEnv):
+                raise TypeError(f"'venv' must be a FracVarOrderOscillatorVectorEnv, got {type(base).__name__}")
+            self.venv = base
+            super().__init__(base.num_envs, base.single_observation_space, base.single_action_space)
+            self.render_mode = base.render_mode
+            self._actions: np.ndarray | None = None
+
+        def reset(self) -> np.ndarray:
+            seed = self._seeds[0] if self._seeds and self._seeds[0] is not None else None
+            options = self._options[0] if self._options and self._options[0] else None
+            obs, self.reset_infos_dict = self.venv.reset(seed=seed, options=options)
+            self.reset_infos = [{} for _ in range(self.num_envs)]
+            self._reset_seeds()
+            self._reset_options()
+            return obs
+
+        def step_async(self, actions: np.ndarray) -> None:
+            self._actions = np.asarray(actions, dtype=np.float32).reshape(self.num_envs, 1)
+
+        def step_wait(self):
+            obs, rewards, terminated, truncated, info = self.venv.step(self._actions)
+            dones = terminated | truncated
+            infos: list[dict[str, Any]] = [{} for _ in range(self.num_envs)]
+            if dones.any():
+                rows = np.flatnonzero(dones)
+                for i in rows:
+                    infos[i] = {"terminal_observation": obs[i].copy(),
+                                "TimeLimit.truncated": bool(truncated[i] and not terminated[i]),
+                                "termination": info["termination"][i]}
+                v = self.venv
+                v._start_rows(rows)
+                obs = obs.copy()
+                v._observe_rows(rows, obs)
+                v._prev_done[rows] = False
+            return obs, rewards.astype(np.float32), dones, infos
+
+        def close(self) -> None:
+            self.venv.close()
+
+        def get_attr(self, attr_name: str, indices=None) -> list[Any]:
+            return [getattr(self.venv, attr_name) for _ in self._get_indices(indices)]
+
+        def set_attr(self, attr_name: str, value: Any, indices=None) -> None:
+            setattr(self.venv, attr_name, value)
+
+        def env_method(self, method_name: str, *method_args, indices=None, **method_kwargs) -> list[Any]:
+            method = getattr(self.venv, method_name)
+            return [method(*method_args, **method_kwargs) for _ in self._get_indices(indices)]
+
+        def env_is_wrapped(self, wrapper_class, indices=None) -> list[bool]:
+            return [False for _ in self._get_indices(indices)]
+
+        def get_images(self):
+            frames = self.venv.render()
+            return [None] * self.num_envs if frames is None else frames
+
+    return SB3VecEnv

@@ -1,0 +1,236 @@
+"""N variable-order oscillators as one natively batched Gymnasium ``VectorEnv``."""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+from gymnasium import spaces
+from gymnasium.utils import seeding
+from gymnasium.vector import AutoresetMode, VectorEnv
+from gymnasium.vector.utils import batch_space
+
+from .._validation import positive_int
+from ..solver import BatchSolver
+from . import core
+
+
+class FracVarOrderOscillatorVectorEnv(VectorEnv):
+    """``num_envs`` copies of :class:`~fracdamp_env.envs.oscillator.FracVarOrderOscillatorEnv` stepped in batch.
+
+    Create it with ``gym.make_vec(env_id, num_envs=N, vectorization_mode="vector_entry_point",
+    **kwargs)``; every kwarg of the single environment is accepted and means the same
+    (see its docstring for the spaces, reward, termination and arguments). All N plants
+    share one :class:`fracdamp_env.BatchSolver` (one compiled kernel call per step) and
+    the functions of :mod:`fracdamp_env.envs.core`, so the physics and the
+    reward/observation/termination rules are those of the single env: env i of a vector
+    env reset with ``seed=s`` behaves exactly as a single env reset with ``seed=s + i``
+    (a list of N seeds is also accepted), including the per-episode randomisation and
+    the observation noise, each env drawing from its own generator.
+
+    Differences from the single env:
+
+    * truncation after ``max_episode_steps`` (600 from the registration) is done here,
+      since no TimeLimit wrapper is applied to vector envs;
+    * autoreset in Gymnasium's NEXT_STEP mode (as ``CartPoleVectorEnv``): the step after
+      an env terminated or truncated resets it, ignores its action and returns its
+      reset observation with reward 0 and both flags False;
+    * ``info`` holds arrays of shape (N,) for ``t, q, force, u, derivative, energy, cost,
+      penalty`` with their ``_key`` masks, and ``termination`` (object array of str, ""
+      where not terminated) with the mask ``_termination``;
+    * ``render()`` (``render_mode="rgb_array"``) returns a list of N frames, one per env,
+      each (240, 600, 3) uint8, as ``CartPoleVectorEnv`` does (not tiled);
+    * ``reset(options={"x0": ..., "v0": ...})`` takes scalars or arrays of shape (N,).
+    """
+
+    metadata = {"render_modes": ["rgb_array"], "render_fps": 30, "autoreset_mode": AutoresetMode.NEXT_STEP}
+
+    def __init__(self, num_envs: int = 1, max_episode_steps: int | None = core.MAX_EPISODE_STEPS,
+                 render_mode: str | None = None, **kwargs: Any) -> None:
+        self.num_envs = positive_int("num_envs", num_envs)
+        self.max_episode_steps = None if max_episode_steps is None else positive_int(
+            "max_episode_steps", max_episode_steps)
+        if render_mode is not None and render_mode not in self.metadata["render_modes"]:
+            raise ValueError(f"'render_mode' must be None or one of {self.metadata['render_modes']}, "
+                             f"got {render_mode!r}")
+        self.render_mode = render_mode
+        self.config = core.make_config(**kwargs)
+        cfg = self.config
+        n = self.num_envs
+        self.params = [cfg.nominal_params] * n
+        self.solver = BatchSolver(cfg.order_law, n, cfg.nominal_params, dt=cfg.dt, substeps=cfg.substeps,
+                                  horizon=cfg.horizon, accuracy=cfg.accuracy)
+        low, high = core.observation_bounds(cfg, self.solver.nodes.n_modes)
+        self._bounds = np.stack([low, high]).astype(np.float64)
+        self.single_observation_space = spaces.Box(low, high, dtype=np.float32)
+        self.single_action_space = spaces.Box(-1.0, 1.0, (1,), dtype=np.float32)
+        self.observation_space = batch_space(self.single_observation_space, n)
+        self.action_space = batch_space(self.single_action_space, n)
+        self._const = core.eval_constants(cfg)
+        self._omega = self.solver.nodes.omega
+        self._rngs: list[np.random.Generator] | None = None
+        self._steps = np.zeros(n, dtype=np.int64)
+        self._prev_done = np.zeros(n, dtype=bool)
+        self._out = np.zeros((n, 4))
+        self._force = np.zeros(n)
+        self._u = np.zeros(n)
+        self._no_noise = np.zeros((0, low.size))
+        self._ones = np.ones(n, dtype=bool)
+        self._renderers: list | None = None
+
+    # ------------------------------------------------------------------ seeding
+    @property
+    def np_randoms(self) -> list[np.random.Generator]:
+        """The per-env generators (env i: seeded with seed + i)."""
+        if self._rngs is None:
+            self._rngs = [seeding.np_random(None)[0] for _ in range(self.num_envs)]
+        return self._rngs
+
+    def _seed(self, seed: int | list[int | None] | None) -> None:
+        if seed is None:
+            return
+        seeds = [seed + i for i in range(self.num_envs)] if isinstance(seed, (int, np.integer)) else list(seed)
+        if len(seeds) != self.num_envs:
+            raise ValueError(f"'seed' must be an int or a list of {self.num_envs} seeds, got {seed!r}")
+        self._rngs = [seeding.np_random(None if s is None else int(s))[0] for s in seeds]
+        self._np_random, self._np_random_seed = seeding.np_random(seeds[0])
+
+    # ------------------------------------------------------------------ reset / step
+    def _start_rows(self, rows: np.ndarray, options: dict | None = None) -> None:
+        """Draw parameters and initial states of ``rows`` from their own generators and reset them."""
+        cfg = self.config
+        x0 = np.empty(rows.size)
+        v0 = np.empty(rows.size)
+        opts = [None] * rows.size
+        if options:
+            bad = set(options) - {"x0", "v0"}
+            if bad:
+                raise ValueError(f"'options' accepts the keys 'x0' and 'v0', got {sorted(bad)!r}")
+            arrs = {k: np.broadcast_to(np.asarray(v, dtype=np.float64), (self.num_envs,)) for k, v in options.items()}
+            opts = [{k: float(a[i]) for k, a in arrs.items()} for i in rows]
+        rngs = self.np_randoms
+        plist = []
+        for k, i in enumerate(rows):
+            p = core.sample_params(cfg, rngs[i])
+            x0[k], v0[k] = core.initial_state(cfg, rngs[i], p, opts[k])
+            self.params[i] = p
+            plist.append(p)
+        self.solver.set_params(plist, rows)
+        if np.any(self.solver.reset(x0, v0, rows)):
+            raise ValueError(f"'x0', 'v0' = ({x0!r}, {v0!r}) include states outside the domain of the order law")
+        self._steps[rows] = 0
+        self._u[rows] = 0.0
+        self._force[rows] = 0.0
+
+    def _noise(self, rows: np.ndarray) -> np.ndarray:
+        std = self.config.obs_noise_std
+        if std <= 0.0:
+            return self._no_noise
+        noise = np.zeros((self.num_envs, self._bounds.shape[1]))
+        rngs = self.np_randoms
+        for i in rows:
+            noise[i] = rngs[i].normal(0.0, std, size=self._bounds.shape[1])
+        return noise
+
+    def _observe_rows(self, rows: np.ndarray, obs: np.ndarray) -> None:
+        """Observations and info columns of freshly reset ``rows`` (no action, no status)."""
+        s = self.solver
+        m = rows.size
+        noise = self._noise(rows)
+        sub_obs = np.empty((m, obs.shape[1]), np.float32)
+        sub_out = np.empty((m, 4))
+        core.evaluate(s.state[rows], s.params[rows], np.zeros(m, np.int64), np.zeros(m), self._const, self._omega,
+                      noise[rows] if noise.shape[0] else noise, self._bounds, sub_obs, sub_out)
+        sub_out[:, core.EVAL_COST] = 0.0  # as the single env's reset info: no step, no cost
+        obs[rows] = sub_obs
+        self._out[rows] = sub_out
+
+    def reset(self, *, seed: int | list[int | None] | None = None,
+              options: dict | None = None) -> tuple[np.ndarray, dict]:
+        self._seed(seed)
+        rows = np.arange(self.num_envs)
+        self._start_rows(rows, options)
+        self._prev_done[:] = False
+        obs = np.empty((self.num_envs, self._bounds.shape[1]), np.float32)
+        self._observe_rows(rows, obs)
+        return obs, self._info(np.zeros(self.num_envs), np.zeros(self.num_envs, np.int64))
+
+    def step(self, actions: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, dict]:
+        cfg = self.config
+        n = self.num_envs
+        if np.shape(actions) not in ((n, 1), (n,)):
+            raise ValueError(f"'actions' must have shape ({n}, 1), got shape {np.shape(actions)}")
+        a = core.clip_actions(actions)
+        t_n = self._steps * cfg.dt
+        np.multiply(cfg.max_force, a, out=self._u)
+        self._force[:] = core.total_force(cfg, t_n, a)
+        s = self.solver
+        status = s.step_unchecked(self._force)
+        self._steps += 1
+        done_before = self._prev_done
+        active = np.flatnonzero(~done_before) if done_before.any() else np.arange(n)
+        obs = np.empty((n, self._bounds.shape[1]), np.float32)
+        core.evaluate(s.state, s.params, status, a, self._const, self._omega, self._noise(active), self._bounds,
+                      obs, self._out)
+        codes = self._out[:, core.EVAL_CODE].astype(np.int64)
+        terminated = codes != 0
+        pen = np.where(terminated, core.penalty(cfg, t_n), 0.0)
+        rewards = -self._out[:, core.EVAL_COST] - pen
+        truncated = (self._steps >= self.max_episode_steps) if self.max_episode_steps is not None else np.zeros(n, bool)
+        if done_before.any():
+            rows = np.flatnonzero(done_before)
+            self._start_rows(rows)
+            self._observe_rows(rows, obs)
+            rewards[rows] = 0.0
+            pen[rows] = 0.0
+            codes[rows] = 0
+            terminated[rows] = False
+            truncated[rows] = False
+        self._prev_done = terminated | truncated
+        return obs, rewards, terminated, truncated, self._info(pen, codes)
+
+    def _info(self, pen: np.ndarray, codes: np.ndarray) -> dict[str, Any]:
+        out = self._out
+        ones = self._ones
+        info: dict[str, Any] = {
+            "t": self._steps * self.config.dt, "q": self.solver.q.copy(), "force": self._force.copy(),
+            "u": self._u.copy(), "derivative": out[:, core.EVAL_DERIV].copy(),
+            "energy": out[:, core.EVAL_ENERGY].copy(), "cost": out[:, core.EVAL_COST].copy(), "penalty": pen,
+        }
+        for key in list(info):
+            info["_" + key] = ones
+        term = np.full(self.num_envs, "", dtype=object)
+        mask = codes != 0
+        for i in np.flatnonzero(mask):
+            term[i] = core.TERMINATION_REASONS[int(codes[i])]
+        info["termination"] = term
+        info["_termination"] = mask
+        return info
+
+    # ------------------------------------------------------------------ rendering
+    def render(self) -> list[np.ndarray] | None:
+        """A list of N rgb frames (one per env, (240, 600, 3) uint8) in ``rgb_array`` mode."""
+        if self.render_mode is None:
+            from gymnasium import logger
+
+            logger.warn("You are calling render method without specifying any render mode, e.g. "
+                        'gym.make_vec("FracVarOrderOscillator-v0", num_envs=2, render_mode="rgb_array")')
+            return None
+        if self._renderers is None:
+            from .rendering import OscillatorRenderer
+
+            self._renderers = [OscillatorRenderer(self.config.guide_length, self.config.max_force,
+                                                  "rgb_array", self.metadata["render_fps"])
+                               for _ in range(self.num_envs)]
+        s = self.solver
+        t = self._steps * self.config.dt
+        return [r.frame(float(s.x[i]), float(s.q[i]), float(self._u[i]), float(t[i]))
+                for i, r in enumerate(self._renderers)]
+
+    def close_extras(self, **kwargs: Any) -> None:
+        self._renderers = None
+
+    def __getstate__(self) -> dict:
+        state = self.__dict__.copy()
+        state["_renderers"] = None
+        return state

@@ -1,0 +1,141 @@
+"""The native vector env: equality with N single envs (autoresets included), API, SB3 adapter."""
+
+from __future__ import annotations
+
+import os
+import warnings
+
+import gymnasium as gym
+import numpy as np
+import pytest
+from gymnasium.vector import AutoresetMode
+
+import fracdamp_env  # noqa: F401
+from fracdamp_env.envs import ENV_IDS
+
+os.environ.setdefault("SDL_VIDEODRIVER", "dummy")
+
+INFO_KEYS = ("t", "q", "force", "u", "derivative", "energy", "cost", "penalty")
+
+
+def make_vec(env_id, n, **kwargs):
+    return gym.make_vec(env_id, num_envs=n, vectorization_mode="vector_entry_point", **kwargs)
+
+
+def compare_with_singles(env_id, n, steps, seed, actions_scale=1.0, max_episode_steps=None, **kwargs):
+    """Step N single envs (with NEXT_STEP autoreset done by hand) and the vector env side by side."""
+    vkw = dict(kwargs)
+    if max_episode_steps is not None:
+        vkw["max_episode_steps"] = max_episode_steps
+    venv = make_vec(env_id, n, **vkw)
+    singles = [gym.make(env_id, max_episode_steps=max_episode_steps, **kwargs) for _ in range(n)]
+    rng = np.random.default_rng(seed)
+    actions = (actions_scale * rng.uniform(-1, 1, size=(steps, n, 1))).astype(np.float32)
+    vobs, vinfo = venv.reset(seed=seed)
+    sobs = [e.reset(seed=seed + i) for i, e in enumerate(singles)]
+    for i in range(n):
+        np.testing.assert_allclose(vobs[i], sobs[i][0], rtol=0, atol=1e-12)
+        for k in INFO_KEYS:
+            assert vinfo[k][i] == pytest.approx(sobs[i][1][k], abs=1e-12), k
+    done = np.zeros(n, bool)
+    n_resets = n_terms = 0
+    for k in range(steps):
+        vo, vr, vt, vtr, vi = venv.step(actions[k])
+        for i, e in enumerate(singles):
+            if done[i]:
+                o, info = e.reset()
+                r, t, tr = 0.0, False, False
+                n_resets += 1
+            else:
+                o, r, t, tr, info = e.step(actions[k, i])
+            np.testing.assert_allclose(vo[i], o, rtol=0, atol=1e-12)
+            assert abs(vr[i] - r) <= 1e-12
+            assert (vt[i], vtr[i]) == (t, tr)
+            for key in INFO_KEYS:
+                assert abs(vi[key][i] - info[key]) <= 1e-12, key
+            assert vi["termination"][i] == info.get("termination", "")
+            done[i] = t or tr
+            n_terms += bool(t)
+    return n_resets, n_terms
+
+
+@pytest.mark.parametrize("env_id", ENV_IDS)
+def test_vector_equals_single_envs_over_full_episodes(env_id):
+    # 2 full episodes of 600 steps: autoresets by truncation, with randomisation and noise
+    n_resets, _ = compare_with_singles(env_id, 3, 1205, seed=7, eta_range=(0.3, 0.7), omega_n_range=(1.8, 2.2),
+                                       obs_noise_std=0.02)
+    assert n_resets >= 6
+
+
+def test_vector_equals_single_envs_with_terminations_full_obs():
+    # a small guide makes episodes end early by termination (left_guide / out_of_bounds) at varied times
+    _, n_terms = compare_with_singles("FracVarOrderImpulse-v0", 4, 400, seed=3, guide_length=0.3, impulse=1.3,
+                                      observation="full", max_episode_steps=150)
+    assert n_terms >= 4
+    _, n_terms = compare_with_singles("FracVarOrderOscillator-v0", 4, 300, seed=1, velocity_limit=0.8,
+                                      x0_range=(-0.9, 0.9), v0_range=(-0.8, 0.8), observation="full",
+                                      max_episode_steps=200)
+    assert n_terms >= 4
+
+
+def test_vector_api_spaces_autoreset_metadata():
+    venv = make_vec("FracVarOrderHarmonic-v0", 5)
+    assert venv.metadata["autoreset_mode"] == AutoresetMode.NEXT_STEP
+    assert venv.max_episode_steps == 600
+    assert venv.single_action_space == gym.spaces.Box(-1, 1, (1,), np.float32)
+    assert venv.action_space.shape == (5, 1) and venv.observation_space.shape == (5, 3)
+    obs, info = venv.reset(seed=[1, 2, 3, 4, 5])
+    assert venv.observation_space.contains(obs)
+    with pytest.raises(ValueError, match="'action'"):
+        venv.step(np.full((5, 1), np.nan, np.float32))
+    with pytest.raises(ValueError, match="'actions'"):
+        venv.step(np.zeros((4, 1), np.float32))
+    with pytest.raises(ValueError, match="'eta'"):
+        make_vec("FracVarOrderOscillator-v0", 2, eta=-1.0)
+    obs, info = venv.reset(seed=0, options={"x0": np.linspace(-0.4, 0.4, 5), "v0": 0.0})
+    np.testing.assert_allclose(venv.unwrapped.solver.x, np.linspace(-0.4, 0.4, 5))
+    np.testing.assert_array_equal(venv.unwrapped.solver.v, 0.0)
+
+
+def test_vector_checks_and_render():
+    pytest.importorskip("pygame")
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        venv = make_vec("FracVarOrderOscillator-v0", 3, render_mode="rgb_array")
+        venv.reset(seed=0)
+        frames = venv.render()
+    assert isinstance(frames, list) and len(frames) == 3
+    assert all(f.shape == (240, 600, 3) and f.dtype == np.uint8 for f in frames)
+    assert not np.array_equal(frames[0], frames[1])
+    venv.close()
+
+
+def test_sb3_adapter_and_ppo_smoke():
+    pytest.importorskip("stable_baselines3")
+    from stable_baselines3 import PPO
+    from stable_baselines3.common.vec_env import VecEnv
+
+    from fracdamp_env.envs.sb3 import SB3VecEnv
+
+    venv = SB3VecEnv(make_vec("FracVarOrderOscillator-v0", 4, max_episode_steps=50))
+    assert isinstance(venv, VecEnv) and venv.num_envs == 4
+    venv.seed(3)
+    obs = venv.reset()
+    assert obs.shape == (4, 3)
+    dones_seen = 0
+    for _ in range(55):
+        venv.step_async(np.zeros((4, 1), np.float32))
+        obs, rew, dones, infos = venv.step_wait()
+        assert obs.shape == (4, 3) and rew.shape == (4,) and len(infos) == 4
+        if dones.all():  # SAME_STEP reset: the returned observations start new episodes
+            np.testing.assert_array_equal(venv.venv._steps, 0)
+        for d, info in zip(dones, infos, strict=True):
+            if d:
+                dones_seen += 1
+                assert info["TimeLimit.truncated"] and info["terminal_observation"].shape == (3,)
+    assert dones_seen == 4
+    model = PPO("MlpPolicy", venv, n_steps=64, batch_size=64, n_epochs=1, seed=0, device="cpu")
+    model.learn(total_timesteps=256)
+    action, _ = model.predict(obs, deterministic=True)
+    assert action.shape == (4, 1)
+    venv.close()
