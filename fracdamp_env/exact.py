@@ -5,13 +5,18 @@ has the Laplace transform
 
     X(s) = [m v0 + m s x0 + c s^(q-1) x0] / (m s^2 + c s^q + k),
 
-inverted here numerically with mpmath's Talbot contour to ~25 digits. For q = 1 the
+inverted here numerically with mpmath's Talbot contour to ~25 digits after the pair of
+complex poles p, conj(p) on the principal sheet has been subtracted (their residues are
+added back as 2 Re(R e^{pt})): lightly damped poles near +-i omega_n lie outside Talbot's
+contour at large t, and without the subtraction the inversion fails there (t > ~10 s). For q = 1 the
 classical damped oscillator is solved exactly through the matrix exponential. For
 q = 1/2, x0 = 0, v0 = 1, m = 1 a Mittag-Leffler closed form is given by
 :func:`half_order_closed_form` (through ``pymittagleffler``, Garrappa's algorithm).
 """
 
 from __future__ import annotations
+
+import math
 
 import numpy as np
 from scipy.linalg import expm
@@ -51,11 +56,21 @@ def exact_constant_order(
     with mp.workdps(dps):
         mq = mp.mpf(q)
 
+        pole = complex_pole(q, eta=eta, omega_n=omega_n, mass=mass)
+        if pole is None:
+            pp, res = mp.mpc(0), mp.mpc(0)
+        else:
+            pp = mp.mpc(pole.real, pole.imag)
+            pp = mp.findroot(lambda s: m * s**2 + c * s**mq + k, pp)  # polish to working precision
+            res = (m * v0 + m * pp * x0 + c * pp ** (mq - 1) * x0) / (2 * m * pp + c * mq * pp ** (mq - 1))
+
         def xs(s):
-            return (m * v0 + m * s * x0 + c * s ** (mq - 1) * x0) / (m * s**2 + c * s**mq + k)
+            full = (m * v0 + m * s * x0 + c * s ** (mq - 1) * x0) / (m * s**2 + c * s**mq + k)
+            return full - res / (s - pp) - mp.conj(res) / (s - mp.conj(pp))
 
         def vs(s):
-            return s * xs(s) - x0
+            full = s * (m * v0 + m * s * x0 + c * s ** (mq - 1) * x0) / (m * s**2 + c * s**mq + k) - x0
+            return full - pp * res / (s - pp) - mp.conj(pp * res) / (s - mp.conj(pp))
 
         xo = np.empty(ts.size)
         vo = np.empty(ts.size)
@@ -63,9 +78,45 @@ def exact_constant_order(
             if ti == 0.0:
                 xo[i], vo[i] = x0, v0
             else:
-                xo[i] = float(mp.invertlaplace(xs, ti, method="talbot"))
-                vo[i] = float(mp.invertlaplace(vs, ti, method="talbot"))
+                ept = mp.exp(pp * ti)
+                xo[i] = float(mp.invertlaplace(xs, ti, method="talbot") + 2 * mp.re(res * ept))
+                vo[i] = float(mp.invertlaplace(vs, ti, method="talbot") + 2 * mp.re(pp * res * ept))
     return xo.reshape(ts.shape), vo.reshape(ts.shape)
+
+
+def complex_pole(q: float, *, eta: float, omega_n: float = 2.0, mass: float = 1.0,
+                 guess: complex | None = None) -> complex | None:
+    """The root p (Im p > 0) of s^2 + (c/m) s^q + k/m = 0 on the principal sheet, or None.
+
+    For 0 < q < 1 the characteristic function has one complex-conjugate pair of roots on
+    the principal sheet (Beyer & Kempfle 1995); -Re p (1/s) is the decay rate and Im p
+    (rad/s) the frequency of the oscillatory part of the constant-order response. For
+    q = 1 the classical roots are returned (None when they are real: overdamped).
+    """
+    q = finite("q", q)
+    p = OscillatorParams(mass=mass, omega_n=omega_n, eta=eta)
+    a, b = p.damping / p.mass, p.stiffness / p.mass
+    if q == 1.0:
+        disc = b - 0.25 * a * a
+        return complex(-0.5 * a, math.sqrt(disc)) if disc > 0 else None
+    starts = [guess] if guess is not None else []
+    w = math.sqrt(b)
+    starts += [complex(-0.5 * a * w ** (q - 1) * math.sin(q * math.pi / 2), w), complex(-0.5 * a, w),
+               complex(-a, 2 * w), complex(-0.1, 3 * w), 1j * (a + w)]
+    for s in starts:
+        s = complex(s)
+        for _ in range(200):
+            f = s * s + a * s**q + b
+            fp = 2 * s + a * q * s ** (q - 1)
+            ds = f / fp
+            s -= ds
+            if s.imag < 0:
+                s = s.conjugate()
+            if abs(ds) <= 1e-15 * abs(s):
+                break
+        if s.imag > 0 and abs(s * s + a * s**q + b) <= 1e-10 * (abs(s) ** 2 + b):
+            return s
+    return None
 
 
 def half_order_closed_form(t: object, *, eta: float = 0.5, omega_n: float = 2.0) -> np.ndarray:

@@ -39,6 +39,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ._validation import finite, finite_array, non_negative, positive, positive_int
+from .exact import complex_pole
 from .laws import make_law
 from .solver import OscillatorParams, Trajectory
 
@@ -147,40 +148,6 @@ def constant_order_series(
 
 
 # ---------------------------------------------------------------------- exact evaluation
-def complex_pole(q: float, *, eta: float, omega_n: float = 2.0, mass: float = 1.0,
-                 guess: complex | None = None) -> complex | None:
-    """The root p (Im p > 0) of s^2 + (c/m) s^q + k/m = 0 on the principal sheet, or None.
-
-    For 0 < q < 1 the characteristic function has one complex-conjugate pair of roots on
-    the principal sheet (Beyer & Kempfle 1995); -Re p (1/s) is the decay rate and Im p
-    (rad/s) the frequency of the oscillatory part of the constant-order response. For
-    q = 1 the classical roots are returned (None when they are real: overdamped).
-    """
-    q = _order(q)
-    a, b = _ab(eta, omega_n, mass)
-    if q == 1.0:
-        disc = b - 0.25 * a * a
-        return complex(-0.5 * a, math.sqrt(disc)) if disc > 0 else None
-    starts = [guess] if guess is not None else []
-    w = math.sqrt(b)
-    starts += [complex(-0.5 * a * w ** (q - 1) * math.sin(q * math.pi / 2), w), complex(-0.5 * a, w),
-               complex(-a, 2 * w), complex(-0.1, 3 * w), 1j * (a + w)]
-    for s in starts:
-        s = complex(s)
-        for _ in range(200):
-            f = s * s + a * s**q + b
-            fp = 2 * s + a * q * s ** (q - 1)
-            ds = f / fp
-            s -= ds
-            if s.imag < 0:
-                s = s.conjugate()
-            if abs(ds) <= 1e-15 * abs(s):
-                break
-        if s.imag > 0 and abs(s * s + a * s**q + b) <= 1e-10 * (abs(s) ** 2 + b):
-            return s
-    return None
-
-
 def constant_order_response(t: float, q: float, *, eta: float, omega_n: float = 2.0, mass: float = 1.0,
                             v0: float = 1.0, pole: complex | None = None) -> tuple[float, float]:
     """Exact (x, v) at time ``t`` (s) of m x'' + c D^q x + k x = 0, x(0) = 0, x'(0) = v0, q fixed.

@@ -220,3 +220,14 @@ def test_bad_force_leaves_state_untouched():
     with pytest.raises(ValueError, match="'force'"):
         s.step(math.nan)
     assert np.array_equal(snap, s.get_state())
+
+
+def test_exact_reference_at_long_times_with_light_damping():
+    """Talbot alone misses the poles near +-i omega_n at large t; the pole-subtracted inversion must not."""
+    tr = simulate(0.1, eta=0.5, t_final=20.0, substeps=16, accuracy="fine")  # converged further than default
+    t = np.array([10.0, 15.0, 20.0])
+    x, v = exact_constant_order(t, 0.1, eta=0.5)
+    idx = np.round(t / 0.01).astype(int)
+    assert np.max(np.abs(tr.x[idx] - x)) < 1e-5
+    assert np.max(np.abs(tr.v[idx] - v)) < 1e-4
+    assert abs(x[-1] - 0.011565928) < 1e-8  # value confirmed with the 90-digit series of the paper module
