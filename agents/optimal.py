@@ -317,14 +317,15 @@ def projected_gradient_norm(a: np.ndarray, g: np.ndarray) -> float:
 
 @dataclass
 class OptimalPlan:
-    """The result of one open-loop optimisation.
+    """The result of one open-loop optimisation (the best of its starting points).
 
     Attributes:
         actions: the optimal normalised actions a_n in [-1, 1], shape (N,).
         cost: J of the plan on the plant model (equal to the env's J up to float32 action rounding).
         pg_norm: max-norm of the projected gradient at the solution (first-order optimality).
-        n_iter, n_evals: L-BFGS-B iterations and function/gradient evaluations.
-        success, message: the optimiser's report.
+        n_iter, n_evals: L-BFGS-B iterations and function/gradient evaluations (all starts).
+        success, message: the optimiser's report for the best start.
+        start_costs: the local optimum J reached from each starting point, in order.
     """
 
     actions: np.ndarray
@@ -334,12 +335,34 @@ class OptimalPlan:
     n_evals: int
     success: bool
     message: str
+    start_costs: tuple[float, ...] = ()
+
+    @property
+    def start_spread(self) -> float:
+        """(max - min) / min of the starts' costs: how well the starting points agree."""
+        if len(self.start_costs) < 2:
+            return 0.0
+        lo = min(self.start_costs)
+        return (max(self.start_costs) - lo) / lo if lo > 0 else 0.0
+
+
+def _start_point(a0: np.ndarray | str, n: int, seed: int) -> np.ndarray:
+    if isinstance(a0, str):
+        if a0 == "zero":
+            return np.zeros(n)
+        if a0 == "random":
+            return np.random.default_rng(seed).uniform(-1.0, 1.0, n)
+        raise ValueError(f"a starting point must be 'zero', 'random' or an array, got {a0!r}")
+    start = np.asarray(a0, dtype=np.float64)
+    if start.shape != (n,):
+        raise ValueError(f"a starting point array must have shape ({n},), got {start.shape}")
+    return np.clip(start, -1.0, 1.0)
 
 
 def solve_episode(
     plant: Plant,
     state0: np.ndarray,
-    a0: np.ndarray | str = "zero",
+    a0: object = "zero",
     *,
     max_iter: int = 3000,
     pgtol: float = 1e-10,
@@ -350,29 +373,33 @@ def solve_episode(
     Args:
         plant: the plant of the episode (see :func:`agents.base.plant_from_env`).
         state0: the solver row at the first step.
-        a0: starting point: ``"zero"``, ``"random"`` (uniform in [-1, 1], ``seed``) or an array.
-        max_iter: L-BFGS-B iteration limit.
+        a0: a starting point (``"zero"``, ``"random"``: uniform in [-1, 1] from ``seed``,
+            or an array of N actions) or a list of them; the best local optimum is kept.
+        max_iter: L-BFGS-B iteration limit per start.
         pgtol: stop when the projected gradient max-norm is below this.
     """
-    prob = EpisodeProblem(plant, state0)
     n = plant.horizon
-    if isinstance(a0, str):
-        if a0 == "zero":
-            start = np.zeros(n)
-        elif a0 == "random":
-            start = np.random.default_rng(seed).uniform(-1.0, 1.0, n)
-        else:
-            raise ValueError(f"'a0' must be 'zero', 'random' or an array, got {a0!r}")
-    else:
-        start = np.clip(np.asarray(a0, dtype=np.float64).reshape(n), -1.0, 1.0)
+    starts = list(a0) if isinstance(a0, (list, tuple)) else [a0]
+    if not starts:
+        raise ValueError("'a0' must hold at least one starting point")
     if n == 0:
-        return OptimalPlan(np.zeros(0), 0.0, 0.0, 0, 0, True, "empty horizon")
-    res = minimize(prob.value_and_grad, start, jac=True, method="L-BFGS-B", bounds=[(-1.0, 1.0)] * n,
-                   options={"maxiter": max_iter, "maxcor": 30, "ftol": 1e-15, "gtol": pgtol, "maxls": 40})
-    a = np.clip(res.x, -1.0, 1.0)
-    J, g = prob.value_and_grad(a)
-    return OptimalPlan(a, J, projected_gradient_norm(a, g), int(res.nit), prob.n_evals, bool(res.success),
-                       str(res.message))
+        return OptimalPlan(np.zeros(0), 0.0, 0.0, 0, 0, True, "empty horizon", (0.0,))
+    prob = EpisodeProblem(plant, state0)
+    best = None
+    costs = []
+    n_iter = 0
+    for i, st in enumerate(starts):
+        start = _start_point(st, n, seed + i)
+        res = minimize(prob.value_and_grad, start, jac=True, method="L-BFGS-B", bounds=[(-1.0, 1.0)] * n,
+                       options={"maxiter": max_iter, "maxcor": 30, "ftol": 1e-15, "gtol": pgtol, "maxls": 40})
+        a = np.clip(res.x, -1.0, 1.0)
+        J, g = prob.value_and_grad(a)
+        costs.append(J)
+        n_iter += int(res.nit)
+        if best is None or J < best[1]:
+            best = (a, J, projected_gradient_norm(a, g), bool(res.success), str(res.message))
+    a, J, pg, ok, msg = best  # type: ignore[misc]
+    return OptimalPlan(a, J, pg, n_iter, prob.n_evals, ok, msg, tuple(costs))
 
 
 class OptimalControl(Controller):
@@ -387,14 +414,19 @@ class OptimalControl(Controller):
 
     Args:
         env: the made env (single, not vectorised).
+        starts: starting points of L-BFGS-B (see :func:`solve_episode`); the problem is
+            mildly non-convex for the state-dependent orders, so the default runs two
+            (zero and a seeded random sequence) and keeps the better local optimum.
         max_iter, pgtol: optimiser settings (see :func:`solve_episode`).
     """
 
     name = "optimal"
     needs_env = True
 
-    def __init__(self, env: Any, *, max_iter: int = 3000, pgtol: float = 1e-10) -> None:
+    def __init__(self, env: Any, *, starts: tuple = ("zero", "random"), max_iter: int = 3000,
+                 pgtol: float = 1e-10) -> None:
         super().__init__(env)
+        self.starts = tuple(starts)
         self.max_iter = max_iter
         self.pgtol = pgtol
         self.plans: list[OptimalPlan] = []
@@ -412,7 +444,7 @@ class OptimalControl(Controller):
         solver = self.env.unwrapped.solver
         state0 = solver.get_state()[0]
         plant = plant_from_env(self.env)
-        result = solve_episode(plant, state0, max_iter=self.max_iter, pgtol=self.pgtol)
+        result = solve_episode(plant, state0, list(self.starts), max_iter=self.max_iter, pgtol=self.pgtol)
         self._plan = result
         self._state0 = state0
         self._first_step = int(round(state0[kn.T] / solver.dt))

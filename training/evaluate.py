@@ -1,0 +1,432 @@
+"""Evaluate controllers on a fixed, seeded set of episodes and rank them against the two references.
+
+Usage::
+
+    python -m training.evaluate                              # every registered id, 4 controllers, 20 episodes
+    python -m training.evaluate --env FracVarOrderOscillator-v0 --controllers passive pd --episodes 5
+
+Every controller runs the same episodes: episode i is ``env.reset(seed=seed + i)``
+(seeds 0..19 by default; the PD tuning uses seeds from 1,000,000 on, and overlapping
+seeds are refused). Per controller the harness reports mean +- std over episodes of
+
+* return: sum of the env's rewards (termination penalties included);
+* J: episode cost sum_n info["cost"] = -return without penalties (the ranking quantity);
+* ISE, IAE, ITAE: sum_n dt x_{n+1}^2, sum_n dt |x_{n+1}|, sum_n dt t_{n+1} |x_{n+1}| (m^2 s, m s, m s^2);
+* t_s: 2 % settling time, the first time after which |x| stays <= 0.02 A0 until the end
+  of the episode, A0 = sqrt(x0^2 + (v0/omega_n)^2) the initial amplitude (the amplitude of
+  the undamped oscillation with the initial energy); mean over the episodes that settle,
+  with the count of those;
+* peak |x| (m), RMS and max |u| (N) of the control force u = a max_force;
+* S = (J_passive - J) / (J_passive - J_optimal): 0 for doing nothing, 1 for the
+  per-episode optimum. S is computed per episode and averaged (mean +- std over
+  episodes); "S of means" (ratio of mean costs) is given too. The two references are
+  always run (added to the list when missing) so that S is defined.
+
+For the optimal control it also reports the convergence evidence: the largest projected
+gradient norm of the plans, the agreement of the plan's model cost with the env's cost,
+and the largest relative spread of the local optima reached from its starting points
+(zero and a seeded random sequence; the better one is used). Results go to ``out_dir/<env_id>/``: ``summary.md``,
+``summary.csv`` (one row per controller), ``episodes.csv`` (one row per controller and
+episode) and ``trajectories.png`` (x(t), q(t), u(t) of episode 0 for every controller).
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import json
+import math
+import numbers
+import time
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+
+import fracdamp_env  # noqa: F401  (registers the ids)
+from agents import make_controller
+from agents.base import check_action
+from fracdamp_env import _kernel as kn
+
+DEFAULT_CONTROLLERS = ("passive", "pd", "lqr", "optimal")
+METRICS = ("return", "J", "ISE", "IAE", "ITAE", "t_s", "peak_x", "rms_u", "max_u", "S")
+SETTLING_FRACTION = 0.02
+
+
+def registered_ids() -> tuple[str, ...]:
+    """The registered ids of this package (FracVarOrder*)."""
+    from fracdamp_env.envs import ENV_IDS
+
+    return tuple(ENV_IDS)
+
+
+@dataclass
+class EpisodeRecord:
+    """One controller's rollout of one episode: arrays over the control instants t_0..t_N."""
+
+    controller: str
+    episode: int
+    seed: int
+    t: np.ndarray
+    x: np.ndarray
+    v: np.ndarray
+    q: np.ndarray
+    u: np.ndarray
+    cost: float
+    ret: float
+    terminated: bool
+    metrics: dict[str, float] = field(default_factory=dict)
+
+
+@dataclass
+class EvaluationResult:
+    """What :func:`evaluate` computed and where it was written.
+
+    Attributes:
+        env_id, seeds: the env and the evaluation seeds.
+        summary: one dict per controller (metric means and stds, ``settled`` count).
+        episodes: one dict per (controller, episode) with every metric.
+        optimal_check: convergence evidence of the optimal control (empty if not run).
+        gains: tuned / designed gains per controller that has them.
+        wall_time: seconds.
+        paths: written files.
+        markdown: the summary table.
+    """
+
+    env_id: str
+    seeds: list[int]
+    summary: list[dict[str, Any]]
+    episodes: list[dict[str, Any]]
+    optimal_check: dict[str, float]
+    gains: dict[str, dict[str, float]]
+    wall_time: float
+    paths: dict[str, Path]
+    markdown: str
+    records: list[EpisodeRecord] = field(default_factory=list, repr=False)
+
+    def costs(self, controller: str) -> np.ndarray:
+        """Episode costs J of ``controller`` in episode order."""
+        return np.array([e["J"] for e in self.episodes if e["controller"] == controller])
+
+
+def _check_env_id(env_id: object) -> str:
+    if not isinstance(env_id, str):
+        raise TypeError(f"'env_id' must be a string, got {env_id!r} ({type(env_id).__name__})")
+    if env_id not in gym.envs.registry:
+        ours = ", ".join(registered_ids())
+        raise ValueError(f"unknown env id {env_id!r}; this package registers: {ours}")
+    return env_id
+
+
+def _check_n_episodes(n: object) -> int:
+    if isinstance(n, bool) or not isinstance(n, (numbers.Integral, np.integer)):
+        raise TypeError(f"'n_episodes' must be an integer, got {n!r} ({type(n).__name__})")
+    if int(n) < 1:
+        raise ValueError(f"'n_episodes' must be >= 1, got {int(n)!r}")
+    return int(n)
+
+
+def _build_controllers(controllers: object, env: Any) -> dict[str, Any]:
+    """Names -> made controllers; (label, controller) pairs and mappings are bound to ``env``."""
+    if isinstance(controllers, str):
+        controllers = [controllers]
+    items = list(controllers.items()) if isinstance(controllers, Mapping) else list(controllers)  # type: ignore[union-attr]
+    if not items:
+        raise ValueError("'controllers' must name at least one controller")
+    out: dict[str, Any] = {}
+    for item in items:
+        if isinstance(item, str):
+            label, ctrl = item, None
+        elif isinstance(item, tuple) and len(item) == 2 and isinstance(item[0], str):
+            label, ctrl = item
+        else:
+            raise TypeError(f"'controllers' entries must be names or (label, controller) pairs, got {item!r}")
+        if label in out:
+            raise ValueError(f"controller {label!r} is listed twice")
+        if ctrl is None:
+            ctrl = make_controller(label, env)
+        elif not callable(getattr(ctrl, "predict", None)):
+            raise TypeError(f"controller {label!r} has no predict(observation, ...) method")
+        elif hasattr(ctrl, "bind"):
+            ctrl.bind(env)
+        out[label] = ctrl
+    for ref in ("passive", "optimal"):
+        if ref not in out:
+            out[ref] = make_controller(ref, env)
+    return out
+
+
+def _rollout(env: Any, label: str, ctrl: Any, episode: int, seed: int) -> EpisodeRecord:
+    """Run one episode of ``ctrl`` on ``env`` from ``reset(seed=seed)``, checking each action."""
+    obs, _ = env.reset(seed=seed)
+    if hasattr(ctrl, "reset"):
+        ctrl.reset()
+    u_env = env.unwrapped
+    solver = u_env.solver
+    cfg = u_env.config
+    shape = env.action_space.shape
+    xs, vs, qs, us = [solver.state[0, kn.X]], [solver.state[0, kn.V]], [solver.state[0, kn.Q]], []
+    cost = ret = 0.0
+    terminated = False
+    state = None
+    start = np.array([True])
+    while True:
+        action, state = ctrl.predict(obs, state=state, episode_start=start, deterministic=True)
+        start = np.array([False])
+        a = check_action(label, action, shape)
+        obs, r, terminated, truncated, info = env.step(a.astype(np.float32))
+        cost += float(info["cost"])
+        ret += float(r)
+        us.append(float(info["u"]))
+        row = solver.state[0]
+        xs.append(row[kn.X])
+        vs.append(row[kn.V])
+        qs.append(row[kn.Q])
+        if terminated or truncated:
+            break
+    n = len(us)
+    t = cfg.dt * np.arange(n + 1)
+    rec = EpisodeRecord(label, episode, seed, t, np.array(xs), np.array(vs), np.array(qs), np.array(us), cost, ret,
+                        bool(terminated))
+    rec.metrics = _metrics(rec, cfg.dt, float(u_env.params.omega_n))
+    return rec
+
+
+def settling_time(t: np.ndarray, x: np.ndarray, band: float) -> float:
+    """First time after which |x| <= band until the end of the record (NaN if the last sample is outside)."""
+    if band <= 0.0:
+        return math.nan
+    outside = np.nonzero(np.abs(x) > band)[0]
+    if outside.size == 0:
+        return float(t[0])
+    k = int(outside[-1]) + 1
+    return float(t[k]) if k < t.size else math.nan
+
+
+def _metrics(rec: EpisodeRecord, dt: float, omega_n: float) -> dict[str, float]:
+    x1 = rec.x[1:]
+    t1 = rec.t[1:]
+    a0 = math.hypot(rec.x[0], rec.v[0] / omega_n)
+    return {
+        "return": rec.ret,
+        "J": rec.cost,
+        "ISE": float(dt * np.sum(x1**2)),
+        "IAE": float(dt * np.sum(np.abs(x1))),
+        "ITAE": float(dt * np.sum(t1 * np.abs(x1))),
+        "t_s": settling_time(rec.t, rec.x, SETTLING_FRACTION * a0),
+        "peak_x": float(np.max(np.abs(rec.x))),
+        "rms_u": float(np.sqrt(np.mean(rec.u**2))) if rec.u.size else 0.0,
+        "max_u": float(np.max(np.abs(rec.u))) if rec.u.size else 0.0,
+    }
+
+
+def _fmt(m: float, s: float) -> str:
+    if not math.isfinite(m):
+        return "n/a"
+    return f"{m:.4g} ± {s:.2g}"
+
+
+def _summary(labels: list[str], records: list[EpisodeRecord]) -> list[dict[str, Any]]:
+    rows = []
+    jp = np.mean([r.cost for r in records if r.controller == "passive"])
+    jo = np.mean([r.cost for r in records if r.controller == "optimal"])
+    for lab in labels:
+        recs = [r for r in records if r.controller == lab]
+        row: dict[str, Any] = {"controller": lab, "episodes": len(recs)}
+        for k in METRICS:
+            vals = np.array([r.metrics[k] for r in recs], dtype=float)
+            ok = vals[np.isfinite(vals)]
+            row[f"{k}_mean"] = float(np.mean(ok)) if ok.size else math.nan
+            row[f"{k}_std"] = float(np.std(ok)) if ok.size else math.nan
+        row["settled"] = int(np.sum(np.isfinite([r.metrics["t_s"] for r in recs])))
+        row["terminated"] = int(sum(r.terminated for r in recs))
+        row["S_of_means"] = float((jp - row["J_mean"]) / (jp - jo)) if jp != jo else math.nan
+        rows.append(row)
+    return rows
+
+
+def _markdown(env_id: str, summary: list[dict[str, Any]], n: int, seeds: list[int]) -> str:
+    head = ("| controller | J | return | S | ISE | IAE | ITAE | t_s (2 %) [s] | settled | peak abs x [m] "
+            "| RMS u [N] | max abs u [N] |")
+    lines = [f"**{env_id}**: {n} episodes, seeds {seeds[0]}..{seeds[-1]}; mean ± std over episodes; "
+             "S = (J_passive − J)/(J_passive − J_optimal) per episode, then averaged.", "", head,
+             "|" + "---|" * 12]
+    for r in summary:
+        lines.append(
+            f"| {r['controller']} | {_fmt(r['J_mean'], r['J_std'])} | {_fmt(r['return_mean'], r['return_std'])} "
+            f"| {_fmt(r['S_mean'], r['S_std'])} | {_fmt(r['ISE_mean'], r['ISE_std'])} "
+            f"| {_fmt(r['IAE_mean'], r['IAE_std'])} | {_fmt(r['ITAE_mean'], r['ITAE_std'])} "
+            f"| {_fmt(r['t_s_mean'], r['t_s_std'])} | {r['settled']}/{r['episodes']} "
+            f"| {_fmt(r['peak_x_mean'], r['peak_x_std'])} | {_fmt(r['rms_u_mean'], r['rms_u_std'])} "
+            f"| {_fmt(r['max_u_mean'], r['max_u_std'])} |")
+    return "\n".join(lines)
+
+
+def _plot(env_id: str, records: list[EpisodeRecord], labels: list[str], path: Path) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, axes = plt.subplots(3, 1, figsize=(8, 8), sharex=True)
+    for lab in labels:
+        rec = next(r for r in records if r.controller == lab and r.episode == 0)
+        axes[0].plot(rec.t, rec.x, label=lab)
+        axes[1].plot(rec.t, rec.q, label=lab)
+        axes[2].step(rec.t[:-1], rec.u, where="post", label=lab)
+    axes[0].set_ylabel("x [m]")
+    axes[1].set_ylabel("q")
+    axes[2].set_ylabel("u [N]")
+    axes[2].set_xlabel("t [s]")
+    axes[0].set_title(f"{env_id}, episode 0 (seed {records[0].seed})")
+    axes[0].legend(loc="upper right")
+    for ax in axes:
+        ax.grid(alpha=0.3)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
+def _optimal_check(ctrl: Any, records: list[EpisodeRecord], label: str) -> dict[str, float]:
+    """Convergence evidence of the optimal-control plans (see the module docstring)."""
+    plans = getattr(ctrl, "plans", None)
+    if not plans:
+        return {}
+    recs = [r for r in records if r.controller == label]
+    out: dict[str, float] = {"max_pg_norm": max(p.pg_norm for p in plans),
+                             "max_iterations": max(p.n_iter for p in plans), "n_plans": len(plans)}
+    # The last plan belongs to the last episode: compare its model cost with the env's.
+    out["plan_vs_env_cost_rel"] = abs(plans[-1].cost - recs[-1].cost) / abs(recs[-1].cost)
+    out["max_start_spread"] = max(p.start_spread for p in plans)
+    return out
+
+
+def evaluate(
+    env_id: str,
+    controllers: Sequence[Any] | Mapping[str, Any] = DEFAULT_CONTROLLERS,
+    n_episodes: int = 20,
+    seed: int = 0,
+    env_kwargs: dict[str, Any] | None = None,
+    out_dir: str | Path | None = "results/evaluation",
+    *,
+    plot: bool = True,
+    progress: bool = True,
+    verbose: bool = True,
+) -> EvaluationResult:
+    """Run ``controllers`` on episodes ``reset(seed=seed + i)``, i < n_episodes, of ``env_id``.
+
+    Args:
+        env_id: a registered Gymnasium id (ValueError naming it otherwise).
+        controllers: names for :func:`agents.make_controller`, (label, controller) pairs
+            or a mapping label -> controller (anything with SB3's ``predict``; objects with
+            ``bind(env)`` are bound to the evaluation env). "passive" and "optimal" are
+            added if missing (they define S).
+        n_episodes: number of episodes (>= 1; ValueError otherwise).
+        seed: seed of episode 0.
+        env_kwargs: keyword arguments of ``gym.make``.
+        out_dir: folder for the files (``out_dir/<env_id>/``); None writes nothing.
+        plot: write ``trajectories.png``.
+        progress: show a tqdm progress bar.
+        verbose: print the markdown table.
+
+    Raises:
+        ValueError / TypeError for an unknown id, a bad episode count, or a controller
+        that returns a NaN or a wrongly shaped action (:class:`agents.ControllerError`).
+    """
+    env_id = _check_env_id(env_id)
+    n_episodes = _check_n_episodes(n_episodes)
+    if isinstance(seed, bool) or not isinstance(seed, (numbers.Integral, np.integer)):
+        raise TypeError(f"'seed' must be an integer, got {seed!r}")
+    seeds = [int(seed) + i for i in range(n_episodes)]
+    t_start = time.perf_counter()
+    env = gym.make(env_id, **(env_kwargs or {}))
+    try:
+        ctrls = _build_controllers(controllers, env)
+        for lab, c in ctrls.items():
+            overlap = set(getattr(c, "train_seeds", ())) & set(seeds)
+            if overlap:
+                raise ValueError(f"controller {lab!r} was tuned on evaluation seeds {sorted(overlap)[:5]!r}")
+        labels = list(ctrls)
+        from tqdm.auto import tqdm
+
+        bar = tqdm(total=n_episodes * len(labels), desc=env_id, disable=not progress, leave=False)
+        records: list[EpisodeRecord] = []
+        for lab, c in ctrls.items():
+            for i, s in enumerate(seeds):
+                records.append(_rollout(env, lab, c, i, s))
+                bar.update()
+        bar.close()
+        jp = {r.episode: r.cost for r in records if r.controller == "passive"}
+        jo = {r.episode: r.cost for r in records if r.controller == "optimal"}
+        for r in records:
+            gap = jp[r.episode] - jo[r.episode]
+            r.metrics["S"] = (jp[r.episode] - r.cost) / gap if gap > 0 else math.nan
+        summary = _summary(labels, records)
+        episodes = [{"controller": r.controller, "episode": r.episode, "seed": r.seed,
+                     "terminated": r.terminated, **r.metrics} for r in records]
+        opt = _optimal_check(ctrls["optimal"], records, "optimal")
+        gains = {lab: c.gains() for lab, c in ctrls.items() if callable(getattr(c, "gains", None))}
+    finally:
+        env.close()
+    wall = time.perf_counter() - t_start
+    md = _markdown(env_id, summary, n_episodes, seeds)
+    extra = []
+    if gains:
+        extra.append("Gains: " + "; ".join(f"{k}: " + ", ".join(f"{g}={v:.4g}" for g, v in d.items())
+                                           for k, d in gains.items()))
+    if opt:
+        extra.append("Optimal control: " + ", ".join(f"{k}={v:.3g}" for k, v in opt.items()))
+    extra.append(f"Wall time {wall:.1f} s.")
+    md = md + "\n\n" + "\n".join(extra) + "\n"
+    paths: dict[str, Path] = {}
+    if out_dir is not None:
+        folder = Path(out_dir) / env_id
+        folder.mkdir(parents=True, exist_ok=True)
+        paths["markdown"] = folder / "summary.md"
+        paths["markdown"].write_text(md)
+        paths["summary_csv"] = folder / "summary.csv"
+        _write_csv(paths["summary_csv"], summary)
+        paths["episodes_csv"] = folder / "episodes.csv"
+        _write_csv(paths["episodes_csv"], episodes)
+        if plot:
+            paths["png"] = folder / "trajectories.png"
+            _plot(env_id, records, labels, paths["png"])
+    if verbose:
+        print(md)
+    return EvaluationResult(env_id, seeds, summary, episodes, opt, gains, wall, paths, md, records)
+
+
+def _write_csv(path: Path, rows: list[dict[str, Any]]) -> None:
+    with path.open("w", newline="") as fh:
+        w = csv.DictWriter(fh, fieldnames=list(rows[0]))
+        w.writeheader()
+        w.writerows(rows)
+
+
+def main(argv: Sequence[str] | None = None) -> list[EvaluationResult]:
+    """Command line entry point (see the module docstring)."""
+    ap = argparse.ArgumentParser(prog="python -m training.evaluate", description=__doc__.splitlines()[0])
+    ap.add_argument("--env", nargs="+", default=["all"], help="env ids, or 'all' (every registered FracVarOrder id)")
+    ap.add_argument("--controllers", nargs="+", default=list(DEFAULT_CONTROLLERS))
+    ap.add_argument("--episodes", type=int, default=20)
+    ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--env-kwargs", default=None, help="JSON object of gym.make keyword arguments")
+    ap.add_argument("--out", default="results/evaluation")
+    ap.add_argument("--no-plot", action="store_true")
+    args = ap.parse_args(argv)
+    ids = list(registered_ids()) if args.env == ["all"] else args.env
+    kwargs = json.loads(args.env_kwargs) if args.env_kwargs else None
+    if kwargs is not None and not isinstance(kwargs, dict):
+        raise ValueError(f"'--env-kwargs' must be a JSON object, got {args.env_kwargs!r}")
+    t0 = time.perf_counter()
+    out = [evaluate(e, args.controllers, args.episodes, args.seed, kwargs, args.out, plot=not args.no_plot)
+           for e in ids]
+    print(f"Total wall time {time.perf_counter() - t0:.1f} s")
+    return out
+
+
+if __name__ == "__main__":
+    main()
