@@ -373,8 +373,9 @@ def solve_episode(
     Args:
         plant: the plant of the episode (see :func:`agents.base.plant_from_env`).
         state0: the solver row at the first step.
-        a0: a starting point (``"zero"``, ``"random"``: uniform in [-1, 1] from ``seed``,
-            or an array of N actions) or a list of them; the best local optimum is kept.
+        a0: a starting point (``"zero"``, ``"random"``: uniform in [-1, 1] from ``seed``, the
+            k-th random start of a list from ``seed + k``, or an array of N actions) or a
+            list of them; the best local optimum is kept.
         max_iter: L-BFGS-B iteration limit per start.
         pgtol: stop when the projected gradient max-norm is below this.
     """
@@ -388,8 +389,10 @@ def solve_episode(
     best = None
     costs = []
     n_iter = 0
-    for i, st in enumerate(starts):
-        start = _start_point(st, n, seed + i)
+    n_random = 0
+    for st in starts:
+        start = _start_point(st, n, seed + n_random)
+        n_random += isinstance(st, str) and st == "random"
         res = minimize(prob.value_and_grad, start, jac=True, method="L-BFGS-B", bounds=[(-1.0, 1.0)] * n,
                        options={"maxiter": max_iter, "maxcor": 30, "ftol": 1e-15, "gtol": pgtol, "maxls": 40})
         a = np.clip(res.x, -1.0, 1.0)
