@@ -223,10 +223,13 @@ def _metrics(rec: EpisodeRecord, dt: float, omega_n: float) -> dict[str, float]:
     }
 
 
-def _fmt(m: float, s: float) -> str:
+def _fmt(m: float, s: float, digits: int = 4) -> str:
+    """``mean ± std`` with ``digits`` significant digits; a std at rounding level prints as 0."""
     if not math.isfinite(m):
         return "n/a"
-    return f"{m:.4g} ± {s:.2g}"
+    if s <= 1e-12 * max(abs(m), 1e-300):
+        s = 0.0
+    return f"{m:.{digits}g} ± {s:.2g}"
 
 
 def _summary(labels: list[str], records: list[EpisodeRecord]) -> list[dict[str, Any]]:
@@ -256,8 +259,9 @@ def _markdown(env_id: str, summary: list[dict[str, Any]], n: int, seeds: list[in
              "|" + "---|" * 12]
     for r in summary:
         lines.append(
-            f"| {r['controller']} | {_fmt(r['J_mean'], r['J_std'])} | {_fmt(r['return_mean'], r['return_std'])} "
-            f"| {_fmt(r['S_mean'], r['S_std'])} | {_fmt(r['ISE_mean'], r['ISE_std'])} "
+            f"| {r['controller']} | {_fmt(r['J_mean'], r['J_std'], 5)} "
+            f"| {_fmt(r['return_mean'], r['return_std'], 5)} | {_fmt(r['S_mean'], r['S_std'], 3)} "
+            f"| {_fmt(r['ISE_mean'], r['ISE_std'])} "
             f"| {_fmt(r['IAE_mean'], r['IAE_std'])} | {_fmt(r['ITAE_mean'], r['ITAE_std'])} "
             f"| {_fmt(r['t_s_mean'], r['t_s_std'])} | {r['settled']}/{r['episodes']} "
             f"| {_fmt(r['peak_x_mean'], r['peak_x_std'])} | {_fmt(r['rms_u_mean'], r['rms_u_std'])} "
@@ -373,7 +377,8 @@ def evaluate(
         env.close()
     wall = time.perf_counter() - t_start
     md = _markdown(env_id, summary, n_episodes, seeds)
-    extra = []
+    extra = ["S of means (J_passive − mean J)/(J_passive − J_optimal): "
+             + ", ".join(f"{r['controller']} {r['S_of_means']:.4g}" for r in summary)]
     if gains:
         extra.append("Gains: " + "; ".join(f"{k}: " + ", ".join(f"{g}={v:.4g}" for g, v in d.items())
                                            for k, d in gains.items()))
