@@ -20,7 +20,7 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from numba import njit
+from numba import njit, prange
 
 from .laws import CONSTANT, VISCOELASTIC, VISCOELASTIC_VISCOUS, VISCOUS_VISCOELASTIC
 
@@ -175,6 +175,73 @@ def converged(dq, dq_old):
 
 
 @njit(cache=True)
+def step_row(row, p, f, law, nsub, h, u0, du, decay, cnew, cold):
+    """Advance one row by ``nsub`` sub-steps of size h under constant force ``f``; returns the status.
+
+    The same arithmetic as :func:`solve_row` / :func:`implicit_update` in the same order
+    (so bit-identical results), with what does not depend on the new order q1 computed
+    once per sub-step instead of once per q iteration: the singular integral at the old
+    order q0, log1p(h / t), and Gamma(3 - q1) shared by beta and the new singular integral.
+    On failure the row is left part-way; the caller restores it.
+    """
+    m = p[M]
+    k = p[K]
+    c = p[C]
+    st = OK
+    for _ in range(nsub):
+        advance_modes(row, h, decay, cnew, cold)
+        x = row[X]
+        v = row[V]
+        v0 = row[VI]
+        r_old = row[R]
+        q0 = row[Q]
+        t = row[T]
+        yn = v - v0
+        i0 = v0 * _power_step(t, h, 2.0 - q0) / math.gamma(3.0 - q0)
+        l1p = math.log1p(h / t) if t > 0.0 else 0.0
+        q1 = q0
+        st = NO_CONVERGENCE
+        x1 = v1 = r1 = 0.0
+        dq_old = math.inf
+        for _it in range(MAX_ITER):
+            hist = history(row, q1, u0, du)
+            g1 = math.gamma(3.0 - q1)
+            if q1 >= 1.0:
+                beta = 1.0
+            else:
+                beta = h ** (1.0 - q1) / g1
+            rg = hist + beta * (1.0 - q1) * yn
+            a2 = 2.0 - q1
+            if t <= 0.0:
+                ps = h**a2
+            else:
+                ps = t**a2 * math.expm1(a2 * l1p)
+            i1 = v0 * ps / g1
+            a = m + 0.25 * h * h * k + 0.5 * c * h * beta
+            rhs = (m * v + h * f - h * k * x - 0.25 * h * h * k * v
+                   - 0.5 * c * h * (r_old + rg - beta * v0) - 0.5 * c * (i0 + i1))
+            v1 = rhs / a
+            x1 = x + 0.5 * h * (v + v1)
+            r1 = rg + beta * (v1 - v0)
+            if not (math.isfinite(x1) and math.isfinite(v1)):
+                st = NON_FINITE
+                break
+            qn, st = order(law, p, x1, v1)
+            if st != OK:
+                break
+            dq = abs(qn - q1)
+            if converged(dq, dq_old):
+                break
+            dq_old = dq
+            q1 = qn
+            st = NO_CONVERGENCE
+        if st != OK:
+            break
+        commit_row(row, x1, v1, r1, q1, h)
+    return st
+
+
+@njit(cache=True)
 def step_batch(state, params, force, law, nsub, h, u0, du, decay, cnew, cold, status):
     """Advance every row of ``state`` by ``nsub`` sub-steps of size h under constant ``force``.
 
@@ -184,39 +251,24 @@ def step_batch(state, params, force, law, nsub, h, u0, du, decay, cnew, cold, st
     A row whose step fails (order law off its guide or out of (0, 1], non-finite state,
     no convergence) is restored to its state before the call and ``status`` says why.
     """
-    n = state.shape[0]
     save = np.empty(state.shape[1])
-    for i in range(n):
+    for i in range(state.shape[0]):
         row = state[i]
-        p = params[i]
-        f = force[i]
         save[:] = row
-        st = OK
-        for _ in range(nsub):
-            advance_modes(row, h, decay, cnew, cold)
-            q1 = row[Q]
-            st = NO_CONVERGENCE
-            x1 = v1 = r1 = 0.0
-            dq_old = math.inf
-            for _it in range(MAX_ITER):
-                x1, v1, r1 = solve_row(row, p, f, q1, h, u0, du)
-                if not (math.isfinite(x1) and math.isfinite(v1)):
-                    st = NON_FINITE
-                    break
-                qn, st = order(law, p, x1, v1)
-                if st != OK:
-                    break
-                dq = abs(qn - q1)
-                if converged(dq, dq_old):
-                    break
-                dq_old = dq
-                q1 = qn
-                st = NO_CONVERGENCE
-            if st != OK:
-                break
-            commit_row(row, x1, v1, r1, q1, h)
+        st = step_row(row, params[i], force[i], law, nsub, h, u0, du, decay, cnew, cold)
         if st != OK:
             row[:] = save
+        status[i] = st
+
+
+@njit(cache=True, parallel=True)
+def step_batch_parallel(state, params, force, law, nsub, h, u0, du, decay, cnew, cold, status):
+    """:func:`step_batch` with the rows spread over threads (numba prange); same results per row."""
+    save = state.copy()
+    for i in prange(state.shape[0]):
+        st = step_row(state[i], params[i], force[i], law, nsub, h, u0, du, decay, cnew, cold)
+        if st != OK:
+            state[i, :] = save[i, :]
         status[i] = st
 
 

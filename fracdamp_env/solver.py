@@ -40,6 +40,8 @@ from __future__ import annotations
 
 import copy as _copy
 import math
+import os
+import sys
 from collections.abc import Callable
 from dataclasses import dataclass
 
@@ -125,6 +127,12 @@ class BatchSolver:
             accuracy (longer runs keep working, with the far memory lumped).
         accuracy: memory-node preset, ``"default"`` or ``"fine"``.
     """
+
+    parallel_min_rows: int = int(os.environ.get("FRACDAMP_PARALLEL_MIN_ROWS", str(sys.maxsize)))
+    """Batches with at least this many rows are stepped by the multi-threaded kernel (numba
+    prange, bit-identical results per row). Off by default: on the shared 2-core machines
+    the thread pool made N = 1024 1.7x slower (the other core is busy); on free cores set
+    the environment variable FRACDAMP_PARALLEL_MIN_ROWS (or this attribute), e.g. to 512."""
 
     def __init__(
         self,
@@ -266,8 +274,9 @@ class BatchSolver:
             self._step_python(force)
         else:
             nd = self.nodes
-            kn.step_batch(self.state, self.params, force, self.law.code, self.substeps, self.h,
-                          nd.u0, nd.du, nd.decay, nd.coef_new, nd.coef_old, self._status)
+            kernel = kn.step_batch_parallel if self.num >= self.parallel_min_rows else kn.step_batch
+            kernel(self.state, self.params, force, self.law.code, self.substeps, self.h,
+                   nd.u0, nd.du, nd.decay, nd.coef_new, nd.coef_old, self._status)
         return self._status
 
     def _step_python(self, force: np.ndarray) -> None:

@@ -1,0 +1,68 @@
+"""Env-steps per second of the native vector env against Gymnasium's CartPoleVectorEnv.
+
+For N in {1, 64, 1024} both vector envs are stepped in the same process with actions
+pre-sampled outside the timed loop (random uniform in [-1, 1] for ours, random 0/1 for
+CartPole), autoresets included, the solver at its default accuracy. Prints a table and
+the ratio ours / CartPole at N = 1024 (target >= 0.5).
+
+Run: ``python -m benchmarks.vector_throughput [--seconds 1.0]``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import time
+
+import gymnasium as gym
+import numpy as np
+from gymnasium.envs.classic_control.cartpole import CartPoleVectorEnv
+
+import fracdamp_env  # noqa: F401  (registers the ids)
+
+SIZES = (1, 64, 1024)
+
+
+def throughput(env, actions: np.ndarray, seconds: float) -> float:
+    """Env-steps/s: the best of three timed runs of about ``seconds`` each after a warm-up."""
+    env.reset(seed=0)
+    for k in range(min(20, len(actions))):
+        env.step(actions[k])
+    n_envs = actions.shape[1]
+    best = 0.0
+    for _ in range(3):
+        steps = 0
+        t0 = time.perf_counter()
+        while True:
+            for k in range(len(actions)):
+                env.step(actions[k])
+            steps += len(actions)
+            dt = time.perf_counter() - t0
+            if dt >= seconds:
+                break
+        best = max(best, steps * n_envs / dt)
+    return best
+
+
+def main(argv: list[str] | None = None) -> dict[int, tuple[float, float]]:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--seconds", type=float, default=1.0)
+    args = parser.parse_args(argv)
+    rng = np.random.default_rng(0)
+    rows = {}
+    for n in SIZES:
+        n_steps = max(10, min(2000, 20000 // n))
+        ours = gym.make_vec("FracVarOrderOscillator-v0", num_envs=n, vectorization_mode="vector_entry_point")
+        acts = rng.uniform(-1, 1, size=(n_steps, n, 1)).astype(np.float32)
+        cart = CartPoleVectorEnv(num_envs=n)
+        cacts = rng.integers(0, 2, size=(n_steps * 10, n))
+        rows[n] = (throughput(ours, acts, args.seconds), throughput(cart, cacts, args.seconds))
+    print(f"{'N':>6} | {'FracVarOrderOscillator-v0':>26} | {'CartPoleVectorEnv':>18} | ratio")
+    for n, (a, b) in rows.items():
+        print(f"{n:>6} | {a:>20,.0f} st/s | {b:>12,.0f} st/s | {a / b:.3f}")
+    a, b = rows[1024]
+    print(f"ratio at N = 1024: {a / b:.3f}  (target >= 0.5, default accuracy)")
+    return rows
+
+
+if __name__ == "__main__":
+    main()
