@@ -139,3 +139,16 @@ def test_sb3_adapter_and_ppo_smoke():
     action, _ = model.predict(obs, deterministic=True)
     assert action.shape == (4, 1)
     venv.close()
+
+
+def test_parallel_kernel_is_bit_identical_to_serial():
+    serial = make_vec("FracVarOrderOscillator-v0", 64)
+    threaded = make_vec("FracVarOrderOscillator-v0", 64)
+    threaded.unwrapped.solver.parallel_min_rows = 1
+    o1, _ = serial.reset(seed=9)
+    o2, _ = threaded.reset(seed=9)
+    actions = np.random.default_rng(2).uniform(-1, 1, (40, 64, 1)).astype(np.float32)
+    for a in actions:
+        serial.step(a)
+        threaded.step(a)
+    np.testing.assert_array_equal(serial.unwrapped.solver.state, threaded.unwrapped.solver.state)
