@@ -10,6 +10,7 @@ from .classical import PassiveController, PDController
 from .factory import CONTROLLERS, available_controllers, make_controller, register_controller
 from .lqr import LQRController, continuous_lqr_gain, linear_model
 from .optimal import OptimalControl, OptimalPlan, solve_episode
+from .pretrained import PretrainedAgent, load_pretrained
 
 __all__ = [
     "CONTROLLERS",
@@ -20,10 +21,12 @@ __all__ = [
     "OptimalPlan",
     "PDController",
     "PassiveController",
+    "PretrainedAgent",
     "Plant",
     "available_controllers",
     "continuous_lqr_gain",
     "linear_model",
+    "load_pretrained",
     "make_controller",
     "plant_from_env",
     "plant_from_solver",

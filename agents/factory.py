@@ -21,11 +21,27 @@ from .optimal import OptimalControl
 
 Builder = Callable[..., Any]
 
+
+
+def _pretrained(algo: str) -> Builder:
+    def build(env: Any, **kwargs: Any) -> Any:
+        from .pretrained import load_pretrained
+
+        if kwargs:
+            raise TypeError(f"pretrained {algo!r} takes no keyword arguments, got {sorted(kwargs)}")
+        return load_pretrained(algo, env.spec.id)
+
+    build.__doc__ = f"The shipped pretrained {algo.upper()} agent for ``env.spec.id`` (agents/pretrained/)."
+    return build
+
+
 CONTROLLERS: dict[str, Builder] = {
     "passive": PassiveController,
     "pd": PDController,
     "lqr": LQRController,
     "optimal": OptimalControl,
+    # RL agents: the pretrained models of agents/pretrained/ (needs the ``train`` extra).
+    **{algo: _pretrained(algo) for algo in ("sac", "td3", "ppo", "a2c", "ddpg", "tqc")},
 }
 
 

@@ -1,0 +1,60 @@
+"""Smoke and determinism tests of the RL training code (tiny budgets; real training is in scripts)."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+pytest.importorskip("stable_baselines3")
+
+from training.config import load_hyperparams, split_hyperparams  # noqa: E402
+from training.train import parse_env_kwargs, train  # noqa: E402
+
+ENV = "FracVarOrderOscillator-v0"
+SMOKE = {
+    "sac": {"learning_starts": 100, "batch_size": 32},
+    "td3": {"learning_starts": 100, "batch_size": 32},
+    "ppo": {"n_envs": 2, "n_steps": 64, "batch_size": 64, "n_epochs": 1},
+}
+
+
+@pytest.mark.parametrize("algo", sorted(SMOKE))
+def test_each_algorithm_trains_a_few_hundred_steps(algo, tmp_path):
+    model, run_dir, info = train(algo, ENV, timesteps=300, hyperparams=SMOKE[algo], save_dir=tmp_path,
+                                 log_dir=None, progress_bar=False, eval_freq=200, eval_episodes=1)
+    assert (run_dir / "model.zip").exists() and (run_dir / "config.yml").exists()
+    assert info["timesteps"] == 300
+    obs = np.zeros((1, 3), dtype=np.float32)
+    action, _ = model.predict(obs, deterministic=True)
+    assert action.shape == (1, 1) and np.all(np.abs(action) <= 1.0)
+    evals = np.load(run_dir / "evaluations.npz")
+    assert evals["results"].shape[0] >= 1  # the EvalCallback ran
+
+
+def test_same_seed_gives_same_actions(tmp_path):
+    obs = np.random.default_rng(0).uniform(-1, 1, size=(64, 3)).astype(np.float32)
+    acts = []
+    for k in range(2):
+        model, _, _ = train("sac", ENV, seed=7, timesteps=300, hyperparams=SMOKE["sac"], save_dir=tmp_path / str(k),
+                            log_dir=None, progress_bar=False, eval_freq=10**9)
+        acts.append(model.predict(obs, deterministic=True)[0])
+    np.testing.assert_array_equal(acts[0], acts[1])
+
+
+def test_hyperparams_are_data_not_code():
+    meta, kw = split_hyperparams(load_hyperparams("ppo", ENV))
+    assert meta["n_envs"] >= 1 and meta["normalize"] is True
+    assert isinstance(kw["policy_kwargs"], dict)
+    with pytest.raises(ValueError, match="'env'"):
+        load_hyperparams("sac", "NoSuchEnv-v0")
+    with pytest.raises(ValueError, match="'algo'"):
+        load_hyperparams("dqn", ENV)
+    with pytest.raises(ValueError, match="activation_fn"):
+        split_hyperparams({"policy_kwargs": {"activation_fn": "__import__('os')"}})
+
+
+def test_env_kwargs_parsing():
+    assert parse_env_kwargs(["eta=0.3", "order_law=viscoelastic", "eta_range=(0.1, 1.0)"]) == {
+        "eta": 0.3, "order_law": "viscoelastic", "eta_range": (0.1, 1.0)}
+    with pytest.raises(ValueError, match="key=value"):
+        parse_env_kwargs(["eta"])

@@ -1,0 +1,199 @@
+"""Train a Stable-Baselines3 agent on a fracdamp_env task, then rank it against the classical controllers.
+
+    python -m training.train --algo sac --env FracVarOrderOscillator-v0 \
+        [--env-kwargs key=value ...] [--seed N] [--timesteps N] [--n-envs N]
+
+Hyperparameters come from ``training/hyperparams/<algo>.yml`` (RL-Zoo format). Off-policy
+algorithms train on SB3's DummyVecEnv; on-policy ones (PPO, A2C) on the native vector env
+through the SB3 adapter. Periodic evaluation (EvalCallback), TensorBoard logs under
+``--log-dir``, a progress bar, and the model saved with its resolved ``config.yml``
+(and ``vecnormalize.pkl`` + ``obs_norm.json`` when used) under
+``--save-dir/<algo>_<env_id>_s<seed>/``; then the agent is evaluated with
+``training.evaluate`` against the passive, PD, LQR and optimal controllers on the same
+seeded episodes, and the table is printed and saved under ``<run dir>/evaluation/``.
+With no arguments it runs the README's main job: SAC on the default env with its
+default budget (a few minutes on 2 CPU cores), then the comparison table.
+"""
+
+from __future__ import annotations
+
+import argparse
+import ast
+import json
+import platform
+import time
+from pathlib import Path
+from typing import Any
+
+import yaml
+
+from .config import ALGOS, ON_POLICY, algo_class, load_hyperparams, split_hyperparams
+
+DEFAULT_ENV = "FracVarOrderOscillator-v0"
+
+
+def parse_env_kwargs(items: list[str] | None) -> dict[str, Any]:
+    """Parse ``key=value`` strings; values are Python literals (numbers, tuples, strings)."""
+    out: dict[str, Any] = {}
+    for item in items or []:
+        if "=" not in item:
+            raise ValueError(f"'--env-kwargs' entries must be key=value, got {item!r}")
+        key, raw = item.split("=", 1)
+        try:
+            out[key] = ast.literal_eval(raw)
+        except (ValueError, SyntaxError):
+            out[key] = raw
+    return out
+
+
+def make_vec_env(algo: str, env_id: str, env_kwargs: dict, n_envs: int, seed: int, normalize: bool,
+                 gamma: float, training: bool = True):
+    """The training (or evaluation) VecEnv: native vector env for on-policy algorithms."""
+    from stable_baselines3.common.env_util import make_vec_env as sb3_make_vec_env
+    from stable_baselines3.common.vec_env import VecMonitor, VecNormalize
+
+    import fracdamp_env  # noqa: F401  (registers the ids)
+
+    if algo in ON_POLICY:
+        from fracdamp_env.envs.sb3 import make_sb3_vec_env
+
+        venv = VecMonitor(make_sb3_vec_env(env_id, num_envs=n_envs, seed=seed, **env_kwargs))
+    else:
+        venv = sb3_make_vec_env(env_id, n_envs=n_envs, seed=seed, env_kwargs=env_kwargs)
+    if normalize:
+        venv = VecNormalize(venv, gamma=gamma, training=training, norm_reward=training)
+    return venv
+
+
+def train(
+    algo: str = "sac",
+    env_id: str = DEFAULT_ENV,
+    *,
+    env_kwargs: dict | None = None,
+    seed: int = 0,
+    timesteps: int | None = None,
+    n_envs: int | None = None,
+    save_dir: str | Path = "runs/models",
+    log_dir: str | Path | None = "runs/tb",
+    eval_freq: int = 5000,
+    eval_episodes: int = 5,
+    progress_bar: bool = True,
+    hyperparams: dict | None = None,
+    verbose: int = 0,
+    torch_threads: int | None = 1,
+) -> tuple[Any, Path, dict]:
+    """Train ``algo`` on ``env_id`` and save it; returns (model, run directory, run info).
+
+    ``timesteps`` overrides the yml budget (``n_timesteps``); ``hyperparams`` overrides
+    individual yml entries. ``torch_threads`` caps torch's intra-op threads (1 is fastest
+    for these small networks on a 2-core machine; None keeps torch's default).
+    The run directory holds ``model.zip``, ``config.yml`` (everything needed to reproduce
+    the run), ``vecnormalize.pkl`` if used, and ``evaluations.npz`` from the EvalCallback.
+    """
+    from stable_baselines3.common.callbacks import EvalCallback
+
+    if algo not in ALGOS:
+        raise ValueError(f"'algo' must be one of {ALGOS}, got {algo!r}")
+    env_kwargs = dict(env_kwargs or {})
+    raw = load_hyperparams(algo, env_id)
+    raw.update(hyperparams or {})
+    meta, kwargs = split_hyperparams(raw)
+    total = int(timesteps if timesteps is not None else meta.get("n_timesteps", 20000))
+    if total < 1:
+        raise ValueError(f"'timesteps' must be >= 1, got {total!r}")
+    n = int(n_envs if n_envs is not None else meta.get("n_envs", 1))
+    normalize = bool(meta.get("normalize", False))
+    gamma = float(kwargs.get("gamma", 0.99))
+    run_dir = Path(save_dir) / f"{algo}_{env_id}_s{seed}"
+    run_dir.mkdir(parents=True, exist_ok=True)
+
+    venv = make_vec_env(algo, env_id, env_kwargs, n, seed, normalize, gamma)
+    eval_env = make_vec_env(algo, env_id, env_kwargs, 1, seed + 10_000, normalize, gamma, training=False)
+    callback = EvalCallback(eval_env, n_eval_episodes=eval_episodes, eval_freq=max(eval_freq // n, 1),
+                            log_path=str(run_dir), best_model_save_path=None, deterministic=True, verbose=0)
+    tb = None
+    if log_dir is not None:
+        try:
+            import tensorboard  # noqa: F401
+
+            tb = str(log_dir)
+        except ImportError:
+            tb = None
+    if torch_threads is not None:
+        import torch
+
+        torch.set_num_threads(int(torch_threads))
+    cls = algo_class(algo)
+    model = cls(kwargs.pop("policy", "MlpPolicy"), venv, seed=seed, verbose=verbose, tensorboard_log=tb,
+                device="cpu", **kwargs)
+    t0 = time.perf_counter()
+    model.learn(total_timesteps=total, callback=callback, progress_bar=progress_bar,
+                tb_log_name=f"{algo}_{env_id}_s{seed}")
+    wall = time.perf_counter() - t0
+    model.save(run_dir / "model.zip")
+    if normalize:
+        from agents.pretrained import save_obs_norm
+
+        venv.save(str(run_dir / "vecnormalize.pkl"))
+        save_obs_norm(venv, run_dir / "obs_norm.json")
+    import stable_baselines3
+    import torch
+
+    info = {
+        "algo": algo,
+        "env_id": env_id,
+        "env_kwargs": env_kwargs,
+        "seed": seed,
+        "timesteps": total,
+        "n_envs": n,
+        "normalize": normalize,
+        "hyperparams": raw,
+        "wall_clock_s": round(wall, 1),
+        "versions": {"stable_baselines3": stable_baselines3.__version__, "torch": torch.__version__,
+                     "python": platform.python_version()},
+        "machine": f"{platform.machine()}, {_cpu_count()} CPU cores",
+    }
+    (run_dir / "config.yml").write_text(yaml.safe_dump(json.loads(json.dumps(info, default=str)), sort_keys=False))
+    venv.close()
+    eval_env.close()
+    return model, run_dir, info
+
+
+def _cpu_count() -> int:
+    import os
+
+    return len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else (os.cpu_count() or 1)
+
+
+def main(argv: list[str] | None = None) -> None:
+    """Command-line entry point (see module docstring)."""
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--algo", default="sac", choices=ALGOS)
+    ap.add_argument("--env", default=DEFAULT_ENV)
+    ap.add_argument("--env-kwargs", nargs="*", default=None, metavar="KEY=VALUE")
+    ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--timesteps", type=int, default=None, help="override the yml budget n_timesteps")
+    ap.add_argument("--n-envs", type=int, default=None)
+    ap.add_argument("--save-dir", default="runs/models")
+    ap.add_argument("--log-dir", default="runs/tb")
+    ap.add_argument("--eval-freq", type=int, default=5000)
+    ap.add_argument("--eval-episodes", type=int, default=20, help="episodes of the final comparison table")
+    ap.add_argument("--no-compare", action="store_true", help="skip the comparison with classical controllers")
+    args = ap.parse_args(argv)
+    env_kwargs = parse_env_kwargs(args.env_kwargs)
+    model, run_dir, info = train(args.algo, args.env, env_kwargs=env_kwargs, seed=args.seed,
+                                 timesteps=args.timesteps, n_envs=args.n_envs, save_dir=args.save_dir,
+                                 log_dir=args.log_dir, eval_freq=args.eval_freq)
+    print(f"trained {args.algo} on {args.env} for {info['timesteps']} steps in {info['wall_clock_s']} s -> {run_dir}")
+    if not args.no_compare:
+        from agents.pretrained import load_model
+
+        from .evaluate import evaluate
+
+        agent = load_model(args.algo, run_dir / "model.zip", run_dir / "obs_norm.json")
+        evaluate(args.env, ["passive", "pd", "lqr", "optimal", (args.algo, agent)], n_episodes=args.eval_episodes,
+                 env_kwargs=env_kwargs, out_dir=run_dir / "evaluation")
+
+
+if __name__ == "__main__":
+    main()
