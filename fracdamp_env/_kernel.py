@@ -126,28 +126,53 @@ def _power_step(t, h, a):
 
 
 @njit(cache=True)
-def implicit_update(m, k, c, h, force, x, v, v0, r_old, q0, q1, t, hist):
+def old_order_terms(t, h, q0, v0):
+    """What a sub-step needs that does not depend on the new order: (i0, log1p(h/t)).
+
+    i0 = v0 [(t+h)^(2-q0) - t^(2-q0)] / Gamma(3-q0) is the exact time integral over the
+    step of the singular part v0 t^(1-q)/Gamma(2-q) frozen at the old order q0.
+    """
+    i0 = v0 * _power_step(t, h, 2.0 - q0) / math.gamma(3.0 - q0)
+    l1p = math.log1p(h / t) if t > 0.0 else 0.0
+    return i0, l1p
+
+
+@njit(cache=True)
+def update_given_order(m, k, c, h, force, x, v, v0, r_old, t, i0, l1p, q1, hist):
     """One trapezoidal step of m x'' + c D^q x + k x = force for a given new order q1.
 
     ``hist`` is the memory part of D^{q1} w at t + h over [0, t]; the last interval is
     integrated exactly against the kernel for y linear on it; the singular part
-    v0 t^(1-q)/Gamma(2-q) is integrated exactly in time at the frozen orders q0 and q1
-    and averaged. Returns (x1, v1, r1) with r1 the regular part D^{q1} w at t + h.
+    v0 t^(1-q)/Gamma(2-q) is integrated exactly in time at the frozen orders q0 (``i0``,
+    from :func:`old_order_terms`) and q1, and averaged. Returns (x1, v1, r1) with r1 the
+    regular part D^{q1} w at t + h. This is the only place the equation of motion is
+    discretised.
     """
-    yn = v - v0
+    g1 = math.gamma(3.0 - q1)
     if q1 >= 1.0:
         beta = 1.0
     else:
-        beta = h ** (1.0 - q1) / math.gamma(3.0 - q1)
-    rg = hist + beta * (1.0 - q1) * yn
-    i0 = v0 * _power_step(t, h, 2.0 - q0) / math.gamma(3.0 - q0)
-    i1 = v0 * _power_step(t, h, 2.0 - q1) / math.gamma(3.0 - q1)
+        beta = h ** (1.0 - q1) / g1
+    rg = hist + beta * (1.0 - q1) * (v - v0)
+    a2 = 2.0 - q1
+    if t <= 0.0:
+        ps = h**a2
+    else:
+        ps = t**a2 * math.expm1(a2 * l1p)
+    i1 = v0 * ps / g1
     a = m + 0.25 * h * h * k + 0.5 * c * h * beta
     rhs = (m * v + h * force - h * k * x - 0.25 * h * h * k * v
            - 0.5 * c * h * (r_old + rg - beta * v0) - 0.5 * c * (i0 + i1))
     v1 = rhs / a
     x1 = x + 0.5 * h * (v + v1)
     return x1, v1, rg + beta * (v1 - v0)
+
+
+@njit(cache=True)
+def implicit_update(m, k, c, h, force, x, v, v0, r_old, q0, q1, t, hist):
+    """:func:`update_given_order` with the old-order terms computed here (one-off callers)."""
+    i0, l1p = old_order_terms(t, h, q0, v0)
+    return update_given_order(m, k, c, h, force, x, v, v0, r_old, t, i0, l1p, q1, hist)
 
 
 @njit(cache=True)
@@ -178,10 +203,9 @@ def converged(dq, dq_old):
 def step_row(row, p, f, law, nsub, h, u0, du, decay, cnew, cold):
     """Advance one row by ``nsub`` sub-steps of size h under constant force ``f``; returns the status.
 
-    The same arithmetic as :func:`solve_row` / :func:`implicit_update` in the same order
-    (so bit-identical results), with what does not depend on the new order q1 computed
-    once per sub-step instead of once per q iteration: the singular integral at the old
-    order q0, log1p(h / t), and Gamma(3 - q1) shared by beta and the new singular integral.
+    The same functions as :func:`solve_row` (bit-identical results), with what does not
+    depend on the new order q1 (:func:`old_order_terms`) computed once per sub-step
+    instead of once per q iteration.
     On failure the row is left part-way; the caller restores it.
     """
     m = p[M]
@@ -196,33 +220,14 @@ def step_row(row, p, f, law, nsub, h, u0, du, decay, cnew, cold):
         r_old = row[R]
         q0 = row[Q]
         t = row[T]
-        yn = v - v0
-        i0 = v0 * _power_step(t, h, 2.0 - q0) / math.gamma(3.0 - q0)
-        l1p = math.log1p(h / t) if t > 0.0 else 0.0
+        i0, l1p = old_order_terms(t, h, q0, v0)
         q1 = q0
         st = NO_CONVERGENCE
         x1 = v1 = r1 = 0.0
         dq_old = math.inf
         for _it in range(MAX_ITER):
             hist = history(row, q1, u0, du)
-            g1 = math.gamma(3.0 - q1)
-            if q1 >= 1.0:
-                beta = 1.0
-            else:
-                beta = h ** (1.0 - q1) / g1
-            rg = hist + beta * (1.0 - q1) * yn
-            a2 = 2.0 - q1
-            if t <= 0.0:
-                ps = h**a2
-            else:
-                ps = t**a2 * math.expm1(a2 * l1p)
-            i1 = v0 * ps / g1
-            a = m + 0.25 * h * h * k + 0.5 * c * h * beta
-            rhs = (m * v + h * f - h * k * x - 0.25 * h * h * k * v
-                   - 0.5 * c * h * (r_old + rg - beta * v0) - 0.5 * c * (i0 + i1))
-            v1 = rhs / a
-            x1 = x + 0.5 * h * (v + v1)
-            r1 = rg + beta * (v1 - v0)
+            x1, v1, r1 = update_given_order(m, k, c, h, f, x, v, v0, r_old, t, i0, l1p, q1, hist)
             if not (math.isfinite(x1) and math.isfinite(v1)):
                 st = NON_FINITE
                 break
