@@ -74,12 +74,21 @@ def load_obs_norm(path: Path) -> dict | None:
     return {"mean": np.asarray(d["mean"]), "var": np.asarray(d["var"]), "epsilon": d["epsilon"], "clip": d["clip"]}
 
 
-def load_model(algo: str, zip_path: Path, obs_norm_path: Path | None = None) -> PretrainedAgent:
-    """Load an SB3 model zip (CPU) and its optional observation normalisation."""
+def load_model(algo: str, zip_path: Path, obs_norm_path: Path | None = None, residual: dict | None = None):
+    """Load an SB3 model zip (CPU) and its optional observation normalisation.
+
+    With ``residual = {"base": name, "scale": s}`` the policy is wrapped in
+    :class:`agents.residual.ResidualAgent` (bind it to an env before use).
+    """
     from training.config import algo_class
 
     model = algo_class(algo).load(str(zip_path), device="cpu")
-    return PretrainedAgent(model, load_obs_norm(obs_norm_path) if obs_norm_path else None)
+    agent = PretrainedAgent(model, load_obs_norm(obs_norm_path) if obs_norm_path else None)
+    if residual:
+        from .residual import ResidualAgent
+
+        return ResidualAgent(agent, **residual)
+    return agent
 
 
 def load_pretrained(algo: str, env_id: str) -> PretrainedAgent:
@@ -89,4 +98,10 @@ def load_pretrained(algo: str, env_id: str) -> PretrainedAgent:
         raise ValueError(
             f"no pretrained model for 'algo' = {algo!r} on 'env_id' = {env_id!r}; available: {available()}"
         )
-    return load_model(algo, path, path.with_suffix(".obs_norm.json"))
+    meta_path = path.with_suffix(".yml")
+    meta = {}
+    if meta_path.exists():
+        import yaml
+
+        meta = yaml.safe_load(meta_path.read_text()) or {}
+    return load_model(algo, path, path.with_suffix(".obs_norm.json"), residual=meta.get("residual"))

@@ -47,14 +47,23 @@ def parse_env_kwargs(items: list[str] | None) -> dict[str, Any]:
 
 
 def make_vec_env(algo: str, env_id: str, env_kwargs: dict, n_envs: int, seed: int, normalize: bool,
-                 gamma: float, training: bool = True):
-    """The training (or evaluation) VecEnv: native vector env for on-policy algorithms."""
+                 gamma: float, training: bool = True, residual: dict | None = None):
+    """The training (or evaluation) VecEnv: native vector env for on-policy algorithms.
+
+    With ``residual = {"base": name, "scale": s}`` every env is wrapped in
+    :class:`agents.residual.ResidualActionWrapper` (single envs, DummyVecEnv).
+    """
     from stable_baselines3.common.env_util import make_vec_env as sb3_make_vec_env
     from stable_baselines3.common.vec_env import VecMonitor, VecNormalize
 
     import fracdamp_env  # noqa: F401  (registers the ids)
 
-    if algo in ON_POLICY:
+    if residual is not None:
+        from agents.residual import ResidualActionWrapper
+
+        venv = sb3_make_vec_env(env_id, n_envs=n_envs, seed=seed, env_kwargs=env_kwargs,
+                                wrapper_class=ResidualActionWrapper, wrapper_kwargs=residual)
+    elif algo in ON_POLICY:
         from fracdamp_env.envs.sb3 import make_sb3_vec_env
 
         venv = VecMonitor(make_sb3_vec_env(env_id, num_envs=n_envs, seed=seed, **env_kwargs))
@@ -81,12 +90,16 @@ def train(
     hyperparams: dict | None = None,
     verbose: int = 0,
     torch_threads: int | None = 1,
+    residual: str | None = None,
+    residual_scale: float = 0.3,
 ) -> tuple[Any, Path, dict]:
     """Train ``algo`` on ``env_id`` and save it; returns (model, run directory, run info).
 
     ``timesteps`` overrides the yml budget (``n_timesteps``); ``hyperparams`` overrides
     individual yml entries. ``torch_threads`` caps torch's intra-op threads (1 is fastest
     for these small networks on a 2-core machine; None keeps torch's default).
+    ``residual`` names a classical controller to learn a correction of at most
+    ``residual_scale`` (fraction of max_force) on top of (:mod:`agents.residual`).
     The run directory holds ``model.zip``, ``config.yml`` (everything needed to reproduce
     the run), ``vecnormalize.pkl`` if used, and ``evaluations.npz`` from the EvalCallback.
     """
@@ -104,11 +117,14 @@ def train(
     n = int(n_envs if n_envs is not None else meta.get("n_envs", 1))
     normalize = bool(meta.get("normalize", False))
     gamma = float(kwargs.get("gamma", 0.99))
-    run_dir = Path(save_dir) / f"{algo}_{env_id}_s{seed}"
+    res = None if residual is None else {"base": str(residual), "scale": float(residual_scale)}
+    label = algo if res is None else f"{algo}+{residual}"
+    run_dir = Path(save_dir) / f"{label}_{env_id}_s{seed}"
     run_dir.mkdir(parents=True, exist_ok=True)
 
-    venv = make_vec_env(algo, env_id, env_kwargs, n, seed, normalize, gamma)
-    eval_env = make_vec_env(algo, env_id, env_kwargs, 1, seed + 10_000, normalize, gamma, training=False)
+    venv = make_vec_env(algo, env_id, env_kwargs, n, seed, normalize, gamma, residual=res)
+    eval_env = make_vec_env(algo, env_id, env_kwargs, 1, seed + 10_000, normalize, gamma, training=False,
+                            residual=res)
     callback = EvalCallback(eval_env, n_eval_episodes=eval_episodes, eval_freq=max(eval_freq // n, 1),
                             log_path=str(run_dir), best_model_save_path=None, deterministic=True, verbose=0)
     tb = None
@@ -128,7 +144,7 @@ def train(
                 device="cpu", **kwargs)
     t0 = time.perf_counter()
     model.learn(total_timesteps=total, callback=callback, progress_bar=progress_bar,
-                tb_log_name=f"{algo}_{env_id}_s{seed}")
+                tb_log_name=f"{label}_{env_id}_s{seed}")
     wall = time.perf_counter() - t0
     model.save(run_dir / "model.zip")
     if normalize:
@@ -141,6 +157,7 @@ def train(
 
     info = {
         "algo": algo,
+        "residual": res,
         "env_id": env_id,
         "env_kwargs": env_kwargs,
         "seed": seed,
@@ -179,19 +196,23 @@ def main(argv: list[str] | None = None) -> None:
     ap.add_argument("--eval-freq", type=int, default=5000)
     ap.add_argument("--eval-episodes", type=int, default=20, help="episodes of the final comparison table")
     ap.add_argument("--no-compare", action="store_true", help="skip the comparison with classical controllers")
+    ap.add_argument("--residual", default=None, help="learn a correction on top of this controller (e.g. lqr)")
+    ap.add_argument("--residual-scale", type=float, default=0.3)
     args = ap.parse_args(argv)
     env_kwargs = parse_env_kwargs(args.env_kwargs)
     model, run_dir, info = train(args.algo, args.env, env_kwargs=env_kwargs, seed=args.seed,
                                  timesteps=args.timesteps, n_envs=args.n_envs, save_dir=args.save_dir,
-                                 log_dir=args.log_dir, eval_freq=args.eval_freq)
+                                 log_dir=args.log_dir, eval_freq=args.eval_freq, residual=args.residual,
+                                 residual_scale=args.residual_scale)
     print(f"trained {args.algo} on {args.env} for {info['timesteps']} steps in {info['wall_clock_s']} s -> {run_dir}")
     if not args.no_compare:
         from agents.pretrained import load_model
 
         from .evaluate import evaluate
 
-        agent = load_model(args.algo, run_dir / "model.zip", run_dir / "obs_norm.json")
-        evaluate(args.env, ["passive", "pd", "lqr", "optimal", (args.algo, agent)], n_episodes=args.eval_episodes,
+        agent = load_model(args.algo, run_dir / "model.zip", run_dir / "obs_norm.json", residual=info["residual"])
+        label = args.algo if args.residual is None else f"{args.algo}+{args.residual}"
+        evaluate(args.env, ["passive", "pd", "lqr", "optimal", (label, agent)], n_episodes=args.eval_episodes,
                  env_kwargs=env_kwargs, out_dir=run_dir / "evaluation")
 
 
