@@ -6,6 +6,12 @@ the solver's memory from the env) and a_rl in [-1, 1] from the RL policy. The re
 the env's own, computed on the applied action, so the agent optimises the true episode
 cost; it only starts from the classical controller instead of from scratch.
 
+With ``repeat = k > 1`` the correction is held for k control steps (the base controller
+still acts every step) and the agent sees the summed reward of those k steps: the
+decision interval becomes k dt, so a discount factor gamma covers k times more of the
+episode. The episode cost is undiscounted over 600 steps; with gamma = 0.99 per decision
+and k = 10 the agent's horizon (~100 decisions) spans the whole episode instead of 1 s.
+
 :class:`ResidualActionWrapper` is the training env; :class:`ResidualAgent` is the
 evaluated controller (SB3's ``predict`` signature, bound to the evaluation env).
 """
@@ -36,11 +42,14 @@ class ResidualActionWrapper(gym.Wrapper):
         scale: largest correction, as a fraction of max_force (> 0).
     """
 
-    def __init__(self, env: gym.Env, base: str = "lqr", scale: float = 0.3) -> None:
+    def __init__(self, env: gym.Env, base: str = "lqr", scale: float = 0.3, repeat: int = 1) -> None:
+        from fracdamp_env._validation import positive_int
+
         from .factory import make_controller
 
         super().__init__(env)
         self.scale = positive("scale", scale)
+        self.repeat = positive_int("repeat", repeat)
         self.base_name = base
         self.base = make_controller(base, env)
         self._obs: np.ndarray | None = None
@@ -52,14 +61,23 @@ class ResidualActionWrapper(gym.Wrapper):
         return obs, info
 
     def step(self, action: Any):
-        """Apply clip(a_base + scale * clip(action), -1, 1); ValueError for a non-finite action."""
+        """Apply clip(a_base + scale * clip(action), -1, 1) for ``repeat`` steps; rewards are summed.
+
+        ValueError for a non-finite action (nothing is stepped then).
+        """
         a_rl = np.asarray(action, dtype=np.float64).reshape(-1)
         if a_rl.shape != (1,) or not np.all(np.isfinite(a_rl)):
             raise ValueError(f"'action' must be one finite number, got {action!r}")
-        a = np.clip(_base_action(self.base, self._obs) + self.scale * np.clip(a_rl, -1.0, 1.0), -1.0, 1.0)
-        obs, r, term, trunc, info = self.env.step(a.astype(np.float32))
-        self._obs = obs
-        return obs, r, term, trunc, info
+        corr = self.scale * np.clip(a_rl, -1.0, 1.0)
+        total = 0.0
+        for _ in range(self.repeat):
+            a = np.clip(_base_action(self.base, self._obs) + corr, -1.0, 1.0)
+            obs, r, term, trunc, info = self.env.step(a.astype(np.float32))
+            self._obs = obs
+            total += float(r)
+            if term or trunc:
+                break
+        return obs, total, term, trunc, info
 
 
 class ResidualAgent:
@@ -71,23 +89,36 @@ class ResidualAgent:
         scale: the correction scale used in training.
     """
 
-    def __init__(self, policy: Any, base: str = "lqr", scale: float = 0.3) -> None:
+    def __init__(self, policy: Any, base: str = "lqr", scale: float = 0.3, repeat: int = 1) -> None:
+        from fracdamp_env._validation import positive_int
+
         self.policy = policy
         self.base_name = base
         self.scale = positive("scale", scale)
+        self.repeat = positive_int("repeat", repeat)
         self.base: Any = None
+        self.env: Any = None
+        self._corr = np.zeros(1)
 
     def bind(self, env: gym.Env) -> None:
         """Build the base controller for ``env`` (the harness calls this with its evaluation env)."""
         from .factory import make_controller
 
+        self.env = env
         self.base = make_controller(self.base_name, env)
 
     def predict(self, observation, state=None, episode_start=None, deterministic: bool = True):
-        """clip(a_base + scale * a_rl, -1, 1) for one observation; returns (action, None)."""
+        """clip(a_base + scale * a_rl, -1, 1) for one observation; returns (action, state).
+
+        a_rl is recomputed at control steps that are multiples of ``repeat`` (read from
+        the bound env's solver time) and held in between, as in training.
+        """
         if self.base is None:
             raise ValueError("ResidualAgent is not bound to an env: call bind(env) first")
-        a_rl, _ = self.policy.predict(observation, deterministic=deterministic)
-        a_rl = np.clip(np.asarray(a_rl, dtype=np.float64).reshape(1), -1.0, 1.0)
-        a = np.clip(_base_action(self.base, observation) + self.scale * a_rl, -1.0, 1.0)
+        solver = self.env.unwrapped.solver
+        step = int(round(float(solver.t[0]) / solver.dt))
+        if step % self.repeat == 0:
+            a_rl, _ = self.policy.predict(observation, deterministic=deterministic)
+            self._corr = self.scale * np.clip(np.asarray(a_rl, dtype=np.float64).reshape(1), -1.0, 1.0)
+        a = np.clip(_base_action(self.base, observation) + self._corr, -1.0, 1.0)
         return a.astype(np.float32), state

@@ -92,6 +92,7 @@ def train(
     torch_threads: int | None = 1,
     residual: str | None = None,
     residual_scale: float = 0.3,
+    residual_repeat: int = 1,
 ) -> tuple[Any, Path, dict]:
     """Train ``algo`` on ``env_id`` and save it; returns (model, run directory, run info).
 
@@ -99,7 +100,8 @@ def train(
     individual yml entries. ``torch_threads`` caps torch's intra-op threads (1 is fastest
     for these small networks on a 2-core machine; None keeps torch's default).
     ``residual`` names a classical controller to learn a correction of at most
-    ``residual_scale`` (fraction of max_force) on top of (:mod:`agents.residual`).
+    ``residual_scale`` (fraction of max_force) on top of, held for ``residual_repeat``
+    control steps (:mod:`agents.residual`).
     The run directory holds ``model.zip``, ``config.yml`` (everything needed to reproduce
     the run), ``vecnormalize.pkl`` if used, and ``evaluations.npz`` from the EvalCallback.
     """
@@ -117,7 +119,8 @@ def train(
     n = int(n_envs if n_envs is not None else meta.get("n_envs", 1))
     normalize = bool(meta.get("normalize", False))
     gamma = float(kwargs.get("gamma", 0.99))
-    res = None if residual is None else {"base": str(residual), "scale": float(residual_scale)}
+    res = None if residual is None else {"base": str(residual), "scale": float(residual_scale),
+                                         "repeat": int(residual_repeat)}
     label = algo if res is None else f"{algo}+{residual}"
     run_dir = Path(save_dir) / f"{label}_{env_id}_s{seed}"
     run_dir.mkdir(parents=True, exist_ok=True)
@@ -198,12 +201,13 @@ def main(argv: list[str] | None = None) -> None:
     ap.add_argument("--no-compare", action="store_true", help="skip the comparison with classical controllers")
     ap.add_argument("--residual", default=None, help="learn a correction on top of this controller (e.g. lqr)")
     ap.add_argument("--residual-scale", type=float, default=0.3)
+    ap.add_argument("--residual-repeat", type=int, default=1)
     args = ap.parse_args(argv)
     env_kwargs = parse_env_kwargs(args.env_kwargs)
     model, run_dir, info = train(args.algo, args.env, env_kwargs=env_kwargs, seed=args.seed,
                                  timesteps=args.timesteps, n_envs=args.n_envs, save_dir=args.save_dir,
                                  log_dir=args.log_dir, eval_freq=args.eval_freq, residual=args.residual,
-                                 residual_scale=args.residual_scale)
+                                 residual_scale=args.residual_scale, residual_repeat=args.residual_repeat)
     print(f"trained {args.algo} on {args.env} for {info['timesteps']} steps in {info['wall_clock_s']} s -> {run_dir}")
     if not args.no_compare:
         from agents.pretrained import load_model
