@@ -29,7 +29,10 @@ def _pretrained(algo: str) -> Builder:
 
         if kwargs:
             raise TypeError(f"pretrained {algo!r} takes no keyword arguments, got {sorted(kwargs)}")
-        return load_pretrained(algo, env.spec.id)
+        agent = load_pretrained(algo, env.spec.id)
+        if hasattr(agent, "bind"):  # residual agents build their base controller on the env
+            agent.bind(env)
+        return agent
 
     build.__doc__ = f"The shipped pretrained {algo.upper()} agent for ``env.spec.id`` (agents/pretrained/)."
     return build

@@ -1,9 +1,11 @@
 """Pretrained Stable-Baselines3 agents shipped with the package (``agents/pretrained/``).
 
-Each agent is ``<algo>_<env_id>.zip`` (the SB3 model, without replay buffer), an
-optional ``<algo>_<env_id>.obs_norm.json`` with the observation normalisation of
-VecNormalize (mean, var, epsilon, clip), and ``<algo>_<env_id>.yml`` with the resolved
-training configuration and its evaluation score.
+Each agent is ``<label>_<env_id>.zip`` (the SB3 model, without replay buffer), an
+optional ``<label>_<env_id>.obs_norm.json`` with the observation normalisation of
+VecNormalize (mean, var, epsilon, clip), and ``<label>_<env_id>.yml`` with the resolved
+training configuration, the ``env_kwargs`` it expects (e.g. ``observation: full``) and its
+evaluation score. ``label`` is the SB3 algorithm name, or ``<algo>+<base>`` for a
+residual agent on top of a classical controller (:mod:`agents.residual`).
 """
 
 from __future__ import annotations
@@ -104,4 +106,5 @@ def load_pretrained(algo: str, env_id: str) -> PretrainedAgent:
         import yaml
 
         meta = yaml.safe_load(meta_path.read_text()) or {}
-    return load_model(algo, path, path.with_suffix(".obs_norm.json"), residual=meta.get("residual"))
+    return load_model(meta.get("algo", algo.partition("+")[0]), path, path.with_suffix(".obs_norm.json"),
+                      residual=meta.get("residual"))

@@ -24,7 +24,7 @@ def test_pretrained_agent_reproduces_its_table_score(algo, env_id):
     ev = meta["evaluation"]
     agent = load_pretrained(algo, env_id)
     res = evaluate(env_id, [("agent", agent)], n_episodes=ev["episodes"], seed=ev["seed"], out_dir=None,
-                   plot=False, progress=False, verbose=False)
+                   env_kwargs=meta["env_kwargs"], plot=False, progress=False, verbose=False)
     row = next(r for r in res.summary if r["controller"] == "agent")
     assert row["return_mean"] == pytest.approx(ev["mean_return"], rel=0.01)
     assert row["S_mean"] == pytest.approx(ev["S"], rel=0.01, abs=0.005)
@@ -33,7 +33,8 @@ def test_pretrained_agent_reproduces_its_table_score(algo, env_id):
 def test_factory_builds_pretrained_and_rejects_unknown():
     import gymnasium as gym
 
-    env = gym.make(ENV)
+    meta = yaml.safe_load((PRETRAINED_DIR / f"sac_{ENV}.yml").read_text())
+    env = gym.make(ENV, **meta["env_kwargs"])
     agent = make_controller("sac", env)
     obs, _ = env.reset(seed=0)
     action, _ = agent.predict(obs, deterministic=True)

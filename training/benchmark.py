@@ -17,7 +17,9 @@ controllers on the same seeded evaluation episodes (``training.evaluate``), and 
   controller (best seed of each algorithm).
 
 ``--update-pretrained`` copies the best seed of each algorithm to ``agents/pretrained/``
-with a yml that records its configuration and evaluation score.
+with a yml that records its configuration and evaluation score. An entry ``sac+lqr`` is
+a residual SAC on top of the LQR (:mod:`agents.residual`); ``--reuse`` evaluates runs
+already trained under ``<out>/models`` (train them in parallel with ``training.train``).
 """
 
 from __future__ import annotations
@@ -43,8 +45,14 @@ def _row(summary: list[dict[str, Any]], label: str) -> dict[str, Any]:
 def benchmark(env_id: str = DEFAULT_ENV, algos: tuple[str, ...] = ("sac", "td3", "ppo"),
               seeds: tuple[int, ...] = (0, 1, 2), *, timesteps: int | None = None, episodes: int = 20,
               eval_seed: int = 0, out: str | Path = "docs/benchmark", update_pretrained: bool = False,
-              env_kwargs: dict | None = None) -> list[dict[str, Any]]:
-    """Train, evaluate and tabulate (see module docstring); returns the table rows."""
+              env_kwargs: dict | None = None, reuse: bool = False) -> list[dict[str, Any]]:
+    """Train, evaluate and tabulate (see module docstring); returns the table rows.
+
+    ``algos`` entries are SB3 names or ``"<algo>+<base>"`` for a residual agent on top of
+    a classical controller. With ``reuse`` a run whose model and config already exist
+    under ``<out>/models/`` is evaluated without retraining (so runs can be trained in
+    parallel processes with ``python -m training.train --save-dir <out>/models``).
+    """
     from agents.pretrained import PRETRAINED_DIR, load_model
 
     from .evaluate import evaluate
@@ -52,14 +60,28 @@ def benchmark(env_id: str = DEFAULT_ENV, algos: tuple[str, ...] = ("sac", "td3",
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     runs: dict[str, list[dict[str, Any]]] = {}
-    for algo in algos:
+    for label in algos:
+        algo, _, base = label.partition("+")
         for seed in seeds:
-            _, run_dir, info = train(algo, env_id, env_kwargs=env_kwargs, seed=seed, timesteps=timesteps,
-                                     save_dir=out / "models", log_dir=out / "tb")
-            print(f"{algo} seed {seed}: {info['timesteps']} steps in {info['wall_clock_s']} s", flush=True)
-            runs.setdefault(algo, []).append({"seed": seed, "dir": run_dir, "info": info})
-    agents = [(f"{a}-s{r['seed']}", load_model(a, r["dir"] / "model.zip", r["dir"] / "obs_norm.json"))
-              for a, rs in runs.items() for r in rs]
+            run_dir = out / "models" / f"{label}_{env_id}_s{seed}"
+            if reuse and (run_dir / "model.zip").exists() and (run_dir / "config.yml").exists():
+                info = yaml.safe_load((run_dir / "config.yml").read_text())
+                print(f"{label} seed {seed}: reusing {run_dir}", flush=True)
+            else:
+                _, run_dir, info = train(algo, env_id, env_kwargs=env_kwargs, seed=seed, timesteps=timesteps,
+                                         save_dir=out / "models", log_dir=out / "tb", residual=base or None)
+            print(f"{label} seed {seed}: {info['timesteps']} steps in {info['wall_clock_s']} s", flush=True)
+            runs.setdefault(label, []).append({"seed": seed, "dir": run_dir, "info": info, "algo": algo})
+    kwargs_set = {yaml.safe_dump(r["info"]["env_kwargs"]) for rs in runs.values() for r in rs}
+    if len(kwargs_set) != 1:
+        raise ValueError(f"all runs must share one env configuration to be ranked together, got {kwargs_set}")
+    env_kwargs = next(iter(runs.values()))[0]["info"]["env_kwargs"]
+
+    def agent(r: dict[str, Any]) -> Any:
+        return load_model(r["algo"], r["dir"] / "model.zip", r["dir"] / "obs_norm.json",
+                          residual=r["info"].get("residual"))
+
+    agents = [(f"{a}-s{r['seed']}", agent(r)) for a, rs in runs.items() for r in rs]
     res = evaluate(env_id, [*CLASSICAL, *agents], n_episodes=episodes, seed=eval_seed, env_kwargs=env_kwargs,
                    out_dir=None, plot=False, verbose=False)
     rows: list[dict[str, Any]] = []
@@ -80,8 +102,7 @@ def benchmark(env_id: str = DEFAULT_ENV, algos: tuple[str, ...] = ("sac", "td3",
                      "wall_clock_s": float(np.mean([r["info"]["wall_clock_s"] for r in rs])), "seeds": len(rs)})
     _write_table(out, env_id, rows, episodes, eval_seed, res.optimal_check)
     _plot_curves(out, env_id, runs, res.summary)
-    evaluate(env_id, [*CLASSICAL, *[(a, load_model(a, b["dir"] / "model.zip", b["dir"] / "obs_norm.json"))
-                                    for a, b in best.items()]],
+    evaluate(env_id, [*CLASSICAL, *[(a, agent(b)) for a, b in best.items()]],
              n_episodes=1, seed=eval_seed, env_kwargs=env_kwargs, out_dir=out / "trajectories", plot=True,
              verbose=False)
     traj = out / "trajectories" / env_id / "trajectories.png"
@@ -95,7 +116,8 @@ def benchmark(env_id: str = DEFAULT_ENV, algos: tuple[str, ...] = ("sac", "td3",
             norm = b["dir"] / "obs_norm.json"
             if norm.exists():
                 shutil.copy(norm, stem.with_suffix(".obs_norm.json"))
-            meta = {"algo": algo, "env_id": env_id, "seed": b["seed"], "config": b["info"],
+            meta = {"algo": b["algo"], "env_id": env_id, "seed": b["seed"], "residual": b["info"].get("residual"),
+                    "env_kwargs": env_kwargs, "config": b["info"],
                     "evaluation": {"episodes": episodes, "seed": eval_seed, "mean_return": b["return"], "S": b["S"]}}
             stem.with_suffix(".yml").write_text(yaml.safe_dump(meta, sort_keys=False))
     return rows
@@ -162,9 +184,10 @@ def main(argv: list[str] | None = None) -> None:
     ap.add_argument("--episodes", type=int, default=20)
     ap.add_argument("--out", default="docs/benchmark")
     ap.add_argument("--update-pretrained", action="store_true")
+    ap.add_argument("--reuse", action="store_true", help="evaluate runs already trained under OUT/models")
     a = ap.parse_args(argv)
     benchmark(a.env, tuple(a.algos), tuple(a.seeds), timesteps=a.timesteps, episodes=a.episodes, out=a.out,
-              update_pretrained=a.update_pretrained)
+              update_pretrained=a.update_pretrained, reuse=a.reuse)
 
 
 if __name__ == "__main__":

@@ -5,7 +5,10 @@ Files live in ``training/hyperparams/<algo>.yml`` keyed by env id and are read w
 an ``activation_fn`` is given by name ("tanh", "relu", "elu", "leaky_relu").
 Keys that are not SB3 constructor arguments: ``n_timesteps``, ``n_envs``, ``normalize``
 (VecNormalize of observations and rewards), ``noise_type``/``noise_std`` (action noise
-for TD3/DDPG).
+for TD3/DDPG), ``residual_scale``/``residual_repeat`` (residual agents, see
+:mod:`agents.residual`; files ``<algo>_<base>.yml``), ``env_kwargs`` (``gym.make``
+keyword arguments the agent is trained and evaluated with; the command line's
+``--env-kwargs`` override them).
 """
 
 from __future__ import annotations
@@ -19,7 +22,8 @@ import yaml
 HYPERPARAMS_DIR = Path(__file__).with_name("hyperparams")
 ALGOS = ("sac", "td3", "ppo", "a2c", "ddpg", "tqc")
 ON_POLICY = ("ppo", "a2c")
-_META_KEYS = ("n_timesteps", "n_envs", "normalize", "noise_type", "noise_std")
+_META_KEYS = ("n_timesteps", "n_envs", "normalize", "noise_type", "noise_std", "residual_scale", "residual_repeat",
+              "env_kwargs")
 
 
 def algo_class(algo: str):
@@ -36,11 +40,17 @@ def algo_class(algo: str):
     return classes[algo]
 
 
-def load_hyperparams(algo: str, env_id: str) -> dict[str, Any]:
-    """The raw hyperparameter mapping for ``algo`` on ``env_id`` (a deep copy)."""
+def load_hyperparams(algo: str, env_id: str, residual: str | None = None) -> dict[str, Any]:
+    """The raw hyperparameter mapping for ``algo`` on ``env_id`` (a deep copy).
+
+    With ``residual`` (a base controller name) the file ``<algo>_<residual>.yml`` is used
+    when it exists (it may set ``residual_scale`` and ``residual_repeat``), else ``<algo>.yml``.
+    """
     if algo not in ALGOS:
         raise ValueError(f"'algo' must be one of {ALGOS}, got {algo!r}")
     path = HYPERPARAMS_DIR / f"{algo}.yml"
+    if residual is not None and (HYPERPARAMS_DIR / f"{algo}_{residual}.yml").exists():
+        path = HYPERPARAMS_DIR / f"{algo}_{residual}.yml"
     if not path.exists():
         raise ValueError(f"'algo' = {algo!r} has no hyperparameter file {path}")
     table = yaml.safe_load(path.read_text())

@@ -91,8 +91,8 @@ def train(
     verbose: int = 0,
     torch_threads: int | None = 1,
     residual: str | None = None,
-    residual_scale: float = 0.3,
-    residual_repeat: int = 1,
+    residual_scale: float | None = None,
+    residual_repeat: int | None = None,
 ) -> tuple[Any, Path, dict]:
     """Train ``algo`` on ``env_id`` and save it; returns (model, run directory, run info).
 
@@ -101,7 +101,7 @@ def train(
     for these small networks on a 2-core machine; None keeps torch's default).
     ``residual`` names a classical controller to learn a correction of at most
     ``residual_scale`` (fraction of max_force) on top of, held for ``residual_repeat``
-    control steps (:mod:`agents.residual`).
+    control steps (:mod:`agents.residual`; defaults from ``<algo>_<residual>.yml``).
     The run directory holds ``model.zip``, ``config.yml`` (everything needed to reproduce
     the run), ``vecnormalize.pkl`` if used, and ``evaluations.npz`` from the EvalCallback.
     """
@@ -109,18 +109,21 @@ def train(
 
     if algo not in ALGOS:
         raise ValueError(f"'algo' must be one of {ALGOS}, got {algo!r}")
-    env_kwargs = dict(env_kwargs or {})
-    raw = load_hyperparams(algo, env_id)
+    raw = load_hyperparams(algo, env_id, residual)
     raw.update(hyperparams or {})
     meta, kwargs = split_hyperparams(raw)
+    env_kwargs = {**meta.get("env_kwargs", {}), **(env_kwargs or {})}
     total = int(timesteps if timesteps is not None else meta.get("n_timesteps", 20000))
     if total < 1:
         raise ValueError(f"'timesteps' must be >= 1, got {total!r}")
     n = int(n_envs if n_envs is not None else meta.get("n_envs", 1))
     normalize = bool(meta.get("normalize", False))
     gamma = float(kwargs.get("gamma", 0.99))
-    res = None if residual is None else {"base": str(residual), "scale": float(residual_scale),
-                                         "repeat": int(residual_repeat)}
+    res = None
+    if residual is not None:
+        scale = residual_scale if residual_scale is not None else meta.get("residual_scale", 0.3)
+        repeat = residual_repeat if residual_repeat is not None else meta.get("residual_repeat", 1)
+        res = {"base": str(residual), "scale": float(scale), "repeat": int(repeat)}
     label = algo if res is None else f"{algo}+{residual}"
     run_dir = Path(save_dir) / f"{label}_{env_id}_s{seed}"
     run_dir.mkdir(parents=True, exist_ok=True)
@@ -200,8 +203,8 @@ def main(argv: list[str] | None = None) -> None:
     ap.add_argument("--eval-episodes", type=int, default=20, help="episodes of the final comparison table")
     ap.add_argument("--no-compare", action="store_true", help="skip the comparison with classical controllers")
     ap.add_argument("--residual", default=None, help="learn a correction on top of this controller (e.g. lqr)")
-    ap.add_argument("--residual-scale", type=float, default=0.3)
-    ap.add_argument("--residual-repeat", type=int, default=1)
+    ap.add_argument("--residual-scale", type=float, default=None)
+    ap.add_argument("--residual-repeat", type=int, default=None)
     args = ap.parse_args(argv)
     env_kwargs = parse_env_kwargs(args.env_kwargs)
     model, run_dir, info = train(args.algo, args.env, env_kwargs=env_kwargs, seed=args.seed,
@@ -217,7 +220,7 @@ def main(argv: list[str] | None = None) -> None:
         agent = load_model(args.algo, run_dir / "model.zip", run_dir / "obs_norm.json", residual=info["residual"])
         label = args.algo if args.residual is None else f"{args.algo}+{args.residual}"
         evaluate(args.env, ["passive", "pd", "lqr", "optimal", (label, agent)], n_episodes=args.eval_episodes,
-                 env_kwargs=env_kwargs, out_dir=run_dir / "evaluation")
+                 env_kwargs=info["env_kwargs"], out_dir=run_dir / "evaluation")
 
 
 if __name__ == "__main__":
