@@ -24,7 +24,7 @@ def test_each_algorithm_trains_a_few_hundred_steps(algo, tmp_path):
                                  log_dir=None, progress_bar=False, eval_freq=200, eval_episodes=1)
     assert (run_dir / "model.zip").exists() and (run_dir / "config.yml").exists()
     assert info["timesteps"] == 300
-    obs = np.zeros((1, 3), dtype=np.float32)
+    obs = np.zeros((1, *model.observation_space.shape), dtype=np.float32)
     action, _ = model.predict(obs, deterministic=True)
     assert action.shape == (1, 1) and np.all(np.abs(action) <= 1.0)
     evals = np.load(run_dir / "evaluations.npz")
@@ -32,7 +32,7 @@ def test_each_algorithm_trains_a_few_hundred_steps(algo, tmp_path):
 
 
 def test_same_seed_gives_same_actions(tmp_path):
-    obs = np.random.default_rng(0).uniform(-1, 1, size=(64, 3)).astype(np.float32)
+    obs = np.random.default_rng(0).uniform(-1, 1, size=(64, 48)).astype(np.float32)  # observation="full"
     acts = []
     for k in range(2):
         model, _, _ = train("sac", ENV, seed=7, timesteps=300, hyperparams=SMOKE["sac"], save_dir=tmp_path / str(k),
@@ -44,6 +44,7 @@ def test_same_seed_gives_same_actions(tmp_path):
 def test_hyperparams_are_data_not_code():
     meta, kw = split_hyperparams(load_hyperparams("ppo", ENV))
     assert meta["n_envs"] >= 1 and meta["normalize"] is True
+    assert meta["env_kwargs"] == {"observation": "full"}
     assert isinstance(kw["policy_kwargs"], dict)
     with pytest.raises(ValueError, match="'env'"):
         load_hyperparams("sac", "NoSuchEnv-v0")
@@ -58,3 +59,10 @@ def test_env_kwargs_parsing():
         "eta": 0.3, "order_law": "viscoelastic", "eta_range": (0.1, 1.0)}
     with pytest.raises(ValueError, match="key=value"):
         parse_env_kwargs(["eta"])
+
+
+def test_residual_training_records_its_base(tmp_path):
+    _, run_dir, info = train("sac", ENV, timesteps=200, hyperparams=SMOKE["sac"], save_dir=tmp_path, log_dir=None,
+                             progress_bar=False, eval_freq=10**9, residual="lqr")
+    assert info["residual"] == {"base": "lqr", "scale": 0.3, "repeat": 10}  # from sac_lqr.yml
+    assert run_dir.name.startswith("sac+lqr_")

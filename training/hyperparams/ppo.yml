@@ -1,14 +1,16 @@
 # PPO hyperparameters, RL-Zoo format, keyed by env id (yaml.safe_load; see training/config.py).
 # On-policy: trained on the native vector env through the SB3 VecEnv adapter.
 FracVarOrderOscillator-v0: &ppo_default
-  n_timesteps: 300000
+  n_timesteps: 200000
   n_envs: 16
+  env_kwargs:
+    observation: full
   policy: MlpPolicy
   normalize: true
   n_steps: 256
   batch_size: 512
   gae_lambda: 0.95
-  gamma: 0.98
+  gamma: 0.995
   n_epochs: 10
   ent_coef: 0.0
   learning_rate: 1.0e-3

@@ -1,11 +1,15 @@
 # TD3 hyperparameters, RL-Zoo format, keyed by env id (yaml.safe_load; see training/config.py).
+# Markov observation and normalisation as for SAC (see sac.yml).
 FracVarOrderOscillator-v0: &td3_default
   n_timesteps: 20000
+  env_kwargs:
+    observation: full
+  normalize: true
   policy: MlpPolicy
   learning_rate: 1.0e-3
   buffer_size: 100000
   batch_size: 256
-  gamma: 0.98
+  gamma: 0.99
   tau: 0.005
   train_freq: 1
   gradient_steps: 1
