@@ -30,6 +30,14 @@ def _pretrained(algo: str) -> Builder:
         if kwargs:
             raise TypeError(f"pretrained {algo!r} takes no keyword arguments, got {sorted(kwargs)}")
         agent = load_pretrained(algo, env.spec.id)
+        model = getattr(getattr(agent, "policy", agent), "model", None)
+        want = getattr(getattr(model, "observation_space", None), "shape", None)
+        if want is not None and env.observation_space.shape != want:
+            raise ValueError(
+                f"pretrained {algo!r} expects observations of shape {want}, the env gives "
+                f"{env.observation_space.shape}: make the env with the env_kwargs recorded in "
+                f"agents/pretrained/{algo}_{env.spec.id}.yml (e.g. observation='full')"
+            )
         if hasattr(agent, "bind"):  # residual agents build their base controller on the env
             agent.bind(env)
         return agent

@@ -41,3 +41,6 @@ def test_factory_builds_pretrained_and_rejects_unknown():
     assert action.shape == (1,)
     with pytest.raises(ValueError, match="no pretrained model"):
         load_pretrained("ddpg", "FracVarOrderHarmonic-v0")
+    if meta["env_kwargs"].get("observation") == "full":
+        with pytest.raises(ValueError, match="env_kwargs"):
+            make_controller("sac", gym.make(ENV))  # default (x, v, q) observation: wrong layout
