@@ -18,16 +18,23 @@ def test_sac_is_shipped_for_the_default_env():
     assert ("sac", ENV) in available()
 
 
-@pytest.mark.parametrize("algo,env_id", available())
-def test_pretrained_agent_reproduces_its_table_score(algo, env_id):
-    meta = yaml.safe_load((PRETRAINED_DIR / f"{algo}_{env_id}.yml").read_text())
-    ev = meta["evaluation"]
-    agent = load_pretrained(algo, env_id)
-    res = evaluate(env_id, [("agent", agent)], n_episodes=ev["episodes"], seed=ev["seed"], out_dir=None,
-                   env_kwargs=meta["env_kwargs"], plot=False, progress=False, verbose=False)
-    row = next(r for r in res.summary if r["controller"] == "agent")
-    assert row["return_mean"] == pytest.approx(ev["mean_return"], rel=0.01)
-    assert row["S_mean"] == pytest.approx(ev["S"], rel=0.01, abs=0.005)
+def test_pretrained_agents_reproduce_their_table_scores():
+    """Every shipped agent, loaded fresh, scores within 1% of what its yml records (one shared evaluation)."""
+    by_config: dict[tuple, list] = {}
+    for algo, env_id in available():
+        meta = yaml.safe_load((PRETRAINED_DIR / f"{algo}_{env_id}.yml").read_text())
+        ev = meta["evaluation"]
+        key = (env_id, ev["episodes"], ev["seed"], yaml.safe_dump(meta["env_kwargs"]))
+        by_config.setdefault(key, []).append((algo, meta))
+    assert by_config
+    for (env_id, episodes, seed, _), entries in by_config.items():
+        agents = [(algo, load_pretrained(algo, env_id)) for algo, _ in entries]
+        res = evaluate(env_id, agents, n_episodes=episodes, seed=seed, out_dir=None,
+                       env_kwargs=entries[0][1]["env_kwargs"], plot=False, progress=False, verbose=False)
+        for algo, meta in entries:
+            row = next(r for r in res.summary if r["controller"] == algo)
+            assert row["return_mean"] == pytest.approx(meta["evaluation"]["mean_return"], rel=0.01), algo
+            assert row["S_mean"] == pytest.approx(meta["evaluation"]["S"], rel=0.01, abs=0.005), algo
 
 
 def test_factory_builds_pretrained_and_rejects_unknown():

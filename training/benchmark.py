@@ -83,7 +83,7 @@ def benchmark(env_id: str = DEFAULT_ENV, algos: tuple[str, ...] = ("sac", "td3",
 
     agents = [(f"{a}-s{r['seed']}", agent(r)) for a, rs in runs.items() for r in rs]
     res = evaluate(env_id, [*CLASSICAL, *agents], n_episodes=episodes, seed=eval_seed, env_kwargs=env_kwargs,
-                   out_dir=None, plot=False, verbose=False)
+                   out_dir=None, plot=False, verbose=False, progress=False)
     rows: list[dict[str, Any]] = []
     for lab in CLASSICAL:
         r = _row(res.summary, lab)
@@ -104,7 +104,7 @@ def benchmark(env_id: str = DEFAULT_ENV, algos: tuple[str, ...] = ("sac", "td3",
     _plot_curves(out, env_id, runs, res.summary)
     evaluate(env_id, [*CLASSICAL, *[(a, agent(b)) for a, b in best.items()]],
              n_episodes=1, seed=eval_seed, env_kwargs=env_kwargs, out_dir=out / "trajectories", plot=True,
-             verbose=False)
+             verbose=False, progress=False)
     traj = out / "trajectories" / env_id / "trajectories.png"
     if traj.exists():
         shutil.copy(traj, out / f"{env_id}_trajectories.png")

@@ -1,0 +1,46 @@
+algo: sac
+env_id: FracVarOrderOscillator-v0
+seed: 1
+residual: null
+env_kwargs:
+  observation: full
+config:
+  algo: sac
+  residual: null
+  env_id: FracVarOrderOscillator-v0
+  env_kwargs:
+    observation: full
+  seed: 1
+  timesteps: 20000
+  n_envs: 1
+  normalize: true
+  hyperparams:
+    n_timesteps: 20000
+    env_kwargs:
+      observation: full
+    normalize: true
+    policy: MlpPolicy
+    learning_rate: 0.001
+    buffer_size: 100000
+    batch_size: 256
+    gamma: 0.995
+    tau: 0.02
+    train_freq: 1
+    gradient_steps: 1
+    learning_starts: 1000
+    ent_coef: auto
+    policy_kwargs:
+      net_arch:
+      - 64
+      - 64
+  wall_clock_s: 266.9
+  versions:
+    stable_baselines3: 2.9.2
+    torch: 2.13.0+cpu
+    python: 3.11.7
+  machine: x86_64, 2 CPU cores
+evaluation:
+  episodes: 20
+  seed: 0
+  mean_return: -0.09407173176441476
+  S: 0.652188850048303
