@@ -1,6 +1,7 @@
 """fracdamp_env: control of a mass-spring-damper whose damper has a state-dependent fractional order."""
 
 from .envs import registration as _registration  # noqa: F401  (registers the Gymnasium ids on import)
+from .exact import exact_constant_order
 from .laws import LAW_NAMES, LeftGuideError, OrderLaw, OrderRangeError, make_law
 from .solver import BatchSolver, OscillatorParams, Solver, Trajectory, simulate
 
@@ -19,10 +20,3 @@ __all__ = [
 ]
 __version__ = "0.1.0"
 
-
-def __getattr__(name: str):
-    if name == "exact_constant_order":
-        from .exact import exact_constant_order
-
-        return exact_constant_order
-    raise AttributeError(f"module 'fracdamp_env' has no attribute {name!r}")
