@@ -1,6 +1,6 @@
 algo: sac
 env_id: FracVarOrderOscillator-v0
-seed: 0
+seed: 2
 residual: &id001
   base: lqr
   scale: 0.3
@@ -13,8 +13,8 @@ config:
   env_id: FracVarOrderOscillator-v0
   env_kwargs:
     observation: full
-  seed: 0
-  timesteps: 20000
+  seed: 2
+  timesteps: 60000
   n_envs: 1
   normalize: true
   hyperparams:
@@ -38,7 +38,7 @@ config:
       net_arch:
       - 64
       - 64
-  wall_clock_s: 338.3
+  wall_clock_s: 872.0
   versions:
     stable_baselines3: 2.9.2
     torch: 2.13.0+cpu
@@ -47,5 +47,5 @@ config:
 evaluation:
   episodes: 20
   seed: 0
-  mean_return: -0.09162093032555971
-  S: 0.8876641755942819
+  mean_return: -0.09072004856333442
+  S: 0.95807005210154
