@@ -66,3 +66,19 @@ def finite_array(name: str, value: object, shape: tuple[int, ...] | None = None)
         bad = arr[~np.isfinite(arr)].ravel()[0]
         raise ValueError(f"'{name}' must be finite, got a value {bad!r}")
     return arr
+
+
+def step_grid(t_final: object, dt: object) -> tuple[float, float, int]:
+    """Validate a horizon ``t_final`` (s) and step ``dt`` (s); return (t_final, dt, n) with n dt = t_final.
+
+    Raises ValueError naming the argument when dt <= 0, t_final < dt, or t_final is not
+    a whole number of steps.
+    """
+    dt = positive("dt", dt)
+    t_final = positive("t_final", t_final)
+    if t_final < dt:
+        raise ValueError(f"'t_final' must be >= dt = {dt!r}, got {t_final!r}")
+    n = int(round(t_final / dt))
+    if abs(n * dt - t_final) > 1e-9 * t_final:
+        raise ValueError(f"'t_final' = {t_final!r} must be a whole number of steps dt = {dt!r}")
+    return t_final, dt, n

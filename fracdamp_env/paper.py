@@ -38,7 +38,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ._validation import finite, finite_array, non_negative, positive, positive_int
+from ._validation import finite, finite_array, non_negative, positive, positive_int, step_grid
 from .exact import complex_pole
 from .laws import make_law
 from .solver import OscillatorParams, Trajectory
@@ -242,11 +242,7 @@ def frozen_order(
     """
     p = OscillatorParams(mass=mass, omega_n=omega_n, eta=eta, guide_length=guide_length)
     v0 = finite("v0", v0)
-    dt = positive("dt", dt)
-    t_final = positive("t_final", t_final)
-    n = int(round(t_final / dt))
-    if n < 1 or abs(n * dt - t_final) > 1e-9 * t_final:
-        raise ValueError(f"'t_final' = {t_final!r} must be a whole number (>= 1) of steps dt = {dt!r}")
+    t_final, dt, n = step_grid(t_final, dt)
     if n_terms is not None:
         n_terms = positive_int("n_terms", n_terms)
     law_obj = make_law(law, p.guide_length)

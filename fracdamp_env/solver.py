@@ -48,7 +48,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from . import _kernel as kn
-from ._validation import finite, finite_array, non_negative, positive, positive_int
+from ._validation import finite, finite_array, non_negative, positive, positive_int, step_grid
 from .laws import CALLABLE, LeftGuideError, OrderLaw, OrderRangeError, make_law
 from .memory import MemoryNodes, make_nodes
 
@@ -390,13 +390,7 @@ def _check_common(eta, omega_n, mass, guide_length, x0, v0, t_final, dt) -> tupl
     params = OscillatorParams(mass=mass, omega_n=omega_n, eta=eta, guide_length=guide_length)
     x0 = finite("x0", x0)
     v0 = finite("v0", v0)
-    dt = positive("dt", dt)
-    t_final = positive("t_final", t_final)
-    if t_final < dt:
-        raise ValueError(f"'t_final' must be >= dt = {dt!r}, got {t_final!r}")
-    n = int(round(t_final / dt))
-    if abs(n * dt - t_final) > 1e-9 * t_final:
-        raise ValueError(f"'t_final' = {t_final!r} must be a whole number of steps dt = {dt!r}")
+    t_final, dt, n = step_grid(t_final, dt)
     return params, x0, v0, dt, t_final, n
 
 
