@@ -3,7 +3,9 @@
 For N in {1, 64, 1024} both vector envs are stepped in the same process with actions
 pre-sampled outside the timed loop (random uniform in [-1, 1] for ours, random 0/1 for
 CartPole), autoresets included, the solver at its default accuracy. Prints a table and
-the ratio ours / CartPole at N = 1024 (target >= 0.5).
+the ratio ours / CartPole at N = 1024 (target >= 0.5). Batches of at least
+``BatchSolver.parallel_min_rows`` rows are stepped on ``BatchSolver.threads`` threads
+(CartPoleVectorEnv uses one); the N = 1024 row is also measured on one thread.
 
 Run: ``python -m benchmarks.vector_throughput [--seconds 1.0]``.
 """
@@ -56,11 +58,17 @@ def main(argv: list[str] | None = None) -> dict[int, tuple[float, float]]:
         cart = CartPoleVectorEnv(num_envs=n)
         cacts = rng.integers(0, 2, size=(n_steps * 10, n))
         rows[n] = (throughput(ours, acts, args.seconds), throughput(cart, cacts, args.seconds))
+        if n == SIZES[-1]:
+            solver = ours.unwrapped.solver
+            threads = solver.threads if n >= solver.parallel_min_rows else 1
+            solver.threads = 1
+            one_thread = throughput(ours, acts, args.seconds)
     print(f"{'N':>6} | {'FracVarOrderOscillator-v0':>26} | {'CartPoleVectorEnv':>18} | ratio")
     for n, (a, b) in rows.items():
         print(f"{n:>6} | {a:>20,.0f} st/s | {b:>12,.0f} st/s | {a / b:.3f}")
-    a, b = rows[1024]
-    print(f"ratio at N = 1024: {a / b:.3f}  (target >= 0.5, default accuracy)")
+    a, b = rows[SIZES[-1]]
+    print(f"  N = {SIZES[-1]} on 1 thread: {one_thread:,.0f} st/s, ratio {one_thread / b:.3f}")
+    print(f"ratio at N = {SIZES[-1]}: {a / b:.3f} on {threads} thread(s)  (target >= 0.5, default accuracy)")
     return rows
 
 

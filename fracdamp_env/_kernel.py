@@ -6,11 +6,12 @@ all call :func:`step_batch` (or, for a Python order law, the same row functions
 from Python). See :mod:`fracdamp_env.solver` for the scheme and its derivation.
 
 State layout (one row per oscillator, float64):
-    T, X, V, XI, VI, YP, R, Q, PHI0, PHI_1..PHI_J
+    T, X, V, XI, VI, YP, R, Q, QS, PHI0, PHI_1..PHI_J
     t since reset, position, velocity, initial position and velocity, y_{n-1} with
     y = v - v0, the regular part R = D^q w of the derivative (w = x - x0 - v0 t),
-    the order used at the current time, the zero-frequency memory mode and the J
-    exponential memory modes.
+    the order used at the current time, the slope of the order iteration measured on
+    the last sub-step (it only speeds up the next one, see :func:`next_order`), the
+    zero-frequency memory mode and the J exponential memory modes.
 Parameter layout (one row per oscillator): M, K, C, L, QC = mass (kg), stiffness
 (N/m), damping coefficient (N s^q/m), guide half-length (m), constant order.
 """
@@ -20,11 +21,11 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from numba import njit, prange
+from numba import njit
 
 from .laws import CONSTANT, VISCOELASTIC, VISCOELASTIC_VISCOUS, VISCOUS_VISCOELASTIC
 
-T, X, V, XI, VI, YP, R, Q, PHI0, PHI = range(10)
+T, X, V, XI, VI, YP, R, Q, QS, PHI0, PHI = range(11)
 N_SCALARS = PHI
 M, K, C, L, QC = range(5)
 N_PARAMS = 5
@@ -38,7 +39,12 @@ NO_CONVERGENCE = 4
 MAX_ITER = 30
 Q_TOL = 1e-13
 Q_NOISE = 1e-10  # a contraction that stops shrinking below this is at rounding noise
+SLOPE_MIN_DQ = 1e-10  # first corrections below this are too close to rounding to give a slope
 _INV_PI = 1.0 / math.pi
+_FMA = {"contract"}  # let LLVM fuse a * b + c into one rounding (Horner loops only)
+QT_SEG = 128  # segments of [0, 1] in the order-coefficient table (memory.q_table)
+QT_DEG = 10  # polynomial coefficients per function and segment
+QT_FUNCS = 5  # r, a, ab, gi, beta (see qcoefs)
 
 
 @njit(cache=True, fastmath=False)
@@ -65,35 +71,63 @@ def order(law, p, x, v):
     return q, OK
 
 
-@njit(cache=True)
-def history(row, q, u0, du):
-    """Memory part sum_j w_j(q) Phi_j + tail weight * Phi_0 of D^q w (see memory.py)."""
-    if q >= 1.0:
-        return 0.0
+@njit(cache=True, fastmath=_FMA)
+def qcoefs(qtab, q):
+    """The order-only coefficients at order q (0 < q <= 1) from the table of memory.q_table.
+
+    Returns (r, a, ab, gi, beta) = (exp(q du), sin(pi q)/pi du exp(q u0), a / expm1(q du),
+    1/Gamma(3-q), h^(1-q)/Gamma(3-q)): piecewise polynomials on QT_SEG equal segments of
+    [0, 1], accurate to a few units in the last place (tests/test_solver.py), at a small
+    fraction of the cost of the special functions they replace.
+    """
+    s = q * QT_SEG
+    i = int(s)
+    if i >= QT_SEG:
+        i = QT_SEG - 1
+    z = 2.0 * (s - i) - 1.0
+    c = qtab[i]
+    f0 = c[0, QT_DEG - 1]
+    f1 = c[1, QT_DEG - 1]
+    f2 = c[2, QT_DEG - 1]
+    f3 = c[3, QT_DEG - 1]
+    f4 = c[4, QT_DEG - 1]
+    for d in range(QT_DEG - 2, -1, -1):
+        f0 = f0 * z + c[0, d]
+        f1 = f1 * z + c[1, d]
+        f2 = f2 * z + c[2, d]
+        f3 = f3 * z + c[3, d]
+        f4 = f4 * z + c[4, d]
+    return f0, f1, f2, f3, f4
+
+
+@njit(cache=True, fastmath=_FMA)
+def history(row, r, a, ab):
+    """Memory part a sum_j r^j Phi_j + ab Phi_0 of D^q w (see memory.py); (r, a, ab) from :func:`qcoefs`."""
     nm = row.shape[0] - PHI
-    r = math.exp(q * du)
     r2 = r * r
     r4 = r2 * r2
-    # Horner's rule split in four interleaved chains (independent, so they pipeline).
-    a0 = 0.0
-    a1 = 0.0
-    a2 = 0.0
-    a3 = 0.0
-    top = nm - (nm % 4)
+    r8 = r4 * r4
+    # Horner's rule in r^8 split in eight interleaved chains (independent, so they pipeline);
+    # the top nm % 8 modes first, as one chain in r.
+    top = nm - (nm % 8)
+    rest = 0.0
     for j in range(nm - 1, top - 1, -1):
-        a0 = a0 * r + row[PHI + j]
-    # a0 now holds the partial polynomial of the last (nm % 4) modes, to be scaled by r^top.
-    rest = a0
-    a0 = 0.0
-    for j in range(top - 4, -1, -4):
-        a0 = a0 * r4 + row[PHI + j]
-        a1 = a1 * r4 + row[PHI + j + 1]
-        a2 = a2 * r4 + row[PHI + j + 2]
-        a3 = a3 * r4 + row[PHI + j + 3]
-    acc = a0 + r * (a1 + r * (a2 + r * a3))
+        rest = rest * r + row[PHI + j]
+    b0 = b1 = b2 = b3 = b4 = b5 = b6 = b7 = 0.0
+    for j in range(top - 8, -1, -8):
+        o = PHI + j
+        b0 = b0 * r8 + row[o]
+        b1 = b1 * r8 + row[o + 1]
+        b2 = b2 * r8 + row[o + 2]
+        b3 = b3 * r8 + row[o + 3]
+        b4 = b4 * r8 + row[o + 4]
+        b5 = b5 * r8 + row[o + 5]
+        b6 = b6 * r8 + row[o + 6]
+        b7 = b7 * r8 + row[o + 7]
+    acc = (b0 + r * b1 + r2 * (b2 + r * b3)) + r4 * (b4 + r * b5 + r2 * (b6 + r * b7))
     if top < nm:
         acc += rest * r ** top
-    return math.sin(math.pi * q) * _INV_PI * du * math.exp(q * u0) * (acc + row[PHI0] / math.expm1(q * du))
+    return a * acc + ab * row[PHI0]
 
 
 @njit(cache=True)
@@ -104,6 +138,16 @@ def singular(t, q, v0):
     if t <= 0.0:
         return 0.0
     return v0 * t ** (1.0 - q) / math.gamma(2.0 - q)
+
+
+@njit(cache=True)
+def singular_at(t, q, v0, gi, lt):
+    """:func:`singular` given gi = 1/Gamma(3-q) and lt = log t: v0 t^(1-q) (2-q) gi."""
+    if q >= 1.0:
+        return v0
+    if t <= 0.0:
+        return 0.0
+    return v0 * math.exp((1.0 - q) * lt) * (2.0 - q) * gi
 
 
 @njit(cache=True)
@@ -118,48 +162,34 @@ def advance_modes(row, h, decay, cnew, cold):
 
 
 @njit(cache=True)
-def _power_step(t, h, a):
-    """(t + h)^a - t^a without cancellation at t >> h (a > 0)."""
+def time_logs(t, h):
+    """(log t, log1p(h/t)) for :func:`power_step` (zeros at t = 0)."""
+    if t <= 0.0:
+        return 0.0, 0.0
+    return math.log(t), math.log1p(h / t)
+
+
+@njit(cache=True)
+def power_step(t, h, a, lt, l1p):
+    """(t + h)^a - t^a without cancellation at t >> h (a > 0); lt, l1p from :func:`time_logs`."""
     if t <= 0.0:
         return h**a
-    return t**a * math.expm1(a * math.log1p(h / t))
+    return math.exp(a * lt) * math.expm1(a * l1p)
 
 
 @njit(cache=True)
-def old_order_terms(t, h, q0, v0):
-    """What a sub-step needs that does not depend on the new order: (i0, log1p(h/t)).
-
-    i0 = v0 [(t+h)^(2-q0) - t^(2-q0)] / Gamma(3-q0) is the exact time integral over the
-    step of the singular part v0 t^(1-q)/Gamma(2-q) frozen at the old order q0.
-    """
-    i0 = v0 * _power_step(t, h, 2.0 - q0) / math.gamma(3.0 - q0)
-    l1p = math.log1p(h / t) if t > 0.0 else 0.0
-    return i0, l1p
-
-
-@njit(cache=True)
-def update_given_order(m, k, c, h, force, x, v, v0, r_old, t, i0, l1p, q1, hist):
+def update_given_order(m, k, c, h, force, x, v, v0, r_old, i0, i1, q1, beta, hist):
     """One trapezoidal step of m x'' + c D^q x + k x = force for a given new order q1.
 
     ``hist`` is the memory part of D^{q1} w at t + h over [0, t]; the last interval is
-    integrated exactly against the kernel for y linear on it; the singular part
-    v0 t^(1-q)/Gamma(2-q) is integrated exactly in time at the frozen orders q0 (``i0``,
-    from :func:`old_order_terms`) and q1, and averaged. Returns (x1, v1, r1) with r1 the
-    regular part D^{q1} w at t + h. This is the only place the equation of motion is
+    integrated exactly against the kernel for y linear on it, with weight
+    beta = h^(1-q1)/Gamma(3-q1) (1 at q1 = 1); the singular part v0 t^(1-q)/Gamma(2-q)
+    is integrated exactly in time over the step at the frozen orders q0 (``i0``) and q1
+    (``i1``), see :func:`singular_integral`, and averaged. Returns (x1, v1, r1) with r1
+    the regular part D^{q1} w at t + h. This is the only place the equation of motion is
     discretised.
     """
-    g1 = math.gamma(3.0 - q1)
-    if q1 >= 1.0:
-        beta = 1.0
-    else:
-        beta = h ** (1.0 - q1) / g1
     rg = hist + beta * (1.0 - q1) * (v - v0)
-    a2 = 2.0 - q1
-    if t <= 0.0:
-        ps = h**a2
-    else:
-        ps = t**a2 * math.expm1(a2 * l1p)
-    i1 = v0 * ps / g1
     a = m + 0.25 * h * h * k + 0.5 * c * h * beta
     rhs = (m * v + h * force - h * k * x - 0.25 * h * h * k * v
            - 0.5 * c * h * (r_old + rg - beta * v0) - 0.5 * c * (i0 + i1))
@@ -169,17 +199,43 @@ def update_given_order(m, k, c, h, force, x, v, v0, r_old, t, i0, l1p, q1, hist)
 
 
 @njit(cache=True)
-def implicit_update(m, k, c, h, force, x, v, v0, r_old, q0, q1, t, hist):
-    """:func:`update_given_order` with the old-order terms computed here (one-off callers)."""
-    i0, l1p = old_order_terms(t, h, q0, v0)
-    return update_given_order(m, k, c, h, force, x, v, v0, r_old, t, i0, l1p, q1, hist)
+def singular_integral(t, h, q, v0, gi, lt, l1p):
+    """v0 [(t+h)^(2-q) - t^(2-q)] gi: the time integral over [t, t+h] of v0 t^(1-q)/Gamma(2-q).
+
+    ``gi`` = 1/Gamma(3-q), lt and l1p from :func:`time_logs`.
+    """
+    if q >= 1.0:
+        return v0 * h
+    return v0 * power_step(t, h, 2.0 - q, lt, l1p) * gi
 
 
 @njit(cache=True)
-def solve_row(row, p, force, q1, h, u0, du):
-    """Candidate (x1, v1, r1) at t + h for new order q1; the modes must already be advanced."""
-    hist = history(row, q1, u0, du)
-    return implicit_update(p[M], p[K], p[C], h, force, row[X], row[V], row[VI], row[R], row[Q], q1, row[T], hist)
+def exact_coefs(q, h, u0, du):
+    """(r, a, ab, gi, beta) of :func:`qcoefs` from the special functions themselves."""
+    gi = 1.0 / math.gamma(3.0 - q)
+    if q >= 1.0:
+        return 1.0, 0.0, 0.0, gi, 1.0
+    a = math.sin(math.pi * q) * _INV_PI * du * math.exp(q * u0)
+    return math.exp(q * du), a, a / math.expm1(q * du), gi, h ** (1.0 - q) * gi
+
+
+@njit(cache=True)
+def implicit_update(m, k, c, h, force, x, v, v0, r_old, q0, q1, t, hist):
+    """:func:`update_given_order` with the special functions evaluated directly (one-off callers)."""
+    lt, l1p = time_logs(t, h)
+    gi0 = exact_coefs(q0, h, 0.0, 1.0)[3]
+    _, _, _, gi1, beta = exact_coefs(q1, h, 0.0, 1.0)
+    i0 = singular_integral(t, h, q0, v0, gi0, lt, l1p)
+    i1 = singular_integral(t, h, q1, v0, gi1, lt, l1p)
+    return update_given_order(m, k, c, h, force, x, v, v0, r_old, i0, i1, q1, beta, hist)
+
+
+@njit(cache=True)
+def step_coefs(qtab, q):
+    """:func:`qcoefs`, with the exact values at q = 1 (viscous damping: no memory, beta = 1)."""
+    if q >= 1.0:
+        return 1.0, 0.0, 0.0, 1.0, 1.0
+    return qcoefs(qtab, q)
 
 
 @njit(cache=True)
@@ -200,34 +256,99 @@ def converged(dq, dq_old):
 
 
 @njit(cache=True)
-def step_row(row, p, f, law, nsub, h, u0, du, decay, cnew, cold):
+def begin_substep(row, p, f, h, decay, cnew, cold, gi0, first):
+    """Start a sub-step of row (order q0 = row[Q], gi0 = 1/Gamma(3-q0)): advance the modes.
+
+    Returns (lt, l1p, i0, xp, vp): the logs of :func:`time_logs`, the singular integral
+    at the old order, and the state predicted at t + h by Taylor's rule with the
+    acceleration at t (the equation of motion under the force f) and, unless ``first``
+    (the force may just have changed), its rate from the last sub-step's mean
+    acceleration. The law at (xp, vp) starts the order iteration.
+    """
+    advance_modes(row, h, decay, cnew, cold)
+    x = row[X]
+    v = row[V]
+    v0 = row[VI]
+    q0 = row[Q]
+    t = row[T]
+    lt, l1p = time_logs(t, h)
+    i0 = singular_integral(t, h, q0, v0, gi0, lt, l1p)
+    acc = (f - p[K] * x - p[C] * (singular_at(t, q0, v0, gi0, lt) + row[R])) / p[M]
+    jerk = 0.0 if first else 2.0 * (acc - (v - row[YP] - v0) / h) / h
+    return lt, l1p, i0, x + h * v + 0.5 * h * h * acc + h * h * h * jerk / 6.0, v + h * acc + 0.5 * h * h * jerk
+
+
+@njit(cache=True)
+def solve_given_order(row, p, f, h, qtab, lt, l1p, i0, q1):
+    """Candidate (x1, v1, r1, gi1) at t + h for the new order q1 (modes already advanced)."""
+    r, a, ab, gi1, beta = step_coefs(qtab, q1)
+    hist = history(row, r, a, ab) if q1 < 1.0 else 0.0
+    v0 = row[VI]
+    i1 = singular_integral(row[T], h, q1, v0, gi1, lt, l1p)
+    x1, v1, r1 = update_given_order(p[M], p[K], p[C], h, f, row[X], row[V], v0, row[R], i0, i1, q1, beta, hist)
+    return x1, v1, r1, gi1
+
+
+@njit(cache=True)
+def measure_slope(it, q1, qn, q_prev, g_prev, slope):
+    """The slope of the map q -> q(x1(q), v1(q)) between iterates 0 and 1 (else ``slope`` unchanged).
+
+    Measured only when the first correction is well above rounding; it changes little
+    from one sub-step to the next, so it gives Newton's step for the next sub-step.
+    """
+    if it == 1 and abs(g_prev) > SLOPE_MIN_DQ:
+        s = 1.0 + (qn - q1 - g_prev) / (q1 - q_prev)
+        if abs(s) < 0.5:
+            return s
+        return 0.0
+    return slope
+
+
+@njit(cache=True)
+def next_order(it, q1, qn, q_prev, g_prev, dq_old, slope):
+    """The next iterate of q1 = q(x1(q1), v1(q1)) after iterate ``it`` gave the law value qn.
+
+    Iterate 0 takes Newton's step with ``slope`` (:func:`measure_slope`; 0 at first: a
+    plain fixed-point step); later iterates take the secant step through the last two,
+    or the fixed-point step where the secant would not contract. Any step that would
+    leave (0, 1] is replaced by the fixed-point step.
+    """
+    g = qn - q1
+    if it == 0:
+        qs = q1 + g / (1.0 - slope)
+    elif abs(g) < 0.5 * dq_old and g != g_prev:
+        qs = q1 - g * (q1 - q_prev) / (g - g_prev)
+    else:
+        qs = qn
+    if qs > 0.0 and qs <= 1.0:
+        return qs
+    return qn
+
+
+@njit(cache=True)
+def step_row(row, p, f, law, nsub, h, decay, cnew, cold, qtab):
     """Advance one row by ``nsub`` sub-steps of size h under constant force ``f``; returns the status.
 
-    The same functions as :func:`solve_row` (bit-identical results), with what does not
-    depend on the new order q1 (:func:`old_order_terms`) computed once per sub-step
-    instead of once per q iteration.
-    On failure the row is left part-way; the caller restores it.
+    Each sub-step solves q1 = q(x1(q1), v1(q1)), with (x1, v1) from
+    :func:`update_given_order`, until |q(x1, v1) - q1| <= Q_TOL (or the change stalls at
+    rounding level below Q_NOISE), so the scheme is implicit in q: starting from the
+    law at the predicted state (:func:`begin_substep`), with the steps of
+    :func:`next_order`. On failure the row is left part-way; the caller restores it.
     """
-    m = p[M]
-    k = p[K]
-    c = p[C]
     st = OK
-    for _ in range(nsub):
-        advance_modes(row, h, decay, cnew, cold)
-        x = row[X]
-        v = row[V]
-        v0 = row[VI]
-        r_old = row[R]
-        q0 = row[Q]
-        t = row[T]
-        i0, l1p = old_order_terms(t, h, q0, v0)
-        q1 = q0
+    gi0 = step_coefs(qtab, row[Q])[3]
+    slope = row[QS]
+    for sub in range(nsub):
+        lt, l1p, i0, xp, vp = begin_substep(row, p, f, h, decay, cnew, cold, gi0, sub == 0)
+        q1, st = order(law, p, xp, vp)
+        if st != OK:
+            q1 = row[Q]
         st = NO_CONVERGENCE
-        x1 = v1 = r1 = 0.0
+        x1 = v1 = r1 = gi1 = 0.0
         dq_old = math.inf
-        for _it in range(MAX_ITER):
-            hist = history(row, q1, u0, du)
-            x1, v1, r1 = update_given_order(m, k, c, h, f, x, v, v0, r_old, t, i0, l1p, q1, hist)
+        q_prev = g_prev = 0.0
+        for it in range(MAX_ITER):
+            x1, v1, r1, gi1 = solve_given_order(row, p, f, h, qtab, lt, l1p, i0, q1)
             if not (math.isfinite(x1) and math.isfinite(v1)):
                 st = NON_FINITE
                 break
@@ -235,24 +356,29 @@ def step_row(row, p, f, law, nsub, h, u0, du, decay, cnew, cold):
             if st != OK:
                 break
             dq = abs(qn - q1)
+            slope = measure_slope(it, q1, qn, q_prev, g_prev, slope)
             if converged(dq, dq_old):
                 break
-            dq_old = dq
-            q1 = qn
             st = NO_CONVERGENCE
+            q_next = next_order(it, q1, qn, q_prev, g_prev, dq_old, slope)
+            dq_old = dq
+            q_prev = q1
+            g_prev = qn - q1
+            q1 = q_next
         if st != OK:
             break
         commit_row(row, x1, v1, r1, q1, h)
+        row[QS] = slope
+        gi0 = gi1
     return st
 
 
-@njit(cache=True)
-def step_batch(state, params, force, law, nsub, h, u0, du, decay, cnew, cold, status):
+@njit(cache=True, nogil=True)
+def step_batch(state, params, force, law, nsub, h, decay, cnew, cold, qtab, status):
     """Advance every row of ``state`` by ``nsub`` sub-steps of size h under constant ``force``.
 
-    The new order is found by fixed-point iteration q <- q(x_{n+1}, v_{n+1}) within each
-    sub-step until it changes by less than Q_TOL (or stalls at rounding level below
-    Q_NOISE), so the scheme is implicit in q.
+    Rows are independent (:func:`step_row`); the function releases the GIL, so disjoint
+    row ranges can be stepped from several threads with the same results.
     A row whose step fails (order law off its guide or out of (0, 1], non-finite state,
     no convergence) is restored to its state before the call and ``status`` says why.
     """
@@ -260,20 +386,9 @@ def step_batch(state, params, force, law, nsub, h, u0, du, decay, cnew, cold, st
     for i in range(state.shape[0]):
         row = state[i]
         save[:] = row
-        st = step_row(row, params[i], force[i], law, nsub, h, u0, du, decay, cnew, cold)
+        st = step_row(row, params[i], force[i], law, nsub, h, decay, cnew, cold, qtab)
         if st != OK:
             row[:] = save
-        status[i] = st
-
-
-@njit(cache=True, parallel=True)
-def step_batch_parallel(state, params, force, law, nsub, h, u0, du, decay, cnew, cold, status):
-    """:func:`step_batch` with the rows spread over threads (numba prange); same results per row."""
-    save = state.copy()
-    for i in prange(state.shape[0]):
-        st = step_row(state[i], params[i], force[i], law, nsub, h, u0, du, decay, cnew, cold)
-        if st != OK:
-            state[i, :] = save[i, :]
         status[i] = st
 
 

@@ -29,6 +29,7 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.special import gamma as _gamma
 
+from . import _kernel as kn
 from ._validation import positive
 
 # Accuracy presets: (du, low, high). Nodes run from log(low / horizon) to log(high / h).
@@ -53,6 +54,8 @@ class MemoryNodes:
         omega: node frequencies omega_j (1/s), shape (J,).
         decay, coef_new, coef_old: mode update Phi_j <- decay_j Phi_j + coef_new_j y_n
             + coef_old_j y_{n-1}, exact for y linear on [t_{n-1}, t_n].
+        qtable: the order-only coefficients of a step as piecewise polynomials in q
+            (:func:`q_table`), read by the compiled kernel.
     """
 
     h: float
@@ -63,6 +66,7 @@ class MemoryNodes:
     decay: np.ndarray
     coef_new: np.ndarray
     coef_old: np.ndarray
+    qtable: np.ndarray
 
     @property
     def n_modes(self) -> int:
@@ -121,7 +125,47 @@ def make_nodes(h: float, horizon: float, accuracy: str = "default") -> MemoryNod
     # Contribution of [t_{n-1}, t_n] to Phi_j(t_{n+1}): e^{-z} h [(phi1 - phi2) y_n + phi2 y_{n-1}].
     coef_new = decay * h * (p1 - p2)
     coef_old = decay * h * p2
-    return MemoryNodes(h, horizon, du, u0, omega, decay, coef_new, coef_old)
+    return MemoryNodes(h, horizon, du, u0, omega, decay, coef_new, coef_old, q_table(h, u0, du))
+
+
+def q_coefficients(q: np.ndarray, h: float, u0: float, du: float) -> np.ndarray:
+    """The order-only coefficients of one step of size h (s), shape (5,) + q.shape.
+
+    Rows: r = e^{q du} (the Horner variable of the memory sum), a = sin(pi q)/pi du e^{q u0}
+    (weight of mode j is a r^j), ab = a / (e^{q du} - 1) (weight of the lumped mode
+    Phi_0), gi = 1/Gamma(3 - q) and beta = h^(1-q)/Gamma(3 - q) (weight of the last
+    interval). ``q`` in (0, 1]; these are the only special functions a step needs.
+    """
+    q = np.asarray(q, dtype=float)
+    a = np.sin(np.pi * q) / np.pi * du * np.exp(q * u0)
+    gi = 1.0 / _gamma(3.0 - q)
+    return np.stack([np.exp(q * du), a, a / np.expm1(q * du), gi, np.exp((1.0 - q) * math.log(h)) * gi])
+
+
+def q_table(h: float, u0: float, du: float) -> np.ndarray:
+    """:func:`q_coefficients` as piecewise polynomials for the kernel, shape (QT_SEG, 5, QT_DEG).
+
+    [0, 1] is cut into QT_SEG equal segments; on each, every coefficient is interpolated
+    at the QT_DEG Chebyshev points and stored as monomial coefficients in the local
+    variable z in [-1, 1] (evaluated by Horner's rule in ``_kernel.qcoefs``). The
+    functions are entire in q on a scale of 1 / max(|u0|, |log h|, pi), so the
+    interpolation error is far below rounding (checked in tests/test_solver.py).
+    """
+    seg, deg = kn.QT_SEG, kn.QT_DEG
+    k = np.arange(deg)
+    z = np.cos(np.pi * (k + 0.5) / deg)
+    q = (np.arange(seg)[:, None] + 0.5 * (z[None, :] + 1.0)) / seg
+    vals = q_coefficients(q, h, u0, du)  # (5, seg, deg)
+    # Chebyshev coefficients c_j = (2/deg) sum_k f(z_k) T_j(z_k) (c_0 halved), then monomials.
+    tj = np.cos(np.outer(k, np.pi * (k + 0.5) / deg))  # T_j(z_k), (deg, deg)
+    cheb = (2.0 / deg) * vals @ tj.T
+    cheb[..., 0] *= 0.5
+    to_mono = np.zeros((deg, deg))  # row j: monomial coefficients of T_j
+    for j in range(deg):
+        pj = np.polynomial.chebyshev.cheb2poly(np.eye(deg)[j])
+        to_mono[j, :pj.size] = pj
+    mono = cheb @ to_mono
+    return np.ascontiguousarray(np.transpose(mono, (1, 0, 2)))
 
 
 def exact_kernel(tau: np.ndarray, q: float) -> np.ndarray:

@@ -29,8 +29,14 @@ The equations of motion are advanced with the trapezoidal rule, x' = v and
 m v' = F - k x - c D^q x, with the force held constant over each step (zero-order
 hold). The new order enters the derivative at t_{n+1}, so each step is implicit in q:
 for a given q_{n+1} the step is linear in v_{n+1} and solved in closed form, and
-q_{n+1} = q(x_{n+1}, v_{n+1}) is found by fixed-point iteration to 1e-13 (taking q
-from the previous step instead would make the scheme first order). A control
+q_{n+1} = q(x_{n+1}, v_{n+1}) is solved to |q(x_{n+1}, v_{n+1}) - q_{n+1}| <= 1e-13
+(taking q from the previous step instead would make the scheme first order). The
+iteration starts from the law at a Taylor-predicted state (error ~1e-7 in q), takes one
+Newton step with the slope of the map q -> q(x_{n+1}(q), v_{n+1}(q)) measured on the
+previous sub-step, and secant steps after that: two evaluations per sub-step, where
+plain fixed-point iteration from q_n took four. The special functions of q that a step
+needs (Gamma(3-q), h^(1-q), sin(pi q), e^{q u}) come from piecewise polynomials in q
+accurate to a few ulps (:func:`fracdamp_env.memory.q_table`). A control
 interval ``dt`` is split into ``substeps`` equal steps h = dt / substeps; the
 defaults (4 sub-steps, 40-50 memory modes) keep max |x - x_exact| <= 1e-5 over the
 paper's horizon (see ``python -m benchmarks.accuracy``).
@@ -41,8 +47,8 @@ from __future__ import annotations
 import copy as _copy
 import math
 import os
-import sys
 from collections.abc import Callable
+from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
 
 import numpy as np
@@ -110,6 +116,33 @@ def _status_error(status: int, law: OrderLaw, x: float, v: float, t: float) -> V
     return OrderRangeError(f"the order iteration did not converge near t = {t:.6g} (x = {x!r}, v = {v!r})")
 
 
+def _default_threads() -> int:
+    """FRACDAMP_THREADS if set, else the number of CPUs this process may run on, at most 8."""
+    env = os.environ.get("FRACDAMP_THREADS")
+    if env:
+        if not env.strip().isdigit() or int(env) < 1:
+            raise ValueError(f"the environment variable FRACDAMP_THREADS must be a positive integer, got {env!r}")
+        return int(env)
+    try:
+        n = len(os.sched_getaffinity(0))
+    except AttributeError:  # not on Linux
+        n = os.cpu_count() or 1
+    return max(1, min(n, 8))
+
+
+_POOL: tuple[int, int, ThreadPoolExecutor] | None = None
+
+
+def _thread_pool(n: int) -> ThreadPoolExecutor:
+    """A process-wide pool of at least n worker threads (rebuilt after a fork)."""
+    global _POOL
+    if _POOL is None or _POOL[0] != os.getpid() or _POOL[1] < n:
+        if _POOL is not None and _POOL[0] == os.getpid():
+            _POOL[2].shutdown(wait=False)
+        _POOL = (os.getpid(), n, ThreadPoolExecutor(max_workers=n, thread_name_prefix="fracdamp"))
+    return _POOL[2]
+
+
 class BatchSolver:
     """N independent variable-order oscillators sharing one order law and one memory grid.
 
@@ -128,11 +161,13 @@ class BatchSolver:
         accuracy: memory-node preset, ``"default"`` or ``"fine"``.
     """
 
-    parallel_min_rows: int = int(os.environ.get("FRACDAMP_PARALLEL_MIN_ROWS", str(sys.maxsize)))
-    """Batches with at least this many rows are stepped by the multi-threaded kernel (numba
-    prange, bit-identical results per row). Off by default: on the shared 2-core machines
-    the thread pool made N = 1024 1.7x slower (the other core is busy); on free cores set
-    the environment variable FRACDAMP_PARALLEL_MIN_ROWS (or this attribute), e.g. to 512."""
+    parallel_min_rows: int = int(os.environ.get("FRACDAMP_PARALLEL_MIN_ROWS", "256"))
+    """Batches with at least this many rows are split over :attr:`threads` threads (the
+    compiled step releases the GIL; results are bit-identical to one thread). Set the
+    environment variable FRACDAMP_PARALLEL_MIN_ROWS (or this attribute) to change it."""
+
+    threads: int = _default_threads()
+    """Threads for large batches: FRACDAMP_THREADS, else the CPUs this process may use (at most 8)."""
 
     def __init__(
         self,
@@ -272,27 +307,43 @@ class BatchSolver:
         """
         if self.law.code == CALLABLE:
             self._step_python(force)
-        else:
-            nd = self.nodes
-            kernel = kn.step_batch_parallel if self.num >= self.parallel_min_rows else kn.step_batch
-            kernel(self.state, self.params, force, self.law.code, self.substeps, self.h,
-                   nd.u0, nd.du, nd.decay, nd.coef_new, nd.coef_old, self._status)
+            return self._status
+        nd = self.nodes
+        args = (self.law.code, self.substeps, self.h, nd.decay, nd.coef_new, nd.coef_old, nd.qtable)
+        n_threads = min(self.threads, self.num) if self.num >= self.parallel_min_rows else 1
+        if n_threads <= 1:
+            kn.step_batch(self.state, self.params, force, *args, self._status)
+            return self._status
+        cuts = np.linspace(0, self.num, n_threads + 1).astype(int)
+        jobs = [_thread_pool(n_threads).submit(kn.step_batch, self.state[a:b], self.params[a:b], force[a:b], *args,
+                                               self._status[a:b]) for a, b in zip(cuts[:-1], cuts[1:], strict=True)]
+        for job in jobs:
+            job.result()
         return self._status
 
     def _step_python(self, force: np.ndarray) -> None:
-        """The step for a Python order law: the same compiled row functions, q from Python."""
+        """The step for a Python order law: the compiled functions of ``step_row``, q from Python."""
         nd = self.nodes
+        h = self.h
         for i in range(self.num):
             row = self.state[i].copy()
             p = self.params[i]
+            f = float(force[i])
             st = kn.OK
-            for _ in range(self.substeps):
-                kn.advance_modes(row, self.h, nd.decay, nd.coef_new, nd.coef_old)
-                q1 = row[kn.Q]
+            gi0 = kn.step_coefs(nd.qtable, row[kn.Q])[3]
+            slope = row[kn.QS]
+            for sub in range(self.substeps):
+                lt, l1p, i0, xp, vp = kn.begin_substep(row, p, f, h, nd.decay, nd.coef_new, nd.coef_old, gi0,
+                                                       sub == 0)
+                try:
+                    q1 = self.law.checked(xp, vp)
+                except (LeftGuideError, OrderRangeError):
+                    q1 = row[kn.Q]
                 st = kn.NO_CONVERGENCE
                 dq_old = math.inf
-                for _it in range(kn.MAX_ITER):
-                    x1, v1, r1 = kn.solve_row(row, p, force[i], q1, self.h, nd.u0, nd.du)
+                q_prev = g_prev = 0.0
+                for it in range(kn.MAX_ITER):
+                    x1, v1, r1, gi1 = kn.solve_given_order(row, p, f, h, nd.qtable, lt, l1p, i0, q1)
                     if not (math.isfinite(x1) and math.isfinite(v1)):
                         st = kn.NON_FINITE
                         break
@@ -305,14 +356,20 @@ class BatchSolver:
                         st = kn.ORDER_RANGE
                         break
                     dq = abs(qn - q1)
+                    slope = kn.measure_slope(it, q1, qn, q_prev, g_prev, slope)
                     if kn.converged(dq, dq_old):
                         st = kn.OK
                         break
+                    q_next = kn.next_order(it, q1, qn, q_prev, g_prev, dq_old, slope)
                     dq_old = dq
-                    q1 = qn
+                    q_prev = q1
+                    g_prev = qn - q1
+                    q1 = q_next
                 if st != kn.OK:
                     break
-                kn.commit_row(row, x1, v1, r1, q1, self.h)
+                kn.commit_row(row, x1, v1, r1, q1, h)
+                row[kn.QS] = slope
+                gi0 = gi1
             if st == kn.OK:
                 self.state[i] = row
             self._status[i] = st

@@ -73,6 +73,34 @@ def test_memory_kernel_accuracy():
         assert rel.max() < 2e-6, (q, rel.max())
 
 
+@pytest.mark.parametrize(
+    "h,horizon,accuracy", [(0.0025, 6.0, "default"), (1e-6, 600.0, "fine"), (0.05, 1.0, "default")]
+)
+def test_order_coefficient_table_matches_special_functions(h, horizon, accuracy):
+    """The kernel's piecewise polynomials in q reproduce Gamma, powers, sin and exp to a few ulps."""
+    from fracdamp_env import _kernel as kn
+    from fracdamp_env.memory import q_coefficients
+
+    nodes = make_nodes(h, horizon, accuracy)
+    q = np.concatenate([np.linspace(1e-9, 1.0, 20001), np.arange(1, kn.QT_SEG) / kn.QT_SEG])  # + segment ends
+    exact = q_coefficients(q, h, nodes.u0, nodes.du)
+    table = np.array([kn.qcoefs(nodes.qtable, qi) for qi in q]).T
+    scale = np.abs(exact).max(axis=1, keepdims=True)
+    assert np.max(np.abs(table - exact) / scale) < 5e-15
+    rel = np.abs(table / exact - 1)
+    assert rel[[0, 3, 4]].max() < 5e-15  # r, 1/Gamma(3-q), h^(1-q)/Gamma(3-q): relative, everywhere
+    # a and ab carry sin(pi q), which vanishes at q = 1 (a also at q = 0): relative error
+    # ~ eps / (1 - q) there, as in the reference itself.
+    inner = (q > 1e-3) & (q < 0.999)
+    assert rel[1:3, inner].max() < 2e-13
+    # Independent references: scipy's gamma and numpy's power, at a few orders.
+    for qi in (0.05, 0.5, 0.88, 0.99):
+        r, a, ab, gi, beta = kn.qcoefs(nodes.qtable, qi)
+        assert gi == pytest.approx(1 / gamma(3 - qi), rel=5e-15)
+        assert beta == pytest.approx(h ** (1 - qi) / gamma(3 - qi), rel=5e-15)
+        assert a / ab == pytest.approx(math.expm1(qi * nodes.du), rel=5e-15)
+
+
 def _manufactured(law_fn, t):
     """Force that makes x = t^2 e^{-t} exact: F = m x'' + c D^{q(x,v)} x + k x."""
     p = OscillatorParams(eta=0.5)

@@ -142,9 +142,12 @@ def test_sb3_adapter_and_ppo_smoke():
 
 
 def test_parallel_kernel_is_bit_identical_to_serial():
+    """Rows split over threads (uneven chunks) give exactly the single-thread result."""
     serial = make_vec("FracVarOrderOscillator-v0", 64)
+    serial.unwrapped.solver.threads = 1
     threaded = make_vec("FracVarOrderOscillator-v0", 64)
     threaded.unwrapped.solver.parallel_min_rows = 1
+    threaded.unwrapped.solver.threads = 3
     o1, _ = serial.reset(seed=9)
     o2, _ = threaded.reset(seed=9)
     actions = np.random.default_rng(2).uniform(-1, 1, (40, 64, 1)).astype(np.float32)
