@@ -44,7 +44,6 @@ _INV_PI = 1.0 / math.pi
 _FMA = {"contract"}  # let LLVM fuse a * b + c into one rounding (Horner loops only)
 QT_SEG = 128  # segments of [0, 1] in the order-coefficient table (memory.q_table)
 QT_DEG = 10  # polynomial coefficients per function and segment
-QT_FUNCS = 5  # r, a, ab, gi, beta (see qcoefs)
 
 
 @njit(cache=True, fastmath=False)

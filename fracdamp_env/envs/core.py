@@ -353,12 +353,13 @@ EVAL_COST, EVAL_CODE, EVAL_DERIV, EVAL_ENERGY = range(4)
 
 
 @njit(cache=True)
-def evaluate(state, params, status, a, const, omega, noise, bounds, obs, out):
+def evaluate(state, params, status, a, const, omega, qtab, noise, bounds, obs, out):
     """Observation, cost, termination code, D^q x and energy of every row after a step.
 
     ``state``/``params`` are the solver's arrays, ``status`` its step status (0 after a
     reset), ``a`` the clipped actions (0 after a reset), ``const`` from
-    :func:`eval_constants`, ``omega`` the memory node frequencies, ``noise`` an (N, dim)
+    :func:`eval_constants`, ``omega`` the memory node frequencies, ``qtab`` the solver's
+    order-coefficient table (``nodes.qtable``, for D^q x), ``noise`` an (N, dim)
     array added to the observations (or an empty array for none) and ``bounds`` the
     (2, dim) observation bounds. Writes the clipped float32 observations into ``obs``
     and cost, termination code, D^q x and energy into the columns of ``out`` (N, 4).
@@ -372,7 +373,8 @@ def evaluate(state, params, status, a, const, omega, noise, bounds, obs, out):
         x = row[kn.X]
         v = row[kn.V]
         q = row[kn.Q]
-        d = kn.singular(row[kn.T], q, row[kn.VI]) + row[kn.R]
+        t = row[kn.T]
+        d = kn.singular_at(t, q, row[kn.VI], kn.step_coefs(qtab, q)[3], math.log(t) if t > 0.0 else 0.0) + row[kn.R]
         vs = v / om
         out[i, EVAL_COST] = (wx * x * x + wv * vs * vs + rho * a[i] * a[i]) * dt
         if status[i] != 0:

@@ -41,6 +41,10 @@ class FracVarOrderOscillatorVectorEnv(VectorEnv):
     * ``render()`` (``render_mode="rgb_array"``) returns a list of N frames, one per env,
       each (240, 600, 3) uint8, as ``CartPoleVectorEnv`` does (not tiled);
     * ``reset(options={"x0": ..., "v0": ...})`` takes scalars or arrays of shape (N,).
+
+    From ``BatchSolver.parallel_min_rows`` (256) envs on, the plants are stepped on
+    ``BatchSolver.threads`` threads (the CPUs this process may use, at most 8; set
+    FRACDAMP_THREADS to change it), with results bit-identical to one thread.
     """
 
     metadata = {"render_modes": ["rgb_array"], "render_fps": 30, "autoreset_mode": AutoresetMode.NEXT_STEP}
@@ -140,7 +144,7 @@ class FracVarOrderOscillatorVectorEnv(VectorEnv):
         sub_obs = np.empty((m, obs.shape[1]), np.float32)
         sub_out = np.empty((m, 4))
         core.evaluate(s.state[rows], s.params[rows], np.zeros(m, np.int64), np.zeros(m), self._const, self._omega,
-                      noise[rows] if noise.shape[0] else noise, self._bounds, sub_obs, sub_out)
+                      s.nodes.qtable, noise[rows] if noise.shape[0] else noise, self._bounds, sub_obs, sub_out)
         sub_out[:, core.EVAL_COST] = 0.0  # as the single env's reset info: no step, no cost
         obs[rows] = sub_obs
         self._out[rows] = sub_out
@@ -170,8 +174,8 @@ class FracVarOrderOscillatorVectorEnv(VectorEnv):
         done_before = self._prev_done
         active = np.flatnonzero(~done_before) if done_before.any() else np.arange(n)
         obs = np.empty((n, self._bounds.shape[1]), np.float32)
-        core.evaluate(s.state, s.params, status, a, self._const, self._omega, self._noise(active), self._bounds,
-                      obs, self._out)
+        core.evaluate(s.state, s.params, status, a, self._const, self._omega, s.nodes.qtable, self._noise(active),
+                      self._bounds, obs, self._out)
         codes = self._out[:, core.EVAL_CODE].astype(np.int64)
         terminated = codes != 0
         pen = np.where(terminated, core.penalty(cfg, t_n), 0.0)
