@@ -66,3 +66,15 @@ def test_residual_training_records_its_base(tmp_path):
                              progress_bar=False, eval_freq=10**9, residual="lqr")
     assert info["residual"] == {"base": "lqr", "scale": 0.3, "repeat": 10}  # from sac_lqr.yml
     assert run_dir.name.startswith("sac+lqr_")
+
+
+def test_select_best_keeps_the_best_validation_checkpoint(tmp_path):
+    """select_best: every evaluation replays the same validation episodes; the best checkpoint is saved."""
+    hp = {**SMOKE["sac"], "select_best": True, "eval_freq": 100, "eval_episodes": 1}
+    _, run_dir, info = train("sac", ENV, timesteps=300, hyperparams=hp, save_dir=tmp_path, log_dir=None,
+                             progress_bar=False, residual="lqr")
+    evals = np.load(run_dir / "evaluations.npz")
+    rets = evals["results"].mean(axis=1)
+    assert list(evals["timesteps"]) == [100, 200, 300]
+    assert info["selected_timestep"] == int(evals["timesteps"][int(np.argmax(rets))])
+    assert (run_dir / "model.zip").exists() and (run_dir / "obs_norm.json").exists()

@@ -8,7 +8,9 @@ Keys that are not SB3 constructor arguments: ``n_timesteps``, ``n_envs``, ``norm
 for TD3/DDPG), ``residual_scale``/``residual_repeat`` (residual agents, see
 :mod:`agents.residual`; files ``<algo>_<base>.yml``), ``env_kwargs`` (``gym.make``
 keyword arguments the agent is trained and evaluated with; the command line's
-``--env-kwargs`` override them).
+``--env-kwargs`` override them), ``eval_freq``/``eval_episodes``/``select_best`` (the
+periodic evaluation during training and the choice of the checkpoint with the best return
+on fixed validation episodes, see :func:`training.train.train`).
 """
 
 from __future__ import annotations
@@ -23,7 +25,7 @@ HYPERPARAMS_DIR = Path(__file__).with_name("hyperparams")
 ALGOS = ("sac", "td3", "ppo", "a2c", "ddpg", "tqc")
 ON_POLICY = ("ppo", "a2c")
 _META_KEYS = ("n_timesteps", "n_envs", "normalize", "noise_type", "noise_std", "residual_scale", "residual_repeat",
-              "env_kwargs")
+              "env_kwargs", "eval_freq", "eval_episodes", "select_best")
 
 
 def algo_class(algo: str):

@@ -84,8 +84,8 @@ def train(
     n_envs: int | None = None,
     save_dir: str | Path = "runs/models",
     log_dir: str | Path | None = "runs/tb",
-    eval_freq: int = 5000,
-    eval_episodes: int = 5,
+    eval_freq: int | None = None,
+    eval_episodes: int | None = None,
     progress_bar: bool = True,
     hyperparams: dict | None = None,
     verbose: int = 0,
@@ -102,11 +102,16 @@ def train(
     ``residual`` names a classical controller to learn a correction of at most
     ``residual_scale`` (fraction of max_force) on top of, held for ``residual_repeat``
     control steps (:mod:`agents.residual`; defaults from ``<algo>_<residual>.yml``).
+    ``eval_freq`` / ``eval_episodes`` (EvalCallback; defaults from the yml keys of the same
+    names, else 5000 and 5) set the periodic evaluation on the evaluation env (seeded
+    ``seed + 10_000``, disjoint from the harness's evaluation seeds 0..19). With the yml key
+    ``select_best: true`` that env is re-seeded before every evaluation, so every
+    checkpoint plays the same validation episodes, and the saved model is the checkpoint
+    with the best validation return (with its observation normalisation) instead of the
+    last one; the chosen step is recorded as ``selected_timestep`` in ``config.yml``.
     The run directory holds ``model.zip``, ``config.yml`` (everything needed to reproduce
     the run), ``vecnormalize.pkl`` if used, and ``evaluations.npz`` from the EvalCallback.
     """
-    from stable_baselines3.common.callbacks import EvalCallback
-
     if algo not in ALGOS:
         raise ValueError(f"'algo' must be one of {ALGOS}, got {algo!r}")
     raw = load_hyperparams(algo, env_id, residual)
@@ -118,6 +123,9 @@ def train(
         raise ValueError(f"'timesteps' must be >= 1, got {total!r}")
     n = int(n_envs if n_envs is not None else meta.get("n_envs", 1))
     normalize = bool(meta.get("normalize", False))
+    eval_freq = int(eval_freq if eval_freq is not None else meta.get("eval_freq", 5000))
+    eval_episodes = int(eval_episodes if eval_episodes is not None else meta.get("eval_episodes", 5))
+    select_best = bool(meta.get("select_best", False))
     gamma = float(kwargs.get("gamma", 0.99))
     res = None
     if residual is not None:
@@ -131,8 +139,10 @@ def train(
     venv = make_vec_env(algo, env_id, env_kwargs, n, seed, normalize, gamma, residual=res)
     eval_env = make_vec_env(algo, env_id, env_kwargs, 1, seed + 10_000, normalize, gamma, training=False,
                             residual=res)
-    callback = EvalCallback(eval_env, n_eval_episodes=eval_episodes, eval_freq=max(eval_freq // n, 1),
-                            log_path=str(run_dir), best_model_save_path=None, deterministic=True, verbose=0)
+    callback = _ValidationCallback(eval_env, n_eval_episodes=eval_episodes, eval_freq=max(eval_freq // n, 1),
+                                   log_path=str(run_dir), best_model_save_path=None, deterministic=True, verbose=0,
+                                   validation_seed=seed + 10_000 if select_best else None,
+                                   best_dir=run_dir / "best" if select_best else None)
     tb = None
     if log_dir is not None:
         try:
@@ -158,6 +168,13 @@ def train(
 
         venv.save(str(run_dir / "vecnormalize.pkl"))
         save_obs_norm(venv, run_dir / "obs_norm.json")
+    selected = None
+    if select_best and callback.best_timestep is not None:
+        import shutil
+
+        for f in callback.best_dir.iterdir():
+            shutil.copy(f, run_dir / f.name)
+        selected = callback.best_timestep
     import stable_baselines3
     import torch
 
@@ -172,6 +189,7 @@ def train(
         "normalize": normalize,
         "hyperparams": raw,
         "wall_clock_s": round(wall, 1),
+        "selected_timestep": selected,
         "versions": {"stable_baselines3": stable_baselines3.__version__, "torch": torch.__version__,
                      "python": platform.python_version()},
         "machine": f"{platform.machine()}, {_cpu_count()} CPU cores",
@@ -180,6 +198,49 @@ def train(
     venv.close()
     eval_env.close()
     return model, run_dir, info
+
+
+def _validation_callback_class():
+    from stable_baselines3.common.callbacks import EvalCallback
+
+    class ValidationCallback(EvalCallback):
+        """EvalCallback that can replay fixed validation episodes and keep the best checkpoint.
+
+        With ``validation_seed`` the eval env is re-seeded before every evaluation (so all
+        checkpoints are compared on the same episodes) and, when the mean return improves,
+        the model (and the training env's VecNormalize statistics) are saved to ``best_dir``.
+        """
+
+        def __init__(self, *args: Any, validation_seed: int | None = None, best_dir: Path | None = None,
+                     **kwargs: Any) -> None:
+            super().__init__(*args, **kwargs)
+            self.validation_seed = validation_seed
+            self.best_dir = best_dir
+            self.best_timestep: int | None = None
+
+        def _on_step(self) -> bool:
+            due = self.eval_freq > 0 and self.n_calls % self.eval_freq == 0
+            if due and self.validation_seed is not None:
+                self.eval_env.seed(self.validation_seed)
+            best_before = self.best_mean_reward
+            cont = super()._on_step()
+            if due and self.best_dir is not None and self.best_mean_reward > best_before:
+                self.best_dir.mkdir(parents=True, exist_ok=True)
+                self.model.save(self.best_dir / "model.zip")
+                vn = self.model.get_vec_normalize_env()
+                if vn is not None:
+                    from agents.pretrained import save_obs_norm
+
+                    vn.save(str(self.best_dir / "vecnormalize.pkl"))
+                    save_obs_norm(vn, self.best_dir / "obs_norm.json")
+                self.best_timestep = int(self.num_timesteps)
+            return cont
+
+    return ValidationCallback
+
+
+def _ValidationCallback(*args: Any, **kwargs: Any):  # noqa: N802  (a class factory: SB3 is imported lazily)
+    return _validation_callback_class()(*args, **kwargs)
 
 
 def _cpu_count() -> int:
@@ -199,7 +260,7 @@ def main(argv: list[str] | None = None) -> None:
     ap.add_argument("--n-envs", type=int, default=None)
     ap.add_argument("--save-dir", default="runs/models")
     ap.add_argument("--log-dir", default="runs/tb")
-    ap.add_argument("--eval-freq", type=int, default=5000)
+    ap.add_argument("--eval-freq", type=int, default=None, help="EvalCallback period (yml eval_freq, else 5000)")
     ap.add_argument("--eval-episodes", type=int, default=20, help="episodes of the final comparison table")
     ap.add_argument("--no-compare", action="store_true", help="skip the comparison with classical controllers")
     ap.add_argument("--residual", default=None, help="learn a correction on top of this controller (e.g. lqr)")
