@@ -1,6 +1,6 @@
 algo: sac
 env_id: FracVarOrderOscillator-v0
-seed: 2
+seed: 1
 residual: &id001
   base: lqr
   scale: 0.3
@@ -13,12 +13,12 @@ config:
   env_id: FracVarOrderOscillator-v0
   env_kwargs:
     observation: full
-  seed: 2
+  seed: 1
   timesteps: 60000
   n_envs: 1
   normalize: true
   hyperparams:
-    n_timesteps: 20000
+    n_timesteps: 60000
     residual_scale: 0.3
     residual_repeat: 10
     env_kwargs:
@@ -27,10 +27,10 @@ config:
     policy: MlpPolicy
     learning_rate: 0.001
     buffer_size: 100000
-    batch_size: 256
+    batch_size: 512
     gamma: 0.99
     tau: 0.02
-    train_freq: 1
+    train_freq: 2
     gradient_steps: 1
     learning_starts: 500
     ent_coef: auto
@@ -38,7 +38,13 @@ config:
       net_arch:
       - 64
       - 64
-  wall_clock_s: 872.0
+      optimizer_kwargs:
+        fused: true
+    eval_freq: 5000
+    eval_episodes: 10
+    select_best: true
+  wall_clock_s: 474.6
+  selected_timestep: 5000
   versions:
     stable_baselines3: 2.9.2
     torch: 2.13.0+cpu
@@ -47,5 +53,5 @@ config:
 evaluation:
   episodes: 20
   seed: 0
-  mean_return: -0.09072004856333442
-  S: 0.95807005210154
+  mean_return: -0.09083149076525993
+  S: 0.9516880055156625
