@@ -14,11 +14,11 @@ config:
   env_kwargs:
     observation: full
   seed: 1
-  timesteps: 60000
+  timesteps: 30000
   n_envs: 1
   normalize: true
   hyperparams:
-    n_timesteps: 60000
+    n_timesteps: 30000
     residual_scale: 0.3
     residual_repeat: 10
     env_kwargs:
@@ -29,7 +29,7 @@ config:
     buffer_size: 100000
     batch_size: 512
     gamma: 0.99
-    tau: 0.02
+    tau: 0.005
     train_freq: 2
     gradient_steps: 1
     learning_starts: 500
@@ -40,10 +40,10 @@ config:
       - 64
       optimizer_kwargs:
         fused: true
-    eval_freq: 5000
-    eval_episodes: 10
+    eval_freq: 2500
+    eval_episodes: 20
     select_best: true
-  wall_clock_s: 474.6
+  wall_clock_s: 311.5
   selected_timestep: 5000
   versions:
     stable_baselines3: 2.9.2
@@ -53,5 +53,5 @@ config:
 evaluation:
   episodes: 20
   seed: 0
-  mean_return: -0.09083149076525993
-  S: 0.9516880055156625
+  mean_return: -0.09077113883837865
+  S: 0.9569862171721487

@@ -1,17 +1,17 @@
 # Residual SAC on top of the LQR (agents/residual.py): the applied action is
 # clip(a_LQR + residual_scale * a_SAC, -1, 1), the SAC correction held for residual_repeat
 # control steps (decision interval 0.1 s, so gamma 0.99 spans the 6 s episode).
-# One gradient step (batch 512, fused Adam) every 2 decisions: 60k decisions train in
-# ~475-480 s on the shared 2-core machine. Every 5k decisions the policy is evaluated on
-# 10 fixed validation episodes (eval env reset with seed + 10000; not the harness's 0..19)
-# and the best checkpoint is kept (select_best). Measured on FracVarOrderOscillator-v0
-# (20 evaluation episodes): S = 0.942 +- 0.008 over 3 seeds (0.942, 0.952, 0.933), every
-# seed's selected checkpoint being the first one (5k decisions, ~40 s into training); the
-# last checkpoints (60k) scored lower (seed 0: 0.909). Earlier budgets with train_freq 1,
-# batch 256, no selection: 60k decisions (~15 min, two trainings sharing the cores)
-# S = 0.941 +- 0.015; 20k gave 0.745 +- 0.162 (docs/benchmark/).
+# One gradient step (batch 512, fused Adam) every 2 decisions, slow target networks
+# (tau 0.005). Every 2.5k decisions the policy is evaluated on 20 fixed validation episodes
+# (eval env reset with seed + 10000; not the harness's 0..19) and the best checkpoint is
+# kept (select_best). Measured on FracVarOrderOscillator-v0 (20 evaluation episodes, shared
+# 2-core machine): 30k decisions in 256-312 s, S = 0.950 +- 0.005 over 3 seeds (0.949,
+# 0.957, 0.945), selected checkpoints at 5k, 5k and 7.5k decisions. Tried before on the same
+# episodes: tau 0.02 with 5k-step selection over 60k decisions (~477 s) 0.942 +- 0.008;
+# tau 0.02, lr 3e-4, 30k: 0.941 +- 0.001; one update per decision, batch 256, last
+# checkpoint: 60k (~15 min) 0.941 +- 0.015, 20k 0.745 +- 0.162 (docs/benchmark/).
 FracVarOrderOscillator-v0: &sac_lqr_default
-  n_timesteps: 60000
+  n_timesteps: 30000
   residual_scale: 0.3
   residual_repeat: 10
   env_kwargs:
@@ -22,7 +22,7 @@ FracVarOrderOscillator-v0: &sac_lqr_default
   buffer_size: 100000
   batch_size: 512
   gamma: 0.99
-  tau: 0.02
+  tau: 0.005
   train_freq: 2
   gradient_steps: 1
   learning_starts: 500
@@ -31,8 +31,8 @@ FracVarOrderOscillator-v0: &sac_lqr_default
     net_arch: [64, 64]
     optimizer_kwargs:
       fused: true
-  eval_freq: 5000
-  eval_episodes: 10
+  eval_freq: 2500
+  eval_episodes: 20
   select_best: true
 FracVarOrderImpulse-v0:
   <<: *sac_lqr_default
