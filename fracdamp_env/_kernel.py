@@ -130,23 +130,22 @@ def history(row, r, a, ab):
 
 
 @njit(cache=True)
-def singular(t, q, v0):
-    """D^q of the v0 t part of x: v0 t^(1-q) / Gamma(2-q) (v0 at q = 1)."""
-    if q >= 1.0:
-        return v0
-    if t <= 0.0:
-        return 0.0
-    return v0 * t ** (1.0 - q) / math.gamma(2.0 - q)
-
-
-@njit(cache=True)
 def singular_at(t, q, v0, gi, lt):
-    """:func:`singular` given gi = 1/Gamma(3-q) and lt = log t: v0 t^(1-q) (2-q) gi."""
+    """D^q of the v0 t part of x, v0 t^(1-q)/Gamma(2-q) = v0 t^(1-q) (2-q) gi (v0 at q = 1).
+
+    gi = 1/Gamma(3-q) (from :func:`qcoefs`) and lt = log t are given by the caller.
+    """
     if q >= 1.0:
         return v0
     if t <= 0.0:
         return 0.0
     return v0 * math.exp((1.0 - q) * lt) * (2.0 - q) * gi
+
+
+@njit(cache=True)
+def singular(t, q, v0):
+    """D^q of the v0 t part of x: v0 t^(1-q) / Gamma(2-q) (v0 at q = 1), special functions direct."""
+    return singular_at(t, q, v0, 1.0 / math.gamma(3.0 - q), math.log(t) if t > 0.0 else 0.0)
 
 
 @njit(cache=True)
@@ -209,21 +208,20 @@ def singular_integral(t, h, q, v0, gi, lt, l1p):
 
 
 @njit(cache=True)
-def exact_coefs(q, h, u0, du):
-    """(r, a, ab, gi, beta) of :func:`qcoefs` from the special functions themselves."""
+def last_interval_coefs(q, h):
+    """(gi, beta) = (1/Gamma(3-q), h^(1-q)/Gamma(3-q)) of :func:`qcoefs`, from the special functions."""
     gi = 1.0 / math.gamma(3.0 - q)
     if q >= 1.0:
-        return 1.0, 0.0, 0.0, gi, 1.0
-    a = math.sin(math.pi * q) * _INV_PI * du * math.exp(q * u0)
-    return math.exp(q * du), a, a / math.expm1(q * du), gi, h ** (1.0 - q) * gi
+        return gi, 1.0
+    return gi, h ** (1.0 - q) * gi
 
 
 @njit(cache=True)
 def implicit_update(m, k, c, h, force, x, v, v0, r_old, q0, q1, t, hist):
     """:func:`update_given_order` with the special functions evaluated directly (one-off callers)."""
     lt, l1p = time_logs(t, h)
-    gi0 = exact_coefs(q0, h, 0.0, 1.0)[3]
-    _, _, _, gi1, beta = exact_coefs(q1, h, 0.0, 1.0)
+    gi0 = last_interval_coefs(q0, h)[0]
+    gi1, beta = last_interval_coefs(q1, h)
     i0 = singular_integral(t, h, q0, v0, gi0, lt, l1p)
     i1 = singular_integral(t, h, q1, v0, gi1, lt, l1p)
     return update_given_order(m, k, c, h, force, x, v, v0, r_old, i0, i1, q1, beta, hist)

@@ -315,8 +315,9 @@ class BatchSolver:
             kn.step_batch(self.state, self.params, force, *args, self._status)
             return self._status
         cuts = np.linspace(0, self.num, n_threads + 1).astype(int)
-        jobs = [_thread_pool(n_threads).submit(kn.step_batch, self.state[a:b], self.params[a:b], force[a:b], *args,
-                                               self._status[a:b]) for a, b in zip(cuts[:-1], cuts[1:], strict=True)]
+        pool = _thread_pool(n_threads)
+        jobs = [pool.submit(kn.step_batch, self.state[a:b], self.params[a:b], force[a:b], *args, self._status[a:b])
+                for a, b in zip(cuts[:-1], cuts[1:], strict=True)]
         for job in jobs:
             job.result()
         return self._status

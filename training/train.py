@@ -19,6 +19,7 @@ from __future__ import annotations
 
 import argparse
 import ast
+import functools
 import json
 import platform
 import time
@@ -139,10 +140,10 @@ def train(
     venv = make_vec_env(algo, env_id, env_kwargs, n, seed, normalize, gamma, residual=res)
     eval_env = make_vec_env(algo, env_id, env_kwargs, 1, seed + 10_000, normalize, gamma, training=False,
                             residual=res)
-    callback = _ValidationCallback(eval_env, n_eval_episodes=eval_episodes, eval_freq=max(eval_freq // n, 1),
-                                   log_path=str(run_dir), best_model_save_path=None, deterministic=True, verbose=0,
-                                   validation_seed=seed + 10_000 if select_best else None,
-                                   best_dir=run_dir / "best" if select_best else None)
+    callback = _validation_callback_class()(
+        eval_env, n_eval_episodes=eval_episodes, eval_freq=max(eval_freq // n, 1), log_path=str(run_dir),
+        best_model_save_path=None, deterministic=True, verbose=0,
+        validation_seed=seed + 10_000 if select_best else None, best_dir=run_dir / "best" if select_best else None)
     tb = None
     if log_dir is not None:
         try:
@@ -200,7 +201,9 @@ def train(
     return model, run_dir, info
 
 
+@functools.cache
 def _validation_callback_class():
+    """The EvalCallback subclass below (built on first use: SB3 is imported lazily)."""
     from stable_baselines3.common.callbacks import EvalCallback
 
     class ValidationCallback(EvalCallback):
@@ -237,10 +240,6 @@ def _validation_callback_class():
             return cont
 
     return ValidationCallback
-
-
-def _ValidationCallback(*args: Any, **kwargs: Any):  # noqa: N802  (a class factory: SB3 is imported lazily)
-    return _validation_callback_class()(*args, **kwargs)
 
 
 def _cpu_count() -> int:
