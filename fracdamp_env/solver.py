@@ -236,6 +236,11 @@ class BatchSolver:
         """Memory state: zero-frequency mode and the J exponential modes (m), shape (N, J+1)."""
         return self.state[:, kn.PHI0 :]
 
+    @property
+    def last_status(self) -> np.ndarray:
+        """Status per row of the last step (the array :meth:`step_unchecked` returns and reuses)."""
+        return self._status
+
     def derivative(self) -> np.ndarray:
         """D^q x at the current time (m / s^q), shape (N,)."""
         out = np.empty(self.num)
@@ -299,27 +304,43 @@ class BatchSolver:
             f = np.broadcast_to(f, (self.num,)).astype(np.float64)
         return self.step_unchecked(np.ascontiguousarray(f))
 
-    def step_unchecked(self, force: np.ndarray) -> np.ndarray:
+    def step_unchecked(self, force: np.ndarray, after: Callable[[int, int], None] | None = None) -> np.ndarray:
         """:meth:`step` without the input checks, for callers that validated ``force``.
 
         ``force`` must be a finite, C-contiguous float64 array of shape (N,). The returned
-        status array is reused by the next call (copy it to keep it).
+        status array is reused by the next call (copy it to keep it). ``after(a, b)``, if
+        given, is called once for every block of rows a:b right after that block was
+        stepped, in the thread that stepped it (the vector env computes its observations
+        there); blocks are disjoint and cover all rows.
         """
         if self.law.code == CALLABLE:
             self._step_python(force)
+            if after is not None:
+                after(0, self.num)
             return self._status
         nd = self.nodes
         args = (self.law.code, self.substeps, self.h, nd.decay, nd.coef_new, nd.coef_old, nd.qtable)
         n_threads = min(self.threads, self.num) if self.num >= self.parallel_min_rows else 1
         if n_threads <= 1:
             kn.step_batch(self.state, self.params, force, *args, self._status)
+            if after is not None:
+                after(0, self.num)
             return self._status
-        cuts = np.linspace(0, self.num, n_threads + 1).astype(int)
-        pool = _thread_pool(n_threads)
-        jobs = [pool.submit(kn.step_batch, self.state[a:b], self.params[a:b], force[a:b], *args, self._status[a:b])
-                for a, b in zip(cuts[:-1], cuts[1:], strict=True)]
-        for job in jobs:
-            job.result()
+        bounds = [(self.num * i // n_threads, self.num * (i + 1) // n_threads) for i in range(n_threads)]
+
+        def block(a: int, b: int) -> None:
+            kn.step_batch(self.state[a:b], self.params[a:b], force[a:b], *args, self._status[a:b])
+            if after is not None:
+                after(a, b)
+
+        # The calling thread steps the first block itself while the pool steps the others.
+        pool = _thread_pool(n_threads - 1)
+        jobs = [pool.submit(block, a, b) for a, b in bounds[1:]]
+        try:
+            block(*bounds[0])
+        finally:
+            for job in jobs:
+                job.result()
         return self._status
 
     def _step_python(self, force: np.ndarray) -> None:

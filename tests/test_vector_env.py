@@ -151,7 +151,31 @@ def test_parallel_kernel_is_bit_identical_to_serial():
     o1, _ = serial.reset(seed=9)
     o2, _ = threaded.reset(seed=9)
     actions = np.random.default_rng(2).uniform(-1, 1, (40, 64, 1)).astype(np.float32)
+    np.testing.assert_array_equal(o1, o2)
     for a in actions:
-        serial.step(a)
-        threaded.step(a)
+        r1 = serial.step(a)
+        r2 = threaded.step(a)
+        for x1, x2 in zip(r1[:4], r2[:4], strict=True):  # observations (evaluated in the threads), rewards, flags
+            np.testing.assert_array_equal(x1, x2)
+        np.testing.assert_array_equal(r1[4]["derivative"], r2[4]["derivative"])
     np.testing.assert_array_equal(serial.unwrapped.solver.state, threaded.unwrapped.solver.state)
+
+
+def test_step_hook_sees_each_block_once_after_it_was_stepped():
+    """BatchSolver.step_unchecked(after=...) calls after(a, b) on disjoint blocks covering all rows,
+    each after its rows were advanced (t already dt later), on one thread or several."""
+    from fracdamp_env import BatchSolver
+
+    for threads in (1, 3):
+        s = BatchSolver("viscoelastic", 10)
+        s.parallel_min_rows = 1
+        s.threads = threads
+        s.reset(0.1, 0.2)
+        seen = []
+        s.step_unchecked(np.zeros(10), after=lambda a, b: seen.append((a, b, s.t[a:b].copy())))
+        blocks = sorted((a, b) for a, b, _ in seen)
+        assert len(blocks) == threads
+        assert blocks[0][0] == 0 and blocks[-1][1] == 10
+        assert all(blocks[i][1] == blocks[i + 1][0] for i in range(len(blocks) - 1))
+        for _, _, t in seen:
+            np.testing.assert_allclose(t, s.dt, rtol=0, atol=1e-15)

@@ -352,7 +352,7 @@ EVAL_COST, EVAL_CODE, EVAL_DERIV, EVAL_ENERGY = range(4)
 """Columns of the ``out`` array of :func:`evaluate`."""
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def evaluate(state, params, status, a, const, omega, qtab, noise, bounds, obs, out):
     """Observation, cost, termination code, D^q x and energy of every row after a step.
 
@@ -363,6 +363,8 @@ def evaluate(state, params, status, a, const, omega, qtab, noise, bounds, obs, o
     array added to the observations (or an empty array for none) and ``bounds`` the
     (2, dim) observation bounds. Writes the clipped float32 observations into ``obs``
     and cost, termination code, D^q x and energy into the columns of ``out`` (N, 4).
+    Rows are independent and the GIL is released, so disjoint row blocks may be
+    evaluated from several threads.
     """
     wx, wv, rho, dt, om, xl, vl, full = const[0], const[1], const[2], const[3], const[4], const[5], const[6], const[7]
     dim = obs.shape[1]

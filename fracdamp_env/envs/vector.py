@@ -80,6 +80,8 @@ class FracVarOrderOscillatorVectorEnv(VectorEnv):
         self._u = np.zeros(n)
         self._no_noise = np.zeros((0, low.size))
         self._ones = np.ones(n, dtype=bool)
+        self._no_term = np.full(n, "", dtype=object)
+        self._randomised = cfg.eta_range is not None or cfg.omega_n_range is not None
         self._renderers: list | None = None
 
     # ------------------------------------------------------------------ seeding
@@ -114,8 +116,9 @@ class FracVarOrderOscillatorVectorEnv(VectorEnv):
             opts = [{k: float(a[i]) for k, a in arrs.items()} for i in rows]
         rngs = self.np_randoms
         plist = []
+        nominal = cfg.nominal_params
         for k, i in enumerate(rows):
-            p = core.sample_params(cfg, rngs[i])
+            p = core.sample_params(cfg, rngs[i]) if self._randomised else nominal  # (no draws without ranges)
             x0[k], v0[k] = core.initial_state(cfg, rngs[i], p, opts[k])
             self.params[i] = p
             plist.append(p)
@@ -169,13 +172,19 @@ class FracVarOrderOscillatorVectorEnv(VectorEnv):
         np.multiply(cfg.max_force, a, out=self._u)
         self._force[:] = core.total_force(cfg, t_n, a)
         s = self.solver
-        status = s.step_unchecked(self._force)
-        self._steps += 1
         done_before = self._prev_done
         active = np.flatnonzero(~done_before) if done_before.any() else np.arange(n)
+        noise = self._noise(active)
         obs = np.empty((n, self._bounds.shape[1]), np.float32)
-        core.evaluate(s.state, s.params, status, a, self._const, self._omega, s.nodes.qtable, self._noise(active),
-                      self._bounds, obs, self._out)
+        status = s.last_status
+        qtab = s.nodes.qtable
+
+        def observe(i: int, j: int) -> None:  # runs in the thread that stepped rows i:j
+            core.evaluate(s.state[i:j], s.params[i:j], status[i:j], a[i:j], self._const, self._omega, qtab,
+                          noise[i:j] if noise.shape[0] else noise, self._bounds, obs[i:j], self._out[i:j])
+
+        s.step_unchecked(self._force, after=observe)
+        self._steps += 1
         codes = self._out[:, core.EVAL_CODE].astype(np.int64)
         terminated = codes != 0
         pen = np.where(terminated, core.penalty(cfg, t_n), 0.0)
@@ -203,7 +212,7 @@ class FracVarOrderOscillatorVectorEnv(VectorEnv):
         }
         for key in list(info):
             info["_" + key] = ones
-        term = np.full(self.num_envs, "", dtype=object)
+        term = self._no_term.copy()
         mask = codes != 0
         for i in np.flatnonzero(mask):
             term[i] = core.TERMINATION_REASONS[int(codes[i])]
