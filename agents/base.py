@@ -121,6 +121,9 @@ def plant_from_solver(
 ) -> Plant:
     """Build a :class:`Plant` from a :class:`BatchSolver` row and the reward weights.
 
+    The plant always steps with the trapezoidal scheme on the solver's memory nodes and
+    steps; for a ``scheme="am3"`` solver it is a model of the solver, not the solver.
+
     ``forcing`` is None (no external force), a callable F0(t) evaluated at the
     mid-points t_n + dt/2 (the env's convention), or an array of ``horizon`` values (N).
     ``omega_n`` defaults to sqrt(k/m) of the row.

@@ -64,7 +64,7 @@ from scipy.optimize import minimize
 from fracdamp_env import _kernel as kn
 from fracdamp_env.laws import VISCOELASTIC, VISCOELASTIC_VISCOUS, VISCOUS_VISCOELASTIC
 
-from .base import Controller, Plant, plant_from_env
+from .base import Controller, ControllerError, Plant, plant_from_env
 
 FAIL_PENALTY = 1e3  # cost (per unit of episode fraction left) of a trial plan whose rollout fails
 
@@ -445,6 +445,9 @@ class OptimalControl(Controller):
     def plan(self) -> OptimalPlan:
         """Plan from the env's current state for the rest of its episode."""
         solver = self.env.unwrapped.solver
+        if solver.scheme != "trapezoid":
+            raise ControllerError(f"the optimal controller differentiates the trapezoidal step; the env uses "
+                                  f"scheme={solver.scheme!r}: make it with scheme='trapezoid'")
         state0 = solver.get_state()[0]
         plant = plant_from_env(self.env)
         result = solve_episode(plant, state0, list(self.starts), max_iter=self.max_iter, pgtol=self.pgtol)

@@ -3,7 +3,8 @@
 For every damping ratio eta in {0.05, 0.5, 1, sqrt(pi)} and order in {0.5, 0.88, 0.99, 1,
 viscoelastic, viscous-viscoelastic, viscoelastic-viscous} it prints
 
-* err: max |x - x_ref| of the default solver (4 sub-steps per dt, default memory);
+* err: max |x - x_ref| of the default solver (default memory, the scheme's default
+  steps per dt: 4 for the trapezoid, 2 for am3 with ``--scheme am3``);
 * order: observed convergence order log2(err(h) / err(h/2)) from the same solver with
   twice the sub-steps;
 
@@ -12,7 +13,7 @@ matrix exponential at q = 1) and, for variable q, Richardson-extrapolated runs o
 direct method with 16 and 32 sub-steps (its own convergence is printed as ref_acc:
 the difference from the extrapolation of 8 and 16 sub-steps).
 
-Usage: python -m benchmarks.accuracy [--stride 3]
+Usage: python -m benchmarks.accuracy [--stride 3] [--scheme trapezoid|am3] [--substeps N]
 """
 
 from __future__ import annotations
@@ -25,6 +26,7 @@ import numpy as np
 
 from fracdamp_env import simulate
 from fracdamp_env.exact import exact_constant_order, half_order_closed_form
+from fracdamp_env.solver import SCHEMES, default_substeps
 
 ETAS = (0.05, 0.5, 1.0, math.sqrt(math.pi))
 LAWS = (0.5, 0.88, 0.99, 1.0, "viscoelastic", "viscous-viscoelastic", "viscoelastic-viscous")
@@ -48,15 +50,20 @@ def main() -> None:
     """Print the accuracy table."""
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--stride", type=int, default=3, help="compare on every STRIDE-th point of the dt grid")
+    ap.add_argument("--scheme", choices=SCHEMES, default="trapezoid", help="time-stepping scheme of the fast solver")
+    ap.add_argument("--substeps", type=int, default=None, help="steps per dt (default: the scheme's default)")
     args = ap.parse_args()
+    sub = default_substeps(args.scheme) if args.substeps is None else args.substeps
+    print(f"scheme {args.scheme}, {sub} steps per dt (order from {sub} and {2 * sub})")
     print(f"{'eta':>7} {'law':>22} {'err':>10} {'err(h/2)':>10} {'order':>6} {'ref_acc':>9}  ok")
     worst, min_order = 0.0, math.inf
     t0 = time.perf_counter()
     for eta in ETAS:
         for law in LAWS:
             xref, acc = reference(law, eta, args.stride)
-            e1 = np.max(np.abs(simulate(law, eta=eta).x[:: args.stride] - xref))
-            e2 = np.max(np.abs(simulate(law, eta=eta, substeps=8).x[:: args.stride] - xref))
+            e1 = np.max(np.abs(simulate(law, eta=eta, scheme=args.scheme, substeps=sub).x[:: args.stride] - xref))
+            e2 = np.max(np.abs(simulate(law, eta=eta, scheme=args.scheme, substeps=2 * sub).x[:: args.stride]
+                               - xref))
             order = math.log2(e1 / e2)
             worst, min_order = max(worst, e1), min(min_order, order)
             ok = e1 <= 1e-5 and order >= 1.9 and acc <= 1e-8

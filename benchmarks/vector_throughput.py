@@ -5,7 +5,9 @@ pre-sampled outside the timed loop (random uniform in [-1, 1] for ours, random 0
 CartPole), autoresets included, the solver at its default accuracy. Prints a table and
 the ratio ours / CartPole at N = 1024 (target >= 0.5). Batches of at least
 ``BatchSolver.parallel_min_rows`` rows are stepped on ``BatchSolver.threads`` threads
-(CartPoleVectorEnv uses one); the N = 1024 row is also measured on one thread.
+(CartPoleVectorEnv uses one); the N = 1024 row is also measured on one thread, and with
+the opt-in third-order scheme (``scheme="am3"``, 2 steps per dt, at least the default
+accuracy: worst error 4.4e-6 against the trapezoid's 9.3e-6 in ``benchmarks/accuracy.py``).
 
 Run: ``python -m benchmarks.vector_throughput [--seconds 1.0]``.
 """
@@ -63,11 +65,15 @@ def main(argv: list[str] | None = None) -> dict[int, tuple[float, float]]:
             threads = solver.threads if n >= solver.parallel_min_rows else 1
             solver.threads = 1
             one_thread = throughput(ours, acts, args.seconds)
+            am3 = gym.make_vec("FracVarOrderOscillator-v0", num_envs=n, vectorization_mode="vector_entry_point",
+                               scheme="am3")
+            am3_rate = throughput(am3, acts, args.seconds)
     print(f"{'N':>6} | {'FracVarOrderOscillator-v0':>26} | {'CartPoleVectorEnv':>18} | ratio")
     for n, (a, b) in rows.items():
         print(f"{n:>6} | {a:>20,.0f} st/s | {b:>12,.0f} st/s | {a / b:.3f}")
     a, b = rows[SIZES[-1]]
     print(f"  N = {SIZES[-1]} on 1 thread: {one_thread:,.0f} st/s, ratio {one_thread / b:.3f}")
+    print(f"  N = {SIZES[-1]}, scheme='am3' ({threads} thread(s)): {am3_rate:,.0f} st/s, ratio {am3_rate / b:.3f}")
     print(f"ratio at N = {SIZES[-1]}: {a / b:.3f} on {threads} thread(s)  (target >= 0.5, default accuracy)")
     return rows
 

@@ -1,17 +1,34 @@
-"""Compiled (numba) time stepper of the variable-order oscillator, batch-first.
+"""Compiled (numba) time steppers of the variable-order oscillator, batch-first.
 
-This module is the one place where the equations of motion are discretised; the
-single solver, ``simulate``, the Gymnasium environment and the vector environment
-all call :func:`step_batch` (or, for a Python order law, the same row functions
-from Python). See :mod:`fracdamp_env.solver` for the scheme and its derivation.
+This module is the one place where the equations of motion are discretised. Two
+schemes share the state layout, the memory modes and the order iteration:
+
+* ``trapezoid`` (:func:`step_batch`, the default of :class:`fracdamp_env.BatchSolver`):
+  second order; the trapezoidal rule with linear product integration of the memory.
+  It is also the step that the controllers of ``agents/`` linearise and differentiate
+  (``agents/lqr.py``, ``agents/optimal.py``) and the time step of the direct reference
+  method (:mod:`fracdamp_env.direct`).
+* ``am3`` (:func:`step_batch_am3`, opt-in with ``scheme="am3"``): third order; the
+  two-step Adams-Moulton rule in time, quadratic product integration of the memory,
+  and the kinks that a piecewise-constant force puts into y' at step boundaries
+  removed exactly. Two steps per control interval give the default accuracy.
+
+The single solver, ``simulate``, the Gymnasium environment and the vector environment
+all step through :class:`fracdamp_env.BatchSolver`, which calls one of the two. See
+:mod:`fracdamp_env.solver` for the schemes and their derivation.
 
 State layout (one row per oscillator, float64):
-    T, X, V, XI, VI, YP, R, Q, QS, PHI0, PHI_1..PHI_J
+    T, X, V, XI, VI, YP, R, Q, QS, XP, RP, YPP, SP, EP, FP, FPP, NS, PHI0, PHI_1..PHI_J
     t since reset, position, velocity, initial position and velocity, y_{n-1} with
     y = v - v0, the regular part R = D^q w of the derivative (w = x - x0 - v0 t),
     the order used at the current time, the slope of the order iteration measured on
-    the last sub-step (it only speeds up the next one, see :func:`next_order`), the
-    zero-frequency memory mode and the J exponential memory modes.
+    the last step (it only speeds up the next one, see :func:`next_order`); then the
+    previous-step values that the two-step scheme reads: x_{n-1}, R_{n-1}, y_{n-2},
+    S_{n-1} = S(t_{n-1}, q_{n-1}) (S the singular part, :func:`singular_at`),
+    E_{n-1} = S(t_{n-1}, q_{n-1}) - S(t_{n-1}, q_n), the forces F_{n-1}, F_{n-2} of the
+    last two steps and the step count n; then the zero-frequency memory mode and the J
+    exponential memory modes. The trapezoidal scheme reads and writes only the
+    columns before XP, PHI0 and the modes; the am3 scheme all of them.
 Parameter layout (one row per oscillator): M, K, C, L, QC = mass (kg), stiffness
 (N/m), damping coefficient (N s^q/m), guide half-length (m), constant order.
 """
@@ -25,7 +42,7 @@ from numba import njit
 
 from .laws import CONSTANT, VISCOELASTIC, VISCOELASTIC_VISCOUS, VISCOUS_VISCOELASTIC
 
-T, X, V, XI, VI, YP, R, Q, QS, PHI0, PHI = range(11)
+T, X, V, XI, VI, YP, R, Q, QS, XP, RP, YPP, SP, EP, FP, FPP, NS, PHI0, PHI = range(19)
 N_SCALARS = PHI
 M, K, C, L, QC = range(5)
 N_PARAMS = 5
@@ -125,7 +142,10 @@ def history(row, r, a, ab):
         b7 = b7 * r8 + row[o + 7]
     acc = (b0 + r * b1 + r2 * (b2 + r * b3)) + r4 * (b4 + r * b5 + r2 * (b6 + r * b7))
     if top < nm:
-        acc += rest * r ** top
+        rt = 1.0
+        for _ in range(top // 8):
+            rt *= r8
+        acc += rest * rt
     return a * acc + ab * row[PHI0]
 
 
@@ -384,6 +404,189 @@ def step_batch(state, params, force, law, nsub, h, decay, cnew, cold, qtab, stat
         row = state[i]
         save[:] = row
         st = step_row(row, params[i], force[i], law, nsub, h, decay, cnew, cold, qtab)
+        if st != OK:
+            row[:] = save
+        status[i] = st
+
+
+# ---------------------------------------------------------------------------- am3 scheme
+@njit(cache=True)
+def add_interval(row, decay, c1, c2, c3, w1, w2, w3, y1, y2, y3):
+    """Phi_j <- decay_j Phi_j + c1_j y1 + c2_j y2 + c3_j y3 and Phi_0 += w1 y1 + w2 y2 + w3 y3.
+
+    Kept free of branches so that the mode loop vectorises (a branch in the same
+    function made it five times slower).
+    """
+    nm = row.shape[0] - PHI
+    row[PHI0] += w1 * y1 + w2 * y2 + w3 * y3
+    for j in range(nm):
+        row[PHI + j] = decay[j] * row[PHI + j] + c1[j] * y1 + c2[j] * y2 + c3[j] * y3
+
+
+@njit(cache=True)
+def am3_setup(row, p, f, h, decay, quad0, quad1, quad2, cnew, cold, qtab):
+    """Start an am3 step of row under force f: advance the modes, return the step's constants.
+
+    Returns (c0, xp, vp): the tuple of the order-independent parts of the step (read by
+    :func:`am3_solve`) and the state predicted at t + h by Taylor's rule with the
+    acceleration at t under the new force and its rate from the last step, whose law
+    value starts the order iteration.
+    """
+    m = p[M]
+    k = p[K]
+    c = p[C]
+    n = row[NS]
+    # Move the modes from t_n to t_{n+1}: add [t_{n-1}, t_n] with y quadratic through
+    # y_{n-2}, y_{n-1}, y_n (linear on the first interval, n = 1). y' jumps by
+    # (F_{n-1} - F_{n-2}) / m at t_{n-1}, so y_{n-2} enters as the value of the branch
+    # right of that kink, y_{n-2} - jump h.
+    if n >= 2.0:
+        ypp = row[YPP] - (row[FP] - row[FPP]) / m * h
+        add_interval(row, decay, quad0, quad1, quad2, 5.0 * h / 12.0, 8.0 * h / 12.0, -h / 12.0,
+                     row[V] - row[VI], row[YP], ypp)
+    elif n >= 1.0:
+        add_interval(row, decay, cnew, cold, quad2, 0.5 * h, 0.5 * h, 0.0, row[V] - row[VI], row[YP], 0.0)
+    t = row[T]
+    x = row[X]
+    v = row[V]
+    v0 = row[VI]
+    q0 = row[Q]
+    r0 = row[R]
+    gi0 = step_coefs(qtab, q0)[3]
+    lt, l1p = time_logs(t, h)
+    lt1 = lt + l1p if t > 0.0 else math.log(h)
+    s0 = singular_at(t, q0, v0, gi0, lt)
+    s1q0 = singular_at(t + h, q0, v0, gi0, lt1)
+    is0 = singular_integral(t, h, q0, v0, gi0, lt, l1p)
+    g0 = -k * x - c * r0
+    acc = (f + g0 - c * s0) / m
+    y = v - v0
+    if n >= 1.0:
+        jump = (f - row[FP]) / m
+        vp_ = row[YP] + v0
+        w = 5.0 * h / 12.0
+        x0 = x + h / 12.0 * (8.0 * v - vp_) + h * h * jump / 12.0
+        gp = -k * row[XP] - c * row[RP]
+        rest = h / 12.0 * (8.0 * g0 - gp) - c * (is0 - w * s1q0 - h / 12.0 * row[EP])
+        jerk = ((row[FP] + g0 - c * s0) - (row[FP] + gp - c * row[SP])) / (m * h)
+    else:
+        jump = 0.0
+        w = 0.5 * h
+        x0 = x + 0.5 * h * v
+        rest = 0.5 * h * g0 - c * (is0 - w * s1q0)
+        jerk = 0.0
+    base = m * v + h * f - w * k * x0 + rest
+    xp = x + h * v + 0.5 * h * h * acc + h * h * h * jerk / 6.0
+    vp = v + h * acc + 0.5 * h * h * jerk
+    c0 = (n, t, lt, lt1, v0, y, row[YP], jump, w, x0, base, s0)
+    return c0, xp, vp
+
+
+@njit(cache=True, fastmath=_FMA)
+def am3_solve(row, p, h, qtab, c0, q1):
+    """Candidate (x1, v1, r1, s1, gi1) at t + h for the new order q1 (after :func:`am3_setup`).
+
+    The step (derivation in :mod:`fracdamp_env.solver`), linear in v1 for a given q1:
+    x1 = x0 + w v1 and m v1 = base + w g1 + (q1 terms), with g = -k x - c R~ on the
+    Adams-Moulton weights (5, 8, -1) h/12 (trapezoid on the first step), R~ the regular
+    part without the exact kink term of the force jump, and the singular part
+    integrated exactly at q_n plus its change with q on the same weights.
+    """
+    n, t, lt, lt1, v0, y, ym1, jump, w, x0, base, s0 = c0
+    m = p[M]
+    k = p[K]
+    c = p[C]
+    r, a, ab, gi1, beta1 = step_coefs(qtab, q1)
+    hist = history(row, r, a, ab) if q1 < 1.0 else 0.0
+    s1 = singular_at(t + h, q1, v0, gi1, lt1)
+    if n >= 1.0:
+        g4 = beta1 / (3.0 - q1)
+        cn = 0.5 * g4 * (5.0 - q1)
+        ht = hist + cn * (-v0 - jump * h) + g4 * (1.0 - q1) * ((4.0 - q1) * y - 0.5 * ym1)
+        extra = -c * jump * h * h * g4
+    else:
+        cn = beta1
+        ht = hist - beta1 * v0
+        extra = 0.0
+    v1 = (base - w * c * ht + extra - c * w * s1) / (m + w * (k * w + c * cn))
+    x1 = x0 + w * v1
+    r1 = ht + cn * v1 + jump * h * beta1
+    return x1, v1, r1, s1, gi1
+
+
+@njit(cache=True)
+def am3_commit(row, c0, x1, v1, r1, q1, gi1, f, h):
+    """Accept a solved am3 step: shift the previous-step columns, advance t and n."""
+    n, t, lt, lt1, v0, y, ym1, jump, w, x0, base, s0 = c0
+    row[EP] = s0 - singular_at(t, q1, v0, gi1, lt)
+    row[SP] = s0
+    row[XP] = row[X]
+    row[RP] = row[R]
+    row[YPP] = row[YP]
+    row[YP] = y
+    row[FPP] = row[FP]
+    row[FP] = f
+    row[T] = t + h
+    row[NS] = n + 1.0
+    row[X] = x1
+    row[V] = v1
+    row[R] = r1
+    row[Q] = q1
+
+
+@njit(cache=True)
+def step_row_am3(row, p, f, law, nsub, h, decay, quad0, quad1, quad2, cnew, cold, qtab):
+    """Advance one row by ``nsub`` am3 steps of size h under constant force ``f``; returns the status.
+
+    Each step solves q1 = q(x1(q1), v1(q1)) as :func:`step_row` does, from the law at
+    the predicted state. On failure the row is left part-way; the caller restores it.
+    The order iteration repeats that of :func:`step_row` line for line: a shared
+    (even IR-inlined) function measured 11 % slower for both schemes.
+    """
+    st = OK
+    slope = row[QS]
+    for _ in range(nsub):
+        c0, xp, vp = am3_setup(row, p, f, h, decay, quad0, quad1, quad2, cnew, cold, qtab)
+        q1, st = order(law, p, xp, vp)
+        if st != OK:
+            q1 = row[Q]
+        st = NO_CONVERGENCE
+        x1 = v1 = r1 = gi1 = 0.0
+        dq_old = math.inf
+        q_prev = g_prev = 0.0
+        for it in range(MAX_ITER):
+            x1, v1, r1, s1, gi1 = am3_solve(row, p, h, qtab, c0, q1)
+            if not (math.isfinite(x1) and math.isfinite(v1)):
+                st = NON_FINITE
+                break
+            qn, st = order(law, p, x1, v1)
+            if st != OK:
+                break
+            dq = abs(qn - q1)
+            slope = measure_slope(it, q1, qn, q_prev, g_prev, slope)
+            if converged(dq, dq_old):
+                break
+            st = NO_CONVERGENCE
+            q_next = next_order(it, q1, qn, q_prev, g_prev, dq_old, slope)
+            dq_old = dq
+            q_prev = q1
+            g_prev = qn - q1
+            q1 = q_next
+        if st != OK:
+            break
+        am3_commit(row, c0, x1, v1, r1, q1, gi1, f, h)
+        row[QS] = slope
+    return st
+
+
+@njit(cache=True, nogil=True)
+def step_batch_am3(state, params, force, law, nsub, h, decay, quad0, quad1, quad2, cnew, cold, qtab, status):
+    """:func:`step_batch` with the am3 scheme (:func:`step_row_am3`); same contract."""
+    save = np.empty(state.shape[1])
+    for i in range(state.shape[0]):
+        row = state[i]
+        save[:] = row
+        st = step_row_am3(row, params[i], force[i], law, nsub, h, decay, quad0, quad1, quad2, cnew, cold, qtab)
         if st != OK:
             row[:] = save
         status[i] = st

@@ -54,6 +54,9 @@ class MemoryNodes:
         omega: node frequencies omega_j (1/s), shape (J,).
         decay, coef_new, coef_old: mode update Phi_j <- decay_j Phi_j + coef_new_j y_n
             + coef_old_j y_{n-1}, exact for y linear on [t_{n-1}, t_n].
+        quad: three arrays of shape (J,): the update of the am3 scheme, Phi_j <- decay_j Phi_j
+            + quad[0, j] y_n + quad[1, j] y_{n-1} + quad[2, j] y_{n-2}, exact for y
+            quadratic through the three values.
         qtable: the order-only coefficients of a step as piecewise polynomials in q
             (:func:`q_table`), read by the compiled kernel.
     """
@@ -66,6 +69,7 @@ class MemoryNodes:
     decay: np.ndarray
     coef_new: np.ndarray
     coef_old: np.ndarray
+    quad: tuple[np.ndarray, np.ndarray, np.ndarray]
     qtable: np.ndarray
 
     @property
@@ -82,28 +86,29 @@ class MemoryNodes:
         return np.exp(-np.multiply.outer(tau, self.omega)) @ w + tail
 
 
-def _phi12(z: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """phi1(z) = Int_0^1 e^{-z s} ds and phi2(z) = Int_0^1 s e^{-z s} ds, accurate for all z >= 0."""
+def _phik(z: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """phi_k(z) = Int_0^1 s^k e^{-z s} ds for k = 0, 1, 2, accurate for all z >= 0."""
     z = np.asarray(z, dtype=float)
-    p1 = np.empty_like(z)
-    p2 = np.empty_like(z)
-    small = z < 1.0
+    out = np.empty((3,) + z.shape)
+    small = z < 2.0
     zs = z[small]
-    # Taylor series: sum_k (-z)^k / (k! (k+1)) and sum_k (-z)^k / (k! (k+2)); 25 terms is exact for z < 1.
-    term = np.ones_like(zs)
-    a1 = np.zeros_like(zs)
-    a2 = np.zeros_like(zs)
-    for k in range(25):
-        a1 += term / (k + 1)
-        a2 += term / (k + 2)
-        term = term * (-zs) / (k + 1)
-    p1[small] = a1
-    p2[small] = a2
+    # Taylor series sum_m (-z)^m / (m! (m+k+1)); 40 terms reach rounding for z < 2.
+    for kk in range(3):
+        term = np.ones_like(zs)
+        acc = np.zeros_like(zs)
+        for m in range(40):
+            acc += term / (m + kk + 1)
+            term = term * (-zs) / (m + 1)
+        out[kk][small] = acc
+    # Upward recurrence phi_k = (k phi_{k-1} - e^{-z}) / z, stable for z >= 2 > k.
     zl = z[~small]
-    em = -np.expm1(-zl)
-    p1[~small] = em / zl
-    p2[~small] = (em - zl * np.exp(-zl)) / zl**2
-    return p1, p2
+    e = np.exp(-zl)
+    p0 = -np.expm1(-zl) / zl
+    p1 = (p0 - e) / zl
+    out[0][~small] = p0
+    out[1][~small] = p1
+    out[2][~small] = (2.0 * p1 - e) / zl
+    return out[0], out[1], out[2]
 
 
 def make_nodes(h: float, horizon: float, accuracy: str = "default") -> MemoryNodes:
@@ -120,12 +125,16 @@ def make_nodes(h: float, horizon: float, accuracy: str = "default") -> MemoryNod
     u = u0 + du * np.arange(n)
     omega = np.exp(u)
     z = omega * h
-    p1, p2 = _phi12(z)
+    p0, p1, p2 = _phik(z)
     decay = np.exp(-z)
-    # Contribution of [t_{n-1}, t_n] to Phi_j(t_{n+1}): e^{-z} h [(phi1 - phi2) y_n + phi2 y_{n-1}].
-    coef_new = decay * h * (p1 - p2)
-    coef_old = decay * h * p2
-    return MemoryNodes(h, horizon, du, u0, omega, decay, coef_new, coef_old, q_table(h, u0, du))
+    # Contribution of [t_{n-1}, t_n] to Phi_j(t_{n+1}), with s = (t_n - tau)/h:
+    # e^{-z} h Int_0^1 e^{-z s} y(t_n - s h) ds, for y linear through y_n (s = 0), y_{n-1} (s = 1) ...
+    coef_new = decay * h * (p0 - p1)
+    coef_old = decay * h * p1
+    # ... and quadratic through y_n, y_{n-1}, y_{n-2} (s = 0, 1, 2; Lagrange basis in s).
+    quad = tuple(np.ascontiguousarray(a) for a in (decay * h * (p0 - 1.5 * p1 + 0.5 * p2),
+                                                   decay * h * (2.0 * p1 - p2), decay * h * 0.5 * (p2 - p1)))
+    return MemoryNodes(h, horizon, du, u0, omega, decay, coef_new, coef_old, quad, q_table(h, u0, du))
 
 
 def q_coefficients(q: np.ndarray, h: float, u0: float, du: float) -> np.ndarray:

@@ -40,6 +40,29 @@ accurate to a few ulps (:func:`fracdamp_env.memory.q_table`). A control
 interval ``dt`` is split into ``substeps`` equal steps h = dt / substeps; the
 defaults (4 sub-steps, 40-50 memory modes) keep max |x - x_exact| <= 1e-5 over the
 paper's horizon (see ``python -m benchmarks.accuracy``).
+
+The am3 scheme (third order, ``scheme="am3"``)
+----------------------------------------------
+Same splitting, memory and order iteration; three changes raise the order:
+
+* time: the two-step Adams-Moulton rule, x_{n+1} = x_n + h/12 (5 v_{n+1} + 8 v_n - v_{n-1})
+  and the same weights for m v' = F - k x - c R (the force integrated exactly, h F_n);
+  the first step is trapezoidal;
+* memory: y quadratic through three values, both in the mode update of [t_{n-1}, t_n]
+  (through y_{n-2}, y_{n-1}, y_n) and on the last interval, integrated exactly against
+  the kernel: with G = h^(1-q)/Gamma(4-q),
+  (5-q)/2 G y_{n+1} + (1-q)(4-q) G y_n - (1-q)/2 G y_{n-1}
+  (the Adams-Moulton weights at q = 0, y_{n+1} at q = 1);
+* singular part: integrated exactly in time at the order q_n, plus its change with q,
+  S(t, q(t)) - S(t, q_n), on the Adams-Moulton weights.
+
+A zero-order-hold force jumps at step boundaries, so y' has a kink of (F_n - F_{n-1})/m
+at t_n. The scheme removes it exactly where it would spoil a three-point formula: the
+kink part J (t - t_n)_+ of y, its memory term J (t - t_n)^(2-q)/Gamma(3-q) and its
+integrals. Measured on the cases of ``benchmarks/accuracy.py`` (free response):
+worst error 4.4e-6 with 2 steps per dt (the default for am3, 1.8 us per env-step
+on one core against 2.5 us for the trapezoid at 4), 2.0e-5 with one step; the
+observed order is 2.1-3, held below 3 by the t^(2-q) term that v0 puts into y.
 """
 
 from __future__ import annotations
@@ -58,7 +81,16 @@ from ._validation import finite, finite_array, non_negative, positive, positive_
 from .laws import CALLABLE, LeftGuideError, OrderLaw, OrderRangeError, make_law
 from .memory import MemoryNodes, make_nodes
 
+SCHEMES = ("trapezoid", "am3")
 DEFAULT_SUBSTEPS = 4
+"""Steps per control interval of the default (trapezoidal) scheme at the default accuracy."""
+AM3_SUBSTEPS = 2
+"""Steps per control interval of the am3 scheme for the same accuracy or better."""
+
+
+def default_substeps(scheme: str) -> int:
+    """The steps per control interval that meet the default accuracy with ``scheme``."""
+    return AM3_SUBSTEPS if scheme == "am3" else DEFAULT_SUBSTEPS
 
 STATUS_MESSAGES = {
     kn.LEFT_GUIDE: "left_guide",
@@ -155,10 +187,14 @@ class BatchSolver:
         num: number of oscillators N.
         params: one :class:`OscillatorParams` for all, or a sequence of N of them.
         dt: control interval in s; forces are held constant over it.
-        substeps: internal steps per control interval.
+        substeps: internal steps per control interval (default: 4 for ``"trapezoid"``,
+            2 for ``"am3"``, :func:`default_substeps`).
         horizon: time span in s over which the memory kernel is resolved to its
             accuracy (longer runs keep working, with the far memory lumped).
         accuracy: memory-node preset, ``"default"`` or ``"fine"``.
+        scheme: ``"trapezoid"`` (second order, the default, and the model the
+            controllers of ``agents/`` linearise and differentiate) or ``"am3"`` (third
+            order, fewer steps for the same accuracy); see the module docstring.
     """
 
     parallel_min_rows: int = int(os.environ.get("FRACDAMP_PARALLEL_MIN_ROWS", "256"))
@@ -176,13 +212,17 @@ class BatchSolver:
         params: OscillatorParams | list[OscillatorParams] | None = None,
         *,
         dt: float = 0.01,
-        substeps: int = DEFAULT_SUBSTEPS,
+        substeps: int | None = None,
         horizon: float = 6.0,
         accuracy: str = "default",
+        scheme: str = "trapezoid",
     ) -> None:
+        if scheme not in SCHEMES:
+            raise ValueError(f"'scheme' must be one of {SCHEMES}, got {scheme!r}")
+        self.scheme = scheme
         self.num = positive_int("num", num)
         self.dt = positive("dt", dt)
-        self.substeps = positive_int("substeps", substeps)
+        self.substeps = default_substeps(scheme) if substeps is None else positive_int("substeps", substeps)
         horizon = positive("horizon", horizon)
         if params is None:
             params = OscillatorParams()
@@ -319,17 +359,22 @@ class BatchSolver:
                 after(0, self.num)
             return self._status
         nd = self.nodes
-        args = (self.law.code, self.substeps, self.h, nd.decay, nd.coef_new, nd.coef_old, nd.qtable)
+        if self.scheme == "am3":
+            fn = kn.step_batch_am3
+            args = (self.law.code, self.substeps, self.h, nd.decay, *nd.quad, nd.coef_new, nd.coef_old, nd.qtable)
+        else:
+            fn = kn.step_batch
+            args = (self.law.code, self.substeps, self.h, nd.decay, nd.coef_new, nd.coef_old, nd.qtable)
         n_threads = min(self.threads, self.num) if self.num >= self.parallel_min_rows else 1
         if n_threads <= 1:
-            kn.step_batch(self.state, self.params, force, *args, self._status)
+            fn(self.state, self.params, force, *args, self._status)
             if after is not None:
                 after(0, self.num)
             return self._status
         bounds = [(self.num * i // n_threads, self.num * (i + 1) // n_threads) for i in range(n_threads)]
 
         def block(a: int, b: int) -> None:
-            kn.step_batch(self.state[a:b], self.params[a:b], force[a:b], *args, self._status[a:b])
+            fn(self.state[a:b], self.params[a:b], force[a:b], *args, self._status[a:b])
             if after is not None:
                 after(a, b)
 
@@ -343,8 +388,46 @@ class BatchSolver:
                 job.result()
         return self._status
 
+    def _law_value(self, x: float, v: float) -> tuple[float, int]:
+        """(q, status) of the Python order law at (x, v), as the compiled ``order`` returns them."""
+        try:
+            return self.law.checked(x, v), kn.OK
+        except LeftGuideError:
+            return math.nan, kn.LEFT_GUIDE
+        except OrderRangeError:
+            return math.nan, kn.ORDER_RANGE
+
+    def _iterate_python(self, solve: Callable[[float], tuple], xp: float, vp: float, q_old: float,
+                        slope: float) -> tuple[int, float, tuple, float]:
+        """The order iteration of ``step_row`` with q from Python: (status, q1, solve(q1), slope)."""
+        q1, st = self._law_value(xp, vp)
+        if st != kn.OK:
+            q1 = q_old
+        st = kn.NO_CONVERGENCE
+        dq_old = math.inf
+        q_prev = g_prev = 0.0
+        res: tuple = ()
+        for it in range(kn.MAX_ITER):
+            res = solve(q1)
+            x1, v1 = res[0], res[1]
+            if not (math.isfinite(x1) and math.isfinite(v1)):
+                return kn.NON_FINITE, q1, res, slope
+            qn, st = self._law_value(x1, v1)
+            if st != kn.OK:
+                return st, q1, res, slope
+            dq = abs(qn - q1)
+            slope = kn.measure_slope(it, q1, qn, q_prev, g_prev, slope)
+            if kn.converged(dq, dq_old):
+                return kn.OK, q1, res, slope
+            q_next = kn.next_order(it, q1, qn, q_prev, g_prev, dq_old, slope)
+            dq_old = dq
+            q_prev = q1
+            g_prev = qn - q1
+            q1 = q_next
+        return kn.NO_CONVERGENCE, q1, res, slope
+
     def _step_python(self, force: np.ndarray) -> None:
-        """The step for a Python order law: the compiled functions of ``step_row``, q from Python."""
+        """The step for a Python order law: the compiled row functions of the scheme, q from Python."""
         nd = self.nodes
         h = self.h
         for i in range(self.num):
@@ -352,46 +435,33 @@ class BatchSolver:
             p = self.params[i]
             f = float(force[i])
             st = kn.OK
-            gi0 = kn.step_coefs(nd.qtable, row[kn.Q])[3]
             slope = row[kn.QS]
-            for sub in range(self.substeps):
-                lt, l1p, i0, xp, vp = kn.begin_substep(row, p, f, h, nd.decay, nd.coef_new, nd.coef_old, gi0,
-                                                       sub == 0)
-                try:
-                    q1 = self.law.checked(xp, vp)
-                except (LeftGuideError, OrderRangeError):
-                    q1 = row[kn.Q]
-                st = kn.NO_CONVERGENCE
-                dq_old = math.inf
-                q_prev = g_prev = 0.0
-                for it in range(kn.MAX_ITER):
-                    x1, v1, r1, gi1 = kn.solve_given_order(row, p, f, h, nd.qtable, lt, l1p, i0, q1)
-                    if not (math.isfinite(x1) and math.isfinite(v1)):
-                        st = kn.NON_FINITE
+            if self.scheme == "am3":
+                for _ in range(self.substeps):
+                    c0, xp, vp = kn.am3_setup(row, p, f, h, nd.decay, *nd.quad, nd.coef_new, nd.coef_old, nd.qtable)
+                    st, q1, res, slope = self._iterate_python(
+                        lambda q, c0=c0, row=row, p=p: kn.am3_solve(row, p, h, nd.qtable, c0, q),
+                        xp, vp, row[kn.Q], slope)
+                    if st != kn.OK:
                         break
-                    try:
-                        qn = self.law.checked(x1, v1)
-                    except LeftGuideError:
-                        st = kn.LEFT_GUIDE
+                    x1, v1, r1, _, gi1 = res
+                    kn.am3_commit(row, c0, x1, v1, r1, q1, gi1, f, h)
+                    row[kn.QS] = slope
+            else:
+                gi0 = kn.step_coefs(nd.qtable, row[kn.Q])[3]
+                for sub in range(self.substeps):
+                    lt, l1p, i0, xp, vp = kn.begin_substep(row, p, f, h, nd.decay, nd.coef_new, nd.coef_old, gi0,
+                                                           sub == 0)
+                    st, q1, res, slope = self._iterate_python(
+                        lambda q, a=(lt, l1p, i0), row=row, p=p, f=f: kn.solve_given_order(
+                            row, p, f, h, nd.qtable, *a, q),
+                        xp, vp, row[kn.Q], slope)
+                    if st != kn.OK:
                         break
-                    except OrderRangeError:
-                        st = kn.ORDER_RANGE
-                        break
-                    dq = abs(qn - q1)
-                    slope = kn.measure_slope(it, q1, qn, q_prev, g_prev, slope)
-                    if kn.converged(dq, dq_old):
-                        st = kn.OK
-                        break
-                    q_next = kn.next_order(it, q1, qn, q_prev, g_prev, dq_old, slope)
-                    dq_old = dq
-                    q_prev = q1
-                    g_prev = qn - q1
-                    q1 = q_next
-                if st != kn.OK:
-                    break
-                kn.commit_row(row, x1, v1, r1, q1, h)
-                row[kn.QS] = slope
-                gi0 = gi1
+                    x1, v1, r1, gi1 = res
+                    kn.commit_row(row, x1, v1, r1, q1, h)
+                    row[kn.QS] = slope
+                    gi0 = gi1
             if st == kn.OK:
                 self.state[i] = row
             self._status[i] = st
@@ -502,6 +572,7 @@ def simulate(
     method: str = "fast",
     substeps: int | None = None,
     accuracy: str = "default",
+    scheme: str = "trapezoid",
 ) -> Trajectory:
     """Solve m x'' + c D^q x + k x = F(t), q = q(x, v), on [0, t_final] (eqs. 4.1.7, 4.2.3).
 
@@ -516,8 +587,11 @@ def simulate(
             f(t, x, v, q) giving the total external force on [t, t + dt).
         method: ``"fast"`` (fixed-node memory, O(1) per step) or ``"direct"``
             (product integration over the whole history, O(n) per step).
-        substeps: internal steps per dt (default 4 for "fast", 1 for "direct").
+        substeps: internal steps per dt (default 1 for "direct"; for "fast" 4 with the
+            trapezoidal scheme, 2 with am3).
         accuracy: memory preset of the fast method, ``"default"`` or ``"fine"``.
+        scheme: time-stepping scheme of the fast method, ``"trapezoid"`` or ``"am3"``
+            (:class:`BatchSolver`); the direct method is trapezoidal.
 
     Raises:
         ValueError / TypeError naming the argument for bad input;
@@ -533,8 +607,7 @@ def simulate(
         from .direct import simulate_direct
 
         return simulate_direct(law_obj, params, x0, v0, n, dt, force, 1 if substeps is None else substeps)
-    solver = Solver(law_obj, params, dt=dt, substeps=DEFAULT_SUBSTEPS if substeps is None else substeps,
-                    horizon=t_final, accuracy=accuracy)
+    solver = Solver(law_obj, params, dt=dt, substeps=substeps, horizon=t_final, accuracy=accuracy, scheme=scheme)
     solver.reset(x0, v0)
     out = {k: np.empty(n + 1) for k in ("x", "v", "q", "u", "d")}
     out["u"][-1] = np.nan

@@ -212,6 +212,37 @@ def test_observation_noise_and_full_layout():
     np.testing.assert_allclose(o1[8:], s.nodes.omega * s.memory[0, 1:], rtol=1e-6, atol=1e-30)
 
 
+def test_am3_full_observation_carries_the_previous_steps():
+    """With scheme="am3" the full observation appends x_{n-1}, R_{n-1}, v_{n-2}, S_{n-1}, E_{n-1},
+    F_{n-1}, F_{n-2}: a solver row rebuilt from the observation alone steps to the same next state."""
+    from fracdamp_env import _kernel as kn
+
+    env = gym.make("FracVarOrderOscillator-v0", observation="full", scheme="am3")
+    s = env.unwrapped.solver
+    assert s.scheme == "am3" and s.substeps == 2
+    n_modes = s.nodes.n_modes
+    assert env.observation_space.shape == (core.N_FULL_SCALARS + n_modes + core.N_AM3_EXTRAS,)
+    env.reset(seed=4)
+    for a in np.random.default_rng(0).uniform(-1, 1, 25):
+        obs, *_ = env.step(np.array([a], np.float32))
+    row = s.state[0]
+    extras = obs[core.N_FULL_SCALARS + n_modes:]
+    np.testing.assert_allclose(extras, [row[kn.XP], row[kn.RP], row[kn.YPP] + row[kn.VI], row[kn.SP], row[kn.EP],
+                                        row[kn.FP], row[kn.FPP]], rtol=1e-6, atol=1e-12)
+    assert row[kn.FP] == pytest.approx(float(np.float32(row[kn.FP])), rel=1e-6) and row[kn.FP] != 0.0
+
+
+def test_optimal_controller_refuses_am3_envs():
+    from agents import make_controller
+    from agents.base import ControllerError
+
+    env = gym.make("FracVarOrderOscillator-v0", scheme="am3")
+    obs, _ = env.reset(seed=0)
+    ctrl = make_controller("optimal", env)
+    with pytest.raises(ControllerError, match="scheme='trapezoid'"):
+        ctrl.predict(obs, deterministic=True)
+
+
 def test_termination_out_of_bounds_and_penalty():
     env = gym.make("FracVarOrderOscillator-v0")
     u = env.unwrapped
@@ -254,6 +285,7 @@ def test_termination_left_guide_keeps_last_state():
         ({"omega_n_range": (0.0, 2.0)}, "omega_n_range"), ({"x0_range": (-2.0, 0.0)}, "x0_range"),
         ({"v0_range": (0.0, 9.0)}, "v0_range"), ({"substeps": 0}, "substeps"),
         ({"accuracy": "coarse"}, "accuracy"), ({"guide_length": -1.0}, "guide_length"),
+        ({"scheme": "euler"}, "scheme"),
         ({"position_weight": -1.0}, "position_weight"), ({"velocity_weight": np.inf}, "velocity_weight"),
         ({"forcing": "harmonic", "forcing_frequency": -2.0}, "forcing_frequency"),
     ],

@@ -119,31 +119,77 @@ def _manufactured(law_fn, t):
         ("viscous-viscoelastic", lambda x, v: 0.5 * (1 + x * x)),
     ],
 )
-def test_manufactured_variable_order_solution(law, fn):
+@pytest.mark.parametrize("scheme", ["trapezoid", "am3"])
+def test_manufactured_variable_order_solution(law, fn, scheme):
+    """Second order with a force held over each step (its midpoint rule is second order; with am3
+    the force jumps at every step boundary, which exercises the kink terms)."""
     errs = []
     for dt in (0.02, 0.01, 0.005, 0.0025):  # 0.0025 is the default internal step (dt 0.01, 4 sub-steps)
         n = int(round(4.0 / dt))
         f, _ = _manufactured(fn, dt * (np.arange(n) + 0.5))  # midpoint of each hold interval
-        tr = simulate(law, eta=0.5, x0=0.0, v0=0.0, t_final=4.0, dt=dt, control=f, substeps=1, accuracy="fine")
+        tr = simulate(law, eta=0.5, x0=0.0, v0=0.0, t_final=4.0, dt=dt, control=f, substeps=1, accuracy="fine",
+                      scheme=scheme)
         _, xe = _manufactured(fn, tr.t)
         errs.append(np.max(np.abs(tr.x - xe)))
     assert _order(errs) >= 1.9, errs
     assert errs[-1] < 1e-5
 
 
-def test_python_callable_law_matches_builtin():
-    a = simulate("viscoelastic", eta=0.5)
-    b = simulate(lambda x, v: 0.5 + 0.5 * math.tanh(abs(v)), eta=0.5)
+@pytest.mark.parametrize("scheme", ["trapezoid", "am3"])
+def test_python_callable_law_matches_builtin(scheme):
+    f = np.random.default_rng(3).uniform(-1, 1, 600)
+    a = simulate("viscoelastic", eta=0.5, scheme=scheme, control=f)
+    b = simulate(lambda x, v: 0.5 + 0.5 * math.tanh(abs(v)), eta=0.5, scheme=scheme, control=f)
     assert np.max(np.abs(a.x - b.x)) < 1e-13
     assert np.max(np.abs(a.q - b.q)) < 1e-13
 
 
-def test_order_is_implicit_in_state():
+@pytest.mark.parametrize("scheme", ["trapezoid", "am3"])
+def test_order_is_implicit_in_state(scheme):
     """The order used at t_n is the law at the state of t_n (to the iteration tolerance)."""
-    tr = simulate("viscoelastic", eta=0.5)
+    tr = simulate("viscoelastic", eta=0.5, scheme=scheme)
     assert np.max(np.abs(tr.q - (0.5 + 0.5 * np.tanh(np.abs(tr.v))))) < 1e-12
-    tr = simulate("viscous-viscoelastic", eta=0.05, v0=0.5)
+    tr = simulate("viscous-viscoelastic", eta=0.05, v0=0.5, scheme=scheme)
     assert np.max(np.abs(tr.q - 0.5 * (1 + tr.x**2))) < 1e-12
+
+
+# ---------------------------------------------------------------- the am3 scheme
+@pytest.mark.parametrize("q", [0.5, 0.88])
+def test_am3_converges_with_order_3_minus_q_and_beats_the_trapezoid_at_half_the_steps(q):
+    """Against the exact constant-order solution (v0 = 1, eta = 1): observed order at least 3 - q - 0.1
+    (third order on smooth solutions; from t = 0 the t^(2-q) term that v0 puts into y limits it to
+    3 - q), and at its default 2 steps per dt a smaller error than the trapezoid at its default 4."""
+    t = np.arange(0, 601, 25) * 0.01
+    ref = half_order_closed_form(t, eta=1.0) if q == 0.5 else exact_constant_order(t, q, eta=1.0)[0]
+    errs = [np.max(np.abs(simulate(q, eta=1.0, substeps=n, accuracy="fine", scheme="am3").x[::25] - ref))
+            for n in (1, 2, 4)]
+    assert _order(errs) >= 3.0 - q - 0.1, errs
+    trap = np.max(np.abs(simulate(q, eta=1.0).x[::25] - ref))
+    am3 = np.max(np.abs(simulate(q, eta=1.0, scheme="am3").x[::25] - ref))
+    assert am3 < trap and am3 <= 1e-5, (am3, trap)
+
+
+@pytest.mark.parametrize("law", [0.5, "viscoelastic"])
+def test_am3_with_a_jumping_force_matches_the_direct_reference(law):
+    """A new random force every dt puts kinks into y' at every step boundary; am3 removes them exactly
+    and stays within 1e-5 of the Richardson-extrapolated direct method. At constant order it is also
+    below the trapezoid; with the viscoelastic law the force jump also kinks q(t) (through v), which
+    am3 does not remove, and the two schemes are comparable (2.2e-6 against 1.7e-6 here)."""
+    f = np.random.default_rng(1).uniform(-1, 1, 300)
+    kw = dict(eta=1.0, t_final=3.0, control=f)
+    r8 = simulate(law, method="direct", substeps=8, **kw).x
+    r16 = simulate(law, method="direct", substeps=16, **kw).x
+    ref = (4.0 * r16 - r8) / 3.0
+    am3 = np.max(np.abs(simulate(law, scheme="am3", **kw).x - ref))
+    trap = np.max(np.abs(simulate(law, **kw).x - ref))
+    assert am3 <= 1e-5, (am3, trap)
+    if law == 0.5:
+        assert am3 < trap, (am3, trap)
+
+
+def test_bad_scheme_names_the_argument():
+    with pytest.raises(ValueError, match="'scheme'"):
+        Solver("viscoelastic", scheme="rk4")
 
 
 # ---------------------------------------------------------------- order laws

@@ -67,6 +67,13 @@ def test_vector_equals_single_envs_over_full_episodes(env_id):
     assert n_resets >= 6
 
 
+def test_vector_equals_single_envs_am3_scheme():
+    # the am3 scheme, full observation (with its previous-step entries), autoresets by truncation
+    n_resets, _ = compare_with_singles("FracVarOrderOscillator-v0", 3, 260, seed=5, scheme="am3",
+                                       observation="full", eta_range=(0.3, 0.7), max_episode_steps=120)
+    assert n_resets >= 6
+
+
 def test_vector_equals_single_envs_with_terminations_full_obs():
     # a small guide makes episodes end early by termination (left_guide / out_of_bounds) at varied times
     _, n_terms = compare_with_singles("FracVarOrderImpulse-v0", 4, 400, seed=3, guide_length=0.3, impulse=1.3,
@@ -141,11 +148,12 @@ def test_sb3_adapter_and_ppo_smoke():
     venv.close()
 
 
-def test_parallel_kernel_is_bit_identical_to_serial():
+@pytest.mark.parametrize("scheme", ["trapezoid", "am3"])
+def test_parallel_kernel_is_bit_identical_to_serial(scheme):
     """Rows split over threads (uneven chunks) give exactly the single-thread result."""
-    serial = make_vec("FracVarOrderOscillator-v0", 64)
+    serial = make_vec("FracVarOrderOscillator-v0", 64, scheme=scheme)
     serial.unwrapped.solver.threads = 1
-    threaded = make_vec("FracVarOrderOscillator-v0", 64)
+    threaded = make_vec("FracVarOrderOscillator-v0", 64, scheme=scheme)
     threaded.unwrapped.solver.parallel_min_rows = 1
     threaded.unwrapped.solver.threads = 3
     o1, _ = serial.reset(seed=9)
@@ -172,7 +180,7 @@ def test_step_hook_sees_each_block_once_after_it_was_stepped():
         s.threads = threads
         s.reset(0.1, 0.2)
         seen = []
-        s.step_unchecked(np.zeros(10), after=lambda a, b: seen.append((a, b, s.t[a:b].copy())))
+        s.step_unchecked(np.zeros(10), after=lambda a, b, seen=seen, s=s: seen.append((a, b, s.t[a:b].copy())))
         blocks = sorted((a, b) for a, b, _ in seen)
         assert len(blocks) == threads
         assert blocks[0][0] == 0 and blocks[-1][1] == 10

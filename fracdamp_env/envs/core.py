@@ -37,7 +37,7 @@ from numba import njit
 from .. import _kernel as kn
 from .._validation import finite, non_negative, positive, positive_int
 from ..laws import make_law
-from ..solver import DEFAULT_SUBSTEPS, STATUS_MESSAGES, OscillatorParams
+from ..solver import SCHEMES, STATUS_MESSAGES, OscillatorParams, default_substeps
 
 MAX_EPISODE_STEPS = 600
 """Registered episode length: t in [0, 6] s at dt = 0.01 s, the paper's horizon."""
@@ -50,6 +50,10 @@ OBSERVATIONS = ("default", "full")
 FORCINGS = ("none", "impulse", "harmonic")
 N_FULL_SCALARS = 8
 """Number of scalar entries of the "full" observation before the J scaled memory modes."""
+N_AM3_EXTRAS = 7
+"""Entries the "full" observation appends after the modes with ``scheme="am3"``: the
+previous-step values that the two-step scheme reads (x_{n-1}, R_{n-1}, v_{n-2}, S_{n-1},
+E_{n-1}, F_{n-1}, F_{n-2}; see :mod:`fracdamp_env._kernel`)."""
 
 
 @dataclass(frozen=True)
@@ -142,8 +146,12 @@ class EnvConfig:
         velocity_limit: velocity bound v_lim (m/s) of the observation and of the episode.
         horizon: episode horizon (s) used for the memory nodes of the solver and for the
             termination penalty; defaults to 600 dt.
-        substeps: solver sub-steps per control interval.
+        substeps: solver sub-steps per control interval (4 for the trapezoidal
+            scheme, 2 for am3 unless given).
         accuracy: solver memory preset (``"default"`` or ``"fine"``).
+        scheme: solver time-stepping scheme, ``"trapezoid"`` (default) or ``"am3"``
+            (third order, ~1.4x faster at the same accuracy; the ``"optimal"``
+            controller, which differentiates the trapezoidal step, refuses it).
     """
 
     order_law: object = "viscoelastic"
@@ -165,8 +173,9 @@ class EnvConfig:
     v0_range: tuple[float, float] = (-1.0, 1.0)
     velocity_limit: float = 5.0
     horizon: float = 6.0
-    substeps: int = DEFAULT_SUBSTEPS
+    substeps: int = 4
     accuracy: str = "default"
+    scheme: str = "trapezoid"
 
     @property
     def nominal_params(self) -> OscillatorParams:
@@ -204,8 +213,9 @@ def make_config(
     v0_range: object = (-1.0, 1.0),
     velocity_limit: float = 5.0,
     horizon: float | None = None,
-    substeps: int = DEFAULT_SUBSTEPS,
+    substeps: int | None = None,
     accuracy: str = "default",
+    scheme: str = "trapezoid",
 ) -> EnvConfig:
     """Validate the environment kwargs and build the :class:`EnvConfig` (see its attributes).
 
@@ -248,7 +258,9 @@ def make_config(
             law.checked(x, 0.0)  # the position laws must be defined at the initial positions
     if horizon is None:
         horizon = MAX_EPISODE_STEPS * dt
-    substeps = positive_int("substeps", substeps)
+    if scheme not in SCHEMES:
+        raise ValueError(f"'scheme' must be one of {SCHEMES}, got {scheme!r}")
+    substeps = default_substeps(scheme) if substeps is None else positive_int("substeps", substeps)
     if accuracy not in ("default", "fine"):
         raise ValueError(f"'accuracy' must be 'default' or 'fine', got {accuracy!r}")
     return EnvConfig(
@@ -273,6 +285,7 @@ def make_config(
         horizon=positive("horizon", horizon),
         substeps=substeps,
         accuracy=accuracy,
+        scheme=scheme,
     )
 
 
@@ -329,7 +342,7 @@ def eval_constants(config: EnvConfig) -> np.ndarray:
     """The config as the constant vector read by :func:`evaluate`."""
     return np.array([config.position_weight, config.velocity_weight, config.action_cost, config.dt,
                      config.omega_n, config.guide_length, config.velocity_limit,
-                     1.0 if config.observation == "full" else 0.0])
+                     1.0 if config.observation == "full" else 0.0, 1.0 if config.scheme == "am3" else 0.0])
 
 
 def observation_bounds(config: EnvConfig, n_modes: int) -> tuple[np.ndarray, np.ndarray]:
@@ -342,6 +355,11 @@ def observation_bounds(config: EnvConfig, n_modes: int) -> tuple[np.ndarray, np.
         tmax = 10.0 * config.horizon
         dmax = 2.0 * vl * max(1.0, tmax)
         high = np.concatenate([[L, vl, 1.0, dmax, tmax, vl, vl, 2.0 * vl * tmax], np.full(n_modes, 2.0 * vl)])
+        if config.scheme == "am3":
+            fmax = config.max_force + (abs(config.forcing.amplitude) if config.forcing.kind == "harmonic" else 0.0)
+            if config.forcing.kind == "callable":
+                fmax = math.inf
+            high = np.concatenate([high, [L, dmax, vl, dmax, dmax, fmax, fmax]])
         low = -high
         low[2] = 0.0
         low[4] = 0.0
@@ -367,6 +385,7 @@ def evaluate(state, params, status, a, const, omega, qtab, noise, bounds, obs, o
     evaluated from several threads.
     """
     wx, wv, rho, dt, om, xl, vl, full = const[0], const[1], const[2], const[3], const[4], const[5], const[6], const[7]
+    am3 = const[8] != 0.0
     dim = obs.shape[1]
     raw = np.empty(dim)
     noisy = noise.shape[0] > 0
@@ -401,6 +420,15 @@ def evaluate(state, params, status, a, const, omega, qtab, noise, bounds, obs, o
             raw[7] = row[kn.PHI0]
             for j in range(omega.shape[0]):
                 raw[N_FULL_SCALARS + j] = omega[j] * row[kn.PHI + j]
+            if am3:
+                o = N_FULL_SCALARS + omega.shape[0]
+                raw[o] = row[kn.XP]
+                raw[o + 1] = row[kn.RP]
+                raw[o + 2] = row[kn.YPP] + row[kn.VI]
+                raw[o + 3] = row[kn.SP]
+                raw[o + 4] = row[kn.EP]
+                raw[o + 5] = row[kn.FP]
+                raw[o + 6] = row[kn.FPP]
         for k in range(dim):
             val = raw[k] + noise[i, k] if noisy else raw[k]
             if not (val >= bounds[0, k]):  # also maps NaN to the lower bound

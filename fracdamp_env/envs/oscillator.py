@@ -84,6 +84,13 @@ class FracVarOrderOscillatorEnv(gym.Env[np.ndarray, np.ndarray]):
     | 7     | Phi_0 = int_0^{t-h} (v - v0) ds, lumped slow memory | 2 vlim 10 T           | m      |
     | 8+j   | omega_j Phi_j, memory mode j scaled by its node     | 2 vlim                | m/s    |
 
+    With ``scheme="am3"`` seven entries follow, the values of the previous steps that the
+    two-step scheme reads (shape (15 + J,)): x one solver step ago (bound L, m), its
+    regular part R of D^q x (2 vlim max(1, 10 T)), v two solver steps ago (vlim), the
+    singular part S and its change E (2 vlim max(1, 10 T)), and the total forces of the
+    last two solver steps (max_force plus the harmonic amplitude, unbounded for a
+    callable forcing; N).
+
     where T is the ``horizon`` and Phi_j = int_0^{t-h} exp(-omega_j (t - s)) (v(s) - v0) ds
     (omega_j: ``env.unwrapped.solver.nodes.omega``); omega_j Phi_j is a weighted average
     of past velocities. Observations are clipped to the bounds (only the terminal
@@ -153,7 +160,11 @@ class FracVarOrderOscillatorEnv(gym.Env[np.ndarray, np.ndarray]):
     * `velocity_limit`: vlim in m/s (default 5.0).
     * `horizon`: T in s (default 600 dt = 6 s): memory span of the solver and the
       termination penalty's horizon.
-    * `substeps`: solver sub-steps per dt (default 4); `accuracy`: ``"default"`` or ``"fine"``.
+    * `substeps`: solver sub-steps per dt (default 4, 2 with am3); `accuracy`: ``"default"`` or ``"fine"``.
+    * `scheme`: ``"trapezoid"`` (default) or ``"am3"``, the solver's time stepping (third
+      order, about 1.4x faster at the same accuracy; see :class:`fracdamp_env.BatchSolver`).
+      The ``"optimal"`` controller of ``agents`` refuses am3 envs: its gradients are those
+      of the trapezoidal step.
     * `render_mode`: None, ``"rgb_array"`` or ``"human"`` (pygame, the ``render`` extra).
 
     Invalid arguments raise ValueError (TypeError for a wrong type) naming the argument
@@ -175,7 +186,7 @@ class FracVarOrderOscillatorEnv(gym.Env[np.ndarray, np.ndarray]):
         cfg = self.config
         self.params: OscillatorParams = cfg.nominal_params
         self.solver = BatchSolver(cfg.order_law, 1, self.params, dt=cfg.dt, substeps=cfg.substeps,
-                                  horizon=cfg.horizon, accuracy=cfg.accuracy)
+                                  horizon=cfg.horizon, accuracy=cfg.accuracy, scheme=cfg.scheme)
         n_modes = self.solver.nodes.n_modes
         low, high = core.observation_bounds(cfg, n_modes)
         self._bounds = np.stack([low, high]).astype(np.float64)

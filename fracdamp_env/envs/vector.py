@@ -63,7 +63,7 @@ class FracVarOrderOscillatorVectorEnv(VectorEnv):
         n = self.num_envs
         self.params = [cfg.nominal_params] * n
         self.solver = BatchSolver(cfg.order_law, n, cfg.nominal_params, dt=cfg.dt, substeps=cfg.substeps,
-                                  horizon=cfg.horizon, accuracy=cfg.accuracy)
+                                  horizon=cfg.horizon, accuracy=cfg.accuracy, scheme=cfg.scheme)
         low, high = core.observation_bounds(cfg, self.solver.nodes.n_modes)
         self._bounds = np.stack([low, high]).astype(np.float64)
         self.single_observation_space = spaces.Box(low, high, dtype=np.float32)
