@@ -57,6 +57,7 @@ MAX_ITER = 30
 Q_TOL = 1e-13
 Q_NOISE = 1e-10  # a contraction that stops shrinking below this is at rounding noise
 SLOPE_MIN_DQ = 1e-10  # first corrections below this are too close to rounding to give a slope
+INTERP_DQ = 1e-9  # a last secant correction below this is applied by interpolation, not a new solve
 _INV_PI = 1.0 / math.pi
 _FMA = {"contract"}  # let LLVM fuse a * b + c into one rounding (Horner loops only)
 QT_SEG = 128  # segments of [0, 1] in the order-coefficient table (memory.q_table)
@@ -322,6 +323,27 @@ def measure_slope(it, q1, qn, q_prev, g_prev, slope):
 
 
 @njit(cache=True)
+def secant_state(qc, qb, qa, xb, vb, rb, gb, xa, va, ra, ga):
+    """The step's (x1, v1, r1, gi1) at order qc, linear through the solves at qb and qa.
+
+    The step is smooth in q, so for |qc - qb| <= INTERP_DQ after a first correction
+    |qb - qa| of ~1e-6 the interpolation error, ~|qc - qb| |qc - qa| times the second
+    derivative, is far below rounding: the last secant step costs one law evaluation
+    instead of a solve (the result is accepted only if the law there agrees to Q_TOL).
+    """
+    w = (qc - qb) / (qb - qa)
+    return xb + w * (xb - xa), vb + w * (vb - va), rb + w * (rb - ra), gb + w * (gb - ga)
+
+
+@njit(cache=True)
+def secant_accept(law, p, qc, qb, qa, xb, vb, rb, gb, xa, va, ra, ga):
+    """(ok, x1, v1, r1, gi1): the step at qc by :func:`secant_state`, ok if the law there gives qc to Q_TOL."""
+    xc, vc, rc, gc = secant_state(qc, qb, qa, xb, vb, rb, gb, xa, va, ra, ga)
+    q, st = order(law, p, xc, vc)
+    return st == OK and abs(q - qc) <= Q_TOL, xc, vc, rc, gc
+
+
+@njit(cache=True)
 def next_order(it, q1, qn, q_prev, g_prev, dq_old, slope):
     """The next iterate of q1 = q(x1(q1), v1(q1)) after iterate ``it`` gave the law value qn.
 
@@ -364,6 +386,7 @@ def step_row(row, p, f, law, nsub, h, decay, cnew, cold, qtab):
         x1 = v1 = r1 = gi1 = 0.0
         dq_old = math.inf
         q_prev = g_prev = 0.0
+        xa = va = ra = ga = 0.0
         for it in range(MAX_ITER):
             x1, v1, r1, gi1 = solve_given_order(row, p, f, h, qtab, lt, l1p, i0, q1)
             if not (math.isfinite(x1) and math.isfinite(v1)):
@@ -378,6 +401,12 @@ def step_row(row, p, f, law, nsub, h, decay, cnew, cold, qtab):
                 break
             st = NO_CONVERGENCE
             q_next = next_order(it, q1, qn, q_prev, g_prev, dq_old, slope)
+            if it >= 1 and abs(q_next - q1) <= INTERP_DQ:
+                ok, xc, vc, rc, gc = secant_accept(law, p, q_next, q1, q_prev, x1, v1, r1, gi1, xa, va, ra, ga)
+                if ok:
+                    x1, v1, r1, gi1, q1, st = xc, vc, rc, gc, q_next, OK
+                    break
+            xa, va, ra, ga = x1, v1, r1, gi1
             dq_old = dq
             q_prev = q1
             g_prev = qn - q1
@@ -554,6 +583,7 @@ def step_row_am3(row, p, f, law, nsub, h, decay, quad0, quad1, quad2, cnew, cold
         x1 = v1 = r1 = gi1 = 0.0
         dq_old = math.inf
         q_prev = g_prev = 0.0
+        xa = va = ra = ga = 0.0
         for it in range(MAX_ITER):
             x1, v1, r1, s1, gi1 = am3_solve(row, p, h, qtab, c0, q1)
             if not (math.isfinite(x1) and math.isfinite(v1)):
@@ -568,6 +598,12 @@ def step_row_am3(row, p, f, law, nsub, h, decay, quad0, quad1, quad2, cnew, cold
                 break
             st = NO_CONVERGENCE
             q_next = next_order(it, q1, qn, q_prev, g_prev, dq_old, slope)
+            if it >= 1 and abs(q_next - q1) <= INTERP_DQ:
+                ok, xc, vc, rc, gc = secant_accept(law, p, q_next, q1, q_prev, x1, v1, r1, gi1, xa, va, ra, ga)
+                if ok:
+                    x1, v1, r1, gi1, q1, st = xc, vc, rc, gc, q_next, OK
+                    break
+            xa, va, ra, ga = x1, v1, r1, gi1
             dq_old = dq
             q_prev = q1
             g_prev = qn - q1

@@ -34,7 +34,10 @@ q_{n+1} = q(x_{n+1}, v_{n+1}) is solved to |q(x_{n+1}, v_{n+1}) - q_{n+1}| <= 1e
 iteration starts from the law at a Taylor-predicted state (error ~1e-7 in q), takes one
 Newton step with the slope of the map q -> q(x_{n+1}(q), v_{n+1}(q)) measured on the
 previous sub-step, and secant steps after that: two evaluations per sub-step, where
-plain fixed-point iteration from q_n took four. The special functions of q that a step
+plain fixed-point iteration from q_n took four. A last secant correction below 1e-9 is
+applied by interpolating the step linearly between the two solves instead of solving
+again (the step is smooth in q, so this is exact to rounding; the law at the
+interpolated state must still agree to 1e-13). The special functions of q that a step
 needs (Gamma(3-q), h^(1-q), sin(pi q), e^{q u}) come from piecewise polynomials in q
 accurate to a few ulps (:func:`fracdamp_env.memory.q_table`). A control
 interval ``dt`` is split into ``substeps`` equal steps h = dt / substeps; the
@@ -60,8 +63,8 @@ A zero-order-hold force jumps at step boundaries, so y' has a kink of (F_n - F_{
 at t_n. The scheme removes it exactly where it would spoil a three-point formula: the
 kink part J (t - t_n)_+ of y, its memory term J (t - t_n)^(2-q)/Gamma(3-q) and its
 integrals. Measured on the cases of ``benchmarks/accuracy.py`` (free response):
-worst error 4.4e-6 with 2 steps per dt (the default for am3, 1.8 us per env-step
-on one core against 2.5 us for the trapezoid at 4), 2.0e-5 with one step; the
+worst error 4.4e-6 with 2 steps per dt (the default for am3, 1.6 us per env-step
+on one core against 2.3 us for the trapezoid at 4), 2.0e-5 with one step; the
 observed order is 2.1-3, held below 3 by the t^(2-q) term that v0 puts into y.
 """
 
@@ -407,6 +410,7 @@ class BatchSolver:
         dq_old = math.inf
         q_prev = g_prev = 0.0
         res: tuple = ()
+        res_prev: tuple = ()
         for it in range(kn.MAX_ITER):
             res = solve(q1)
             x1, v1 = res[0], res[1]
@@ -420,6 +424,13 @@ class BatchSolver:
             if kn.converged(dq, dq_old):
                 return kn.OK, q1, res, slope
             q_next = kn.next_order(it, q1, qn, q_prev, g_prev, dq_old, slope)
+            if it >= 1 and abs(q_next - q1) <= kn.INTERP_DQ:  # as kn.secant_state
+                w = (q_next - q1) / (q1 - q_prev)
+                res_c = tuple(b + w * (b - a) for a, b in zip(res_prev, res, strict=True))
+                qc, stc = self._law_value(res_c[0], res_c[1])
+                if stc == kn.OK and abs(qc - q_next) <= kn.Q_TOL:
+                    return kn.OK, q_next, res_c, slope
+            res_prev = res
             dq_old = dq
             q_prev = q1
             g_prev = qn - q1

@@ -305,3 +305,39 @@ def test_exact_reference_at_long_times_with_light_damping():
     assert np.max(np.abs(tr.x[idx] - x)) < 1e-5
     assert np.max(np.abs(tr.v[idx] - v)) < 1e-4
     assert abs(x[-1] - 0.011565928) < 1e-8  # value confirmed with the 90-digit series of the paper module
+
+
+def test_secant_interpolation_of_the_step_is_at_rounding_level():
+    """The last secant correction (<= INTERP_DQ) is applied by interpolating two solves of the step
+    in q (kn.secant_state); it agrees with a new solve at that order to ~1e-15, for both schemes."""
+    from fracdamp_env import BatchSolver
+    from fracdamp_env import _kernel as kn
+
+    for scheme in ("trapezoid", "am3"):
+        s = BatchSolver("viscoelastic", 1, scheme=scheme)
+        s.reset(0.2, 0.7)
+        for f in np.random.default_rng(0).uniform(-1, 1, 30):
+            s.step(f)
+        row = s.state[0].copy()
+        p = s.params[0]
+        nd = s.nodes
+        f = 0.3
+        if scheme == "am3":
+            c0, _, _ = kn.am3_setup(row, p, f, s.h, nd.decay, *nd.quad, nd.coef_new, nd.coef_old, nd.qtable)
+
+            def solve(q, row=row, c0=c0, p=p, s=s, nd=nd):
+                x1, v1, r1, _, gi1 = kn.am3_solve(row, p, s.h, nd.qtable, c0, q)
+                return np.array([x1, v1, r1, gi1])
+        else:
+            gi0 = kn.step_coefs(nd.qtable, row[kn.Q])[3]
+            lt, l1p, i0, _, _ = kn.begin_substep(row, p, f, s.h, nd.decay, nd.coef_new, nd.coef_old, gi0, True)
+
+            def solve(q, row=row, a=(lt, l1p, i0), p=p, f=f, s=s, nd=nd):
+                return np.array(kn.solve_given_order(row, p, f, s.h, nd.qtable, *a, q))
+        qa = float(row[kn.Q])
+        qb = qa + 1e-6
+        qc = qb + kn.INTERP_DQ
+        a, b, c = solve(qa), solve(qb), solve(qc)
+        interp = np.array(kn.secant_state(qc, qb, qa, *b, *a))
+        np.testing.assert_allclose(interp, c, rtol=1e-14, atol=1e-17)
+        assert np.max(np.abs(b - c)) > 1e-12  # the correction itself is far above that level
