@@ -91,6 +91,13 @@ AM3_SUBSTEPS = 2
 """Steps per control interval of the am3 scheme for the same accuracy or better."""
 
 
+def check_scheme(scheme: object) -> str:
+    """``scheme`` if it is one of :data:`SCHEMES`, else ValueError naming 'scheme' and the value."""
+    if scheme not in SCHEMES:
+        raise ValueError(f"'scheme' must be one of {SCHEMES}, got {scheme!r}")
+    return scheme  # type: ignore[return-value]
+
+
 def default_substeps(scheme: str) -> int:
     """The steps per control interval that meet the default accuracy with ``scheme``."""
     return AM3_SUBSTEPS if scheme == "am3" else DEFAULT_SUBSTEPS
@@ -220,9 +227,7 @@ class BatchSolver:
         accuracy: str = "default",
         scheme: str = "trapezoid",
     ) -> None:
-        if scheme not in SCHEMES:
-            raise ValueError(f"'scheme' must be one of {SCHEMES}, got {scheme!r}")
-        self.scheme = scheme
+        self.scheme = check_scheme(scheme)
         self.num = positive_int("num", num)
         self.dt = positive("dt", dt)
         self.substeps = default_substeps(scheme) if substeps is None else positive_int("substeps", substeps)
@@ -402,7 +407,10 @@ class BatchSolver:
 
     def _iterate_python(self, solve: Callable[[float], tuple], xp: float, vp: float, q_old: float,
                         slope: float) -> tuple[int, float, tuple, float]:
-        """The order iteration of ``step_row`` with q from Python: (status, q1, solve(q1), slope)."""
+        """The order iteration of ``step_row`` with q from Python: (status, q1, solve(q1), slope).
+
+        ``solve(q1)`` returns the step's (x1, v1, r1, gi1) at the order q1.
+        """
         q1, st = self._law_value(xp, vp)
         if st != kn.OK:
             q1 = q_old
@@ -424,9 +432,8 @@ class BatchSolver:
             if kn.converged(dq, dq_old):
                 return kn.OK, q1, res, slope
             q_next = kn.next_order(it, q1, qn, q_prev, g_prev, dq_old, slope)
-            if it >= 1 and abs(q_next - q1) <= kn.INTERP_DQ:  # as kn.secant_state
-                w = (q_next - q1) / (q1 - q_prev)
-                res_c = tuple(b + w * (b - a) for a, b in zip(res_prev, res, strict=True))
+            if it >= 1 and abs(q_next - q1) <= kn.INTERP_DQ:
+                res_c = kn.secant_state(q_next, q1, q_prev, *res, *res_prev)
                 qc, stc = self._law_value(res_c[0], res_c[1])
                 if stc == kn.OK and abs(qc - q_next) <= kn.Q_TOL:
                     return kn.OK, q_next, res_c, slope
@@ -450,12 +457,15 @@ class BatchSolver:
             if self.scheme == "am3":
                 for _ in range(self.substeps):
                     c0, xp, vp = kn.am3_setup(row, p, f, h, nd.decay, *nd.quad, nd.coef_new, nd.coef_old, nd.qtable)
-                    st, q1, res, slope = self._iterate_python(
-                        lambda q, c0=c0, row=row, p=p: kn.am3_solve(row, p, h, nd.qtable, c0, q),
-                        xp, vp, row[kn.Q], slope)
+
+                    def solve(q: float, c0: tuple = c0, row: np.ndarray = row, p: np.ndarray = p) -> tuple:
+                        x1, v1, r1, _, gi1 = kn.am3_solve(row, p, h, nd.qtable, c0, q)
+                        return x1, v1, r1, gi1
+
+                    st, q1, res, slope = self._iterate_python(solve, xp, vp, row[kn.Q], slope)
                     if st != kn.OK:
                         break
-                    x1, v1, r1, _, gi1 = res
+                    x1, v1, r1, gi1 = res
                     kn.am3_commit(row, c0, x1, v1, r1, q1, gi1, f, h)
                     row[kn.QS] = slope
             else:

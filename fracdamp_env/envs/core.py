@@ -37,7 +37,7 @@ from numba import njit
 from .. import _kernel as kn
 from .._validation import finite, non_negative, positive, positive_int
 from ..laws import make_law
-from ..solver import SCHEMES, STATUS_MESSAGES, OscillatorParams, default_substeps
+from ..solver import DEFAULT_SUBSTEPS, STATUS_MESSAGES, OscillatorParams, check_scheme, default_substeps
 
 MAX_EPISODE_STEPS = 600
 """Registered episode length: t in [0, 6] s at dt = 0.01 s, the paper's horizon."""
@@ -173,7 +173,7 @@ class EnvConfig:
     v0_range: tuple[float, float] = (-1.0, 1.0)
     velocity_limit: float = 5.0
     horizon: float = 6.0
-    substeps: int = 4
+    substeps: int = DEFAULT_SUBSTEPS
     accuracy: str = "default"
     scheme: str = "trapezoid"
 
@@ -258,9 +258,7 @@ def make_config(
             law.checked(x, 0.0)  # the position laws must be defined at the initial positions
     if horizon is None:
         horizon = MAX_EPISODE_STEPS * dt
-    if scheme not in SCHEMES:
-        raise ValueError(f"'scheme' must be one of {SCHEMES}, got {scheme!r}")
-    substeps = default_substeps(scheme) if substeps is None else positive_int("substeps", substeps)
+    substeps = default_substeps(check_scheme(scheme)) if substeps is None else positive_int("substeps", substeps)
     if accuracy not in ("default", "fine"):
         raise ValueError(f"'accuracy' must be 'default' or 'fine', got {accuracy!r}")
     return EnvConfig(
