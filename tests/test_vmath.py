@@ -1,0 +1,63 @@
+"""Accuracy of the vectorisable elementary functions of the batch kernel (fracdamp_env._vmath)."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from numba import njit
+
+from fracdamp_env._vmath import vexp, vexpm1, vlog, vlog1p
+
+
+@njit(cache=False)
+def _apply(which, x):
+    out = np.empty_like(x)
+    for i in range(x.size):
+        if which == 0:
+            out[i] = vexp(x[i])
+        elif which == 1:
+            out[i] = vexpm1(x[i])
+        elif which == 2:
+            out[i] = vlog(x[i])
+        else:
+            out[i] = vlog1p(x[i])
+    return out
+
+
+def _ulps(got, ref):
+    return float(np.max(np.abs(got - ref) / np.spacing(np.abs(ref))))
+
+
+_RNG = np.random.default_rng(20261216)
+_EDGE = np.array([0.0, 1e-300, -1e-300, 0.5, 1.0, 2.0])
+
+
+@pytest.mark.parametrize(
+    ("which", "fn", "x", "ulps"),
+    [
+        (0, np.exp, np.r_[_RNG.uniform(-708, 708, 200_000), _RNG.uniform(-1, 1, 100_000), _EDGE, -708.0, 708.0], 2),
+        (1, np.expm1, np.r_[_RNG.uniform(-1.4, 1.4, 300_000), 10.0 ** _RNG.uniform(-300, 0, 20_000),
+                            -(10.0 ** _RNG.uniform(-300, 0, 20_000)), -1.4, 1.4], 6),
+        (2, np.log, np.r_[10.0 ** _RNG.uniform(-307, 307, 200_000), _RNG.uniform(0.5, 2.0, 100_000),
+                          2.0**-1022, 1.7e308, 1.0, 2.0, np.sqrt(2.0)], 2),
+        (3, np.log1p, np.r_[10.0 ** _RNG.uniform(-300, 300, 100_000), -(10.0 ** _RNG.uniform(-300, -1e-9, 100_000)),
+                            _RNG.uniform(-0.999, 1.0, 100_000), 1e-300], 2),
+    ],
+    ids=["exp", "expm1", "log", "log1p"],
+)
+def test_elementary_functions_within_their_stated_ulps(which, fn, x, ulps):
+    """Each function is within its docstring's bound (units in the last place of numpy's value)."""
+    got = _apply(which, x)
+    ref = fn(x)
+    nz = ref != 0.0
+    assert np.all(got[~nz] == 0.0)
+    assert _ulps(got[nz], ref[nz]) <= ulps
+
+
+def test_exp_clamps_and_log1p_keeps_tiny_arguments():
+    """vexp clamps its argument to |x| <= 708 (finite, no overflow); log1p(y) = y where 1 + y rounds to 1."""
+    got = _apply(0, np.array([-1000.0, 1000.0]))
+    assert np.all(np.isfinite(got))
+    assert got[0] == pytest.approx(np.exp(-708.0)) and got[1] == pytest.approx(np.exp(708.0))
+    tiny = np.array([1e-17, -1e-17, 5e-300])
+    assert np.array_equal(_apply(3, tiny), tiny)
