@@ -3,7 +3,8 @@
 This module is the one place where the equations of motion are discretised. Two
 schemes share the state layout, the memory modes and the order iteration:
 
-* ``trapezoid`` (:func:`step_batch`, the default of :class:`fracdamp_env.BatchSolver`):
+* ``trapezoid`` (:func:`step_soa` on column-major storage, the default of
+  :class:`fracdamp_env.BatchSolver`; :func:`step_batch` is its row-major wrapper):
   second order; the trapezoidal rule with linear product integration of the memory.
   It is also the step that the controllers of ``agents/`` linearise and differentiate
   (``agents/lqr.py``, ``agents/optimal.py``) and the time step of the direct reference
@@ -29,6 +30,10 @@ State layout (one row per oscillator, float64):
     last two steps and the step count n; then the zero-frequency memory mode and the J
     exponential memory modes. The trapezoidal scheme reads and writes only the
     columns before XP, PHI0 and the modes; the am3 scheme all of them.
+    :class:`fracdamp_env.BatchSolver` stores the batch column-major (these indices down
+    the first axis, one column per oscillator) so that :func:`step_soa` loops over
+    oscillators innermost, and vectorises them with the functions of
+    :mod:`fracdamp_env._vmath`.
 Parameter layout (one row per oscillator): M, K, C, L, QC = mass (kg), stiffness
 (N/m), damping coefficient (N s^q/m), guide half-length (m), constant order.
 """
@@ -40,6 +45,7 @@ import math
 import numpy as np
 from numba import njit
 
+from ._vmath import vexp, vexpm1, vlog, vlog1p
 from .laws import CONSTANT, VISCOELASTIC, VISCOELASTIC_VISCOUS, VISCOUS_VISCOELASTIC
 
 T, X, V, XI, VI, YP, R, Q, QS, XP, RP, YPP, SP, EP, FP, FPP, NS, PHI0, PHI = range(19)
@@ -64,31 +70,42 @@ QT_SEG = 128  # segments of [0, 1] in the order-coefficient table (memory.q_tabl
 QT_DEG = 10  # polynomial coefficients per function and segment
 
 
-@njit(cache=True, fastmath=False)
-def order(law, p, x, v):
-    """Order q and a status code for law code ``law`` with parameter row ``p`` at (x, v)."""
+@njit(inline="always", error_model="numpy")
+def order_at(law, gl, qc, x, v):
+    """Order q and a status code for law code ``law`` at (x, v); gl = guide half-length L, qc = constant order.
+
+    Written without early returns so that a loop over rows with a fixed law vectorises.
+    The viscoelastic law 0.5 + 0.5 tanh|v| (eq. 4.1.8) is evaluated as the equal
+    1 - 1/(1 + e^{2|v|}), accurate to an ulp of q.
+    """
+    st = OK
     if law == CONSTANT:
-        q = p[QC]
+        q = qc
     elif law == VISCOELASTIC:
-        q = 0.5 + 0.5 * math.tanh(abs(v))
+        q = 1.0 - 1.0 / (1.0 + vexp(2.0 * abs(v)))
     elif law == VISCOUS_VISCOELASTIC:
-        r = x / p[L]
-        if abs(r) > 1.0:
-            return 0.5 * (1.0 + r * r), LEFT_GUIDE
+        r = x / gl
         q = 0.5 * (1.0 + r * r)
+        st = LEFT_GUIDE if abs(r) > 1.0 else OK
     elif law == VISCOELASTIC_VISCOUS:
-        r = x / p[L]
-        if abs(r) >= 1.0:
-            return 0.5 * (1.0 - r * r), LEFT_GUIDE
+        r = x / gl
         q = 0.5 * (1.0 - r * r)
+        st = LEFT_GUIDE if abs(r) >= 1.0 else OK
     else:
-        return math.nan, ORDER_RANGE
-    if not (q > 0.0 and q <= 1.0):
-        return q, ORDER_RANGE
-    return q, OK
+        q = math.nan
+        st = ORDER_RANGE
+    if st == OK and not (q > 0.0 and q <= 1.0):
+        st = ORDER_RANGE
+    return q, st
 
 
-@njit(cache=True, fastmath=_FMA)
+@njit(cache=True, error_model="numpy")
+def order(law, p, x, v):
+    """Order q and a status code for law code ``law`` with parameter row ``p`` at (x, v) (:func:`order_at`)."""
+    return order_at(law, p[L], p[QC], x, v)
+
+
+@njit(inline="always", error_model="numpy")
 def qcoefs(qtab, q):
     """The order-only coefficients at order q (0 < q <= 1) from the table of memory.q_table.
 
@@ -98,22 +115,19 @@ def qcoefs(qtab, q):
     fraction of the cost of the special functions they replace.
     """
     s = q * QT_SEG
-    i = int(s)
-    if i >= QT_SEG:
-        i = QT_SEG - 1
+    i = max(min(int(s), QT_SEG - 1), 0)  # (0 also for a NaN q of a failed row in a batch)
     z = 2.0 * (s - i) - 1.0
-    c = qtab[i]
-    f0 = c[0, QT_DEG - 1]
-    f1 = c[1, QT_DEG - 1]
-    f2 = c[2, QT_DEG - 1]
-    f3 = c[3, QT_DEG - 1]
-    f4 = c[4, QT_DEG - 1]
+    f0 = qtab[i, 0, QT_DEG - 1]
+    f1 = qtab[i, 1, QT_DEG - 1]
+    f2 = qtab[i, 2, QT_DEG - 1]
+    f3 = qtab[i, 3, QT_DEG - 1]
+    f4 = qtab[i, 4, QT_DEG - 1]
     for d in range(QT_DEG - 2, -1, -1):
-        f0 = f0 * z + c[0, d]
-        f1 = f1 * z + c[1, d]
-        f2 = f2 * z + c[2, d]
-        f3 = f3 * z + c[3, d]
-        f4 = f4 * z + c[4, d]
+        f0 = f0 * z + qtab[i, 0, d]
+        f1 = f1 * z + qtab[i, 1, d]
+        f2 = f2 * z + qtab[i, 2, d]
+        f3 = f3 * z + qtab[i, 3, d]
+        f4 = f4 * z + qtab[i, 4, d]
     return f0, f1, f2, f3, f4
 
 
@@ -150,23 +164,20 @@ def history(row, r, a, ab):
     return a * acc + ab * row[PHI0]
 
 
-@njit(cache=True)
+@njit(inline="always", error_model="numpy")
 def singular_at(t, q, v0, gi, lt):
-    """D^q of the v0 t part of x, v0 t^(1-q)/Gamma(2-q) = v0 t^(1-q) (2-q) gi (v0 at q = 1).
+    """D^q of the v0 t part of x, v0 t^(1-q)/Gamma(2-q) = v0 t^(1-q) (2-q) gi (v0 at q = 1, 0 at t = 0).
 
-    gi = 1/Gamma(3-q) (from :func:`qcoefs`) and lt = log t are given by the caller.
+    gi = 1/Gamma(3-q) (from :func:`qcoefs`) and lt = log t are given by the caller. Branch-free.
     """
-    if q >= 1.0:
-        return v0
-    if t <= 0.0:
-        return 0.0
-    return v0 * math.exp((1.0 - q) * lt) * (2.0 - q) * gi
+    s = v0 * vexp((1.0 - q) * lt) * (2.0 - q) * gi if t > 0.0 else 0.0
+    return v0 if q >= 1.0 else s
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def singular(t, q, v0):
     """D^q of the v0 t part of x: v0 t^(1-q) / Gamma(2-q) (v0 at q = 1), special functions direct."""
-    return singular_at(t, q, v0, 1.0 / math.gamma(3.0 - q), math.log(t) if t > 0.0 else 0.0)
+    return singular_at(t, q, v0, 1.0 / math.gamma(3.0 - q), vlog(t) if t > 0.0 else 0.0)
 
 
 @njit(cache=True)
@@ -180,23 +191,23 @@ def advance_modes(row, h, decay, cnew, cold):
     row[PHI0] += 0.5 * h * (yn + yp)
 
 
-@njit(cache=True)
+@njit(inline="always", error_model="numpy")
 def time_logs(t, h):
-    """(log t, log1p(h/t)) for :func:`power_step` (zeros at t = 0)."""
-    if t <= 0.0:
-        return 0.0, 0.0
-    return math.log(t), math.log1p(h / t)
+    """(log t, log1p(h/t)) for :func:`power_step` (zeros at t = 0); branch-free."""
+    pos = t > 0.0
+    return (vlog(t) if pos else 0.0), (vlog1p(h / t) if pos else 0.0)
 
 
-@njit(cache=True)
-def power_step(t, h, a, lt, l1p):
-    """(t + h)^a - t^a without cancellation at t >> h (a > 0); lt, l1p from :func:`time_logs`."""
-    if t <= 0.0:
-        return h**a
-    return math.exp(a * lt) * math.expm1(a * l1p)
+@njit(inline="always", error_model="numpy")
+def power_step(t, h, lh, a, lt, l1p):
+    """(t + h)^a - t^a without cancellation at t >> h (0 < a <= 2, h <= t or t = 0).
+
+    lh = log h; lt, l1p from :func:`time_logs`. Branch-free.
+    """
+    return vexp(a * lt) * vexpm1(a * l1p) if t > 0.0 else vexp(a * lh)
 
 
-@njit(cache=True)
+@njit(inline="always", error_model="numpy")
 def update_given_order(m, k, c, h, force, x, v, v0, r_old, i0, i1, q1, beta, hist):
     """One trapezoidal step of m x'' + c D^q x + k x = force for a given new order q1.
 
@@ -217,15 +228,13 @@ def update_given_order(m, k, c, h, force, x, v, v0, r_old, i0, i1, q1, beta, his
     return x1, v1, rg + beta * (v1 - v0)
 
 
-@njit(cache=True)
-def singular_integral(t, h, q, v0, gi, lt, l1p):
+@njit(inline="always", error_model="numpy")
+def singular_integral(t, h, lh, q, v0, gi, lt, l1p):
     """v0 [(t+h)^(2-q) - t^(2-q)] gi: the time integral over [t, t+h] of v0 t^(1-q)/Gamma(2-q).
 
-    ``gi`` = 1/Gamma(3-q), lt and l1p from :func:`time_logs`.
+    ``gi`` = 1/Gamma(3-q), lh = log h, lt and l1p from :func:`time_logs`. Branch-free.
     """
-    if q >= 1.0:
-        return v0 * h
-    return v0 * power_step(t, h, 2.0 - q, lt, l1p) * gi
+    return v0 * h if q >= 1.0 else v0 * power_step(t, h, lh, 2.0 - q, lt, l1p) * gi
 
 
 @njit(cache=True)
@@ -237,23 +246,24 @@ def last_interval_coefs(q, h):
     return gi, h ** (1.0 - q) * gi
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def implicit_update(m, k, c, h, force, x, v, v0, r_old, q0, q1, t, hist):
     """:func:`update_given_order` with the special functions evaluated directly (one-off callers)."""
     lt, l1p = time_logs(t, h)
+    lh = math.log(h)
     gi0 = last_interval_coefs(q0, h)[0]
     gi1, beta = last_interval_coefs(q1, h)
-    i0 = singular_integral(t, h, q0, v0, gi0, lt, l1p)
-    i1 = singular_integral(t, h, q1, v0, gi1, lt, l1p)
+    i0 = singular_integral(t, h, lh, q0, v0, gi0, lt, l1p)
+    i1 = singular_integral(t, h, lh, q1, v0, gi1, lt, l1p)
     return update_given_order(m, k, c, h, force, x, v, v0, r_old, i0, i1, q1, beta, hist)
 
 
-@njit(cache=True)
+@njit(inline="always", error_model="numpy")
 def step_coefs(qtab, q):
-    """:func:`qcoefs`, with the exact values at q = 1 (viscous damping: no memory, beta = 1)."""
-    if q >= 1.0:
-        return 1.0, 0.0, 0.0, 1.0, 1.0
-    return qcoefs(qtab, q)
+    """:func:`qcoefs`, with the exact values at q = 1 (viscous damping: no memory, beta = 1); branch-free."""
+    r, a, ab, gi, beta = qcoefs(qtab, q)
+    one = q >= 1.0
+    return (1.0 if one else r), (0.0 if one else a), (0.0 if one else ab), (1.0 if one else gi), (1.0 if one else beta)
 
 
 @njit(cache=True)
@@ -267,47 +277,74 @@ def commit_row(row, x1, v1, r1, q1, h):
     row[Q] = q1
 
 
-@njit(cache=True)
+@njit(inline="always", error_model="numpy")
 def converged(dq, dq_old):
     """Stop the q iteration: change below Q_TOL, or stalled at rounding level (< Q_NOISE)."""
     return dq <= Q_TOL or (dq <= Q_NOISE and dq >= 0.5 * dq_old)
 
 
-@njit(cache=True)
-def begin_substep(row, p, f, h, decay, cnew, cold, gi0, first):
-    """Start a sub-step of row (order q0 = row[Q], gi0 = 1/Gamma(3-q0)): advance the modes.
+@njit(inline="always", error_model="numpy")
+def predict(t, x, v, v0, yp, r0, q0, gi0, f, m, k, c, h, lh, first):
+    """The order-independent start of a trapezoidal sub-step from t (scalars of one row).
 
     Returns (lt, l1p, i0, xp, vp): the logs of :func:`time_logs`, the singular integral
-    at the old order, and the state predicted at t + h by Taylor's rule with the
-    acceleration at t (the equation of motion under the force f) and, unless ``first``
-    (the force may just have changed), its rate from the last sub-step's mean
-    acceleration. The law at (xp, vp) starts the order iteration.
+    at the old order q0 (gi0 = 1/Gamma(3-q0)), and the state predicted at t + h by
+    Taylor's rule with the acceleration at t (the equation of motion under the force f)
+    and, unless ``first`` (the force may just have changed), its rate from the last
+    sub-step's mean acceleration. The law at (xp, vp) starts the order iteration.
+    Branch-free, for the batch loops of :func:`step_soa`.
     """
-    advance_modes(row, h, decay, cnew, cold)
-    x = row[X]
-    v = row[V]
-    v0 = row[VI]
-    q0 = row[Q]
-    t = row[T]
     lt, l1p = time_logs(t, h)
-    i0 = singular_integral(t, h, q0, v0, gi0, lt, l1p)
-    acc = (f - p[K] * x - p[C] * (singular_at(t, q0, v0, gi0, lt) + row[R])) / p[M]
-    jerk = 0.0 if first else 2.0 * (acc - (v - row[YP] - v0) / h) / h
+    i0 = singular_integral(t, h, lh, q0, v0, gi0, lt, l1p)
+    acc = (f - k * x - c * (singular_at(t, q0, v0, gi0, lt) + r0)) / m
+    jerk = 0.0 if first else 2.0 * (acc - (v - yp - v0) / h) / h
     return lt, l1p, i0, x + h * v + 0.5 * h * h * acc + h * h * h * jerk / 6.0, v + h * acc + 0.5 * h * h * jerk
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
+def begin_substep(row, p, f, h, decay, cnew, cold, gi0, first):
+    """Start a sub-step of one row (order q0 = row[Q], gi0 = 1/Gamma(3-q0)): advance the modes, :func:`predict`."""
+    advance_modes(row, h, decay, cnew, cold)
+    return predict(row[T], row[X], row[V], row[VI], row[YP], row[R], row[Q], gi0, f, p[M], p[K], p[C], h,
+                   math.log(h), first)
+
+
+@njit(inline="always", error_model="numpy")
+def solve_lane(m, k, c, h, lh, f, t, x, v, v0, r_old, lt, l1p, i0, q1, a, ab, gi1, beta, msum, phi0):
+    """Candidate (x1, v1, r1) at t + h for the new order q1 (scalars of one row).
+
+    ``msum`` = sum_j r^j Phi_j of the advanced modes at r = e^{q1 du}, (a, ab, gi1, beta)
+    the coefficients of :func:`step_coefs` at q1: the memory part of D^{q1} w is
+    a msum + ab Phi_0 (zero at q1 = 1, where a = ab = 0). Branch-free.
+    """
+    i1 = singular_integral(t, h, lh, q1, v0, gi1, lt, l1p)
+    return update_given_order(m, k, c, h, f, x, v, v0, r_old, i0, i1, q1, beta, a * msum + ab * phi0)
+
+
+@njit(cache=True, error_model="numpy")
+def mode_sum(row, r):
+    """sum_j r^j Phi_j over the explicit modes of one row, by Horner's rule from the top mode.
+
+    The same summation order as the batch loop of :func:`step_soa`, so the two agree bit
+    for bit.
+    """
+    nm = row.shape[0] - PHI
+    acc = row[PHI + nm - 1]
+    for j in range(nm - 2, -1, -1):
+        acc = acc * r + row[PHI + j]
+    return acc
+
+
+@njit(cache=True, error_model="numpy")
 def solve_given_order(row, p, f, h, qtab, lt, l1p, i0, q1):
     """Candidate (x1, v1, r1, gi1) at t + h for the new order q1 (modes already advanced)."""
     r, a, ab, gi1, beta = step_coefs(qtab, q1)
-    hist = history(row, r, a, ab) if q1 < 1.0 else 0.0
-    v0 = row[VI]
-    i1 = singular_integral(row[T], h, q1, v0, gi1, lt, l1p)
-    x1, v1, r1 = update_given_order(p[M], p[K], p[C], h, f, row[X], row[V], v0, row[R], i0, i1, q1, beta, hist)
+    x1, v1, r1 = solve_lane(p[M], p[K], p[C], h, math.log(h), f, row[T], row[X], row[V], row[VI], row[R], lt, l1p,
+                            i0, q1, a, ab, gi1, beta, mode_sum(row, r), row[PHI0])
     return x1, v1, r1, gi1
 
 
-@njit(cache=True)
+@njit(inline="always", error_model="numpy")
 def measure_slope(it, q1, qn, q_prev, g_prev, slope):
     """The slope of the map q -> q(x1(q), v1(q)) between iterates 0 and 1 (else ``slope`` unchanged).
 
@@ -322,7 +359,7 @@ def measure_slope(it, q1, qn, q_prev, g_prev, slope):
     return slope
 
 
-@njit(cache=True)
+@njit(inline="always", error_model="numpy")
 def secant_state(qc, qb, qa, xb, vb, rb, gb, xa, va, ra, ga):
     """The step's (x1, v1, r1, gi1) at order qc, linear through the solves at qb and qa.
 
@@ -343,7 +380,7 @@ def secant_accept(law, p, qc, qb, qa, xb, vb, rb, gb, xa, va, ra, ga):
     return st == OK and abs(q - qc) <= Q_TOL, xc, vc, rc, gc
 
 
-@njit(cache=True)
+@njit(inline="always", error_model="numpy")
 def next_order(it, q1, qn, q_prev, g_prev, dq_old, slope):
     """The next iterate of q1 = q(x1(q1), v1(q1)) after iterate ``it`` gave the law value qn.
 
@@ -364,78 +401,355 @@ def next_order(it, q1, qn, q_prev, g_prev, dq_old, slope):
     return qn
 
 
+# Work rows of step_soa (one value per row of the block).
+(_W_LT, _W_L1P, _W_I0, _W_GI0, _W_Q1, _W_XS, _W_VS, _W_RS, _W_GS, _W_QN, _W_XA, _W_VA, _W_RA, _W_GA, _W_DQO,
+ _W_QPV, _W_GPV, _W_SLOPE, _W_R, _W_A, _W_AB, _W_BETA, _W_SUM, _W_X1, _W_V1, _W_R1, _W_G1, _W_YN, _W_XC, _W_VC,
+ _W_QC, _W_QNX) = range(32)
+_N_WORK = 32
+
+
 @njit(cache=True)
-def step_row(row, p, f, law, nsub, h, decay, cnew, cold, qtab):
-    """Advance one row by ``nsub`` sub-steps of size h under constant force ``f``; returns the status.
+def soa_pad(n):
+    """Row stride (in rows) of a column-major state of n rows: at least n, a multiple of 8 and not
+    within 16 rows of a multiple of 512, so that the columns of one row do not fall into the same
+    L1 cache sets (4 KiB aliasing made the batch loops 3x slower)."""
+    m = n + 8 - n % 8
+    while m % 512 < 16 or m % 512 > 496:
+        m += 8
+    return m
 
-    Each sub-step solves q1 = q(x1(q1), v1(q1)), with (x1, v1) from
-    :func:`update_given_order`, until |q(x1, v1) - q1| <= Q_TOL (or the change stalls at
-    rounding level below Q_NOISE), so the scheme is implicit in q: starting from the
-    law at the predicted state (:func:`begin_substep`), with the steps of
-    :func:`next_order`. On failure the row is left part-way; the caller restores it.
+
+@njit(inline="always", error_model="numpy")
+def law_rows(law, gl_, qc_, x_, v_, q_, st_, n):
+    """q_[i], st_[i] = :func:`order_at` at (x_[i], v_[i]) for i < n: one loop per law, so each vectorises."""
+    if law == CONSTANT:
+        for i in range(n):
+            q_[i], st_[i] = order_at(CONSTANT, gl_[i], qc_[i], x_[i], v_[i])
+    elif law == VISCOELASTIC:
+        for i in range(n):
+            q_[i], st_[i] = order_at(VISCOELASTIC, gl_[i], qc_[i], x_[i], v_[i])
+    elif law == VISCOUS_VISCOELASTIC:
+        for i in range(n):
+            q_[i], st_[i] = order_at(VISCOUS_VISCOELASTIC, gl_[i], qc_[i], x_[i], v_[i])
+    elif law == VISCOELASTIC_VISCOUS:
+        for i in range(n):
+            q_[i], st_[i] = order_at(VISCOELASTIC_VISCOUS, gl_[i], qc_[i], x_[i], v_[i])
+    else:
+        for i in range(n):
+            q_[i] = math.nan
+            st_[i] = ORDER_RANGE
+
+
+@njit(inline="always", error_model="numpy")
+def solve_rows(S, lo, n, qtab, h, lh, W, m_, k_, c_, f_, t_, x_, v_, vi_, r_, p0_):
+    """The solve at W[_W_Q1] of every row of the block into W[_W_XS], W[_W_VS], W[_W_RS], W[_W_GS].
+
+    Three loops over rows (coefficients, the mode sum by Horner's rule over the modes
+    with the rows innermost, then :func:`solve_lane`), each free of calls and branches.
     """
-    st = OK
-    gi0 = step_coefs(qtab, row[Q])[3]
-    slope = row[QS]
+    nm = S.shape[0] - PHI
+    q1_ = W[_W_Q1]
+    rr_ = W[_W_R]
+    aa_ = W[_W_A]
+    ab_ = W[_W_AB]
+    gs_ = W[_W_GS]
+    be_ = W[_W_BETA]
+    sum_ = W[_W_SUM]
+    for i in range(n):
+        rr_[i], aa_[i], ab_[i], gs_[i], be_[i] = step_coefs(qtab, q1_[i])
+    pj = S[PHI + nm - 1, lo:lo + n]
+    for i in range(n):
+        sum_[i] = pj[i]
+    for j in range(nm - 2, -1, -1):
+        pj = S[PHI + j, lo:lo + n]
+        for i in range(n):
+            sum_[i] = sum_[i] * rr_[i] + pj[i]
+    lt_ = W[_W_LT]
+    l1p_ = W[_W_L1P]
+    i0_ = W[_W_I0]
+    xs_ = W[_W_XS]
+    vs_ = W[_W_VS]
+    rs_ = W[_W_RS]
+    for i in range(n):
+        xs_[i], vs_[i], rs_[i] = solve_lane(m_[i], k_[i], c_[i], h, lh, f_[i], t_[i], x_[i], v_[i], vi_[i], r_[i],
+                                            lt_[i], l1p_[i], i0_[i], q1_[i], aa_[i], ab_[i], gs_[i], be_[i],
+                                            sum_[i], p0_[i])
+
+
+@njit(cache=True, nogil=True, error_model="numpy")
+def step_soa(S, P, force, law, nsub, h, decay, cnew, cold, qtab, status, lo, hi):
+    """Advance rows lo:hi of a column-major batch by ``nsub`` trapezoidal sub-steps of size h.
+
+    ``S`` is the state with one column per row (shape (N_SCALARS + J, stride), the layout
+    of the module docstring down the first axis), ``P`` the parameters likewise, force
+    and status of length >= hi. Every sub-step solves q1 = q(x1(q1), v1(q1)) for every
+    row, with (x1, v1) from :func:`update_given_order`: from the law at the predicted
+    state (:func:`predict`), a Newton step with the slope of the last sub-step, then a
+    secant step (applied by interpolation when below INTERP_DQ, :func:`secant_state`),
+    until |q(x1, v1) - q1| <= Q_TOL or the change stalls at rounding level
+    (:func:`converged`). The first two iterates are computed for the whole block in
+    loops over rows that vectorise; the few rows still iterating after that continue
+    one by one with the same functions. A row's result does not depend on the other
+    rows nor on where it sits in the block. A row whose step fails (order law off its
+    guide or out of (0, 1], non-finite state, no convergence) is restored to its state
+    before the call and ``status`` says why. The GIL is released, so disjoint row
+    ranges can be stepped from several threads.
+    """
+    n = hi - lo
+    nc = S.shape[0]
+    nm = nc - PHI
+    lh = math.log(h)
+    W = np.empty((_N_WORK, soa_pad(n)))
+    live = np.zeros(n, np.int64)
+    stat = np.zeros(n, np.int64)
+    lstat = np.zeros(n, np.int64)
+    cstat = np.zeros(n, np.int64)
+    conv = np.zeros(n, np.int64)
+    save = np.empty((nc, soa_pad(n)))
+    for c in range(nc):
+        src = S[c, lo:hi]
+        dst = save[c]
+        for i in range(n):
+            dst[i] = src[i]
+    t_ = S[T, lo:hi]
+    x_ = S[X, lo:hi]
+    v_ = S[V, lo:hi]
+    vi_ = S[VI, lo:hi]
+    yp_ = S[YP, lo:hi]
+    r_ = S[R, lo:hi]
+    q_ = S[Q, lo:hi]
+    qs_ = S[QS, lo:hi]
+    p0_ = S[PHI0, lo:hi]
+    m_ = P[M, lo:hi]
+    k_ = P[K, lo:hi]
+    c_ = P[C, lo:hi]
+    gl_ = P[L, lo:hi]
+    qc_ = P[QC, lo:hi]
+    f_ = force[lo:hi]
+    lt_ = W[_W_LT]
+    l1p_ = W[_W_L1P]
+    i0_ = W[_W_I0]
+    gi0_ = W[_W_GI0]
+    q1_ = W[_W_Q1]
+    xs_ = W[_W_XS]
+    vs_ = W[_W_VS]
+    rs_ = W[_W_RS]
+    gs_ = W[_W_GS]
+    qn_ = W[_W_QN]
+    xa_ = W[_W_XA]
+    va_ = W[_W_VA]
+    ra_ = W[_W_RA]
+    ga_ = W[_W_GA]
+    dqo_ = W[_W_DQO]
+    qpv_ = W[_W_QPV]
+    gpv_ = W[_W_GPV]
+    slope_ = W[_W_SLOPE]
+    x1_ = W[_W_X1]
+    v1_ = W[_W_V1]
+    r1_ = W[_W_R1]
+    g1_ = W[_W_G1]
+    yn_ = W[_W_YN]
+    xc_ = W[_W_XC]
+    vc_ = W[_W_VC]
+    qc2_ = W[_W_QC]
+    qnx_ = W[_W_QNX]
+    for i in range(n):
+        gi0_[i] = step_coefs(qtab, q_[i])[3]
+        slope_[i] = qs_[i]
     for sub in range(nsub):
-        lt, l1p, i0, xp, vp = begin_substep(row, p, f, h, decay, cnew, cold, gi0, sub == 0)
-        q1, st = order(law, p, xp, vp)
-        if st != OK:
-            q1 = row[Q]
-        st = NO_CONVERGENCE
-        x1 = v1 = r1 = gi1 = 0.0
-        dq_old = math.inf
-        q_prev = g_prev = 0.0
-        xa = va = ra = ga = 0.0
-        for it in range(MAX_ITER):
-            x1, v1, r1, gi1 = solve_given_order(row, p, f, h, qtab, lt, l1p, i0, q1)
-            if not (math.isfinite(x1) and math.isfinite(v1)):
-                st = NON_FINITE
-                break
-            qn, st = order(law, p, x1, v1)
-            if st != OK:
-                break
+        first = sub == 0
+        # predictor and the law there (the modes are not needed yet)
+        for i in range(n):
+            lt_[i], l1p_[i], i0_[i], xs_[i], vs_[i] = predict(t_[i], x_[i], v_[i], vi_[i], yp_[i], r_[i], q_[i],
+                                                              gi0_[i], f_[i], m_[i], k_[i], c_[i], h, lh, first)
+            yn_[i] = v_[i] - vi_[i]
+        law_rows(law, gl_, qc_, xs_, vs_, qn_, lstat, n)
+        for i in range(n):
+            q1_[i] = qn_[i] if lstat[i] == OK else q_[i]
+            live[i] = 1 if stat[i] == OK else 0
+        # move the modes from t_n to t_{n+1}: add [t_{n-1}, t_n] (exact for linear y)
+        for j in range(nm):
+            pj = S[PHI + j, lo:hi]
+            d = decay[j]
+            cn = cnew[j]
+            co = cold[j]
+            for i in range(n):
+                pj[i] = d * pj[i] + cn * yn_[i] + co * yp_[i]
+        for i in range(n):
+            p0_[i] += 0.5 * h * (yn_[i] + yp_[i])
+        # iterate 0: the solve at the law of the predicted state, then Newton's step
+        solve_rows(S, lo, n, qtab, h, lh, W, m_, k_, c_, f_, t_, x_, v_, vi_, r_, p0_)
+        law_rows(law, gl_, qc_, xs_, vs_, qn_, lstat, n)
+        for i in range(n):
+            alive = live[i] != 0
+            q1 = q1_[i]
+            qn = qn_[i]
+            code = lstat[i] if (math.isfinite(xs_[i]) and math.isfinite(vs_[i])) else NON_FINITE
+            stat[i] = code if (alive and code != OK) else stat[i]
             dq = abs(qn - q1)
-            slope = measure_slope(it, q1, qn, q_prev, g_prev, slope)
-            if converged(dq, dq_old):
-                break
-            st = NO_CONVERGENCE
-            q_next = next_order(it, q1, qn, q_prev, g_prev, dq_old, slope)
-            if it >= 1 and abs(q_next - q1) <= INTERP_DQ:
-                ok, xc, vc, rc, gc = secant_accept(law, p, q_next, q1, q_prev, x1, v1, r1, gi1, xa, va, ra, ga)
-                if ok:
-                    x1, v1, r1, gi1, q1, st = xc, vc, rc, gc, q_next, OK
+            go = alive and code == OK and not converged(dq, math.inf)
+            live[i] = 1 if go else 0
+            x1_[i] = xs_[i]
+            v1_[i] = vs_[i]
+            r1_[i] = rs_[i]
+            g1_[i] = gs_[i]
+            xa_[i] = xs_[i]
+            va_[i] = vs_[i]
+            ra_[i] = rs_[i]
+            ga_[i] = gs_[i]
+            dqo_[i] = dq
+            qpv_[i] = q1
+            gpv_[i] = qn - q1
+            q1_[i] = next_order(0, q1, qn, 0.0, 0.0, math.inf, slope_[i]) if go else q1
+        # iterate 1: the solve there, the slope, the secant step and its interpolated state
+        solve_rows(S, lo, n, qtab, h, lh, W, m_, k_, c_, f_, t_, x_, v_, vi_, r_, p0_)
+        law_rows(law, gl_, qc_, xs_, vs_, qn_, lstat, n)
+        for i in range(n):
+            alive = live[i] != 0
+            q1 = q1_[i]
+            qn = qn_[i]
+            code = lstat[i] if (math.isfinite(xs_[i]) and math.isfinite(vs_[i])) else NON_FINITE
+            stat[i] = code if (alive and code != OK) else stat[i]
+            ok = alive and code == OK
+            live[i] = 1 if ok else 0
+            q_prev = qpv_[i]
+            g_prev = gpv_[i]
+            dq_old = dqo_[i]
+            slope = measure_slope(1, q1, qn, q_prev, g_prev, slope_[i])
+            slope_[i] = slope if ok else slope_[i]
+            conv[i] = 1 if converged(abs(qn - q1), dq_old) else 0
+            qnx = next_order(1, q1, qn, q_prev, g_prev, dq_old, slope)
+            qnx_[i] = qnx
+            xc_[i], vc_[i], rc, gc = secant_state(qnx, q1, q_prev, xs_[i], vs_[i], rs_[i], gs_[i], xa_[i], va_[i],
+                                                   ra_[i], ga_[i])
+        law_rows(law, gl_, qc_, xc_, vc_, qc2_, cstat, n)
+        for i in range(n):
+            if live[i] == 0:
+                continue
+            q1 = q1_[i]
+            qnx = qnx_[i]
+            if conv[i] != 0:
+                x1_[i] = xs_[i]
+                v1_[i] = vs_[i]
+                r1_[i] = rs_[i]
+                g1_[i] = gs_[i]
+                live[i] = 0
+            elif abs(qnx - q1) <= INTERP_DQ and cstat[i] == OK and abs(qc2_[i] - qnx) <= Q_TOL:
+                xc, vc, rc, gc = secant_state(qnx, q1, qpv_[i], xs_[i], vs_[i], rs_[i], gs_[i], xa_[i], va_[i],
+                                              ra_[i], ga_[i])
+                x1_[i] = xc
+                v1_[i] = vc
+                r1_[i] = rc
+                g1_[i] = gc
+                q1_[i] = qnx
+                live[i] = 0
+            else:
+                xa_[i] = xs_[i]
+                va_[i] = vs_[i]
+                ra_[i] = rs_[i]
+                ga_[i] = gs_[i]
+                dqo_[i] = abs(qn_[i] - q1)
+                qpv_[i] = q1
+                gpv_[i] = qn_[i] - q1
+                q1_[i] = qnx
+        # the rows still iterating (a few per thousand), one at a time
+        for i in range(n):
+            if live[i] == 0:
+                continue
+            for it in range(2, MAX_ITER):
+                q1 = q1_[i]
+                r, a, ab, gi1, beta = step_coefs(qtab, q1)
+                msum = S[PHI + nm - 1, lo + i]
+                for j in range(nm - 2, -1, -1):
+                    msum = msum * r + S[PHI + j, lo + i]
+                x1, v1, r1 = solve_lane(m_[i], k_[i], c_[i], h, lh, f_[i], t_[i], x_[i], v_[i], vi_[i], r_[i],
+                                        lt_[i], l1p_[i], i0_[i], q1, a, ab, gi1, beta, msum, p0_[i])
+                if not (math.isfinite(x1) and math.isfinite(v1)):
+                    stat[i] = NON_FINITE
                     break
-            xa, va, ra, ga = x1, v1, r1, gi1
-            dq_old = dq
-            q_prev = q1
-            g_prev = qn - q1
-            q1 = q_next
-        if st != OK:
-            break
-        commit_row(row, x1, v1, r1, q1, h)
-        row[QS] = slope
-        gi0 = gi1
-    return st
+                qn, st = order_at(law, gl_[i], qc_[i], x1, v1)
+                if st != OK:
+                    stat[i] = st
+                    break
+                q_prev = qpv_[i]
+                g_prev = gpv_[i]
+                dq_old = dqo_[i]
+                dq = abs(qn - q1)
+                slope = measure_slope(it, q1, qn, q_prev, g_prev, slope_[i])
+                slope_[i] = slope
+                x1_[i] = x1
+                v1_[i] = v1
+                r1_[i] = r1
+                g1_[i] = gi1
+                if converged(dq, dq_old):
+                    live[i] = 0
+                    break
+                qnx = next_order(it, q1, qn, q_prev, g_prev, dq_old, slope)
+                if abs(qnx - q1) <= INTERP_DQ:
+                    xc, vc, rc, gc = secant_state(qnx, q1, q_prev, x1, v1, r1, gi1, xa_[i], va_[i], ra_[i], ga_[i])
+                    qc, stc = order_at(law, gl_[i], qc_[i], xc, vc)
+                    if stc == OK and abs(qc - qnx) <= Q_TOL:
+                        x1_[i] = xc
+                        v1_[i] = vc
+                        r1_[i] = rc
+                        g1_[i] = gc
+                        q1_[i] = qnx
+                        live[i] = 0
+                        break
+                xa_[i] = x1
+                va_[i] = v1
+                ra_[i] = r1
+                ga_[i] = gi1
+                dqo_[i] = dq
+                qpv_[i] = q1
+                gpv_[i] = qn - q1
+                q1_[i] = qnx
+            if live[i] != 0 and stat[i] == OK:
+                stat[i] = NO_CONVERGENCE
+            live[i] = 0
+        # accept the solved sub-step: shift y, advance t and store the new state
+        for i in range(n):
+            if stat[i] == OK:
+                yp_[i] = v_[i] - vi_[i]
+                t_[i] += h
+                x_[i] = x1_[i]
+                v_[i] = v1_[i]
+                r_[i] = r1_[i]
+                q_[i] = q1_[i]
+                qs_[i] = slope_[i]
+                gi0_[i] = g1_[i]
+    for i in range(n):
+        status[lo + i] = stat[i]
+        if stat[i] != OK:
+            for c in range(nc):
+                S[c, lo + i] = save[c, i]
 
 
-@njit(cache=True, nogil=True)
+@njit(cache=True, nogil=True, error_model="numpy")
 def step_batch(state, params, force, law, nsub, h, decay, cnew, cold, qtab, status):
-    """Advance every row of ``state`` by ``nsub`` sub-steps of size h under constant ``force``.
+    """:func:`step_soa` for a row-major batch (state (N, N_SCALARS + J), params (N, N_PARAMS)).
 
-    Rows are independent (:func:`step_row`); the function releases the GIL, so disjoint
-    row ranges can be stepped from several threads with the same results.
-    A row whose step fails (order law off its guide or out of (0, 1], non-finite state,
-    no convergence) is restored to its state before the call and ``status`` says why.
+    The rows are copied into a column-major block, stepped and copied back; same
+    results and contract as :func:`step_soa` (for the controllers of ``agents/``, which
+    step small batches of their own).
     """
-    save = np.empty(state.shape[1])
-    for i in range(state.shape[0]):
-        row = state[i]
-        save[:] = row
-        st = step_row(row, params[i], force[i], law, nsub, h, decay, cnew, cold, qtab)
-        if st != OK:
-            row[:] = save
-        status[i] = st
+    n = state.shape[0]
+    stride = soa_pad(n)
+    S = np.empty((state.shape[1], stride))
+    P = np.empty((params.shape[1], stride))
+    f = np.empty(stride)
+    st = np.empty(stride, np.int64)
+    for i in range(n):
+        for c in range(state.shape[1]):
+            S[c, i] = state[i, c]
+        for c in range(params.shape[1]):
+            P[c, i] = params[i, c]
+        f[i] = force[i]
+    step_soa(S, P, f, law, nsub, h, decay, cnew, cold, qtab, st, 0, n)
+    for i in range(n):
+        for c in range(state.shape[1]):
+            state[i, c] = S[c, i]
+        status[i] = st[i]
 
 
 # ---------------------------------------------------------------------------- am3 scheme
@@ -486,7 +800,7 @@ def am3_setup(row, p, f, h, decay, quad0, quad1, quad2, cnew, cold, qtab):
     lt1 = lt + l1p if t > 0.0 else math.log(h)
     s0 = singular_at(t, q0, v0, gi0, lt)
     s1q0 = singular_at(t + h, q0, v0, gi0, lt1)
-    is0 = singular_integral(t, h, q0, v0, gi0, lt, l1p)
+    is0 = singular_integral(t, h, math.log(h), q0, v0, gi0, lt, l1p)
     g0 = -k * x - c * r0
     acc = (f + g0 - c * s0) / m
     y = v - v0
@@ -567,10 +881,11 @@ def am3_commit(row, c0, x1, v1, r1, q1, gi1, f, h):
 def step_row_am3(row, p, f, law, nsub, h, decay, quad0, quad1, quad2, cnew, cold, qtab):
     """Advance one row by ``nsub`` am3 steps of size h under constant force ``f``; returns the status.
 
-    Each step solves q1 = q(x1(q1), v1(q1)) as :func:`step_row` does, from the law at
-    the predicted state. On failure the row is left part-way; the caller restores it.
-    The order iteration repeats that of :func:`step_row` line for line: a shared
-    (even IR-inlined) function measured 11 % slower for both schemes.
+    Each step solves q1 = q(x1(q1), v1(q1)) as :func:`step_soa` does for a row, from the
+    law at the predicted state. On failure the row is left part-way; the caller restores
+    it. The order iteration repeats the per-row loop of :func:`step_soa` with the same
+    functions (:func:`measure_slope`, :func:`converged`, :func:`next_order`,
+    :func:`secant_state`).
     """
     st = OK
     slope = row[QS]

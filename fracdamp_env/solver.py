@@ -241,11 +241,26 @@ class BatchSolver:
         self.law = make_law(law, guide)
         self.h = self.dt / self.substeps
         self.nodes: MemoryNodes = make_nodes(self.h, horizon, accuracy)
-        self.params = np.zeros((self.num, kn.N_PARAMS))
+        # Column-major storage (one column per oscillator), which the batch kernel steps in
+        # loops over rows that vectorise; ``state`` and ``params`` are row-major views of it.
+        stride = int(kn.soa_pad(self.num))
+        self._soa = np.zeros((kn.N_SCALARS + self.nodes.n_modes, stride))
+        self._psoa = np.zeros((kn.N_PARAMS, stride))
         self.set_params(plist)
-        self.state = np.zeros((self.num, kn.N_SCALARS + self.nodes.n_modes))
         self._status = np.zeros(self.num, dtype=np.int64)
         self._all = np.arange(self.num, dtype=np.int64)
+
+    @property
+    def state(self) -> np.ndarray:
+        """The solver state, shape (N, N_SCALARS + J): row i is oscillator i in the layout of
+        :mod:`fracdamp_env._kernel` (a writable view of the column-major storage)."""
+        return self._soa[:, : self.num].T
+
+    @property
+    def params(self) -> np.ndarray:
+        """Parameters per oscillator, shape (N, N_PARAMS): mass, stiffness, damping, guide
+        half-length, constant order (a writable view of the column-major storage)."""
+        return self._psoa[:, : self.num].T
 
     # ------------------------------------------------------------------ parameters
     def set_params(self, params: list[OscillatorParams], idx: np.ndarray | None = None) -> None:
@@ -367,24 +382,27 @@ class BatchSolver:
                 after(0, self.num)
             return self._status
         nd = self.nodes
-        if self.scheme == "am3":
-            fn = kn.step_batch_am3
-            args = (self.law.code, self.substeps, self.h, nd.decay, *nd.quad, nd.coef_new, nd.coef_old, nd.qtable)
-        else:
-            fn = kn.step_batch
-            args = (self.law.code, self.substeps, self.h, nd.decay, nd.coef_new, nd.coef_old, nd.qtable)
         n_threads = min(self.threads, self.num) if self.num >= self.parallel_min_rows else 1
-        if n_threads <= 1:
-            fn(self.state, self.params, force, *args, self._status)
-            if after is not None:
-                after(0, self.num)
-            return self._status
         bounds = [(self.num * i // n_threads, self.num * (i + 1) // n_threads) for i in range(n_threads)]
+        if self.scheme == "am3":
+            state, params = self.state, self.params
+            args = (self.law.code, self.substeps, self.h, nd.decay, *nd.quad, nd.coef_new, nd.coef_old, nd.qtable)
 
-        def block(a: int, b: int) -> None:
-            fn(self.state[a:b], self.params[a:b], force[a:b], *args, self._status[a:b])
-            if after is not None:
-                after(a, b)
+            def block(a: int, b: int) -> None:
+                kn.step_batch_am3(state[a:b], params[a:b], force[a:b], *args, self._status[a:b])
+                if after is not None:
+                    after(a, b)
+        else:
+            targs = (self.law.code, self.substeps, self.h, nd.decay, nd.coef_new, nd.coef_old, nd.qtable, self._status)
+
+            def block(a: int, b: int) -> None:
+                kn.step_soa(self._soa, self._psoa, force, *targs, a, b)
+                if after is not None:
+                    after(a, b)
+
+        if n_threads <= 1:
+            block(0, self.num)
+            return self._status
 
         # The calling thread steps the first block itself while the pool steps the others.
         pool = _thread_pool(n_threads - 1)
@@ -407,7 +425,7 @@ class BatchSolver:
 
     def _iterate_python(self, solve: Callable[[float], tuple], xp: float, vp: float, q_old: float,
                         slope: float) -> tuple[int, float, tuple, float]:
-        """The order iteration of ``step_row`` with q from Python: (status, q1, solve(q1), slope).
+        """The order iteration of the compiled ``step_soa`` with q from Python: (status, q1, solve(q1), slope).
 
         ``solve(q1)`` returns the step's (x1, v1, r1, gi1) at the order q1.
         """
