@@ -43,7 +43,7 @@ class PassiveController(Controller):
 
 
 @njit(cache=True)
-def _pd_costs(states, params, law, f0, kp, kd, umax, nsub, h, decay, cnew, cold, qtab, dt, wx, wv, ca, wn):
+def _pd_costs(states, params, law, f0, kp, kd, umax, nsub, h, decay, cnew, cold, qpar, dt, wx, wv, ca, wn):
     """Episode cost of u = sat(-kp x - kd v) for every row of ``states`` (copied, not changed)."""
     st = states.copy()
     nrow = st.shape[0]
@@ -58,7 +58,7 @@ def _pd_costs(states, params, law, f0, kp, kd, umax, nsub, h, decay, cnew, cold,
             a = min(1.0, max(-1.0, a))
             act[i] = a
             force[i] = f0[n] + umax * a
-        kn.step_batch(st, params, force, law, nsub, h, decay, cnew, cold, qtab, status)
+        kn.step_batch(st, params, force, law, nsub, h, decay, cnew, cold, qpar, status)
         for i in range(nrow):
             if not alive[i]:
                 continue
@@ -77,7 +77,7 @@ def pd_episode_costs(plant: Plant, states: np.ndarray, params: np.ndarray, kp: f
     nd = plant.nodes
     return _pd_costs(np.ascontiguousarray(states), np.ascontiguousarray(params), plant.law_code, plant.forcing,
                      float(kp), float(kd), plant.max_force, plant.substeps, plant.h, nd.decay,
-                     nd.coef_new, nd.coef_old, nd.qtable, plant.dt, plant.position_weight, plant.velocity_weight,
+                     nd.coef_new, nd.coef_old, nd.qpar, plant.dt, plant.position_weight, plant.velocity_weight,
                      plant.action_cost, plant.omega_n)
 
 

@@ -112,7 +112,7 @@ def _step_row(plant: Plant, q: float, row: np.ndarray, force: float) -> np.ndarr
     st = row.reshape(1, -1).copy()
     status = np.zeros(1, dtype=np.int64)
     kn.step_batch(st, p.reshape(1, -1), np.array([force]), CONSTANT, plant.substeps, plant.h,
-                  nd.decay, nd.coef_new, nd.coef_old, nd.qtable, status)
+                  nd.decay, nd.coef_new, nd.coef_old, nd.qpar, status)
     if status[0] != kn.OK:
         raise RuntimeError(f"kernel step failed with status {int(status[0])} while extracting the model")
     return st[0]

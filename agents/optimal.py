@@ -111,7 +111,7 @@ def _dsingular_dq(t, h, q, v0):
 
 
 @njit(cache=True)
-def _forward(state0, params, law, a, f0, umax, nsub, h, decay, cnew, cold, qtab, traj):
+def _forward(state0, params, law, a, f0, umax, nsub, h, decay, cnew, cold, qpar, traj):
     """Roll the solver out under actions ``a``; stores every sub-step state in ``traj``.
 
     Returns (status, n): status 0 and n = N on success, else the kernel status and the
@@ -129,7 +129,7 @@ def _forward(state0, params, law, a, f0, umax, nsub, h, decay, cnew, cold, qtab,
         for s in range(nsub):
             k = n * nsub + s
             buf[0, :] = traj[k]
-            kn.step_batch(buf, p2, force, law, 1, h, decay, cnew, cold, qtab, st)
+            kn.step_batch(buf, p2, force, law, 1, h, decay, cnew, cold, qpar, st)
             if st[0] != kn.OK:
                 return st[0], n
             traj[k + 1, :] = buf[0]
@@ -278,7 +278,7 @@ class EpisodeProblem:
         nd = pl.nodes
         return _forward(self.state0, pl.params, pl.law_code, np.ascontiguousarray(a, dtype=np.float64),
                         pl.forcing, pl.max_force, pl.substeps, pl.h, nd.decay, nd.coef_new,
-                        nd.coef_old, nd.qtable, self.traj)
+                        nd.coef_old, nd.qpar, self.traj)
 
     def states(self) -> np.ndarray:
         """Solver rows at the control instants t_0..t_N of the last rollout, shape (N+1, ncols)."""

@@ -45,7 +45,7 @@ import math
 import numpy as np
 from numba import njit
 
-from ._vmath import vexp, vexpm1, vlog, vlog1p
+from ._vmath import vexp, vexpm1, vlog, vlog1p, vrgamma3, vsinpi
 from .laws import CONSTANT, VISCOELASTIC, VISCOELASTIC_VISCOUS, VISCOUS_VISCOELASTIC
 
 T, X, V, XI, VI, YP, R, Q, QS, XP, RP, YPP, SP, EP, FP, FPP, NS, PHI0, PHI = range(19)
@@ -66,8 +66,6 @@ SLOPE_MIN_DQ = 1e-10  # first corrections below this are too close to rounding t
 INTERP_DQ = 1e-9  # a last secant correction below this is applied by interpolation, not a new solve
 _INV_PI = 1.0 / math.pi
 _FMA = {"contract"}  # let LLVM fuse a * b + c into one rounding (Horner loops only)
-QT_SEG = 128  # segments of [0, 1] in the order-coefficient table (memory.q_table)
-QT_DEG = 10  # polynomial coefficients per function and segment
 
 
 @njit(inline="always", error_model="numpy")
@@ -105,35 +103,9 @@ def order(law, p, x, v):
     return order_at(law, p[L], p[QC], x, v)
 
 
-@njit(inline="always", error_model="numpy")
-def qcoefs(qtab, q):
-    """The order-only coefficients at order q (0 < q <= 1) from the table of memory.q_table.
-
-    Returns (r, a, ab, gi, beta) = (exp(q du), sin(pi q)/pi du exp(q u0), a / expm1(q du),
-    1/Gamma(3-q), h^(1-q)/Gamma(3-q)): piecewise polynomials on QT_SEG equal segments of
-    [0, 1], accurate to a few units in the last place (tests/test_solver.py), at a small
-    fraction of the cost of the special functions they replace.
-    """
-    s = q * QT_SEG
-    i = max(min(int(s), QT_SEG - 1), 0)  # (0 also for a NaN q of a failed row in a batch)
-    z = 2.0 * (s - i) - 1.0
-    f0 = qtab[i, 0, QT_DEG - 1]
-    f1 = qtab[i, 1, QT_DEG - 1]
-    f2 = qtab[i, 2, QT_DEG - 1]
-    f3 = qtab[i, 3, QT_DEG - 1]
-    f4 = qtab[i, 4, QT_DEG - 1]
-    for d in range(QT_DEG - 2, -1, -1):
-        f0 = f0 * z + qtab[i, 0, d]
-        f1 = f1 * z + qtab[i, 1, d]
-        f2 = f2 * z + qtab[i, 2, d]
-        f3 = f3 * z + qtab[i, 3, d]
-        f4 = f4 * z + qtab[i, 4, d]
-    return f0, f1, f2, f3, f4
-
-
 @njit(cache=True, fastmath=_FMA)
 def history(row, r, a, ab):
-    """Memory part a sum_j r^j Phi_j + ab Phi_0 of D^q w (see memory.py); (r, a, ab) from :func:`qcoefs`."""
+    """Memory part a sum_j r^j Phi_j + ab Phi_0 of D^q w (see memory.py); (r, a, ab) from :func:`step_coefs`."""
     nm = row.shape[0] - PHI
     r2 = r * r
     r4 = r2 * r2
@@ -168,7 +140,7 @@ def history(row, r, a, ab):
 def singular_at(t, q, v0, gi, lt):
     """D^q of the v0 t part of x, v0 t^(1-q)/Gamma(2-q) = v0 t^(1-q) (2-q) gi (v0 at q = 1, 0 at t = 0).
 
-    gi = 1/Gamma(3-q) (from :func:`qcoefs`) and lt = log t are given by the caller. Branch-free.
+    gi = 1/Gamma(3-q) (from :func:`step_coefs`) and lt = log t are given by the caller. Branch-free.
     """
     s = v0 * vexp((1.0 - q) * lt) * (2.0 - q) * gi if t > 0.0 else 0.0
     return v0 if q >= 1.0 else s
@@ -239,7 +211,7 @@ def singular_integral(t, h, lh, q, v0, gi, lt, l1p):
 
 @njit(cache=True)
 def last_interval_coefs(q, h):
-    """(gi, beta) = (1/Gamma(3-q), h^(1-q)/Gamma(3-q)) of :func:`qcoefs`, from the special functions."""
+    """(gi, beta) = (1/Gamma(3-q), h^(1-q)/Gamma(3-q)) of :func:`step_coefs`, from the special functions."""
     gi = 1.0 / math.gamma(3.0 - q)
     if q >= 1.0:
         return gi, 1.0
@@ -259,11 +231,31 @@ def implicit_update(m, k, c, h, force, x, v, v0, r_old, q0, q1, t, hist):
 
 
 @njit(inline="always", error_model="numpy")
-def step_coefs(qtab, q):
-    """:func:`qcoefs`, with the exact values at q = 1 (viscous damping: no memory, beta = 1); branch-free."""
-    r, a, ab, gi, beta = qcoefs(qtab, q)
+def coefs_at(du, u0, lh, q):
+    """The order-only coefficients of a step at order q (0 < q <= 1), branch-free.
+
+    Returns (r, a, ab, gi, beta) = (e^{q du}, sin(pi q)/pi du e^{q u0}, a / (e^{q du} - 1),
+    1/Gamma(3-q), h^(1-q)/Gamma(3-q)) for the memory nodes' du, u0 and lh = log h
+    (``MemoryNodes.qpar``, :func:`step_coefs`): r is the Horner variable of the memory sum, a r^j the weight
+    of mode j, ab that of the lumped mode Phi_0, beta the weight of the last interval;
+    at q = 1 the exact viscous values (1, 0, 0, 1, 1). Evaluated with the functions of
+    :mod:`fracdamp_env._vmath`, so a loop over rows vectorises; within 8 ulp of the
+    special functions beyond the conditioning |q u0|, |(1-q) log h| ulps of the two
+    exponentials (tests/test_solver.py). Needs q du <= 1.4 (``vexpm1``'s range).
+    """
+    em = vexpm1(q * du)
+    a = vsinpi(q) * _INV_PI * du * vexp(q * u0)
+    gi = vrgamma3(q)
+    beta = vexp((1.0 - q) * lh) * gi
     one = q >= 1.0
-    return (1.0 if one else r), (0.0 if one else a), (0.0 if one else ab), (1.0 if one else gi), (1.0 if one else beta)
+    return (1.0 if one else 1.0 + em), (0.0 if one else a), (0.0 if one else a / em), (1.0 if one else gi), (
+        1.0 if one else beta)
+
+
+@njit(inline="always", error_model="numpy")
+def step_coefs(qpar, q):
+    """:func:`coefs_at` with qpar = (du, u0, log h) (``MemoryNodes.qpar``)."""
+    return coefs_at(qpar[0], qpar[1], qpar[2], q)
 
 
 @njit(cache=True)
@@ -336,9 +328,9 @@ def mode_sum(row, r):
 
 
 @njit(cache=True, error_model="numpy")
-def solve_given_order(row, p, f, h, qtab, lt, l1p, i0, q1):
+def solve_given_order(row, p, f, h, qpar, lt, l1p, i0, q1):
     """Candidate (x1, v1, r1, gi1) at t + h for the new order q1 (modes already advanced)."""
-    r, a, ab, gi1, beta = step_coefs(qtab, q1)
+    r, a, ab, gi1, beta = step_coefs(qpar, q1)
     x1, v1, r1 = solve_lane(p[M], p[K], p[C], h, math.log(h), f, row[T], row[X], row[V], row[VI], row[R], lt, l1p,
                             i0, q1, a, ab, gi1, beta, mode_sum(row, r), row[PHI0])
     return x1, v1, r1, gi1
@@ -404,8 +396,8 @@ def next_order(it, q1, qn, q_prev, g_prev, dq_old, slope):
 # Work rows of step_soa (one value per row of the block).
 (_W_LT, _W_L1P, _W_I0, _W_GI0, _W_Q1, _W_XS, _W_VS, _W_RS, _W_GS, _W_QN, _W_XA, _W_VA, _W_RA, _W_GA, _W_DQO,
  _W_QPV, _W_GPV, _W_SLOPE, _W_R, _W_A, _W_AB, _W_BETA, _W_SUM, _W_X1, _W_V1, _W_R1, _W_G1, _W_YN, _W_XC, _W_VC,
- _W_QC, _W_QNX) = range(32)
-_N_WORK = 32
+ _W_QC, _W_QNX, _W_RC, _W_GC) = range(34)
+_N_WORK = 34
 
 
 @njit(cache=True)
@@ -441,43 +433,205 @@ def law_rows(law, gl_, qc_, x_, v_, q_, st_, n):
 
 
 @njit(inline="always", error_model="numpy")
-def solve_rows(S, lo, n, qtab, h, lh, W, m_, k_, c_, f_, t_, x_, v_, vi_, r_, p0_):
-    """The solve at W[_W_Q1] of every row of the block into W[_W_XS], W[_W_VS], W[_W_RS], W[_W_GS].
+def select_rows(pick, b_, a_, c_, out_, n):
+    """out_[i] = b_[i], a_[i] or c_[i] for pick[i] = 0, 1, 2 (i < n); all three are read, so the loop vectorises."""
+    for i in range(n):
+        b = b_[i]
+        a = a_[i]
+        c = c_[i]
+        k = pick[i]
+        out_[i] = a if k == 1 else (c if k == 2 else b)
+
+
+@njit(inline="always", error_model="numpy")
+def solve_rows(S, lo, n, qpar, h, lh, W, m_, k_, c_, f_, t_, x_, v_, vi_, r_, p0_, xo_, vo_, ro_, go_, advance,
+               decay, cnew, cold, yp_):
+    """The solve at W[_W_Q1] of every row of the block: (x1, v1, r1, gi1) into xo_, vo_, ro_, go_.
 
     Three loops over rows (coefficients, the mode sum by Horner's rule over the modes
     with the rows innermost, then :func:`solve_lane`), each free of calls and branches.
+    With ``advance`` the modes are first moved from t_n to t_{n+1} (:func:`advance_modes`:
+    add [t_{n-1}, t_n] with y_n = W[_W_YN], y_{n-1} = yp_) in the same pass as the sum.
     """
     nm = S.shape[0] - PHI
     q1_ = W[_W_Q1]
     rr_ = W[_W_R]
     aa_ = W[_W_A]
     ab_ = W[_W_AB]
-    gs_ = W[_W_GS]
     be_ = W[_W_BETA]
     sum_ = W[_W_SUM]
+    du, u0, lq = qpar[0], qpar[1], qpar[2]
     for i in range(n):
-        rr_[i], aa_[i], ab_[i], gs_[i], be_[i] = step_coefs(qtab, q1_[i])
-    pj = S[PHI + nm - 1, lo:lo + n]
-    for i in range(n):
-        sum_[i] = pj[i]
-    for j in range(nm - 2, -1, -1):
-        pj = S[PHI + j, lo:lo + n]
+        rr_[i], aa_[i], ab_[i], go_[i], be_[i] = coefs_at(du, u0, lq, q1_[i])
+    if advance:
+        yn_ = W[_W_YN]
+        pj = S[PHI + nm - 1, lo:lo + n]
+        d, cn, co = decay[nm - 1], cnew[nm - 1], cold[nm - 1]
         for i in range(n):
-            sum_[i] = sum_[i] * rr_[i] + pj[i]
+            pj[i] = d * pj[i] + cn * yn_[i] + co * yp_[i]
+            sum_[i] = pj[i]
+        for j in range(nm - 2, -1, -1):
+            pj = S[PHI + j, lo:lo + n]
+            d, cn, co = decay[j], cnew[j], cold[j]
+            for i in range(n):
+                pj[i] = d * pj[i] + cn * yn_[i] + co * yp_[i]
+                sum_[i] = sum_[i] * rr_[i] + pj[i]
+    else:
+        pj = S[PHI + nm - 1, lo:lo + n]
+        for i in range(n):
+            sum_[i] = pj[i]
+        for j in range(nm - 2, -1, -1):
+            pj = S[PHI + j, lo:lo + n]
+            for i in range(n):
+                sum_[i] = sum_[i] * rr_[i] + pj[i]
     lt_ = W[_W_LT]
     l1p_ = W[_W_L1P]
     i0_ = W[_W_I0]
-    xs_ = W[_W_XS]
-    vs_ = W[_W_VS]
-    rs_ = W[_W_RS]
     for i in range(n):
-        xs_[i], vs_[i], rs_[i] = solve_lane(m_[i], k_[i], c_[i], h, lh, f_[i], t_[i], x_[i], v_[i], vi_[i], r_[i],
-                                            lt_[i], l1p_[i], i0_[i], q1_[i], aa_[i], ab_[i], gs_[i], be_[i],
+        xo_[i], vo_[i], ro_[i] = solve_lane(m_[i], k_[i], c_[i], h, lh, f_[i], t_[i], x_[i], v_[i], vi_[i], r_[i],
+                                            lt_[i], l1p_[i], i0_[i], q1_[i], aa_[i], ab_[i], go_[i], be_[i],
                                             sum_[i], p0_[i])
 
 
+SMALL_BATCH = 3
+"""Blocks of at most this many rows are stepped row by row (:func:`step_soa_row`, about
+5 us per row and step): the batch loops of :func:`step_soa` cost about 15 us per call
+at any block size (measured: 16 us for 1 row, 25 us for 8, 1.2 us per row at 1024)."""
+
+
 @njit(cache=True, nogil=True, error_model="numpy")
-def step_soa(S, P, force, law, nsub, h, decay, cnew, cold, qtab, status, lo, hi):
+def step_soa_row(S, P, force, law, nsub, h, decay, cnew, cold, qpar, status, i):
+    """:func:`step_soa` for the single column i, in scalars: the same functions in the same
+    order, so the result is bit-identical to the batch loops (tests/test_solver.py)."""
+    nc = S.shape[0]
+    nm = nc - PHI
+    lh = math.log(h)
+    du, u0, lq = qpar[0], qpar[1], qpar[2]
+    save = np.empty(nc)
+    for c in range(nc):
+        save[c] = S[c, i]
+    m, k, c_, gl, qc = P[M, i], P[K, i], P[C, i], P[L, i], P[QC, i]
+    f = force[i]
+    t, x, v, vi, yp, r, q = S[T, i], S[X, i], S[V, i], S[VI, i], S[YP, i], S[R, i], S[Q, i]
+    p0 = S[PHI0, i]
+    slope = S[QS, i]
+    gi0 = coefs_at(du, u0, lq, q)[3]
+    stat = OK
+    for sub in range(nsub):
+        lt, l1p, i0, xp, vp = predict(t, x, v, vi, yp, r, q, gi0, f, m, k, c_, h, lh, sub == 0)
+        yn = v - vi
+        qn, lst = order_at(law, gl, qc, xp, vp)
+        q1 = qn if lst == OK else q
+        p0 += 0.5 * h * (yn + yp)
+        # iterate 0, the modes moved in the pass of the sum
+        rr, a, ab, ga, beta = coefs_at(du, u0, lq, q1)
+        d, cn, co = decay[nm - 1], cnew[nm - 1], cold[nm - 1]
+        pj = d * S[PHI + nm - 1, i] + cn * yn + co * yp
+        S[PHI + nm - 1, i] = pj
+        msum = pj
+        for j in range(nm - 2, -1, -1):
+            pj = decay[j] * S[PHI + j, i] + cnew[j] * yn + cold[j] * yp
+            S[PHI + j, i] = pj
+            msum = msum * rr + pj
+        xa, va, ra = solve_lane(m, k, c_, h, lh, f, t, x, v, vi, r, lt, l1p, i0, q1, a, ab, ga, beta, msum, p0)
+        qn, lst = order_at(law, gl, qc, xa, va)
+        code = lst if (math.isfinite(xa) and math.isfinite(va)) else NON_FINITE
+        if code != OK:
+            stat = code
+            break
+        dq = abs(qn - q1)
+        go = not converged(dq, math.inf)
+        dq_old = dq
+        q_prev = q1
+        g_prev = qn - q1
+        if not go:  # converged at iterate 0
+            x1, v1, r1, g1 = xa, va, ra, ga
+        else:
+            q1 = next_order(0, q1, qn, 0.0, 0.0, math.inf, slope)
+            # iterate 1
+            rr, a, ab, gs, beta = coefs_at(du, u0, lq, q1)
+            msum = S[PHI + nm - 1, i]
+            for j in range(nm - 2, -1, -1):
+                msum = msum * rr + S[PHI + j, i]
+            xs, vs, rs = solve_lane(m, k, c_, h, lh, f, t, x, v, vi, r, lt, l1p, i0, q1, a, ab, gs, beta, msum, p0)
+            qn, lst = order_at(law, gl, qc, xs, vs)
+            code = lst if (math.isfinite(xs) and math.isfinite(vs)) else NON_FINITE
+            if code != OK:
+                stat = code
+                break
+            slope = measure_slope(1, q1, qn, q_prev, g_prev, slope)
+            cv = converged(abs(qn - q1), dq_old)
+            qnx = next_order(1, q1, qn, q_prev, g_prev, dq_old, slope)
+            xc, vc, rc, gc = secant_state(qnx, q1, q_prev, xs, vs, rs, gs, xa, va, ra, ga)
+            qc2, cst = order_at(law, gl, qc, xc, vc)
+            use_c = not cv and abs(qnx - q1) <= INTERP_DQ and cst == OK and abs(qc2 - qnx) <= Q_TOL
+            if cv:
+                x1, v1, r1, g1 = xs, vs, rs, gs
+            elif use_c:
+                x1, v1, r1, g1 = xc, vc, rc, gc
+                q1 = qnx
+            else:
+                # still iterating: as the straggler loop of step_soa
+                x1, v1, r1, g1 = xs, vs, rs, gs
+                xa, va, ra, ga = xs, vs, rs, gs
+                q_prev = q1
+                g_prev = qn - q_prev
+                dq_old = abs(g_prev)
+                q1 = qnx
+                done = False
+                for it in range(2, MAX_ITER):
+                    rr, a, ab, gi1, beta = coefs_at(du, u0, lq, q1)
+                    msum = S[PHI + nm - 1, i]
+                    for j in range(nm - 2, -1, -1):
+                        msum = msum * rr + S[PHI + j, i]
+                    xn, vn, rn = solve_lane(m, k, c_, h, lh, f, t, x, v, vi, r, lt, l1p, i0, q1, a, ab, gi1, beta,
+                                            msum, p0)
+                    if not (math.isfinite(xn) and math.isfinite(vn)):
+                        stat = NON_FINITE
+                        break
+                    qn, st = order_at(law, gl, qc, xn, vn)
+                    if st != OK:
+                        stat = st
+                        break
+                    dq = abs(qn - q1)
+                    slope = measure_slope(it, q1, qn, q_prev, g_prev, slope)
+                    x1, v1, r1, g1 = xn, vn, rn, gi1
+                    if converged(dq, dq_old):
+                        done = True
+                        break
+                    qnx = next_order(it, q1, qn, q_prev, g_prev, dq_old, slope)
+                    if abs(qnx - q1) <= INTERP_DQ:
+                        xc, vc, rc, gc = secant_state(qnx, q1, q_prev, xn, vn, rn, gi1, xa, va, ra, ga)
+                        qcc, stc = order_at(law, gl, qc, xc, vc)
+                        if stc == OK and abs(qcc - qnx) <= Q_TOL:
+                            x1, v1, r1, g1 = xc, vc, rc, gc
+                            q1 = qnx
+                            done = True
+                            break
+                    xa, va, ra, ga = xn, vn, rn, gi1
+                    dq_old = dq
+                    q_prev = q1
+                    g_prev = qn - q1
+                    q1 = qnx
+                if stat != OK:
+                    break
+                if not done:
+                    stat = NO_CONVERGENCE
+                    break
+        # accept the sub-step
+        yp = v - vi
+        t += h
+        x, v, r, q, gi0 = x1, v1, r1, q1, g1
+    status[i] = stat
+    if stat == OK:
+        S[T, i], S[X, i], S[V, i], S[YP, i], S[R, i], S[Q, i], S[QS, i], S[PHI0, i] = t, x, v, yp, r, q, slope, p0
+    else:
+        for c in range(nc):
+            S[c, i] = save[c]
+
+
+@njit(cache=True, nogil=True, error_model="numpy")
+def step_soa(S, P, force, law, nsub, h, decay, cnew, cold, qpar, status, lo, hi):
     """Advance rows lo:hi of a column-major batch by ``nsub`` trapezoidal sub-steps of size h.
 
     ``S`` is the state with one column per row (shape (N_SCALARS + J, stride), the layout
@@ -496,16 +650,28 @@ def step_soa(S, P, force, law, nsub, h, decay, cnew, cold, qtab, status, lo, hi)
     ranges can be stepped from several threads.
     """
     n = hi - lo
+    if n <= SMALL_BATCH:
+        for i in range(lo, hi):
+            step_soa_row(S, P, force, law, nsub, h, decay, cnew, cold, qpar, status, i)
+        return
     nc = S.shape[0]
-    nm = nc - PHI
-    lh = math.log(h)
-    W = np.empty((_N_WORK, soa_pad(n)))
+    # separate arrays, not rows of one 2-D array: LLVM then vectorises the loops that
+    # write several of them (rows of one array it cannot tell apart)
+    m = soa_pad(n)
+    W = (np.empty(m), np.empty(m), np.empty(m), np.empty(m), np.empty(m), np.empty(m), np.empty(m), np.empty(m),
+         np.empty(m), np.empty(m), np.empty(m), np.empty(m), np.empty(m), np.empty(m), np.empty(m), np.empty(m),
+         np.empty(m), np.empty(m), np.empty(m), np.empty(m), np.empty(m), np.empty(m), np.empty(m), np.empty(m),
+         np.empty(m), np.empty(m), np.empty(m), np.empty(m), np.empty(m), np.empty(m), np.empty(m), np.empty(m),
+         np.empty(m), np.empty(m))
     live = np.zeros(n, np.int64)
     stat = np.zeros(n, np.int64)
     lstat = np.zeros(n, np.int64)
     cstat = np.zeros(n, np.int64)
     conv = np.zeros(n, np.int64)
-    save = np.empty((nc, soa_pad(n)))
+    pick = np.zeros(n, np.int64)
+    save = np.empty((nc, m))
+    nm = nc - PHI
+    lh = math.log(h)
     for c in range(nc):
         src = S[c, lo:hi]
         dst = save[c]
@@ -553,8 +719,11 @@ def step_soa(S, P, force, law, nsub, h, decay, cnew, cold, qtab, status, lo, hi)
     vc_ = W[_W_VC]
     qc2_ = W[_W_QC]
     qnx_ = W[_W_QNX]
+    rc_ = W[_W_RC]
+    gc_ = W[_W_GC]
+    du, u0, lq = qpar[0], qpar[1], qpar[2]
     for i in range(n):
-        gi0_[i] = step_coefs(qtab, q_[i])[3]
+        gi0_[i] = coefs_at(du, u0, lq, q_[i])[3]
         slope_[i] = qs_[i]
     for sub in range(nsub):
         first = sub == 0
@@ -567,98 +736,84 @@ def step_soa(S, P, force, law, nsub, h, decay, cnew, cold, qtab, status, lo, hi)
         for i in range(n):
             q1_[i] = qn_[i] if lstat[i] == OK else q_[i]
             live[i] = 1 if stat[i] == OK else 0
-        # move the modes from t_n to t_{n+1}: add [t_{n-1}, t_n] (exact for linear y)
-        for j in range(nm):
-            pj = S[PHI + j, lo:hi]
-            d = decay[j]
-            cn = cnew[j]
-            co = cold[j]
-            for i in range(n):
-                pj[i] = d * pj[i] + cn * yn_[i] + co * yp_[i]
+        # iterate 0: move the modes from t_n to t_{n+1} (add [t_{n-1}, t_n], exact for linear
+        # y) in the pass of the solve at the law of the predicted state, then Newton's step
         for i in range(n):
             p0_[i] += 0.5 * h * (yn_[i] + yp_[i])
-        # iterate 0: the solve at the law of the predicted state, then Newton's step
-        solve_rows(S, lo, n, qtab, h, lh, W, m_, k_, c_, f_, t_, x_, v_, vi_, r_, p0_)
-        law_rows(law, gl_, qc_, xs_, vs_, qn_, lstat, n)
+        solve_rows(S, lo, n, qpar, h, lh, W, m_, k_, c_, f_, t_, x_, v_, vi_, r_, p0_, xa_, va_, ra_, ga_, True,
+                   decay, cnew, cold, yp_)
+        law_rows(law, gl_, qc_, xa_, va_, qn_, lstat, n)
+        # live: 0 failed (or failed before), 1 iterating, 2 converged at iterate 0 (the solve in xa_ ...)
         for i in range(n):
             alive = live[i] != 0
             q1 = q1_[i]
             qn = qn_[i]
-            code = lstat[i] if (math.isfinite(xs_[i]) and math.isfinite(vs_[i])) else NON_FINITE
+            code = lstat[i] if (math.isfinite(xa_[i]) and math.isfinite(va_[i])) else NON_FINITE
             stat[i] = code if (alive and code != OK) else stat[i]
             dq = abs(qn - q1)
-            go = alive and code == OK and not converged(dq, math.inf)
-            live[i] = 1 if go else 0
-            x1_[i] = xs_[i]
-            v1_[i] = vs_[i]
-            r1_[i] = rs_[i]
-            g1_[i] = gs_[i]
-            xa_[i] = xs_[i]
-            va_[i] = vs_[i]
-            ra_[i] = rs_[i]
-            ga_[i] = gs_[i]
+            ok = alive and code == OK
+            go = ok and not converged(dq, math.inf)
+            live[i] = 1 if go else (2 if ok else 0)
             dqo_[i] = dq
             qpv_[i] = q1
             gpv_[i] = qn - q1
             q1_[i] = next_order(0, q1, qn, 0.0, 0.0, math.inf, slope_[i]) if go else q1
-        # iterate 1: the solve there, the slope, the secant step and its interpolated state
-        solve_rows(S, lo, n, qtab, h, lh, W, m_, k_, c_, f_, t_, x_, v_, vi_, r_, p0_)
+        # iterate 1: the solve there (into xs_ ...), the slope, the secant step and its interpolated state
+        solve_rows(S, lo, n, qpar, h, lh, W, m_, k_, c_, f_, t_, x_, v_, vi_, r_, p0_, xs_, vs_, rs_, gs_, False,
+                   decay, cnew, cold, yp_)
         law_rows(law, gl_, qc_, xs_, vs_, qn_, lstat, n)
         for i in range(n):
-            alive = live[i] != 0
+            lv = live[i]
+            alive = lv == 1
             q1 = q1_[i]
             qn = qn_[i]
             code = lstat[i] if (math.isfinite(xs_[i]) and math.isfinite(vs_[i])) else NON_FINITE
             stat[i] = code if (alive and code != OK) else stat[i]
             ok = alive and code == OK
-            live[i] = 1 if ok else 0
+            live[i] = (1 if ok else 0) if alive else lv
             q_prev = qpv_[i]
             g_prev = gpv_[i]
             dq_old = dqo_[i]
             slope = measure_slope(1, q1, qn, q_prev, g_prev, slope_[i])
             slope_[i] = slope if ok else slope_[i]
             conv[i] = 1 if converged(abs(qn - q1), dq_old) else 0
-            qnx = next_order(1, q1, qn, q_prev, g_prev, dq_old, slope)
-            qnx_[i] = qnx
-            xc_[i], vc_[i], rc, gc = secant_state(qnx, q1, q_prev, xs_[i], vs_[i], rs_[i], gs_[i], xa_[i], va_[i],
-                                                   ra_[i], ga_[i])
+            qnx_[i] = next_order(1, q1, qn, q_prev, g_prev, dq_old, slope)
+        for i in range(n):
+            xc_[i], vc_[i], rc_[i], gc_[i] = secant_state(qnx_[i], q1_[i], qpv_[i], xs_[i], vs_[i], rs_[i], gs_[i],
+                                                          xa_[i], va_[i], ra_[i], ga_[i])
+        # the result of every row: the solve at iterate 0 (converged there), the solve at
+        # iterate 1 (converged), the interpolated state (the law there agrees), else still iterating
         law_rows(law, gl_, qc_, xc_, vc_, qc2_, cstat, n)
         for i in range(n):
-            if live[i] == 0:
-                continue
+            lv = live[i]
             q1 = q1_[i]
             qnx = qnx_[i]
-            if conv[i] != 0:
-                x1_[i] = xs_[i]
-                v1_[i] = vs_[i]
-                r1_[i] = rs_[i]
-                g1_[i] = gs_[i]
-                live[i] = 0
-            elif abs(qnx - q1) <= INTERP_DQ and cstat[i] == OK and abs(qc2_[i] - qnx) <= Q_TOL:
-                xc, vc, rc, gc = secant_state(qnx, q1, qpv_[i], xs_[i], vs_[i], rs_[i], gs_[i], xa_[i], va_[i],
-                                              ra_[i], ga_[i])
-                x1_[i] = xc
-                v1_[i] = vc
-                r1_[i] = rc
-                g1_[i] = gc
-                q1_[i] = qnx
-                live[i] = 0
-            else:
-                xa_[i] = xs_[i]
-                va_[i] = vs_[i]
-                ra_[i] = rs_[i]
-                ga_[i] = gs_[i]
-                dqo_[i] = abs(qn_[i] - q1)
-                qpv_[i] = q1
-                gpv_[i] = qn_[i] - q1
-                q1_[i] = qnx
-        # the rows still iterating (a few per thousand), one at a time
+            more = lv == 1 and conv[i] == 0
+            use_c = more and abs(qnx - q1) <= INTERP_DQ and cstat[i] == OK and abs(qc2_[i] - qnx) <= Q_TOL
+            pick[i] = 1 if lv == 2 else (2 if use_c else 0)
+            q1_[i] = qnx if use_c else q1
+            live[i] = 1 if (more and not use_c) else 0
+        select_rows(pick, xs_, xa_, xc_, x1_, n)
+        select_rows(pick, vs_, va_, vc_, v1_, n)
+        select_rows(pick, rs_, ra_, rc_, r1_, n)
+        select_rows(pick, gs_, ga_, gc_, g1_, n)
+        # the rows still iterating (a few per thousand), one at a time, from the solves at
+        # iterates 1 (xs_ ...) and 0 (xa_ ...)
         for i in range(n):
             if live[i] == 0:
                 continue
+            xa = xs_[i]
+            va = vs_[i]
+            ra = rs_[i]
+            ga = gs_[i]
+            q_prev = q1_[i]
+            g_prev = qn_[i] - q_prev
+            dq_old = abs(g_prev)
+            q1 = qnx_[i]
+            slope = slope_[i]
+            done = False
             for it in range(2, MAX_ITER):
-                q1 = q1_[i]
-                r, a, ab, gi1, beta = step_coefs(qtab, q1)
+                r, a, ab, gi1, beta = coefs_at(du, u0, lq, q1)
                 msum = S[PHI + nm - 1, lo + i]
                 for j in range(nm - 2, -1, -1):
                     msum = msum * r + S[PHI + j, lo + i]
@@ -671,22 +826,19 @@ def step_soa(S, P, force, law, nsub, h, decay, cnew, cold, qtab, status, lo, hi)
                 if st != OK:
                     stat[i] = st
                     break
-                q_prev = qpv_[i]
-                g_prev = gpv_[i]
-                dq_old = dqo_[i]
                 dq = abs(qn - q1)
-                slope = measure_slope(it, q1, qn, q_prev, g_prev, slope_[i])
-                slope_[i] = slope
+                slope = measure_slope(it, q1, qn, q_prev, g_prev, slope)
                 x1_[i] = x1
                 v1_[i] = v1
                 r1_[i] = r1
                 g1_[i] = gi1
+                q1_[i] = q1
                 if converged(dq, dq_old):
-                    live[i] = 0
+                    done = True
                     break
                 qnx = next_order(it, q1, qn, q_prev, g_prev, dq_old, slope)
                 if abs(qnx - q1) <= INTERP_DQ:
-                    xc, vc, rc, gc = secant_state(qnx, q1, q_prev, x1, v1, r1, gi1, xa_[i], va_[i], ra_[i], ga_[i])
+                    xc, vc, rc, gc = secant_state(qnx, q1, q_prev, x1, v1, r1, gi1, xa, va, ra, ga)
                     qc, stc = order_at(law, gl_[i], qc_[i], xc, vc)
                     if stc == OK and abs(qc - qnx) <= Q_TOL:
                         x1_[i] = xc
@@ -694,17 +846,18 @@ def step_soa(S, P, force, law, nsub, h, decay, cnew, cold, qtab, status, lo, hi)
                         r1_[i] = rc
                         g1_[i] = gc
                         q1_[i] = qnx
-                        live[i] = 0
+                        done = True
                         break
-                xa_[i] = x1
-                va_[i] = v1
-                ra_[i] = r1
-                ga_[i] = gi1
-                dqo_[i] = dq
-                qpv_[i] = q1
-                gpv_[i] = qn - q1
-                q1_[i] = qnx
-            if live[i] != 0 and stat[i] == OK:
+                xa = x1
+                va = v1
+                ra = r1
+                ga = gi1
+                dq_old = dq
+                q_prev = q1
+                g_prev = qn - q1
+                q1 = qnx
+            slope_[i] = slope
+            if not done and stat[i] == OK:
                 stat[i] = NO_CONVERGENCE
             live[i] = 0
         # accept the solved sub-step: shift y, advance t and store the new state
@@ -726,7 +879,7 @@ def step_soa(S, P, force, law, nsub, h, decay, cnew, cold, qtab, status, lo, hi)
 
 
 @njit(cache=True, nogil=True, error_model="numpy")
-def step_batch(state, params, force, law, nsub, h, decay, cnew, cold, qtab, status):
+def step_batch(state, params, force, law, nsub, h, decay, cnew, cold, qpar, status):
     """:func:`step_soa` for a row-major batch (state (N, N_SCALARS + J), params (N, N_PARAMS)).
 
     The rows are copied into a column-major block, stepped and copied back; same
@@ -745,7 +898,7 @@ def step_batch(state, params, force, law, nsub, h, decay, cnew, cold, qtab, stat
         for c in range(params.shape[1]):
             P[c, i] = params[i, c]
         f[i] = force[i]
-    step_soa(S, P, f, law, nsub, h, decay, cnew, cold, qtab, st, 0, n)
+    step_soa(S, P, f, law, nsub, h, decay, cnew, cold, qpar, st, 0, n)
     for i in range(n):
         for c in range(state.shape[1]):
             state[i, c] = S[c, i]
@@ -767,7 +920,7 @@ def add_interval(row, decay, c1, c2, c3, w1, w2, w3, y1, y2, y3):
 
 
 @njit(cache=True)
-def am3_setup(row, p, f, h, decay, quad0, quad1, quad2, cnew, cold, qtab):
+def am3_setup(row, p, f, h, decay, quad0, quad1, quad2, cnew, cold, qpar):
     """Start an am3 step of row under force f: advance the modes, return the step's constants.
 
     Returns (c0, xp, vp): the tuple of the order-independent parts of the step (read by
@@ -795,7 +948,7 @@ def am3_setup(row, p, f, h, decay, quad0, quad1, quad2, cnew, cold, qtab):
     v0 = row[VI]
     q0 = row[Q]
     r0 = row[R]
-    gi0 = step_coefs(qtab, q0)[3]
+    gi0 = step_coefs(qpar, q0)[3]
     lt, l1p = time_logs(t, h)
     lt1 = lt + l1p if t > 0.0 else math.log(h)
     s0 = singular_at(t, q0, v0, gi0, lt)
@@ -826,7 +979,7 @@ def am3_setup(row, p, f, h, decay, quad0, quad1, quad2, cnew, cold, qtab):
 
 
 @njit(cache=True, fastmath=_FMA)
-def am3_solve(row, p, h, qtab, c0, q1):
+def am3_solve(row, p, h, qpar, c0, q1):
     """Candidate (x1, v1, r1, s1, gi1) at t + h for the new order q1 (after :func:`am3_setup`).
 
     The step (derivation in :mod:`fracdamp_env.solver`), linear in v1 for a given q1:
@@ -839,7 +992,7 @@ def am3_solve(row, p, h, qtab, c0, q1):
     m = p[M]
     k = p[K]
     c = p[C]
-    r, a, ab, gi1, beta1 = step_coefs(qtab, q1)
+    r, a, ab, gi1, beta1 = step_coefs(qpar, q1)
     hist = history(row, r, a, ab) if q1 < 1.0 else 0.0
     s1 = singular_at(t + h, q1, v0, gi1, lt1)
     if n >= 1.0:
@@ -878,7 +1031,7 @@ def am3_commit(row, c0, x1, v1, r1, q1, gi1, f, h):
 
 
 @njit(cache=True)
-def step_row_am3(row, p, f, law, nsub, h, decay, quad0, quad1, quad2, cnew, cold, qtab):
+def step_row_am3(row, p, f, law, nsub, h, decay, quad0, quad1, quad2, cnew, cold, qpar):
     """Advance one row by ``nsub`` am3 steps of size h under constant force ``f``; returns the status.
 
     Each step solves q1 = q(x1(q1), v1(q1)) as :func:`step_soa` does for a row, from the
@@ -890,7 +1043,7 @@ def step_row_am3(row, p, f, law, nsub, h, decay, quad0, quad1, quad2, cnew, cold
     st = OK
     slope = row[QS]
     for _ in range(nsub):
-        c0, xp, vp = am3_setup(row, p, f, h, decay, quad0, quad1, quad2, cnew, cold, qtab)
+        c0, xp, vp = am3_setup(row, p, f, h, decay, quad0, quad1, quad2, cnew, cold, qpar)
         q1, st = order(law, p, xp, vp)
         if st != OK:
             q1 = row[Q]
@@ -900,7 +1053,7 @@ def step_row_am3(row, p, f, law, nsub, h, decay, quad0, quad1, quad2, cnew, cold
         q_prev = g_prev = 0.0
         xa = va = ra = ga = 0.0
         for it in range(MAX_ITER):
-            x1, v1, r1, s1, gi1 = am3_solve(row, p, h, qtab, c0, q1)
+            x1, v1, r1, s1, gi1 = am3_solve(row, p, h, qpar, c0, q1)
             if not (math.isfinite(x1) and math.isfinite(v1)):
                 st = NON_FINITE
                 break
@@ -931,13 +1084,13 @@ def step_row_am3(row, p, f, law, nsub, h, decay, quad0, quad1, quad2, cnew, cold
 
 
 @njit(cache=True, nogil=True)
-def step_batch_am3(state, params, force, law, nsub, h, decay, quad0, quad1, quad2, cnew, cold, qtab, status):
+def step_batch_am3(state, params, force, law, nsub, h, decay, quad0, quad1, quad2, cnew, cold, qpar, status):
     """:func:`step_batch` with the am3 scheme (:func:`step_row_am3`); same contract."""
     save = np.empty(state.shape[1])
     for i in range(state.shape[0]):
         row = state[i]
         save[:] = row
-        st = step_row_am3(row, params[i], force[i], law, nsub, h, decay, quad0, quad1, quad2, cnew, cold, qtab)
+        st = step_row_am3(row, params[i], force[i], law, nsub, h, decay, quad0, quad1, quad2, cnew, cold, qpar)
         if st != OK:
             row[:] = save
         status[i] = st

@@ -7,14 +7,20 @@ here they are written out branch-free, with the exponent handled through the bit
 the float (two small LLVM intrinsics), and loops over rows become SIMD loops (AVX2:
 four rows per instruction).
 
-Accuracy (tests/test_vmath.py, against numpy over their domains): ``vexp``, ``vlog``,
-``vlog1p`` within 2 ulp, ``vexpm1`` within 6 ulp. The polynomials are evaluated in
+``vsinpi`` and ``vrgamma3`` give the two special functions of the order that a step
+needs, sin(pi q) and 1/Gamma(3 - q) on [0, 1].
+
+Accuracy (tests/test_vmath.py, against numpy or mpmath over their domains): ``vexp``,
+``vlog``, ``vlog1p`` within 2 ulp, ``vsinpi`` 3 ulp, ``vrgamma3`` 4 ulp, ``vexpm1``
+6 ulp. The polynomials are evaluated in
 Estrin's form (short dependency chains). No fused multiply-adds are requested, so the
 vector body and the scalar remainder of a loop give bit-identical results: a row's
 result does not depend on where it sits in a batch.
 """
 
 from __future__ import annotations
+
+import math
 
 from llvmlite import ir
 from numba import njit, types
@@ -135,3 +141,49 @@ def vlog1p(y):
     u = 1.0 + y
     d = u - 1.0
     return vlog(u) + (y - d) / u if d != 0.0 else y
+
+
+# 1/Gamma(3 - q) on q in [0, 1] as a polynomial in w = 2q - 1, lowest degree first: the
+# degree-15 Chebyshev fit of mpmath (``mpmath.chebyfit(lambda w: 1 / mpmath.gamma(3 - (w + 1) / 2),
+# [-1, 1], 16)`` at 40 digits, fit error 2e-19; tests/test_vmath.py recomputes it).
+RGAMMA3_COEFS = (
+    0.7522527780636751, 0.26447576816965274, 0.0003828501356268017, -0.014464218791785607,
+    -0.0026977870869402763, -2.1029667135715528e-05, 6.187446331345312e-05, 9.57934484200395e-06,
+    3.0058825867249477e-07, -9.818623609559632e-08, -1.6221484875152805e-08, -8.834541530259144e-10,
+    5.650092668392072e-11, 1.4109189651886693e-11, 1.050248241423449e-12, 7.661056488196823e-15,
+)
+_G = RGAMMA3_COEFS
+# sin(x)/x = sum_k (-1)^k x^(2k) / (2k+1)!, k < 12 (truncation < 1e-18 for |x| <= pi/2)
+_S = tuple((-1) ** k / math.factorial(2 * k + 1) for k in range(12))
+
+
+@njit(inline="always", error_model="numpy")
+def vrgamma3(q):
+    """1/Gamma(3 - q) for 0 <= q <= 1 (the last-interval weight of the product rule), within 4 ulp.
+
+    A polynomial of degree 15 in w = 2q - 1 (:data:`RGAMMA3_COEFS`) in Estrin's form.
+    """
+    w = 2.0 * q - 1.0
+    w2 = w * w
+    w4 = w2 * w2
+    w8 = w4 * w4
+    lo = ((_G[0] + w * _G[1]) + w2 * (_G[2] + w * _G[3])) + w4 * ((_G[4] + w * _G[5]) + w2 * (_G[6] + w * _G[7]))
+    hi = ((_G[8] + w * _G[9]) + w2 * (_G[10] + w * _G[11])) + w4 * ((_G[12] + w * _G[13]) + w2 * (_G[14] + w * _G[15]))
+    return lo + w8 * hi
+
+
+@njit(inline="always", error_model="numpy")
+def vsinpi(q):
+    """sin(pi q) for 0 <= q <= 1, within 3 ulp (relative, also near q = 0 and q = 1).
+
+    sin(pi q) = sin(pi u) with u = min(q, 1 - q) (1 - q exact for q >= 1/2), by the Taylor
+    series of sin(x)/x to x^22 at x = pi u <= pi/2.
+    """
+    x = math.pi * min(q, 1.0 - q)
+    z = x * x
+    z2 = z * z
+    z4 = z2 * z2
+    z8 = z4 * z4
+    lo = ((_S[0] + z * _S[1]) + z2 * (_S[2] + z * _S[3])) + z4 * ((_S[4] + z * _S[5]) + z2 * (_S[6] + z * _S[7]))
+    hi = (_S[8] + z * _S[9]) + z2 * (_S[10] + z * _S[11])
+    return x * (lo + z8 * hi)

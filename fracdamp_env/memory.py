@@ -29,7 +29,6 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.special import gamma as _gamma
 
-from . import _kernel as kn
 from ._validation import positive
 
 # Accuracy presets: (du, low, high). Nodes run from log(low / horizon) to log(high / h).
@@ -57,8 +56,9 @@ class MemoryNodes:
         quad: three arrays of shape (J,): the update of the am3 scheme, Phi_j <- decay_j Phi_j
             + quad[0, j] y_n + quad[1, j] y_{n-1} + quad[2, j] y_{n-2}, exact for y
             quadratic through the three values.
-        qtable: the order-only coefficients of a step as piecewise polynomials in q
-            (:func:`q_table`), read by the compiled kernel.
+        qpar: (du, u0, log h) as a float64 array, from which the compiled kernel
+            evaluates the order-only coefficients of a step (``_kernel.step_coefs``,
+            :func:`q_coefficients` in numpy).
     """
 
     h: float
@@ -70,7 +70,7 @@ class MemoryNodes:
     coef_new: np.ndarray
     coef_old: np.ndarray
     quad: tuple[np.ndarray, np.ndarray, np.ndarray]
-    qtable: np.ndarray
+    qpar: np.ndarray
 
     @property
     def n_modes(self) -> int:
@@ -134,7 +134,10 @@ def make_nodes(h: float, horizon: float, accuracy: str = "default") -> MemoryNod
     # ... and quadratic through y_n, y_{n-1}, y_{n-2} (s = 0, 1, 2; Lagrange basis in s).
     quad = tuple(np.ascontiguousarray(a) for a in (decay * h * (p0 - 1.5 * p1 + 0.5 * p2),
                                                    decay * h * (2.0 * p1 - p2), decay * h * 0.5 * (p2 - p1)))
-    return MemoryNodes(h, horizon, du, u0, omega, decay, coef_new, coef_old, quad, q_table(h, u0, du))
+    if du > 1.4:  # the kernel's expm1(q du) is accurate for q du <= 1.4 (_vmath.vexpm1)
+        raise ValueError(f"node spacing du must be <= 1.4, got {du!r} (accuracy preset {accuracy!r})")
+    qpar = np.array([du, u0, math.log(h)])
+    return MemoryNodes(h, horizon, du, u0, omega, decay, coef_new, coef_old, quad, qpar)
 
 
 def q_coefficients(q: np.ndarray, h: float, u0: float, du: float) -> np.ndarray:
@@ -149,32 +152,6 @@ def q_coefficients(q: np.ndarray, h: float, u0: float, du: float) -> np.ndarray:
     a = np.sin(np.pi * q) / np.pi * du * np.exp(q * u0)
     gi = 1.0 / _gamma(3.0 - q)
     return np.stack([np.exp(q * du), a, a / np.expm1(q * du), gi, np.exp((1.0 - q) * math.log(h)) * gi])
-
-
-def q_table(h: float, u0: float, du: float) -> np.ndarray:
-    """:func:`q_coefficients` as piecewise polynomials for the kernel, shape (QT_SEG, 5, QT_DEG).
-
-    [0, 1] is cut into QT_SEG equal segments; on each, every coefficient is interpolated
-    at the QT_DEG Chebyshev points and stored as monomial coefficients in the local
-    variable z in [-1, 1] (evaluated by Horner's rule in ``_kernel.qcoefs``). The
-    functions are entire in q on a scale of 1 / max(|u0|, |log h|, pi), so the
-    interpolation error is far below rounding (checked in tests/test_solver.py).
-    """
-    seg, deg = kn.QT_SEG, kn.QT_DEG
-    k = np.arange(deg)
-    z = np.cos(np.pi * (k + 0.5) / deg)
-    q = (np.arange(seg)[:, None] + 0.5 * (z[None, :] + 1.0)) / seg
-    vals = q_coefficients(q, h, u0, du)  # (5, seg, deg)
-    # Chebyshev coefficients c_j = (2/deg) sum_k f(z_k) T_j(z_k) (c_0 halved), then monomials.
-    tj = np.cos(np.outer(k, np.pi * (k + 0.5) / deg))  # T_j(z_k), (deg, deg)
-    cheb = (2.0 / deg) * vals @ tj.T
-    cheb[..., 0] *= 0.5
-    to_mono = np.zeros((deg, deg))  # row j: monomial coefficients of T_j
-    for j in range(deg):
-        pj = np.polynomial.chebyshev.cheb2poly(np.eye(deg)[j])
-        to_mono[j, :pj.size] = pj
-    mono = cheb @ to_mono
-    return np.ascontiguousarray(np.transpose(mono, (1, 0, 2)))
 
 
 def exact_kernel(tau: np.ndarray, q: float) -> np.ndarray:

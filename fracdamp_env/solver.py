@@ -38,8 +38,9 @@ plain fixed-point iteration from q_n took four. A last secant correction below 1
 applied by interpolating the step linearly between the two solves instead of solving
 again (the step is smooth in q, so this is exact to rounding; the law at the
 interpolated state must still agree to 1e-13). The special functions of q that a step
-needs (Gamma(3-q), h^(1-q), sin(pi q), e^{q u}) come from piecewise polynomials in q
-accurate to a few ulps (:func:`fracdamp_env.memory.q_table`). A control
+needs (1/Gamma(3-q), h^(1-q), sin(pi q), e^{q u}) are evaluated by branch-free
+polynomial and exponential routines that vectorise over a batch, accurate to a few
+ulps (``_kernel.step_coefs``, :mod:`fracdamp_env._vmath`). A control
 interval ``dt`` is split into ``substeps`` equal steps h = dt / substeps; the
 defaults (4 sub-steps, 40-50 memory modes) keep max |x - x_exact| <= 1e-5 over the
 paper's horizon (see ``python -m benchmarks.accuracy``).
@@ -262,6 +263,18 @@ class BatchSolver:
         half-length, constant order (a writable view of the column-major storage)."""
         return self._psoa[:, : self.num].T
 
+    @property
+    def state_columns(self) -> np.ndarray:
+        """The column-major storage behind :attr:`state`, shape (N_SCALARS + J, stride >= N):
+        column i < N is oscillator i (the columns past N are padding), for compiled code
+        that loops over oscillators innermost."""
+        return self._soa
+
+    @property
+    def params_columns(self) -> np.ndarray:
+        """The column-major storage behind :attr:`params`, shape (N_PARAMS, stride >= N)."""
+        return self._psoa
+
     # ------------------------------------------------------------------ parameters
     def set_params(self, params: list[OscillatorParams], idx: np.ndarray | None = None) -> None:
         """Set the physical parameters of rows ``idx`` (all rows by default)."""
@@ -386,14 +399,14 @@ class BatchSolver:
         bounds = [(self.num * i // n_threads, self.num * (i + 1) // n_threads) for i in range(n_threads)]
         if self.scheme == "am3":
             state, params = self.state, self.params
-            args = (self.law.code, self.substeps, self.h, nd.decay, *nd.quad, nd.coef_new, nd.coef_old, nd.qtable)
+            args = (self.law.code, self.substeps, self.h, nd.decay, *nd.quad, nd.coef_new, nd.coef_old, nd.qpar)
 
             def block(a: int, b: int) -> None:
                 kn.step_batch_am3(state[a:b], params[a:b], force[a:b], *args, self._status[a:b])
                 if after is not None:
                     after(a, b)
         else:
-            targs = (self.law.code, self.substeps, self.h, nd.decay, nd.coef_new, nd.coef_old, nd.qtable, self._status)
+            targs = (self.law.code, self.substeps, self.h, nd.decay, nd.coef_new, nd.coef_old, nd.qpar, self._status)
 
             def block(a: int, b: int) -> None:
                 kn.step_soa(self._soa, self._psoa, force, *targs, a, b)
@@ -474,10 +487,10 @@ class BatchSolver:
             slope = row[kn.QS]
             if self.scheme == "am3":
                 for _ in range(self.substeps):
-                    c0, xp, vp = kn.am3_setup(row, p, f, h, nd.decay, *nd.quad, nd.coef_new, nd.coef_old, nd.qtable)
+                    c0, xp, vp = kn.am3_setup(row, p, f, h, nd.decay, *nd.quad, nd.coef_new, nd.coef_old, nd.qpar)
 
                     def solve(q: float, c0: tuple = c0, row: np.ndarray = row, p: np.ndarray = p) -> tuple:
-                        x1, v1, r1, _, gi1 = kn.am3_solve(row, p, h, nd.qtable, c0, q)
+                        x1, v1, r1, _, gi1 = kn.am3_solve(row, p, h, nd.qpar, c0, q)
                         return x1, v1, r1, gi1
 
                     st, q1, res, slope = self._iterate_python(solve, xp, vp, row[kn.Q], slope)
@@ -487,13 +500,13 @@ class BatchSolver:
                     kn.am3_commit(row, c0, x1, v1, r1, q1, gi1, f, h)
                     row[kn.QS] = slope
             else:
-                gi0 = kn.step_coefs(nd.qtable, row[kn.Q])[3]
+                gi0 = kn.step_coefs(nd.qpar, row[kn.Q])[3]
                 for sub in range(self.substeps):
                     lt, l1p, i0, xp, vp = kn.begin_substep(row, p, f, h, nd.decay, nd.coef_new, nd.coef_old, gi0,
                                                            sub == 0)
                     st, q1, res, slope = self._iterate_python(
                         lambda q, a=(lt, l1p, i0), row=row, p=p, f=f: kn.solve_given_order(
-                            row, p, f, h, nd.qtable, *a, q),
+                            row, p, f, h, nd.qpar, *a, q),
                         xp, vp, row[kn.Q], slope)
                     if st != kn.OK:
                         break

@@ -73,29 +73,49 @@ def test_memory_kernel_accuracy():
         assert rel.max() < 2e-6, (q, rel.max())
 
 
+def _coefs_mpmath(q, h, u0, du):
+    """(r, a, ab, gi, beta) of ``_kernel.step_coefs`` at the binary value q, to 30 digits."""
+    import mpmath as mp
+
+    with mp.workdps(30):
+        q, h, u0, du = mp.mpf(q), mp.mpf(h), mp.mpf(u0), mp.mpf(du)
+        a = mp.sin(mp.pi * q) / mp.pi * du * mp.exp(q * u0)
+        gi = 1 / mp.gamma(3 - q)
+        return [float(v) for v in (mp.exp(q * du), a, a / mp.expm1(q * du), gi, h ** (1 - q) * gi)]
+
+
 @pytest.mark.parametrize(
     "h,horizon,accuracy", [(0.0025, 6.0, "default"), (1e-6, 600.0, "fine"), (0.05, 1.0, "default")]
 )
-def test_order_coefficient_table_matches_special_functions(h, horizon, accuracy):
-    """The kernel's piecewise polynomials in q reproduce Gamma, powers, sin and exp to a few ulps."""
+def test_order_coefficients_match_special_functions(h, horizon, accuracy):
+    """The kernel's order-only coefficients (exp, expm1, sin(pi q), 1/Gamma(3-q), h^(1-q)) are
+    within a few ulps of 30-digit references, relative, also where sin(pi q) vanishes."""
+    from numba import njit
+
     from fracdamp_env import _kernel as kn
-    from fracdamp_env.memory import q_coefficients
+
+    @njit(error_model="numpy")
+    def coefs(qpar, q):
+        out = np.empty((5, q.size))
+        for i in range(q.size):
+            out[0, i], out[1, i], out[2, i], out[3, i], out[4, i] = kn.step_coefs(qpar, q[i])
+        return out
 
     nodes = make_nodes(h, horizon, accuracy)
-    q = np.concatenate([np.linspace(1e-9, 1.0, 20001), np.arange(1, kn.QT_SEG) / kn.QT_SEG])  # + segment ends
-    exact = q_coefficients(q, h, nodes.u0, nodes.du)
-    table = np.array([kn.qcoefs(nodes.qtable, qi) for qi in q]).T
-    scale = np.abs(exact).max(axis=1, keepdims=True)
-    assert np.max(np.abs(table - exact) / scale) < 5e-15
-    rel = np.abs(table / exact - 1)
-    assert rel[[0, 3, 4]].max() < 5e-15  # r, 1/Gamma(3-q), h^(1-q)/Gamma(3-q): relative, everywhere
-    # a and ab carry sin(pi q), which vanishes at q = 1 (a also at q = 0): relative error
-    # ~ eps / (1 - q) there, as in the reference itself.
-    inner = (q > 1e-3) & (q < 0.999)
-    assert rel[1:3, inner].max() < 2e-13
+    q = np.concatenate([np.random.default_rng(3).uniform(0, 1, 1500), np.linspace(1e-9, 1 - 1e-9, 500),
+                        [1e-300, 1e-12, 0.5, 1 - 1e-12, 1 - 2**-53]])
+    got = coefs(nodes.qpar, q)
+    ref = np.array([_coefs_mpmath(qi, h, nodes.u0, nodes.du) for qi in q]).T
+    # e^{q u0} and h^(1-q) = e^{(1-q) log h} have condition numbers |q u0| and |(1-q) log h|:
+    # rounding their arguments alone moves them by that many ulps (as rounding q itself does).
+    cond = np.array([np.zeros_like(q), np.abs(q * nodes.u0), np.abs(q * nodes.u0), np.zeros_like(q),
+                     np.abs((1 - q) * math.log(h))])
+    excess = np.max(np.abs(got - ref) / np.spacing(np.abs(ref)) - cond, axis=1)
+    assert np.all(excess <= [3, 4, 6, 3, 8]), excess  # r, a, ab, gi, beta: ulps beyond the conditioning
+    np.testing.assert_array_equal(coefs(nodes.qpar, np.array([1.0]))[:, 0], [1.0, 0.0, 0.0, 1.0, 1.0])
     # Independent references: scipy's gamma and numpy's power, at a few orders.
     for qi in (0.05, 0.5, 0.88, 0.99):
-        r, a, ab, gi, beta = kn.qcoefs(nodes.qtable, qi)
+        r, a, ab, gi, beta = coefs(nodes.qpar, np.array([qi]))[:, 0]
         assert gi == pytest.approx(1 / gamma(3 - qi), rel=5e-15)
         assert beta == pytest.approx(h ** (1 - qi) / gamma(3 - qi), rel=5e-15)
         assert a / ab == pytest.approx(math.expm1(qi * nodes.du), rel=5e-15)
@@ -323,17 +343,17 @@ def test_secant_interpolation_of_the_step_is_at_rounding_level():
         nd = s.nodes
         f = 0.3
         if scheme == "am3":
-            c0, _, _ = kn.am3_setup(row, p, f, s.h, nd.decay, *nd.quad, nd.coef_new, nd.coef_old, nd.qtable)
+            c0, _, _ = kn.am3_setup(row, p, f, s.h, nd.decay, *nd.quad, nd.coef_new, nd.coef_old, nd.qpar)
 
             def solve(q, row=row, c0=c0, p=p, s=s, nd=nd):
-                x1, v1, r1, _, gi1 = kn.am3_solve(row, p, s.h, nd.qtable, c0, q)
+                x1, v1, r1, _, gi1 = kn.am3_solve(row, p, s.h, nd.qpar, c0, q)
                 return np.array([x1, v1, r1, gi1])
         else:
-            gi0 = kn.step_coefs(nd.qtable, row[kn.Q])[3]
+            gi0 = kn.step_coefs(nd.qpar, row[kn.Q])[3]
             lt, l1p, i0, _, _ = kn.begin_substep(row, p, f, s.h, nd.decay, nd.coef_new, nd.coef_old, gi0, True)
 
             def solve(q, row=row, a=(lt, l1p, i0), p=p, f=f, s=s, nd=nd):
-                return np.array(kn.solve_given_order(row, p, f, s.h, nd.qtable, *a, q))
+                return np.array(kn.solve_given_order(row, p, f, s.h, nd.qpar, *a, q))
         qa = float(row[kn.Q])
         qb = qa + 1e-6
         qc = qb + kn.INTERP_DQ
@@ -377,7 +397,7 @@ def test_batch_row_does_not_depend_on_its_neighbours_or_position(law):
         assert not s.step(f).any()
         assert not sp.step(f[perm]).any()
         kn.step_batch(rowmajor, pr, f, s.law.code, s.substeps, s.h, nd.decay, nd.coef_new, nd.coef_old,
-                      nd.qtable, st)
+                      nd.qpar, st)
         assert not st.any()
     np.testing.assert_array_equal(sp.state, s.state[perm])
     np.testing.assert_array_equal(rowmajor, s.state)

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 from numba import njit
 
-from fracdamp_env._vmath import vexp, vexpm1, vlog, vlog1p
+from fracdamp_env._vmath import RGAMMA3_COEFS, vexp, vexpm1, vlog, vlog1p, vrgamma3, vsinpi
 
 
 @njit(cache=False)
@@ -19,8 +19,12 @@ def _apply(which, x):
             out[i] = vexpm1(x[i])
         elif which == 2:
             out[i] = vlog(x[i])
-        else:
+        elif which == 3:
             out[i] = vlog1p(x[i])
+        elif which == 4:
+            out[i] = vsinpi(x[i])
+        else:
+            out[i] = vrgamma3(x[i])
     return out
 
 
@@ -61,3 +65,30 @@ def test_exp_clamps_and_log1p_keeps_tiny_arguments():
     assert got[0] == pytest.approx(np.exp(-708.0)) and got[1] == pytest.approx(np.exp(708.0))
     tiny = np.array([1e-17, -1e-17, 5e-300])
     assert np.array_equal(_apply(3, tiny), tiny)
+
+
+def _mp_values(fn, x):
+    import mpmath as mp
+
+    with mp.workdps(30):
+        return np.array([float(fn(mp.mpf(v))) for v in x])
+
+
+def test_sinpi_and_rgamma3_against_mpmath():
+    """sin(pi q) within 3 ulp (relative, also at q -> 0 and q -> 1), 1/Gamma(3 - q) within 4 ulp, on [0, 1]."""
+    import mpmath as mp
+
+    q = np.r_[_RNG.uniform(0, 1, 3000), np.linspace(0, 1, 1001)[1:-1], 1e-300, 1e-12, 1 - 1e-12, 1 - 2**-53, 0.5]
+    assert _ulps(_apply(4, q), _mp_values(lambda v: mp.sin(mp.pi * v), q)) <= 3
+    assert np.array_equal(_apply(4, np.array([0.0, 1.0])), [0.0, 0.0])
+    q = np.r_[q, 0.0, 1.0]
+    assert _ulps(_apply(5, q), _mp_values(lambda v: 1 / mp.gamma(3 - v), q)) <= 4
+
+
+def test_rgamma3_coefficients_are_the_documented_fit():
+    """RGAMMA3_COEFS is what its comment says: mpmath's degree-15 Chebyshev fit at 40 digits."""
+    import mpmath as mp
+
+    with mp.workdps(40):
+        fit = mp.chebyfit(lambda w: 1 / mp.gamma(3 - (w + 1) / 2), [-1, 1], 16)
+    assert tuple(float(c) for c in fit[::-1]) == RGAMMA3_COEFS

@@ -328,7 +328,7 @@ def clip_actions(actions: np.ndarray) -> np.ndarray:
     a = np.asarray(actions, dtype=np.float64).reshape(-1)
     if not np.isfinite(a).all():
         raise ValueError(f"'action' must be finite, got {np.asarray(actions)!r}")
-    return np.clip(a, -1.0, 1.0)
+    return np.minimum(np.maximum(a, -1.0), 1.0)  # = np.clip, without its Python-level overhead
 
 
 def total_force(config: EnvConfig, t: np.ndarray, a: np.ndarray) -> np.ndarray:
@@ -368,72 +368,109 @@ EVAL_COST, EVAL_CODE, EVAL_DERIV, EVAL_ENERGY = range(4)
 """Columns of the ``out`` array of :func:`evaluate`."""
 
 
-@njit(cache=True, nogil=True)
-def evaluate(state, params, status, a, const, omega, qtab, noise, bounds, obs, out):
-    """Observation, cost, termination code, D^q x and energy of every row after a step.
+@njit(cache=True, nogil=True, error_model="numpy")
+def evaluate_soa(S, P, status, a, const, omega, qpar, noise, bounds, obs, out, lo, hi):
+    """Observation, cost, termination code, D^q x and energy of rows lo:hi after a step.
 
-    ``state``/``params`` are the solver's arrays, ``status`` its step status (0 after a
-    reset), ``a`` the clipped actions (0 after a reset), ``const`` from
-    :func:`eval_constants`, ``omega`` the memory node frequencies, ``qtab`` the solver's
-    order-coefficient table (``nodes.qtable``, for D^q x), ``noise`` an (N, dim)
-    array added to the observations (or an empty array for none) and ``bounds`` the
-    (2, dim) observation bounds. Writes the clipped float32 observations into ``obs``
-    and cost, termination code, D^q x and energy into the columns of ``out`` (N, 4).
-    Rows are independent and the GIL is released, so disjoint row blocks may be
-    evaluated from several threads.
+    ``S``/``P`` are the solver's column-major state and parameters
+    (:attr:`fracdamp_env.BatchSolver.state_columns`, ``params_columns``: column i is
+    oscillator i), ``status`` its step status (0 after a reset), ``a`` the clipped
+    actions (0 after a reset), ``const`` from :func:`eval_constants`, ``omega`` the
+    memory node frequencies, ``qpar`` the solver's node parameters (``nodes.qpar``, for
+    the 1/Gamma(3-q) of D^q x), ``noise`` an (N, dim) array added to the observations
+    (or an empty array for none) and ``bounds`` the (2, dim) observation bounds; these
+    and ``obs``/``out`` are indexed by oscillator. Writes the clipped float32
+    observations into ``obs[lo:hi]`` and cost, termination code, D^q x and energy into
+    the columns of ``out[lo:hi]`` (N, 4). Loops run over rows innermost, so they
+    vectorise; rows are independent and the GIL is released, so disjoint row blocks may
+    be evaluated from several threads.
     """
     wx, wv, rho, dt, om, xl, vl, full = const[0], const[1], const[2], const[3], const[4], const[5], const[6], const[7]
     am3 = const[8] != 0.0
     dim = obs.shape[1]
-    raw = np.empty(dim)
-    noisy = noise.shape[0] > 0
-    for i in range(state.shape[0]):
-        row = state[i]
-        x = row[kn.X]
-        v = row[kn.V]
-        q = row[kn.Q]
-        t = row[kn.T]
-        d = kn.singular_at(t, q, row[kn.VI], kn.step_coefs(qtab, q)[3], math.log(t) if t > 0.0 else 0.0) + row[kn.R]
+    n = hi - lo
+    x_ = S[kn.X, lo:hi]
+    v_ = S[kn.V, lo:hi]
+    q_ = S[kn.Q, lo:hi]
+    t_ = S[kn.T, lo:hi]
+    vi_ = S[kn.VI, lo:hi]
+    r_ = S[kn.R, lo:hi]
+    m_ = P[kn.M, lo:hi]
+    k_ = P[kn.K, lo:hi]
+    d_ = np.empty(n)
+    du, u0, lq = qpar[0], qpar[1], qpar[2]
+    for i in range(n):
+        x = x_[i]
+        v = v_[i]
+        q = q_[i]
+        t = t_[i]
+        gi = kn.coefs_at(du, u0, lq, q)[3]
+        d = kn.singular_at(t, q, vi_[i], gi, kn.vlog(t) if t > 0.0 else 0.0) + r_[i]
+        d_[i] = d
         vs = v / om
-        out[i, EVAL_COST] = (wx * x * x + wv * vs * vs + rho * a[i] * a[i]) * dt
-        if status[i] != 0:
-            code = status[i]
-        elif not (math.isfinite(x) and math.isfinite(v)):
-            code = kn.NON_FINITE
-        elif abs(x) > xl or abs(v) > vl:
-            code = OUT_OF_BOUNDS
+        ai = a[lo + i]
+        st = status[lo + i]
+        bad = not (math.isfinite(x) and math.isfinite(v))
+        out_b = abs(x) > xl or abs(v) > vl
+        code = st if st != 0 else (kn.NON_FINITE if bad else (OUT_OF_BOUNDS if out_b else 0))
+        out[lo + i, EVAL_COST] = (wx * x * x + wv * vs * vs + rho * ai * ai) * dt
+        out[lo + i, EVAL_CODE] = code
+        out[lo + i, EVAL_DERIV] = d
+        out[lo + i, EVAL_ENERGY] = 0.5 * m_[i] * v * v + 0.5 * k_[i] * x * x
+    noisy = noise.shape[0] > 0
+    nm = omega.shape[0]
+    for k in range(dim):
+        # observation k is scale src + plus v0 (plus = 1 for the velocities y + v0), see the env docstring
+        scale = 1.0
+        plus = 0.0
+        if k == 3 and full != 0.0:
+            src = d_
         else:
-            code = 0
-        out[i, EVAL_CODE] = code
-        out[i, EVAL_DERIV] = d
-        out[i, EVAL_ENERGY] = 0.5 * params[i, kn.M] * v * v + 0.5 * params[i, kn.K] * x * x
-        raw[0] = x
-        raw[1] = v
-        raw[2] = q
-        if full != 0.0:
-            raw[3] = d
-            raw[4] = row[kn.T]
-            raw[5] = row[kn.VI]
-            raw[6] = row[kn.YP] + row[kn.VI]
-            raw[7] = row[kn.PHI0]
-            for j in range(omega.shape[0]):
-                raw[N_FULL_SCALARS + j] = omega[j] * row[kn.PHI + j]
-            if am3:
-                o = N_FULL_SCALARS + omega.shape[0]
-                raw[o] = row[kn.XP]
-                raw[o + 1] = row[kn.RP]
-                raw[o + 2] = row[kn.YPP] + row[kn.VI]
-                raw[o + 3] = row[kn.SP]
-                raw[o + 4] = row[kn.EP]
-                raw[o + 5] = row[kn.FP]
-                raw[o + 6] = row[kn.FPP]
-        for k in range(dim):
-            val = raw[k] + noise[i, k] if noisy else raw[k]
-            if not (val >= bounds[0, k]):  # also maps NaN to the lower bound
-                val = bounds[0, k]
-            elif val > bounds[1, k]:
-                val = bounds[1, k]
-            obs[i, k] = val
+            c = kn.X
+            if k == 0:
+                c = kn.X
+            elif k == 1:
+                c = kn.V
+            elif k == 2:
+                c = kn.Q
+            elif k == 4:
+                c = kn.T
+            elif k == 5:
+                c = kn.VI
+            elif k == 6:
+                c = kn.YP
+                plus = 1.0
+            elif k == 7:
+                c = kn.PHI0
+            elif k < N_FULL_SCALARS + nm:
+                c = kn.PHI + k - N_FULL_SCALARS
+                scale = omega[k - N_FULL_SCALARS]
+            elif am3:
+                e = k - N_FULL_SCALARS - nm
+                c = (kn.XP, kn.RP, kn.YPP, kn.SP, kn.EP, kn.FP, kn.FPP)[e]
+                plus = 1.0 if e == 2 else 0.0
+            src = S[c, lo:hi]
+        blo = bounds[0, k]
+        bhi = bounds[1, k]
+        for i in range(n):
+            val = scale * src[i] + plus * vi_[i]
+            val = val + noise[lo + i, k] if noisy else val
+            obs[lo + i, k] = blo if not (val >= blo) else (bhi if val > bhi else val)  # NaN -> lower bound
+
+
+@njit(cache=True, nogil=True)
+def evaluate(state, params, status, a, const, omega, qpar, noise, bounds, obs, out):
+    """:func:`evaluate_soa` for row-major ``state``/``params`` (the solver's ``state``, ``params``
+    or rows taken from them): the rows are copied into columns and evaluated; same outputs."""
+    n = state.shape[0]
+    S = np.empty((state.shape[1], n))
+    P = np.empty((params.shape[1], n))
+    for i in range(n):
+        for c in range(state.shape[1]):
+            S[c, i] = state[i, c]
+        for c in range(params.shape[1]):
+            P[c, i] = params[i, c]
+    evaluate_soa(S, P, status, a, const, omega, qpar, noise, bounds, obs, out, 0, n)
 
 
 def clip_action(action: object) -> float:

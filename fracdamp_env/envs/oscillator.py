@@ -275,8 +275,8 @@ class FracVarOrderOscillatorEnv(gym.Env[np.ndarray, np.ndarray]):
         std = self.config.obs_noise_std
         noise = self.np_random.normal(0.0, std, size=(1, self._bounds.shape[1])) if std > 0.0 else self._no_noise
         obs = np.empty((1, self._bounds.shape[1]), np.float32)
-        core.evaluate(s.state, s.params, status, a, self._const, self._omega, s.nodes.qtable, noise, self._bounds,
-                      obs, self._out)
+        core.evaluate_soa(s.state_columns, s.params_columns, status, a, self._const, self._omega, s.nodes.qpar,
+                          noise, self._bounds, obs, self._out, 0, 1)
         return obs.reshape(-1)
 
     def _info(self, force: float, u: float, cost: float = 0.0, pen: float = 0.0) -> dict:

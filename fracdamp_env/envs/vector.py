@@ -81,6 +81,11 @@ class FracVarOrderOscillatorVectorEnv(VectorEnv):
         self._no_noise = np.zeros((0, low.size))
         self._ones = np.ones(n, dtype=bool)
         self._no_term = np.full(n, "", dtype=object)
+        # info["termination"] by code: one fancy index instead of a loop over the terminated envs
+        self._reasons = np.array([core.TERMINATION_REASONS.get(c, "") if c else ""
+                                  for c in range(max(core.TERMINATION_REASONS) + 1)], dtype=object)
+        self._rows = np.arange(n)
+        self._has_f0 = cfg.forcing.kind in ("harmonic", "callable")
         self._randomised = cfg.eta_range is not None or cfg.omega_n_range is not None
         self._renderers: list | None = None
 
@@ -147,7 +152,7 @@ class FracVarOrderOscillatorVectorEnv(VectorEnv):
         sub_obs = np.empty((m, obs.shape[1]), np.float32)
         sub_out = np.empty((m, 4))
         core.evaluate(s.state[rows], s.params[rows], np.zeros(m, np.int64), np.zeros(m), self._const, self._omega,
-                      s.nodes.qtable, noise[rows] if noise.shape[0] else noise, self._bounds, sub_obs, sub_out)
+                      s.nodes.qpar, noise[rows] if noise.shape[0] else noise, self._bounds, sub_obs, sub_out)
         sub_out[:, core.EVAL_COST] = 0.0  # as the single env's reset info: no step, no cost
         obs[rows] = sub_obs
         self._out[rows] = sub_out
@@ -170,27 +175,35 @@ class FracVarOrderOscillatorVectorEnv(VectorEnv):
         a = core.clip_actions(actions)
         t_n = self._steps * cfg.dt
         np.multiply(cfg.max_force, a, out=self._u)
-        self._force[:] = core.total_force(cfg, t_n, a)
+        if self._has_f0:
+            self._force[:] = core.total_force(cfg, t_n, a)
+        else:  # F0 = 0 for t > 0: the force of core.total_force, 0 + max_force a
+            np.add(0.0, self._u, out=self._force)
         s = self.solver
         done_before = self._prev_done
-        active = np.flatnonzero(~done_before) if done_before.any() else np.arange(n)
+        any_done = done_before.any()
+        active = np.flatnonzero(~done_before) if any_done else self._rows
         noise = self._noise(active)
         obs = np.empty((n, self._bounds.shape[1]), np.float32)
         status = s.last_status
-        qtab = s.nodes.qtable
+        qpar = s.nodes.qpar
+
+        S, P = s.state_columns, s.params_columns
 
         def observe(i: int, j: int) -> None:  # runs in the thread that stepped rows i:j
-            core.evaluate(s.state[i:j], s.params[i:j], status[i:j], a[i:j], self._const, self._omega, qtab,
-                          noise[i:j] if noise.shape[0] else noise, self._bounds, obs[i:j], self._out[i:j])
+            core.evaluate_soa(S, P, status, a, self._const, self._omega, qpar, noise, self._bounds, obs, self._out,
+                              i, j)
 
         s.step_unchecked(self._force, after=observe)
         self._steps += 1
         codes = self._out[:, core.EVAL_CODE].astype(np.int64)
         terminated = codes != 0
-        pen = np.where(terminated, core.penalty(cfg, t_n), 0.0)
+        pen = np.zeros(n)
+        if terminated.any():
+            pen[terminated] = core.penalty(cfg, t_n[terminated])
         rewards = -self._out[:, core.EVAL_COST] - pen
         truncated = (self._steps >= self.max_episode_steps) if self.max_episode_steps is not None else np.zeros(n, bool)
-        if done_before.any():
+        if any_done:
             rows = np.flatnonzero(done_before)
             self._start_rows(rows)
             self._observe_rows(rows, obs)
@@ -212,11 +225,8 @@ class FracVarOrderOscillatorVectorEnv(VectorEnv):
         }
         for key in list(info):
             info["_" + key] = ones
-        term = self._no_term.copy()
         mask = codes != 0
-        for i in np.flatnonzero(mask):
-            term[i] = core.TERMINATION_REASONS[int(codes[i])]
-        info["termination"] = term
+        info["termination"] = self._reasons[codes] if mask.any() else self._no_term.copy()
         info["_termination"] = mask
         return info
 
