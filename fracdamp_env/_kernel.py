@@ -493,6 +493,51 @@ def solve_rows(S, lo, n, qpar, h, lh, W, m_, k_, c_, f_, t_, x_, v_, vi_, r_, p0
                                             sum_[i], p0_[i])
 
 
+@njit(cache=True, nogil=True, error_model="numpy")
+def iterate_further(S, i, law, gl, qc, du, u0, lq, m, k, c, h, lh, f, t, x, v, vi, r, lt, l1p, i0, p0, q1, qb, gb,
+                    xb, vb, rb, gib, slope):
+    """Iterates 2, 3, ... of the order iteration for the single column i of ``S`` (modes advanced).
+
+    Starts from the solve (xb, vb, rb, gib) at iterate 1's order qb, whose law value was
+    qb + gb, and the next order q1. Returns (status, x1, v1, r1, gi1, q1, slope): the
+    accepted step, or a failure status (NO_CONVERGENCE after MAX_ITER iterates).
+    """
+    xa, va, ra, ga = xb, vb, rb, gib
+    x1, v1, r1, g1 = xb, vb, rb, gib
+    q_prev = qb
+    g_prev = gb
+    dq_old = abs(gb)
+    nm = S.shape[0] - PHI
+    for it in range(2, MAX_ITER):
+        rr, a, ab, gi1, beta = coefs_at(du, u0, lq, q1)
+        msum = S[PHI + nm - 1, i]
+        for j in range(nm - 2, -1, -1):
+            msum = msum * rr + S[PHI + j, i]
+        xn, vn, rn = solve_lane(m, k, c, h, lh, f, t, x, v, vi, r, lt, l1p, i0, q1, a, ab, gi1, beta, msum, p0)
+        if not (math.isfinite(xn) and math.isfinite(vn)):
+            return NON_FINITE, x1, v1, r1, g1, q1, slope
+        qn, st = order_at(law, gl, qc, xn, vn)
+        if st != OK:
+            return st, x1, v1, r1, g1, q1, slope
+        dq = abs(qn - q1)
+        slope = measure_slope(it, q1, qn, q_prev, g_prev, slope)
+        x1, v1, r1, g1 = xn, vn, rn, gi1
+        if converged(dq, dq_old):
+            return OK, x1, v1, r1, g1, q1, slope
+        qnx = next_order(it, q1, qn, q_prev, g_prev, dq_old, slope)
+        if abs(qnx - q1) <= INTERP_DQ:
+            xc, vc, rc, gc = secant_state(qnx, q1, q_prev, xn, vn, rn, gi1, xa, va, ra, ga)
+            qcc, stc = order_at(law, gl, qc, xc, vc)
+            if stc == OK and abs(qcc - qnx) <= Q_TOL:
+                return OK, xc, vc, rc, gc, qnx, slope
+        xa, va, ra, ga = xn, vn, rn, gi1
+        dq_old = dq
+        q_prev = q1
+        g_prev = qn - q1
+        q1 = qnx
+    return NO_CONVERGENCE, x1, v1, r1, g1, q1, slope
+
+
 SMALL_BATCH = 3
 """Blocks of at most this many rows are stepped row by row (:func:`step_soa_row`, about
 5 us per row and step): the batch loops of :func:`step_soa` cost about 15 us per call
@@ -572,51 +617,10 @@ def step_soa_row(S, P, force, law, nsub, h, decay, cnew, cold, qpar, status, i):
                 q1 = qnx
             else:
                 # still iterating: as the straggler loop of step_soa
-                x1, v1, r1, g1 = xs, vs, rs, gs
-                xa, va, ra, ga = xs, vs, rs, gs
-                q_prev = q1
-                g_prev = qn - q_prev
-                dq_old = abs(g_prev)
-                q1 = qnx
-                done = False
-                for it in range(2, MAX_ITER):
-                    rr, a, ab, gi1, beta = coefs_at(du, u0, lq, q1)
-                    msum = S[PHI + nm - 1, i]
-                    for j in range(nm - 2, -1, -1):
-                        msum = msum * rr + S[PHI + j, i]
-                    xn, vn, rn = solve_lane(m, k, c_, h, lh, f, t, x, v, vi, r, lt, l1p, i0, q1, a, ab, gi1, beta,
-                                            msum, p0)
-                    if not (math.isfinite(xn) and math.isfinite(vn)):
-                        stat = NON_FINITE
-                        break
-                    qn, st = order_at(law, gl, qc, xn, vn)
-                    if st != OK:
-                        stat = st
-                        break
-                    dq = abs(qn - q1)
-                    slope = measure_slope(it, q1, qn, q_prev, g_prev, slope)
-                    x1, v1, r1, g1 = xn, vn, rn, gi1
-                    if converged(dq, dq_old):
-                        done = True
-                        break
-                    qnx = next_order(it, q1, qn, q_prev, g_prev, dq_old, slope)
-                    if abs(qnx - q1) <= INTERP_DQ:
-                        xc, vc, rc, gc = secant_state(qnx, q1, q_prev, xn, vn, rn, gi1, xa, va, ra, ga)
-                        qcc, stc = order_at(law, gl, qc, xc, vc)
-                        if stc == OK and abs(qcc - qnx) <= Q_TOL:
-                            x1, v1, r1, g1 = xc, vc, rc, gc
-                            q1 = qnx
-                            done = True
-                            break
-                    xa, va, ra, ga = xn, vn, rn, gi1
-                    dq_old = dq
-                    q_prev = q1
-                    g_prev = qn - q1
-                    q1 = qnx
+                stat, x1, v1, r1, g1, q1, slope = iterate_further(
+                    S, i, law, gl, qc, du, u0, lq, m, k, c_, h, lh, f, t, x, v, vi, r, lt, l1p, i0, p0, qnx, q1,
+                    qn - q1, xs, vs, rs, gs, slope)
                 if stat != OK:
-                    break
-                if not done:
-                    stat = NO_CONVERGENCE
                     break
         # accept the sub-step
         yp = v - vi
@@ -670,7 +674,6 @@ def step_soa(S, P, force, law, nsub, h, decay, cnew, cold, qpar, status, lo, hi)
     conv = np.zeros(n, np.int64)
     pick = np.zeros(n, np.int64)
     save = np.empty((nc, m))
-    nm = nc - PHI
     lh = math.log(h)
     for c in range(nc):
         src = S[c, lo:hi]
@@ -802,63 +805,12 @@ def step_soa(S, P, force, law, nsub, h, decay, cnew, cold, qpar, status, lo, hi)
         for i in range(n):
             if live[i] == 0:
                 continue
-            xa = xs_[i]
-            va = vs_[i]
-            ra = rs_[i]
-            ga = gs_[i]
-            q_prev = q1_[i]
-            g_prev = qn_[i] - q_prev
-            dq_old = abs(g_prev)
-            q1 = qnx_[i]
-            slope = slope_[i]
-            done = False
-            for it in range(2, MAX_ITER):
-                r, a, ab, gi1, beta = coefs_at(du, u0, lq, q1)
-                msum = S[PHI + nm - 1, lo + i]
-                for j in range(nm - 2, -1, -1):
-                    msum = msum * r + S[PHI + j, lo + i]
-                x1, v1, r1 = solve_lane(m_[i], k_[i], c_[i], h, lh, f_[i], t_[i], x_[i], v_[i], vi_[i], r_[i],
-                                        lt_[i], l1p_[i], i0_[i], q1, a, ab, gi1, beta, msum, p0_[i])
-                if not (math.isfinite(x1) and math.isfinite(v1)):
-                    stat[i] = NON_FINITE
-                    break
-                qn, st = order_at(law, gl_[i], qc_[i], x1, v1)
-                if st != OK:
-                    stat[i] = st
-                    break
-                dq = abs(qn - q1)
-                slope = measure_slope(it, q1, qn, q_prev, g_prev, slope)
-                x1_[i] = x1
-                v1_[i] = v1
-                r1_[i] = r1
-                g1_[i] = gi1
-                q1_[i] = q1
-                if converged(dq, dq_old):
-                    done = True
-                    break
-                qnx = next_order(it, q1, qn, q_prev, g_prev, dq_old, slope)
-                if abs(qnx - q1) <= INTERP_DQ:
-                    xc, vc, rc, gc = secant_state(qnx, q1, q_prev, x1, v1, r1, gi1, xa, va, ra, ga)
-                    qc, stc = order_at(law, gl_[i], qc_[i], xc, vc)
-                    if stc == OK and abs(qc - qnx) <= Q_TOL:
-                        x1_[i] = xc
-                        v1_[i] = vc
-                        r1_[i] = rc
-                        g1_[i] = gc
-                        q1_[i] = qnx
-                        done = True
-                        break
-                xa = x1
-                va = v1
-                ra = r1
-                ga = gi1
-                dq_old = dq
-                q_prev = q1
-                g_prev = qn - q1
-                q1 = qnx
-            slope_[i] = slope
-            if not done and stat[i] == OK:
-                stat[i] = NO_CONVERGENCE
+            st, x1_[i], v1_[i], r1_[i], g1_[i], q1_[i], slope_[i] = iterate_further(
+                S, lo + i, law, gl_[i], qc_[i], du, u0, lq, m_[i], k_[i], c_[i], h, lh, f_[i], t_[i], x_[i], v_[i],
+                vi_[i], r_[i], lt_[i], l1p_[i], i0_[i], p0_[i], qnx_[i], q1_[i], qn_[i] - q1_[i], xs_[i], vs_[i],
+                rs_[i], gs_[i], slope_[i])
+            if stat[i] == OK:
+                stat[i] = st
             live[i] = 0
         # accept the solved sub-step: shift y, advance t and store the new state
         for i in range(n):
