@@ -1,7 +1,7 @@
 """How much a second thread adds on this machine, for SIMD work and for scalar work.
 
-The batched solver (``fracdamp_env._kernel``) is SIMD-bound: its loops over envs are
-vectorised (AVX2, four envs per instruction). Two kinds of compiled loop are timed, each
+The batched solver's loops over envs (``fracdamp_env._kernel``) are vectorised (AVX2,
+four envs per instruction). Two kinds of compiled loop are timed, each
 on one thread and then the same work twice on two threads at once (Python threads, the
 compiled functions release the GIL), and the speed-up 2 t(1 thread) / t(2 threads) is
 printed (2.0: two independent cores; 1.0: no gain):
