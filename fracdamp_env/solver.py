@@ -88,10 +88,13 @@ from .laws import CALLABLE, LeftGuideError, OrderLaw, OrderRangeError, make_law
 from .memory import MemoryNodes, make_nodes
 
 SCHEMES = ("trapezoid", "am3")
+MAX_STEP = {"trapezoid": 0.0025, "am3": 0.005}
+"""The longest solver step h (s) of each scheme at the default accuracy (max |x - x_exact| <= 1e-5
+over 6 s in ``benchmarks/accuracy.py``): 4 trapezoidal steps or 2 am3 steps per 0.01 s."""
 DEFAULT_SUBSTEPS = 4
-"""Steps per control interval of the default (trapezoidal) scheme at the default accuracy."""
+"""Steps per control interval of the trapezoidal scheme at the default accuracy and dt = 0.01 s."""
 AM3_SUBSTEPS = 2
-"""Steps per control interval of the am3 scheme for the same accuracy or better."""
+"""Steps per control interval of the am3 scheme at dt = 0.01 s (the same accuracy or better)."""
 
 
 def check_scheme(scheme: object) -> str:
@@ -101,9 +104,11 @@ def check_scheme(scheme: object) -> str:
     return scheme  # type: ignore[return-value]
 
 
-def default_substeps(scheme: str) -> int:
-    """The steps per control interval that meet the default accuracy with ``scheme``."""
-    return AM3_SUBSTEPS if scheme == "am3" else DEFAULT_SUBSTEPS
+def default_substeps(scheme: str, dt: float = 0.01) -> int:
+    """The fewest steps per control interval ``dt`` (s) that keep the step h = dt / substeps within
+    :data:`MAX_STEP` of ``scheme``, i.e. the default accuracy per unit time (4 trapezoidal or 2 am3
+    steps at dt = 0.01 s, 20 or 10 at dt = 0.05 s)."""
+    return max(1, math.ceil(dt / MAX_STEP[scheme] * (1.0 - 1e-9)))
 
 STATUS_MESSAGES = {
     kn.LEFT_GUIDE: "left_guide",
@@ -231,8 +236,9 @@ class BatchSolver:
         num: number of oscillators N.
         params: one :class:`OscillatorParams` for all, or a sequence of N of them.
         dt: control interval in s; forces are held constant over it.
-        substeps: internal steps per control interval (default: 4 for ``"trapezoid"``,
-            2 for ``"am3"``, :func:`default_substeps`).
+        substeps: internal steps per control interval (default: the fewest that keep
+            h = dt / substeps <= 2.5 ms for ``"trapezoid"``, 5 ms for ``"am3"``, i.e. 4 and 2 at
+            dt = 0.01 s; :func:`default_substeps`).
         horizon: time span in s over which the memory kernel is resolved to its
             accuracy (longer runs keep working, with the far memory lumped).
         accuracy: memory-node preset, ``"default"`` or ``"fine"``.
@@ -264,7 +270,7 @@ class BatchSolver:
         self.scheme = check_scheme(scheme)
         self.num = positive_int("num", num)
         self.dt = positive("dt", dt)
-        self.substeps = default_substeps(scheme) if substeps is None else positive_int("substeps", substeps)
+        self.substeps = default_substeps(scheme, self.dt) if substeps is None else positive_int("substeps", substeps)
         horizon = positive("horizon", horizon)
         if params is None:
             params = OscillatorParams()
@@ -702,8 +708,9 @@ def simulate(
             f(t, x, v, q) giving the total external force on [t, t + dt).
         method: ``"fast"`` (fixed-node memory, O(1) per step) or ``"direct"``
             (product integration over the whole history, O(n) per step).
-        substeps: internal steps per dt (default 1 for "direct"; for "fast" 4 with the
-            trapezoidal scheme, 2 with am3).
+        substeps: internal steps per dt (default 1 for "direct"; for "fast" the fewest that
+            keep h = dt / substeps <= 2.5 ms with the trapezoidal scheme, 5 ms with am3: 4 and 2
+            at dt = 0.01 s, :func:`default_substeps`).
         accuracy: memory preset of the fast method, ``"default"`` or ``"fine"``.
         scheme: time-stepping scheme of the fast method, ``"trapezoid"`` or ``"am3"``
             (:class:`BatchSolver`); the direct method is trapezoidal.
