@@ -149,10 +149,13 @@ def plant_from_solver(
 
 
 def episode_horizon(env: Any) -> int:
-    """Control steps of one episode: the TimeLimit's ``max_episode_steps`` (600 if unknown)."""
+    """Control steps of one episode: the TimeLimit's ``max_episode_steps``, else the config's horizon / dt."""
     spec = getattr(env, "spec", None)
     n = getattr(spec, "max_episode_steps", None) if spec is not None else None
-    return int(n) if n else DEFAULT_HORIZON
+    if n:
+        return int(n)
+    cfg = getattr(env.unwrapped, "config", None)
+    return int(round(cfg.horizon / cfg.dt)) if cfg is not None else DEFAULT_HORIZON
 
 
 def plant_from_env(env: Any, horizon: int | None = None) -> Plant:

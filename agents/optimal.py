@@ -1,7 +1,7 @@
 """Open-loop optimal control of one episode: the per-episode lower bound on the episode cost.
 
 For a known initial solver state, known plant (order law included) and known external
-force F0, the force sequence a_0..a_{N-1} (N = 600 control steps, |a_n| <= 1) that
+force F0, the force sequence a_0..a_{N-1} (N control steps of the episode, |a_n| <= 1) that
 minimises the episode cost
 
     J(a) = sum_n dt * (w_x x_{n+1}^2 + w_v (v_{n+1}/omega_n)^2 + c_a a_n^2)

@@ -9,8 +9,9 @@ cost; it only starts from the classical controller instead of from scratch.
 With ``repeat = k > 1`` the correction is held for k control steps (the base controller
 still acts every step) and the agent sees the summed reward of those k steps: the
 decision interval becomes k dt, so a discount factor gamma covers k times more of the
-episode. The episode cost is undiscounted over 600 steps; with gamma = 0.99 per decision
-and k = 10 the agent's horizon (~100 decisions) spans the whole episode instead of 1 s.
+episode. On the precision task (600 steps of 0.01 s) the episode cost is undiscounted over
+600 steps; with gamma = 0.99 per decision and k = 10 the agent's horizon (~100 decisions)
+spans the whole episode instead of 1 s.
 
 :class:`ResidualActionWrapper` is the training env; :class:`ResidualAgent` is the
 evaluated controller (SB3's ``predict`` signature, bound to the evaluation env).

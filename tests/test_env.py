@@ -54,12 +54,53 @@ def test_checkers_pass_without_warnings(env_id, observation):
 
 def test_make_with_module_prefix_and_spec():
     env = gym.make("fracdamp_env:FracVarOrderOscillator-v0")
-    assert env.spec.max_episode_steps == 600
+    assert env.spec.max_episode_steps == 200  # 10 s of 0.05 s decisions
+    cfg = env.unwrapped.config
+    assert (cfg.eta, cfg.dt, cfg.horizon, cfg.substeps, cfg.amplitude_range) == (0.05, 0.05, 10.0, 20, (0.2, 0.5))
     assert env.action_space == gym.spaces.Box(-1.0, 1.0, (1,), np.float32)
+    assert set(ENV_IDS) == {"FracVarOrderOscillator-v0", "FracVarOrderPrecision-v0", "FracVarOrderImpulse-v0",
+                            "FracVarOrderHarmonic-v0"}
     for env_id in ENV_IDS:
         spec = gym.spec(env_id)
-        assert spec.max_episode_steps == 600
+        cfg = gym.make(env_id).unwrapped.config
+        assert spec.max_episode_steps * cfg.dt == pytest.approx(cfg.horizon)  # the TimeLimit is the horizon
+        assert cfg.dt / cfg.substeps <= 0.0025 * (1 + 1e-12)  # the solver steps at the default accuracy
         assert spec.vector_entry_point is not None and spec.entry_point is not None
+
+
+def test_precision_task_is_the_earlier_flagship():
+    """FracVarOrderPrecision-v0 keeps the configuration the flagship had before the redesign."""
+    env = gym.make("FracVarOrderPrecision-v0")
+    assert env.spec.max_episode_steps == 600
+    cfg = env.unwrapped.config
+    assert (cfg.eta, cfg.dt, cfg.horizon, cfg.substeps) == (0.5, 0.01, 6.0, 4)
+    assert (cfg.x0_range, cfg.v0_range, cfg.amplitude_range) == ((-0.5, 0.5), (-1.0, 1.0), None)
+    assert core.make_config(order_law="viscoelastic") == cfg  # the class defaults
+
+
+def test_amplitude_starts():
+    """amplitude_range: x0 = A cos(phi), v0 = -A omega_n sin(phi) with A and phi drawn in that order."""
+    env = gym.make("FracVarOrderOscillator-v0", omega_n_range=(1.5, 2.5))
+    u = env.unwrapped
+    amps = []
+    for seed in range(40):
+        env.reset(seed=seed)
+        w = u.params.omega_n
+        x0, v0 = float(u.solver.x[0]), float(u.solver.v[0])
+        amps.append(math.hypot(x0, v0 / w))
+    assert min(amps) >= 0.2 - 1e-12 and max(amps) <= 0.5 + 1e-12
+    env.reset(seed=7)
+    rng = np.random.default_rng(7)  # eta is fixed (no draw); omega_n, then A, then phi
+    w = 1.5 + rng.random()
+    a = 0.2 + 0.3 * rng.random()
+    phi = 2 * math.pi * rng.random()
+    assert (u.solver.x[0], u.solver.v[0]) == (a * math.cos(phi), -a * w * math.sin(phi))
+    with pytest.raises(ValueError, match="'amplitude_range'"):
+        gym.make("FracVarOrderOscillator-v0", x0_range=(0.0, 0.1))
+    with pytest.raises(ValueError, match="'amplitude_range'"):
+        gym.make("FracVarOrderOscillator-v0", amplitude_range=(0.1, 3.0))  # beyond the guide L = 1
+    with pytest.raises(ValueError, match="'amplitude_range'"):
+        gym.make("FracVarOrderOscillator-v0", amplitude_range=0.9, omega_n=6.0)  # v0 up to 5.4 > v_lim = 5
 
 
 def test_spaces_and_bounds():
@@ -109,7 +150,7 @@ def test_env_equals_simulate(env_id):
     cfg = u.config
     env.reset(seed=5)
     x0, v0 = float(u.solver.x[0]), float(u.solver.v[0])
-    n = 600
+    n = env.spec.max_episode_steps
     actions = 1.3 * np.sin(0.05 * np.arange(n))[:, None].astype(np.float32)  # partly clipped
     xs, vs, qs, forces = [], [], [], []
     for i in range(n):
@@ -136,11 +177,11 @@ def test_reward_info_and_cost_definition():
     env.reset(seed=0)
     obs, r, term, trunc, info = env.step(np.array([3.0], np.float32))  # clipped to 1
     x, v = u.solver.x[0], u.solver.v[0]
-    expected = (2.0 * x * x + 0.5 * (v / 2.0) ** 2 + 0.2 * 1.0) * 0.01
+    expected = (2.0 * x * x + 0.5 * (v / 2.0) ** 2 + 0.2 * 1.0) * 0.05  # dt = 0.05 s
     assert isinstance(r, float)
     assert r == pytest.approx(-expected, rel=1e-14)
     assert info["cost"] == pytest.approx(expected, rel=1e-14) and info["penalty"] == 0.0
-    assert info["u"] == 1.0 and info["t"] == pytest.approx(0.01)
+    assert info["u"] == 1.0 and info["t"] == pytest.approx(0.05)
     assert info["energy"] == pytest.approx(0.5 * v * v + 0.5 * 4.0 * x * x, rel=1e-14)
     assert info["derivative"] == pytest.approx(u.solver.derivative()[0], rel=1e-14)
     assert set(info) == {"t", "q", "force", "u", "derivative", "energy", "cost", "penalty"}
@@ -171,18 +212,22 @@ def test_reset_options_and_paper_cases():
         env.reset(options={"x0": 3.0})
     with pytest.raises(ValueError, match="'options'"):
         env.reset(options={"y": 3.0})
-    # case 1 by kwargs alone: x0 = 0, v0 = 1, no force
-    case1 = gym.make("FracVarOrderOscillator-v0", x0_range=0.0, v0_range=1.0)
+    # case 1 by kwargs alone: eta = 0.5, x0 = 0, v0 = 1, no force, dt = 0.01 s over 6 s
+    case1 = gym.make("FracVarOrderPrecision-v0", x0_range=0.0, v0_range=1.0)
     obs, _ = case1.reset(seed=123)
     assert case1.unwrapped.solver.x[0] == 0.0 and case1.unwrapped.solver.v[0] == 1.0
+    assert (case1.unwrapped.config.eta, case1.unwrapped.config.dt, case1.spec.max_episode_steps) == (0.5, 0.01, 600)
     # case 2: at rest, impulse 1 N s -> v0 = 1 / m, viscous-viscoelastic law, no force afterwards
     imp = gym.make("FracVarOrderImpulse-v0", mass=2.0)
     imp.reset(seed=0)
     assert imp.unwrapped.solver.x[0] == 0.0 and imp.unwrapped.solver.v[0] == 0.5
     assert imp.unwrapped.config.order_law == "viscous-viscoelastic"
     assert imp.unwrapped.external_force(0.3) == 0.0
+    paper2 = gym.make("FracVarOrderImpulse-v0", dt=0.01, max_episode_steps=600)
+    assert (paper2.unwrapped.config.dt, paper2.unwrapped.config.horizon, paper2.spec.max_episode_steps) == (
+        0.01, 6.0, 600)
     harm = gym.make("FracVarOrderHarmonic-v0").unwrapped
-    assert harm.external_force(0.3) == pytest.approx(0.5 * math.sin(2.0 * 0.3))
+    assert harm.external_force(0.3) == pytest.approx(0.5 * math.sin(3.0 * 0.3))
 
 
 def test_uniform_draw_is_numpys_bit_for_bit():
@@ -219,7 +264,7 @@ def test_observation_noise_and_full_layout():
         o1, *_ = clean.step(np.array([0.5], np.float32))
     s = clean.unwrapped.solver
     np.testing.assert_allclose(o1[:4], [s.x[0], s.v[0], s.q[0], s.derivative()[0]], rtol=1e-6)
-    assert o1[4] == pytest.approx(0.3) and o1[5] == np.float32(s.state[0, 4])
+    assert o1[4] == pytest.approx(30 * 0.05) and o1[5] == np.float32(s.state[0, 4])  # t after 30 steps
     np.testing.assert_allclose(o1[8:], s.nodes.omega * s.memory[0, 1:], rtol=1e-6, atol=1e-30)
 
 
@@ -228,7 +273,7 @@ def test_am3_full_observation_carries_the_previous_steps():
     F_{n-1}, F_{n-2}: a solver row rebuilt from the observation alone steps to the same next state."""
     from fracdamp_env import _kernel as kn
 
-    env = gym.make("FracVarOrderOscillator-v0", observation="full", scheme="am3")
+    env = gym.make("FracVarOrderPrecision-v0", observation="full", scheme="am3")
     s = env.unwrapped.solver
     assert s.scheme == "am3" and s.substeps == 2
     n_modes = s.nodes.n_modes
@@ -255,7 +300,7 @@ def test_optimal_controller_refuses_am3_envs():
 
 
 def test_termination_out_of_bounds_and_penalty():
-    env = gym.make("FracVarOrderOscillator-v0")
+    env = gym.make("FracVarOrderPrecision-v0")
     u = env.unwrapped
     env.reset(seed=0, options={"x0": 0.99, "v0": 1.0})
     n = 0
@@ -317,7 +362,7 @@ def test_callable_forcing_and_law():
     env = gym.make("FracVarOrderOscillator-v0", forcing=lambda t: 0.2 * t, order_law=lambda x, v: 0.7)
     env.reset(seed=0)
     _, _, _, _, info = env.step(np.array([0.0], np.float32))
-    assert info["force"] == pytest.approx(0.2 * 0.005) and info["q"] == 0.7
+    assert info["force"] == pytest.approx(0.2 * 0.025) and info["q"] == 0.7  # F0 at the midpoint of [0, 0.05]
 
 
 def test_rgb_array_frame_changes_as_the_mass_moves():

@@ -12,7 +12,8 @@ from agents import ControllerError, PassiveController, PDController
 from fracdamp_env.envs import ENV_IDS
 from training.evaluate import EpisodeRecord, _metrics, evaluate, settling_time
 
-N_EPISODES = {"FracVarOrderOscillator-v0": 3, "FracVarOrderImpulse-v0": 1, "FracVarOrderHarmonic-v0": 3}
+N_EPISODES = {"FracVarOrderOscillator-v0": 3, "FracVarOrderPrecision-v0": 3, "FracVarOrderImpulse-v0": 1,
+              "FracVarOrderHarmonic-v0": 3}
 
 
 @pytest.mark.parametrize("env_id", ENV_IDS)
@@ -43,11 +44,11 @@ def test_outputs_and_reward_contract(tmp_path):
     eps = list(csv.DictReader((folder / "episodes.csv").open()))
     assert len(eps) == 6
     for rec in res.records:
-        assert rec.x.size == 601 and rec.u.size == 600
+        assert rec.x.size == 201 and rec.u.size == 200  # 200 steps of 0.05 s
         assert rec.ret == pytest.approx(-rec.cost, rel=1e-12)  # no termination: J = -return
         # the env's cost is the documented Riemann sum
         a = rec.u / 1.0
-        J = np.sum(0.01 * (rec.x[1:] ** 2 + (rec.v[1:] / 2.0) ** 2 + 0.1 * a**2))
+        J = np.sum(0.05 * (rec.x[1:] ** 2 + (rec.v[1:] / 2.0) ** 2 + 0.1 * a**2))
         assert rec.cost == pytest.approx(J, rel=1e-6)  # float32 actions in the env
     assert "| pd |" in res.markdown and "kp=1.2" in res.markdown
 

@@ -61,7 +61,7 @@ def compare_with_singles(env_id, n, steps, seed, actions_scale=1.0, max_episode_
 
 @pytest.mark.parametrize("env_id", ENV_IDS)
 def test_vector_equals_single_envs_over_full_episodes(env_id):
-    # 2 full episodes of 600 steps: autoresets by truncation, with randomisation and noise
+    # at least 2 full episodes (600 steps at most): autoresets by truncation, with randomisation and noise
     n_resets, _ = compare_with_singles(env_id, 3, 1205, seed=7, eta_range=(0.3, 0.7), omega_n_range=(1.8, 2.2),
                                        obs_noise_std=0.02)
     assert n_resets >= 6
@@ -69,7 +69,7 @@ def test_vector_equals_single_envs_over_full_episodes(env_id):
 
 def test_vector_equals_single_envs_am3_scheme():
     # the am3 scheme, full observation (with its previous-step entries), autoresets by truncation
-    n_resets, _ = compare_with_singles("FracVarOrderOscillator-v0", 3, 260, seed=5, scheme="am3",
+    n_resets, _ = compare_with_singles("FracVarOrderPrecision-v0", 3, 260, seed=5, scheme="am3",
                                        observation="full", eta_range=(0.3, 0.7), max_episode_steps=120)
     assert n_resets >= 6
 
@@ -77,7 +77,7 @@ def test_vector_equals_single_envs_am3_scheme():
 def test_vector_equals_single_envs_am3_scheme_batch_loops():
     # 6 envs: more than SMALL_BATCH rows, so the vector env runs the am3 batch loops while each
     # single env runs the row-by-row path; with position laws, terminations and autoresets
-    n_resets, n_terms = compare_with_singles("FracVarOrderOscillator-v0", 6, 300, seed=11, scheme="am3",
+    n_resets, n_terms = compare_with_singles("FracVarOrderPrecision-v0", 6, 300, seed=11, scheme="am3",
                                              order_law="viscoelastic-viscous", guide_length=0.4,
                                              x0_range=(-0.35, 0.35), max_episode_steps=100)
     assert n_resets >= 12 and n_terms >= 1, (n_resets, n_terms)
@@ -88,7 +88,7 @@ def test_vector_equals_single_envs_with_terminations_full_obs():
     _, n_terms = compare_with_singles("FracVarOrderImpulse-v0", 4, 400, seed=3, guide_length=0.3, impulse=1.3,
                                       observation="full", max_episode_steps=150)
     assert n_terms >= 4
-    _, n_terms = compare_with_singles("FracVarOrderOscillator-v0", 4, 300, seed=1, velocity_limit=0.8,
+    _, n_terms = compare_with_singles("FracVarOrderPrecision-v0", 4, 300, seed=1, velocity_limit=0.8,
                                       x0_range=(-0.9, 0.9), v0_range=(-0.8, 0.8), observation="full",
                                       max_episode_steps=200)
     assert n_terms >= 4
@@ -97,7 +97,7 @@ def test_vector_equals_single_envs_with_terminations_full_obs():
 def test_vector_api_spaces_autoreset_metadata():
     venv = make_vec("FracVarOrderHarmonic-v0", 5)
     assert venv.metadata["autoreset_mode"] == AutoresetMode.NEXT_STEP
-    assert venv.max_episode_steps == 600
+    assert venv.max_episode_steps == 200  # the registered TimeLimit: 10 s of 0.05 s steps
     assert venv.single_action_space == gym.spaces.Box(-1, 1, (1,), np.float32)
     assert venv.action_space.shape == (5, 1) and venv.observation_space.shape == (5, 3)
     obs, info = venv.reset(seed=[1, 2, 3, 4, 5])

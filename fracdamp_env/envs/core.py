@@ -40,7 +40,10 @@ from ..laws import make_law
 from ..solver import DEFAULT_SUBSTEPS, STATUS_MESSAGES, OscillatorParams, check_scheme, default_substeps
 
 MAX_EPISODE_STEPS = 600
-"""Registered episode length: t in [0, 6] s at dt = 0.01 s, the paper's horizon."""
+"""Default episode length in steps where no registration gives one (the vector env's default, and
+``horizon`` = 600 dt): t in [0, 6] s at dt = 0.01 s, the paper's horizon."""
+DEFAULT_X0_RANGE = (-0.5, 0.5)
+DEFAULT_V0_RANGE = (-1.0, 1.0)
 
 OUT_OF_BOUNDS = 5
 TERMINATION_REASONS = {**STATUS_MESSAGES, OUT_OF_BOUNDS: "out_of_bounds"}
@@ -142,7 +145,12 @@ class EnvConfig:
         obs_noise_std: standard deviation of the Gaussian noise added to every
             observation entry (drawn from ``np_random``); 0 for none.
         eta_range, omega_n_range: per-episode uniform ranges of eta and omega_n, or None.
-        x0_range, v0_range: uniform ranges of the initial position (m) and velocity (m/s).
+        x0_range, v0_range: uniform ranges of the initial position (m) and velocity (m/s);
+            None when ``amplitude_range`` sets the start instead.
+        amplitude_range: uniform range of the initial amplitude A (m), or None. With it the
+            start is x0 = A cos(phi), v0 = -A omega_n sin(phi), phi ~ U(0, 2 pi): the state of
+            the undamped oscillation x = A cos(omega_n t + phi), so every episode starts with
+            the energy k A^2 / 2 of an amplitude A in the range.
         velocity_limit: velocity bound v_lim (m/s) of the observation and of the episode.
         horizon: episode horizon (s) used for the memory nodes of the solver and for the
             termination penalty; defaults to 600 dt.
@@ -169,8 +177,9 @@ class EnvConfig:
     obs_noise_std: float = 0.0
     eta_range: tuple[float, float] | None = None
     omega_n_range: tuple[float, float] | None = None
-    x0_range: tuple[float, float] = (-0.5, 0.5)
-    v0_range: tuple[float, float] = (-1.0, 1.0)
+    x0_range: tuple[float, float] | None = DEFAULT_X0_RANGE
+    v0_range: tuple[float, float] | None = DEFAULT_V0_RANGE
+    amplitude_range: tuple[float, float] | None = None
     velocity_limit: float = 5.0
     horizon: float = 6.0
     substeps: int = DEFAULT_SUBSTEPS
@@ -209,8 +218,9 @@ def make_config(
     obs_noise_std: float = 0.0,
     eta_range: object = None,
     omega_n_range: object = None,
-    x0_range: object = (-0.5, 0.5),
-    v0_range: object = (-1.0, 1.0),
+    x0_range: object = None,
+    v0_range: object = None,
+    amplitude_range: object = None,
     velocity_limit: float = 5.0,
     horizon: float | None = None,
     substeps: int | None = None,
@@ -222,7 +232,9 @@ def make_config(
     ``forcing`` is None / ``"none"``, ``"impulse"`` (magnitude ``impulse``, N s),
     ``"harmonic"`` (``forcing_amplitude`` N, ``forcing_frequency`` rad/s defaulting to
     ``omega_n``, ``forcing_phase`` rad) or a callable F0(t) -> N. Range kwargs accept
-    None, a number (a fixed value) or a pair (low, high).
+    None, a number (a fixed value) or a pair (low, high). The start is drawn either from
+    ``x0_range`` x ``v0_range`` (defaults (-0.5, 0.5) m and (-1, 1) m/s) or, with
+    ``amplitude_range``, as an amplitude and a uniform phase; giving both is an error.
     """
     params = OscillatorParams(mass=mass, omega_n=omega_n, eta=eta, guide_length=guide_length)
     try:
@@ -244,21 +256,34 @@ def make_config(
     if observation not in OBSERVATIONS:
         raise ValueError(f"'observation' must be one of {OBSERVATIONS}, got {observation!r}")
     L = params.guide_length
-    x0r = _range("x0_range", x0_range, lower=-L, upper=L)
-    v0r = _range("v0_range", v0_range, lower=-velocity_limit, upper=velocity_limit)
-    if x0r is None or v0r is None:
-        raise ValueError(f"'x0_range' and 'v0_range' cannot be None, got {x0_range!r}, {v0_range!r}")
+    omega_r = _range("omega_n_range", omega_n_range, lower=0.0, strict_lower=True)
+    ampr = _range("amplitude_range", amplitude_range, lower=0.0, upper=L)
+    if ampr is not None:
+        if x0_range is not None or v0_range is not None:
+            raise ValueError(f"'amplitude_range' = {amplitude_range!r} sets the initial state: leave 'x0_range' "
+                             f"and 'v0_range' at None, got {x0_range!r}, {v0_range!r}")
+        x0r = v0r = None
+        omega_max = params.omega_n if omega_r is None else omega_r[1]
+        if ampr[1] * omega_max > velocity_limit:
+            raise ValueError(f"'amplitude_range' = {amplitude_range!r} m at omega_n up to {omega_max!r} rad/s gives "
+                             f"initial velocities beyond 'velocity_limit' = {velocity_limit!r} m/s")
+        x_extent, v_extent = (-ampr[1], ampr[1]), (-ampr[1] * omega_max, ampr[1] * omega_max)
+    else:
+        x0r = _range("x0_range", DEFAULT_X0_RANGE if x0_range is None else x0_range, lower=-L, upper=L)
+        v0r = _range("v0_range", DEFAULT_V0_RANGE if v0_range is None else v0_range, lower=-velocity_limit,
+                     upper=velocity_limit)
+        x_extent, v_extent = x0r, v0r
     if frc.kind == "impulse":
         kick = frc.impulse / params.mass
-        if max(abs(v0r[0] + kick), abs(v0r[1] + kick)) > velocity_limit:
+        if max(abs(v_extent[0] + kick), abs(v_extent[1] + kick)) > velocity_limit:
             raise ValueError(f"'impulse' = {frc.impulse!r} N s gives an initial velocity beyond "
                              f"'velocity_limit' = {velocity_limit!r} m/s")
     if law.has_guide:
-        for x in x0r:
+        for x in x_extent:
             law.checked(x, 0.0)  # the position laws must be defined at the initial positions
     if horizon is None:
         horizon = MAX_EPISODE_STEPS * dt
-    substeps = default_substeps(check_scheme(scheme)) if substeps is None else positive_int("substeps", substeps)
+    substeps = default_substeps(check_scheme(scheme), dt) if substeps is None else positive_int("substeps", substeps)
     if accuracy not in ("default", "fine"):
         raise ValueError(f"'accuracy' must be 'default' or 'fine', got {accuracy!r}")
     return EnvConfig(
@@ -276,9 +301,10 @@ def make_config(
         observation=observation,
         obs_noise_std=non_negative("obs_noise_std", obs_noise_std),
         eta_range=_range("eta_range", eta_range, lower=0.0),
-        omega_n_range=_range("omega_n_range", omega_n_range, lower=0.0, strict_lower=True),
+        omega_n_range=omega_r,
         x0_range=x0r,
         v0_range=v0r,
+        amplitude_range=ampr,
         velocity_limit=velocity_limit,
         horizon=positive("horizon", horizon),
         substeps=substeps,
@@ -307,14 +333,24 @@ def sample_params(config: EnvConfig, rng: np.random.Generator) -> OscillatorPara
 
 def initial_state(config: EnvConfig, rng: np.random.Generator, params: OscillatorParams,
                   options: dict | None = None) -> tuple[float, float]:
-    """(x0, v0) of an episode: uniform draws (x0 first), plus impulse / mass for an impulse forcing.
+    """(x0, v0) of an episode: uniform draws, plus impulse / mass for an impulse forcing.
+
+    The draws are x0 then v0 from ``x0_range``, ``v0_range``, or, with ``amplitude_range``,
+    the amplitude A then the phase phi ~ U(0, 2 pi), x0 = A cos(phi), v0 = -A omega_n sin(phi)
+    with the episode's omega_n (``params``).
 
     ``options = {"x0": ..., "v0": ...}`` overrides either value exactly (the draws are still
     made, so the random stream does not depend on the options); the impulse is then not
     added to an explicit v0. Values outside |x0| <= L, |v0| <= v_lim raise ValueError.
     """
-    x0 = uniform(rng, config.x0_range)
-    v0 = uniform(rng, config.v0_range)
+    if config.amplitude_range is not None:
+        amp = uniform(rng, config.amplitude_range)
+        phase = uniform(rng, (0.0, 2.0 * math.pi))
+        x0 = amp * math.cos(phase)
+        v0 = -amp * params.omega_n * math.sin(phase)
+    else:
+        x0 = uniform(rng, config.x0_range)  # type: ignore[arg-type]
+        v0 = uniform(rng, config.v0_range)  # type: ignore[arg-type]
     if config.forcing.kind == "impulse":
         v0 += config.forcing.impulse / params.mass
     if options:

@@ -38,16 +38,31 @@ class FracVarOrderOscillatorEnv(gym.Env[np.ndarray, np.ndarray]):
     hold; the external force is sampled at the midpoint), exactly as
     ``fracdamp_env.simulate(..., control=F)`` does.
 
-    Registered ids (all ``max_episode_steps=600``, i.e. t in [0, 6] s at dt = 0.01 s):
+    Registered ids (TimeLimit ``max_episode_steps`` = horizon / dt; why each is posed as it
+    is: ``docs/tasks.md``):
 
-    | id                          | law                  | forcing                          | start           |
-    |-----------------------------|----------------------|----------------------------------|-----------------|
-    | `FracVarOrderOscillator-v0` | viscoelastic         | none (free oscillation)          | random          |
-    | `FracVarOrderImpulse-v0`    | viscous-viscoelastic | impulse 1 N s at t = 0           | rest, v0 = 1/m  |
-    | `FracVarOrderHarmonic-v0`   | viscoelastic         | 0.5 sin(2 t) N (at resonance)    | random          |
+    | id                          | law         | eta  | forcing         | start               | dt, T    |
+    |-----------------------------|-------------|------|-----------------|---------------------|----------|
+    | `FracVarOrderOscillator-v0` | viscoelast. | 0.05 | none            | amplitude 0.2-0.5 m | 0.05, 10 |
+    | `FracVarOrderPrecision-v0`  | viscoelast. | 0.5  | none            | box, see below      | 0.01, 6  |
+    | `FracVarOrderImpulse-v0`    | visc.-visco.| 0.5  | 1 N s at t = 0  | rest, v0 = 1/m      | 0.05, 6  |
+    | `FracVarOrderHarmonic-v0`   | viscoelast. | 0.5  | 0.5 sin(3 t) N  | amplitude 0.2-0.5 m | 0.05, 10 |
 
-    The paper's case 1 is ``gym.make("FracVarOrderOscillator-v0", x0_range=0.0, v0_range=1.0)``;
-    case 2 is ``FracVarOrderImpulse-v0``.
+    (laws: viscoelastic, viscous-viscoelastic; dt, the control interval, and T, the episode's
+    duration ``horizon``, in s.)
+
+    The flagship, ``FracVarOrderOscillator-v0``, has an oscillation to suppress: left alone, the
+    paper's lightest damper (eta = 0.05) lets the mass ring through the whole episode, while good
+    control settles it in about 4 s (J_optimal / J_passive ~ 0.25 on the evaluation episodes); a
+    decision every 0.05 s lets gamma = 0.99 see 5 s, one and a half periods 2 pi / omega_n. The
+    precision task is the flagship before the redesign: the eta = 0.5 damper itself brings the mass
+    to rest within a period, so every controller lies within 13 % of the optimum in cost. On the
+    harmonic task no linear feedback of the state reaches the optimum: the force above resonance is
+    cancelled only by a policy that knows the time (``observation="full"``).
+
+    The paper's case 1 is ``gym.make("FracVarOrderPrecision-v0", x0_range=0.0, v0_range=1.0)``
+    (dt = 0.01 s over 6 s); case 2 is ``gym.make("FracVarOrderImpulse-v0", dt=0.01,
+    max_episode_steps=600)``.
 
     ## Action Space
 
@@ -112,9 +127,13 @@ class FracVarOrderOscillatorEnv(gym.Env[np.ndarray, np.ndarray]):
 
     ## Starting State
 
-    x0 ~ U(``x0_range``) = U(-0.5, 0.5) m and v0 ~ U(``v0_range``) = U(-1, 1) m/s from
-    ``np_random``, with no past history; an impulse forcing adds impulse/m to v0.
-    ``reset(options={"x0": x, "v0": v})`` sets either value exactly (the impulse is then
+    With ``amplitude_range`` (the flagship and the harmonic task: (0.2, 0.5) m): an amplitude
+    A ~ U(``amplitude_range``) and a phase phi ~ U(0, 2 pi), x0 = A cos(phi), v0 = -A omega_n
+    sin(phi), the state of the undamped oscillation A cos(omega_n t + phi), so that every episode
+    starts with the same kind of oscillation to suppress and none starts at rest. Otherwise
+    x0 ~ U(``x0_range``) (default (-0.5, 0.5) m) and v0 ~ U(``v0_range``) (default (-1, 1) m/s).
+    Draws come from ``np_random``; there is no past history; an impulse forcing adds impulse/m
+    to v0. ``reset(options={"x0": x, "v0": v})`` sets either value exactly (the impulse is then
     not added; |x| <= L and |v| <= vlim are required).
 
     ## Episode End
@@ -126,8 +145,10 @@ class FracVarOrderOscillatorEnv(gym.Env[np.ndarray, np.ndarray]):
     * ``"order_out_of_range"``, ``"non_finite_state"``, ``"order_iteration_diverged"``:
       the solver rejected the step (same handling).
 
-    Truncated: after 600 steps (6 s) by Gymnasium's TimeLimit from the registration;
-    the environment itself never truncates.
+    Truncated: after ``horizon / dt`` steps (the registered ``max_episode_steps``, 200 on the
+    flagship: 10 s) by Gymnasium's TimeLimit; the environment itself never truncates.
+    Overriding ``dt`` at ``gym.make`` does not change the registered step count: pass
+    ``max_episode_steps=round(horizon / dt)`` too to keep the episode's duration.
 
     ## Information
 
@@ -138,14 +159,16 @@ class FracVarOrderOscillatorEnv(gym.Env[np.ndarray, np.ndarray]):
 
     ## Arguments
 
+    Defaults below are those of the class; the registered ids set some of them (table above).
+
     * `order_law`: ``"viscoelastic"`` (default), ``"viscous-viscoelastic"``,
       ``"viscoelastic-viscous"``, a constant order in (0, 1] or a callable q(x, v).
-    * `eta`: damping ratio, c = 2 eta m omega_n^1.5 (default 0.5).
+    * `eta`: damping ratio, c = 2 eta m omega_n^1.5 (default 0.5; the flagship 0.05).
     * `omega_n`: natural angular frequency in rad/s (default 2.0), also the velocity
       scale of the cost.
     * `mass`: mass in kg (default 1.0).
     * `guide_length`: guide half-length L in m (default 1.0): position bound.
-    * `dt`: control interval in s (default 0.01).
+    * `dt`: control interval in s (default 0.01; the flagship 0.05).
     * `max_force`: actuator force at |a| = 1 in N (default 1.0).
     * `position_weight`, `velocity_weight`, `action_cost`: w_x, w_v, rho (1, 1, 0.1).
     * `forcing`: None (default), ``"impulse"``, ``"harmonic"`` or a callable F0(t) in N.
@@ -156,11 +179,16 @@ class FracVarOrderOscillatorEnv(gym.Env[np.ndarray, np.ndarray]):
     * `obs_noise_std`: standard deviation of the observation noise (default 0).
     * `eta_range`, `omega_n_range`: (low, high) for per-episode uniform randomisation of
       eta and omega_n (default None: fixed). eta is drawn before omega_n.
-    * `x0_range`, `v0_range`: (low, high) or a number for the initial state.
+    * `x0_range`, `v0_range`: (low, high) or a number for the initial state (default None:
+      (-0.5, 0.5) m and (-1, 1) m/s unless `amplitude_range` is given).
+    * `amplitude_range`: (low, high) or a number, the initial amplitude A in m (default None);
+      exclusive with `x0_range` and `v0_range`.
     * `velocity_limit`: vlim in m/s (default 5.0).
-    * `horizon`: T in s (default 600 dt = 6 s): memory span of the solver and the
-      termination penalty's horizon.
-    * `substeps`: solver sub-steps per dt (default 4, 2 with am3); `accuracy`: ``"default"`` or ``"fine"``.
+    * `horizon`: T in s (default 600 dt; registered: the episode's duration): memory span of
+      the solver and the termination penalty's horizon.
+    * `substeps`: solver sub-steps per dt (default: the fewest that keep the solver step at
+      2.5 ms or less, 5 ms with am3: 4 at dt = 0.01 s, 20 at dt = 0.05 s); `accuracy`:
+      ``"default"`` or ``"fine"``.
     * `scheme`: ``"trapezoid"`` (default) or ``"am3"``, the solver's time stepping (third
       order, about 1.4x faster at the same accuracy; see :class:`fracdamp_env.BatchSolver`).
       The ``"optimal"`` controller of ``agents`` refuses am3 envs: its gradients are those
@@ -172,6 +200,12 @@ class FracVarOrderOscillatorEnv(gym.Env[np.ndarray, np.ndarray]):
 
     ## Version History
 
+    * v0 (2026-12, the task redesign): ``FracVarOrderOscillator-v0`` became the eta = 0.05 task
+      with decisions every 0.05 s over 10 s and amplitude starts; the earlier configuration
+      (eta = 0.5, dt = 0.01 s, 600 steps, box starts) is ``FracVarOrderPrecision-v0``; the impulse
+      task decides every 0.05 s; the harmonic task is forced at 3 rad/s over 10 s (it was the
+      resonant 0.5 sin(2 t) N at dt = 0.01 s over 6 s, ``gym.make("FracVarOrderHarmonic-v0",
+      forcing_frequency=2.0, dt=0.01, horizon=6.0, amplitude_range=None, max_episode_steps=600)``).
     * v0: Initial version.
     """
 

@@ -1,25 +1,46 @@
-"""Registration of the environment family with Gymnasium (run when ``fracdamp_env`` is imported)."""
+"""Registration of the environment family with Gymnasium (run when ``fracdamp_env`` is imported).
+
+Every id is the same environment class with other ``gym.make`` defaults (the kwargs below);
+its TimeLimit is ``horizon / dt`` steps, so an episode lasts ``horizon`` seconds. Overriding
+``dt`` at ``gym.make`` keeps the registered step count (Gymnasium's TimeLimit counts steps):
+pass ``max_episode_steps=round(horizon / dt)`` with it to keep the duration. Why each task is
+posed as it is: ``docs/tasks.md``.
+"""
 
 from __future__ import annotations
 
 from gymnasium.envs.registration import register, registry
 
-from .core import MAX_EPISODE_STEPS
-
 ENTRY_POINT = "fracdamp_env.envs.oscillator:FracVarOrderOscillatorEnv"
 VECTOR_ENTRY_POINT = "fracdamp_env.envs.vector:FracVarOrderOscillatorVectorEnv"
 
 ENV_KWARGS: dict[str, dict] = {
-    # free oscillation of the viscoelastic damper from a random state
-    "FracVarOrderOscillator-v0": {"order_law": "viscoelastic"},
-    # the paper's case 2: viscous-viscoelastic damper on the guide L = 1, at rest, hit by 1 N s at t = 0
+    # The flagship: the paper's lightest damper (eta = 0.05) rings for the whole 10 s episode when
+    # left alone; a decision every 0.05 s (20 solver steps of 2.5 ms), so gamma = 0.99 spans 5 s,
+    # one and a half periods; every episode starts with an amplitude of 0.2-0.5 m at a random phase.
+    "FracVarOrderOscillator-v0": {"order_law": "viscoelastic", "eta": 0.05, "dt": 0.05, "horizon": 10.0,
+                                  "amplitude_range": (0.2, 0.5)},
+    # The precision task (the flagship before 2026-12): eta = 0.5 damps the mass within a period,
+    # so control gains little (J_optimal / J_passive ~ 0.87), at dt = 0.01 s over the paper's 6 s.
+    "FracVarOrderPrecision-v0": {"order_law": "viscoelastic", "eta": 0.5, "dt": 0.01, "horizon": 6.0},
+    # The paper's case 2 as a control task: viscous-viscoelastic damper on the guide L = 1, at rest, hit by
+    # 1 N s at t = 0 (one deterministic episode), decisions every 0.05 s over the paper's 6 s.
     "FracVarOrderImpulse-v0": {"order_law": "viscous-viscoelastic", "guide_length": 1.0, "forcing": "impulse",
-                               "impulse": 1.0, "x0_range": 0.0, "v0_range": 0.0},
-    # vibration suppression under a persistent resonant excitation 0.5 sin(2 t) N
-    "FracVarOrderHarmonic-v0": {"order_law": "viscoelastic", "forcing": "harmonic", "forcing_amplitude": 0.5,
-                                "forcing_frequency": 2.0, "forcing_phase": 0.0},
+                               "impulse": 1.0, "x0_range": 0.0, "v0_range": 0.0, "dt": 0.05, "horizon": 6.0},
+    # A task where linear feedback is not enough: the eta = 0.5 damper driven by 0.5 sin(3 t) N, above
+    # resonance (omega_n = 2 rad/s), where feedback gains cannot reject the force but a policy that
+    # knows the time (observation="full") can cancel it; starts as the flagship's.
+    "FracVarOrderHarmonic-v0": {"order_law": "viscoelastic", "eta": 0.5, "forcing": "harmonic",
+                                "forcing_amplitude": 0.5, "forcing_frequency": 3.0, "forcing_phase": 0.0,
+                                "dt": 0.05, "horizon": 10.0, "amplitude_range": (0.2, 0.5)},
 }
 ENV_IDS = tuple(ENV_KWARGS)
+
+
+def max_episode_steps(env_id: str) -> int:
+    """The registered TimeLimit of ``env_id``: its horizon / dt control steps."""
+    kw = ENV_KWARGS[env_id]
+    return int(round(kw["horizon"] / kw["dt"]))
 
 
 def register_envs() -> None:
@@ -28,7 +49,7 @@ def register_envs() -> None:
         if env_id in registry:
             continue
         register(id=env_id, entry_point=ENTRY_POINT, vector_entry_point=VECTOR_ENTRY_POINT,
-                 max_episode_steps=MAX_EPISODE_STEPS, kwargs=dict(kwargs))
+                 max_episode_steps=max_episode_steps(env_id), kwargs=dict(kwargs))
 
 
 register_envs()

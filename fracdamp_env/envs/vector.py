@@ -30,7 +30,8 @@ class FracVarOrderOscillatorVectorEnv(VectorEnv):
 
     Differences from the single env:
 
-    * truncation after ``max_episode_steps`` (600 from the registration) is done here,
+    * truncation after ``max_episode_steps`` (from the registration: horizon / dt, 200 on the
+      flagship; 600 when the class is built directly) is done here,
       since no TimeLimit wrapper is applied to vector envs;
     * autoreset in Gymnasium's NEXT_STEP mode (as ``CartPoleVectorEnv``): the step after
       an env terminated or truncated resets it, ignores its action and returns its

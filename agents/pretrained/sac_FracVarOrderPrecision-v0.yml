@@ -1,13 +1,13 @@
-algo: td3
-env_id: FracVarOrderOscillator-v0
+algo: sac
+env_id: FracVarOrderPrecision-v0
 seed: 1
 residual: null
 env_kwargs:
   observation: full
 config:
-  algo: td3
+  algo: sac
   residual: null
-  env_id: FracVarOrderOscillator-v0
+  env_id: FracVarOrderPrecision-v0
   env_kwargs:
     observation: full
   seed: 1
@@ -23,18 +23,17 @@ config:
     learning_rate: 0.001
     buffer_size: 100000
     batch_size: 256
-    gamma: 0.99
-    tau: 0.005
+    gamma: 0.995
+    tau: 0.02
     train_freq: 1
     gradient_steps: 1
     learning_starts: 1000
-    noise_type: normal
-    noise_std: 0.1
+    ent_coef: auto
     policy_kwargs:
       net_arch:
       - 64
       - 64
-  wall_clock_s: 227.8
+  wall_clock_s: 266.9
   versions:
     stable_baselines3: 2.9.2
     torch: 2.13.0+cpu
@@ -43,5 +42,5 @@ config:
 evaluation:
   episodes: 20
   seed: 0
-  mean_return: -0.09751646472272787
-  S: 0.31171483413508627
+  mean_return: -0.09407173176441476
+  S: 0.652188850048303

@@ -1,5 +1,5 @@
 algo: ppo
-env_id: FracVarOrderOscillator-v0
+env_id: FracVarOrderPrecision-v0
 seed: 2
 residual: null
 env_kwargs:
@@ -7,7 +7,7 @@ env_kwargs:
 config:
   algo: ppo
   residual: null
-  env_id: FracVarOrderOscillator-v0
+  env_id: FracVarOrderPrecision-v0
   env_kwargs:
     observation: full
   seed: 2

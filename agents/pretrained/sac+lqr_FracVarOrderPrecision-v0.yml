@@ -1,5 +1,7 @@
+# Trained in 2026-12 on FracVarOrderOscillator-v0 as it was before the task redesign, whose
+# configuration is now FracVarOrderPrecision-v0 (bit-identical episodes).
 algo: sac
-env_id: FracVarOrderOscillator-v0
+env_id: FracVarOrderPrecision-v0
 seed: 1
 residual: &id001
   base: lqr
@@ -10,7 +12,7 @@ env_kwargs:
 config:
   algo: sac
   residual: *id001
-  env_id: FracVarOrderOscillator-v0
+  env_id: FracVarOrderPrecision-v0
   env_kwargs:
     observation: full
   seed: 1
