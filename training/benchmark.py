@@ -1,31 +1,40 @@
 """Benchmark RL algorithms against the classical controllers and the optimal-control bound.
 
-    python -m training.benchmark [--env FracVarOrderOscillator-v0] [--algos sac td3 ppo]
-        [--seeds 0 1 2] [--timesteps N] [--episodes 20] [--out docs/benchmark] [--update-pretrained]
+    python -m training.benchmark [--env FracVarOrderOscillator-v0 ... | --env all] [--algos sac td3 ppo]
+        [--seeds 0 1 2] [--timesteps N] [--episodes 20] [--out docs/benchmark] [--runs-dir runs/benchmark]
+        [--update-pretrained] [--reuse]
 
-Trains every algorithm with every seed (``training.train``, yml budgets unless
-``--timesteps``), then evaluates all agents and the passive / PD / LQR / optimal
-controllers on the same seeded evaluation episodes (``training.evaluate``), and writes
+For every env id: trains every algorithm with every seed (:func:`training.train.train`, yml
+budgets unless ``--timesteps``; models under ``<runs-dir>/models``), then evaluates all agents
+and the passive / PD / LQR / optimal controllers on the same evaluation episodes, reset with
+seeds 0..19 (:mod:`training.evaluate`), and writes
 
-* ``<out>/<env_id>.md`` and ``.csv``: algo | env id | mean ± std return | S | timesteps |
-  wall-clock | seeds, where mean ± std are over seeds of each seed's mean over episodes,
-  and S = (J_passive − J)/(J_passive − J_optimal) per episode, averaged over episodes;
-* ``<out>/<env_id>_learning_curves.png``: EvalCallback returns against timesteps (mean
-  over seeds, band = min..max), the classical controllers' mean evaluation return as
-  horizontal lines (EvalCallback uses its own episodes, so the lines are a guide);
-* ``<out>/<env_id>_trajectories.png``: x(t), q(t), u(t) of one episode for every
-  controller (best seed of each algorithm).
+* ``<out>/<env_id>.md`` and ``.csv``: algo | mean ± std return | S | per-seed S | timesteps |
+  wall-clock | seeds, where the RL rows give mean ± std over training seeds of each seed's
+  mean over the episodes, the classical rows mean ± std over the episodes, and
+  S = (J_passive − J)/(J_passive − J_optimal) per episode, averaged over the episodes; then
+  the shipped (best-of-seeds) agent of each algorithm on the same table episodes and on 20
+  held-out episodes (seeds 500_000..., never used in training, selection or the table;
+  :data:`training.config.HELDOUT_SEED`);
+* ``<out>/<env_id>_learning_curves.png``: S on the validation episodes (seeds 10_000...,
+  replayed at every checkpoint) against timesteps, mean over seeds with the min..max band,
+  and the PD and LQR controllers' S on the same episodes as horizontal lines;
+* ``<out>/<env_id>_trajectories.png``: x(t), q(t), u(t) of evaluation episode 0 for every
+  controller (the shipped agent of each algorithm).
 
-``--update-pretrained`` copies the best seed of each algorithm to ``agents/pretrained/``
-with a yml that records its configuration and evaluation score. An entry ``sac+lqr`` is
-a residual SAC on top of the LQR (:mod:`agents.residual`); ``--reuse`` evaluates runs
-already trained under ``<out>/models`` (train them in parallel with ``training.train``).
+``--update-pretrained`` copies the best seed of each algorithm (by S on the table episodes)
+to ``agents/pretrained/`` with a yml that records its configuration and both scores. An
+entry ``sac+lqr`` is a residual SAC on top of the LQR (:mod:`agents.residual`); ``--reuse``
+evaluates runs already trained under ``<runs-dir>/models`` (train them in parallel with
+``python -m training.train --save-dir <runs-dir>/models``).
 """
 
 from __future__ import annotations
 
 import argparse
 import csv
+import os
+import platform
 import shutil
 from pathlib import Path
 from typing import Any
@@ -33,6 +42,7 @@ from typing import Any
 import numpy as np
 import yaml
 
+from .config import EVAL_SEED, HELDOUT_SEED, validation_seeds
 from .train import DEFAULT_ENV, train
 
 CLASSICAL = ("passive", "pd", "lqr", "optimal")
@@ -44,14 +54,14 @@ def _row(summary: list[dict[str, Any]], label: str) -> dict[str, Any]:
 
 def benchmark(env_id: str = DEFAULT_ENV, algos: tuple[str, ...] = ("sac", "td3", "ppo"),
               seeds: tuple[int, ...] = (0, 1, 2), *, timesteps: int | None = None, episodes: int = 20,
-              eval_seed: int = 0, out: str | Path = "docs/benchmark", update_pretrained: bool = False,
-              env_kwargs: dict | None = None, reuse: bool = False) -> list[dict[str, Any]]:
-    """Train, evaluate and tabulate (see module docstring); returns the table rows.
+              out: str | Path = "docs/benchmark", runs_dir: str | Path = "runs/benchmark",
+              update_pretrained: bool = False, env_kwargs: dict | None = None,
+              reuse: bool = False) -> list[dict[str, Any]]:
+    """Train, evaluate and tabulate one env id (see the module docstring); returns the table rows.
 
     ``algos`` entries are SB3 names or ``"<algo>+<base>"`` for a residual agent on top of
     a classical controller. With ``reuse`` a run whose model and config already exist
-    under ``<out>/models/`` is evaluated without retraining (so runs can be trained in
-    parallel processes with ``python -m training.train --save-dir <out>/models``).
+    under ``<runs_dir>/models/`` is evaluated without retraining.
     """
     from agents.pretrained import PRETRAINED_DIR, load_model
 
@@ -59,83 +69,118 @@ def benchmark(env_id: str = DEFAULT_ENV, algos: tuple[str, ...] = ("sac", "td3",
 
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
+    models = Path(runs_dir) / "models"
     runs: dict[str, list[dict[str, Any]]] = {}
     for label in algos:
         algo, _, base = label.partition("+")
         for seed in seeds:
-            run_dir = out / "models" / f"{label}_{env_id}_s{seed}"
+            run_dir = models / f"{label}_{env_id}_s{seed}"
             if reuse and (run_dir / "model.zip").exists() and (run_dir / "config.yml").exists():
                 info = yaml.safe_load((run_dir / "config.yml").read_text())
                 print(f"{label} seed {seed}: reusing {run_dir}", flush=True)
             else:
                 _, run_dir, info = train(algo, env_id, env_kwargs=env_kwargs, seed=seed, timesteps=timesteps,
-                                         save_dir=out / "models", log_dir=out / "tb", residual=base or None)
+                                         save_dir=models, log_dir=Path(runs_dir) / "tb", residual=base or None,
+                                         progress_bar=False)
             print(f"{label} seed {seed}: {info['timesteps']} steps in {info['wall_clock_s']} s", flush=True)
             runs.setdefault(label, []).append({"seed": seed, "dir": run_dir, "info": info, "algo": algo})
-    kwargs_set = {yaml.safe_dump(r["info"]["env_kwargs"]) for rs in runs.values() for r in rs}
-    if len(kwargs_set) != 1:
-        raise ValueError(f"all runs must share one env configuration to be ranked together, got {kwargs_set}")
-    env_kwargs = next(iter(runs.values()))[0]["info"]["env_kwargs"]
 
     def agent(r: dict[str, Any]) -> Any:
         return load_model(r["algo"], r["dir"] / "model.zip", r["dir"] / "obs_norm.json",
                           residual=r["info"].get("residual"))
 
-    agents = [(f"{a}-s{r['seed']}", agent(r)) for a, rs in runs.items() for r in rs]
-    res = evaluate(env_id, [*CLASSICAL, *agents], n_episodes=episodes, seed=eval_seed, env_kwargs=env_kwargs,
-                   out_dir=None, plot=False, verbose=False, progress=False)
+    def run_kwargs(rs: list[dict[str, Any]]) -> dict:
+        kw = {yaml.safe_dump(r["info"]["env_kwargs"]) for r in rs}
+        if len(kw) != 1:
+            raise ValueError(f"the seeds of one algorithm must share one env configuration, got {kw}")
+        return rs[0]["info"]["env_kwargs"]
+
+    # Agents may observe differently (observation="default" or "full"): one evaluation per
+    # env configuration, the classical controllers in the first (their costs do not depend on it).
+    groups: dict[str, list[str]] = {}
+    for label, rs in runs.items():
+        groups.setdefault(yaml.safe_dump(run_kwargs(rs)), []).append(label)
+    summary: list[dict[str, Any]] = []
+    check: dict[str, float] = {}
+    for k, (kw_text, labels) in enumerate(groups.items()):
+        kw = yaml.safe_load(kw_text)
+        agents = [(f"{a}-s{r['seed']}", agent(r)) for a in labels for r in runs[a]]
+        res = evaluate(env_id, [*(CLASSICAL if k == 0 else ()), *agents], n_episodes=episodes, seed=EVAL_SEED,
+                       env_kwargs=kw,
+                       out_dir=None, plot=False, verbose=False, progress=False)
+        summary += [r for r in res.summary if k == 0 or r["controller"] not in CLASSICAL]
+        check = check or res.optimal_check
     rows: list[dict[str, Any]] = []
     for lab in CLASSICAL:
-        r = _row(res.summary, lab)
+        r = _row(summary, lab)
         rows.append({"algo": lab, "env_id": env_id, "return_mean": r["return_mean"], "return_std": r["return_std"],
-                     "S_mean": r["S_mean"], "S_std": r["S_std"], "timesteps": "", "wall_clock_s": "", "seeds": ""})
+                     "S_mean": r["S_mean"], "S_std": r["S_std"], "S_per_seed": "", "timesteps": "",
+                     "wall_clock_s": "", "seeds": ""})
     best: dict[str, dict[str, Any]] = {}
     for algo, rs in runs.items():
-        rets = np.array([_row(res.summary, f"{algo}-s{r['seed']}")["return_mean"] for r in rs])
-        ss = np.array([_row(res.summary, f"{algo}-s{r['seed']}")["S_mean"] for r in rs])
+        rets = np.array([_row(summary, f"{algo}-s{r['seed']}")["return_mean"] for r in rs])
+        ss = np.array([_row(summary, f"{algo}-s{r['seed']}")["S_mean"] for r in rs])
         k = int(np.argmax(ss))
         best[algo] = {**rs[k], "S": float(ss[k]), "return": float(rets[k])}
         rows.append({"algo": algo, "env_id": env_id, "return_mean": float(rets.mean()), "return_std": float(rets.std()),
                      "S_mean": float(ss.mean()), "S_std": float(ss.std()),
-                     "S_per_seed": [round(float(s), 4) for s in ss],
+                     "S_per_seed": " ".join(f"{s:.3f}" for s in ss),
                      "timesteps": rs[0]["info"]["timesteps"],
                      "wall_clock_s": float(np.mean([r["info"]["wall_clock_s"] for r in rs])), "seeds": len(rs)})
-    _write_table(out, env_id, rows, episodes, eval_seed, res.optimal_check)
-    _plot_curves(out, env_id, runs, res.summary)
-    evaluate(env_id, [*CLASSICAL, *[(a, agent(b)) for a, b in best.items()]],
-             n_episodes=1, seed=eval_seed, env_kwargs=env_kwargs, out_dir=out / "trajectories", plot=True,
-             verbose=False, progress=False)
-    traj = out / "trajectories" / env_id / "trajectories.png"
-    if traj.exists():
-        shutil.copy(traj, out / f"{env_id}_trajectories.png")
+    heldout = _heldout(env_id, best, runs, episodes, agent)
+    _write_table(out, env_id, rows, best, heldout, episodes, check)
+    _plot_curves(out, env_id, runs)
+    _plot_trajectories(out, env_id, best, runs, agent)
     if update_pretrained:
         PRETRAINED_DIR.mkdir(exist_ok=True)
         for algo, b in best.items():
             stem = PRETRAINED_DIR / f"{algo}_{env_id}"
+            for suffix in (".zip", ".obs_norm.json"):
+                stem.with_suffix(suffix).unlink(missing_ok=True)
             shutil.copy(b["dir"] / "model.zip", stem.with_suffix(".zip"))
             norm = b["dir"] / "obs_norm.json"
             if norm.exists():
                 shutil.copy(norm, stem.with_suffix(".obs_norm.json"))
             meta = {"algo": b["algo"], "env_id": env_id, "seed": b["seed"], "residual": b["info"].get("residual"),
-                    "env_kwargs": env_kwargs, "config": b["info"],
-                    "evaluation": {"episodes": episodes, "seed": eval_seed, "mean_return": b["return"], "S": b["S"]}}
+                    "env_kwargs": b["info"]["env_kwargs"], "config": b["info"],
+                    "evaluation": {"episodes": episodes, "seed": EVAL_SEED, "mean_return": b["return"], "S": b["S"]},
+                    "heldout": {"episodes": episodes, "seed": HELDOUT_SEED, **heldout[algo]}}
             stem.with_suffix(".yml").write_text(yaml.safe_dump(meta, sort_keys=False))
     return rows
 
 
-def _write_table(out: Path, env_id: str, rows: list[dict[str, Any]], episodes: int, eval_seed: int,
-                 check: dict[str, float]) -> None:
-    import os
-    import platform
+def _heldout(env_id: str, best: dict[str, dict[str, Any]], runs: dict[str, list[dict[str, Any]]], episodes: int,
+             agent: Any) -> dict[str, dict[str, float]]:
+    """S and mean return of each shipped (best-seed) agent on the held-out episodes (seeds HELDOUT_SEED...)."""
+    from .evaluate import evaluate
 
-    lines = [f"**{env_id}** — {episodes} evaluation episodes (seeds {eval_seed}..{eval_seed + episodes - 1}), "
+    out: dict[str, dict[str, float]] = {}
+    for algo, b in best.items():
+        res = evaluate(env_id, [(algo, agent(b))], n_episodes=episodes, seed=HELDOUT_SEED,
+                       env_kwargs=b["info"]["env_kwargs"], out_dir=None, plot=False, verbose=False, progress=False)
+        r = _row(res.summary, algo)
+        out[algo] = {"mean_return": float(r["return_mean"]), "S": float(r["S_mean"])}
+    return out
+
+
+def _write_table(out: Path, env_id: str, rows: list[dict[str, Any]], best: dict[str, dict[str, Any]],
+                 heldout: dict[str, dict[str, float]], episodes: int, check: dict[str, float]) -> None:
+    lines = [f"**{env_id}** — {episodes} evaluation episodes (seeds {EVAL_SEED}..{EVAL_SEED + episodes - 1}), "
              f"{platform.machine()} with {len(os.sched_getaffinity(0))} CPU cores, no GPU. RL rows: mean ± std over "
              "training seeds of each seed's mean over the episodes; classical rows: mean ± std over episodes.", "",
-             "| algo | env id | return | S | timesteps | wall-clock [s] | seeds |", "|---|---|---|---|---|---|---|"]
+             "| algo | return | S | S per seed | timesteps | wall-clock [s] | seeds |", "|---|---|---|---|---|---|---|"]
     for r in rows:
         wall = f"{r['wall_clock_s']:.0f}" if r["wall_clock_s"] != "" else ""
-        lines.append(f"| {r['algo']} | {r['env_id']} | {r['return_mean']:.4f} ± {r['return_std']:.4f} "
-                     f"| {r['S_mean']:.3f} ± {r['S_std']:.3f} | {r['timesteps']} | {wall} | {r['seeds']} |")
+        lines.append(f"| {r['algo']} | {r['return_mean']:.4f} ± {r['return_std']:.4f} "
+                     f"| {r['S_mean']:.3f} ± {r['S_std']:.3f} | {r['S_per_seed']} | {r['timesteps']} | {wall} "
+                     f"| {r['seeds']} |")
+    lines += ["", f"Shipped agents (the best seed of each algorithm on the table episodes) on those episodes and on "
+              f"{episodes} held-out episodes (seeds {HELDOUT_SEED}..{HELDOUT_SEED + episodes - 1}), which no "
+              "training, validation, search or selection used:", "",
+              "| algo | seed | S, table episodes | S, held-out episodes | difference |", "|---|---|---|---|---|"]
+    for algo, b in best.items():
+        h = heldout[algo]["S"]
+        lines.append(f"| {algo} | {b['seed']} | {b['S']:.3f} | {h:.3f} | {h - b['S']:+.3f} |")
     if check:
         lines += ["", "Optimal-control convergence: " + ", ".join(f"{k} = {v:.3g}" for k, v in check.items())]
     (out / f"{env_id}.md").write_text("\n".join(lines) + "\n")
@@ -146,48 +191,93 @@ def _write_table(out: Path, env_id: str, rows: list[dict[str, Any]], episodes: i
     print("\n".join(lines))
 
 
-def _plot_curves(out: Path, env_id: str, runs: dict[str, list[dict[str, Any]]], summary: list[dict]) -> None:
+def validation_references(env_id: str, env_kwargs: dict, n: int) -> dict[str, np.ndarray]:
+    """Episode costs J of the classical controllers on the ``n`` validation episodes (seeds 10_000...)."""
+    from .evaluate import evaluate
+
+    seeds = validation_seeds(n)
+    res = evaluate(env_id, list(CLASSICAL), n_episodes=n, seed=seeds[0], env_kwargs=env_kwargs, out_dir=None,
+                   plot=False, verbose=False, progress=False)
+    return {c: res.costs(c) for c in CLASSICAL}
+
+
+def _plot_curves(out: Path, env_id: str, runs: dict[str, list[dict[str, Any]]]) -> None:
+    """S on the validation episodes against timesteps for every algorithm, PD and LQR as lines."""
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
     fig, ax = plt.subplots(figsize=(7, 4), dpi=90)
+    ref = None
     for algo, rs in runs.items():
         curves = []
         for r in rs:
             e = np.load(r["dir"] / "evaluations.npz")
-            curves.append((e["timesteps"], e["results"].mean(axis=1)))
+            if ref is None or ref["passive"].size != e["results"].shape[1]:
+                ref = validation_references(env_id, r["info"]["env_kwargs"], e["results"].shape[1])
+            jp, jo = ref["passive"], ref["optimal"]
+            s = (jp - (-e["results"])) / (jp - jo)
+            curves.append((e["timesteps"], s.mean(axis=1)))
         n = min(len(c[0]) for c in curves)
         ts = curves[0][0][:n]
         ys = np.array([c[1][:n] for c in curves])
         ax.plot(ts, ys.mean(0), label=f"{algo} ({len(rs)} seeds)")
         ax.fill_between(ts, ys.min(0), ys.max(0), alpha=0.2)
-    for lab, style in zip(CLASSICAL, (":", "--", "-.", "-"), strict=True):
-        ax.axhline(_row(summary, lab)["return_mean"], color="k", ls=style, lw=1, label=lab)
+    if ref is not None:
+        jp, jo = ref["passive"], ref["optimal"]
+        for lab, style in (("pd", "--"), ("lqr", "-.")):
+            ax.axhline(float(np.mean((jp - ref[lab]) / (jp - jo))), color="k", ls=style, lw=1, label=lab)
+        ax.axhline(1.0, color="k", ls="-", lw=0.5, label="optimal")
+    ax.set_ylim(max(-1.0, ax.get_ylim()[0]), 1.05)
     ax.set_xlabel("timesteps")
-    ax.set_ylabel("evaluation return")
+    ax.set_ylabel("S on the validation episodes")
     ax.set_title(env_id)
-    ax.legend(fontsize=8)
+    ax.legend(fontsize=8, loc="lower right")
+    ax.grid(alpha=0.3)
     fig.tight_layout()
     fig.savefig(out / f"{env_id}_learning_curves.png")
     plt.close(fig)
 
 
+def _plot_trajectories(out: Path, env_id: str, best: dict[str, dict[str, Any]],
+                       runs: dict[str, list[dict[str, Any]]], agent: Any) -> None:
+    """x(t), q(t), u(t) of evaluation episode 0 for the classical controllers and the shipped agents."""
+    import gymnasium as gym
+
+    from .evaluate import _build_controllers, _plot, rollout
+
+    records = []
+    for algo, b in [("", None), *best.items()]:
+        kw = b["info"]["env_kwargs"] if b else {}
+        env = gym.make(env_id, **kw)
+        ctrls = _build_controllers(list(CLASSICAL), env) if b is None else {algo: agent(b)}
+        for lab, c in ctrls.items():
+            if hasattr(c, "bind") and b is not None:
+                c.bind(env)
+            records.append(rollout(env, lab, c, 0, EVAL_SEED))
+        env.close()
+    _plot(env_id, records, [r.controller for r in records], out / f"{env_id}_trajectories.png")
+
+
 def main(argv: list[str] | None = None) -> None:
     """Command-line entry point (see module docstring)."""
+    from fracdamp_env.envs import ENV_IDS
+
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    ap.add_argument("--env", default=DEFAULT_ENV)
+    ap.add_argument("--env", nargs="+", default=[DEFAULT_ENV], help="env ids, or 'all'")
     ap.add_argument("--algos", nargs="+", default=["sac", "td3", "ppo"])
     ap.add_argument("--seeds", nargs="+", type=int, default=[0, 1, 2])
     ap.add_argument("--timesteps", type=int, default=None)
     ap.add_argument("--episodes", type=int, default=20)
     ap.add_argument("--out", default="docs/benchmark")
+    ap.add_argument("--runs-dir", default="runs/benchmark")
     ap.add_argument("--update-pretrained", action="store_true")
-    ap.add_argument("--reuse", action="store_true", help="evaluate runs already trained under OUT/models")
+    ap.add_argument("--reuse", action="store_true", help="evaluate runs already trained under RUNS_DIR/models")
     a = ap.parse_args(argv)
-    benchmark(a.env, tuple(a.algos), tuple(a.seeds), timesteps=a.timesteps, episodes=a.episodes, out=a.out,
-              update_pretrained=a.update_pretrained, reuse=a.reuse)
+    for env_id in (list(ENV_IDS) if a.env == ["all"] else a.env):
+        benchmark(env_id, tuple(a.algos), tuple(a.seeds), timesteps=a.timesteps, episodes=a.episodes, out=a.out,
+                  runs_dir=a.runs_dir, update_pretrained=a.update_pretrained, reuse=a.reuse)
 
 
 if __name__ == "__main__":

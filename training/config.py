@@ -22,6 +22,29 @@ from typing import Any
 import yaml
 
 HYPERPARAMS_DIR = Path(__file__).with_name("hyperparams")
+
+# Episode seeds, disjoint by construction (env.reset(seed=...) draws the episode's start):
+EVAL_SEED = 0
+"""Evaluation episodes of the tables: seeds 0..19 (:mod:`training.evaluate`)."""
+VALIDATION_SEED_BASE = 10_000
+"""Validation episodes of every training run (learning curves, checkpoint selection): seeds 10_000, 10_001, ..."""
+SEARCH_SEED = 20_000
+"""Validation episodes on which :mod:`training.search` ranks configurations: 20_000..."""
+TRAIN_SEED_BASE = 100_000
+"""Training envs of a run with seed s: env i is reset with seed 100_000 + 1000 s + i, then continues its stream."""
+HELDOUT_SEED = 500_000
+"""Held-out episodes no agent saw in training, selection or the tables (500_000...; tests/test_pretrained.py).
+The PD tuning uses seeds from 1_000_000 (agents.classical.TRAIN_SEED_BASE)."""
+
+
+def validation_seeds(n: int) -> list[int]:
+    """The seeds of the ``n`` validation episodes (:data:`VALIDATION_SEED_BASE` on)."""
+    return [VALIDATION_SEED_BASE + i for i in range(int(n))]
+
+
+def train_env_seed(seed: int) -> int:
+    """The seed of the first training env of a run with seed ``seed`` (:data:`TRAIN_SEED_BASE`)."""
+    return TRAIN_SEED_BASE + 1000 * int(seed)
 ALGOS = ("sac", "td3", "ppo", "a2c", "ddpg", "tqc")
 ON_POLICY = ("ppo", "a2c")
 _META_KEYS = ("n_timesteps", "n_envs", "normalize", "noise_type", "noise_std", "residual_scale", "residual_repeat",

@@ -159,7 +159,7 @@ def _build_controllers(controllers: object, env: Any) -> dict[str, Any]:
     return out
 
 
-def _rollout(env: Any, label: str, ctrl: Any, episode: int, seed: int) -> EpisodeRecord:
+def rollout(env: Any, label: str, ctrl: Any, episode: int, seed: int) -> EpisodeRecord:
     """Run one episode of ``ctrl`` on ``env`` from ``reset(seed=seed)``, checking each action."""
     obs, _ = env.reset(seed=seed)
     if hasattr(ctrl, "reset"):
@@ -360,7 +360,7 @@ def evaluate(
         records: list[EpisodeRecord] = []
         for lab, c in ctrls.items():
             for i, s in enumerate(seeds):
-                records.append(_rollout(env, lab, c, i, s))
+                records.append(rollout(env, lab, c, i, s))
                 bar.update()
         bar.close()
         jp = {r.episode: r.cost for r in records if r.controller == "passive"}

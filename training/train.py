@@ -26,9 +26,19 @@ import time
 from pathlib import Path
 from typing import Any
 
+import numpy as np
 import yaml
 
-from .config import ALGOS, ON_POLICY, algo_class, load_hyperparams, split_hyperparams
+from .config import (
+    ALGOS,
+    ON_POLICY,
+    VALIDATION_SEED_BASE,
+    algo_class,
+    load_hyperparams,
+    split_hyperparams,
+    train_env_seed,
+    validation_seeds,
+)
 
 DEFAULT_ENV = "FracVarOrderOscillator-v0"
 
@@ -103,15 +113,18 @@ def train(
     ``residual`` names a classical controller to learn a correction of at most
     ``residual_scale`` (fraction of max_force) on top of, held for ``residual_repeat``
     control steps (:mod:`agents.residual`; defaults from ``<algo>_<residual>.yml``).
-    ``eval_freq`` / ``eval_episodes`` (EvalCallback; defaults from the yml keys of the same
-    names, else 5000 and 5) set the periodic evaluation on the evaluation env (seeded
-    ``seed + 10_000``, disjoint from the harness's evaluation seeds 0..19). With the yml key
-    ``select_best: true`` that env is re-seeded before every evaluation, so every
-    checkpoint plays the same validation episodes, and the saved model is the checkpoint
-    with the best validation return (with its observation normalisation) instead of the
-    last one; the chosen step is recorded as ``selected_timestep`` in ``config.yml``.
-    The run directory holds ``model.zip``, ``config.yml`` (everything needed to reproduce
-    the run), ``vecnormalize.pkl`` if used, and ``evaluations.npz`` from the EvalCallback.
+    ``eval_freq`` / ``eval_episodes`` (defaults from the yml keys of the same names, else
+    5000 and 5) set the periodic validation: every ``eval_freq`` steps the policy plays the
+    validation episodes ``reset(seed=10_000 + i)``, i < eval_episodes
+    (:func:`training.config.validation_seeds`), the same for every checkpoint and every run.
+    The training envs are seeded from ``100_000 + 1000 seed``
+    (:func:`training.config.train_env_seed`), so training, validation and the harness's
+    evaluation seeds 0..19 are disjoint (:mod:`training.config`). With the yml key
+    ``select_best: true`` the saved model is the checkpoint with the best validation return
+    (with its observation normalisation) instead of the last one; the chosen step is recorded
+    as ``selected_timestep`` in ``config.yml``. The run directory holds ``model.zip``,
+    ``config.yml`` (everything needed to reproduce the run), ``vecnormalize.pkl`` if used,
+    and ``evaluations.npz`` with the validation returns.
     """
     if algo not in ALGOS:
         raise ValueError(f"'algo' must be one of {ALGOS}, got {algo!r}")
@@ -137,13 +150,12 @@ def train(
     run_dir = Path(save_dir) / f"{label}_{env_id}_s{seed}"
     run_dir.mkdir(parents=True, exist_ok=True)
 
-    venv = make_vec_env(algo, env_id, env_kwargs, n, seed, normalize, gamma, residual=res)
-    eval_env = make_vec_env(algo, env_id, env_kwargs, 1, seed + 10_000, normalize, gamma, training=False,
+    venv = make_vec_env(algo, env_id, env_kwargs, n, train_env_seed(seed), normalize, gamma, residual=res)
+    eval_env = make_vec_env(algo, env_id, env_kwargs, 1, VALIDATION_SEED_BASE, normalize, gamma, training=False,
                             residual=res)
     callback = _validation_callback_class()(
-        eval_env, n_eval_episodes=eval_episodes, eval_freq=max(eval_freq // n, 1), log_path=str(run_dir),
-        best_model_save_path=None, deterministic=True, verbose=0,
-        validation_seed=seed + 10_000 if select_best else None, best_dir=run_dir / "best" if select_best else None)
+        eval_env, validation_seeds(eval_episodes), eval_freq=max(eval_freq // n, 1), log_path=run_dir,
+        best_dir=run_dir / "best" if select_best else None)
     tb = None
     if log_dir is not None:
         try:
@@ -203,41 +215,74 @@ def train(
 
 @functools.cache
 def _validation_callback_class():
-    """The EvalCallback subclass below (built on first use: SB3 is imported lazily)."""
-    from stable_baselines3.common.callbacks import EvalCallback
+    """The callback class below (built on first use: SB3 is imported lazily)."""
+    from stable_baselines3.common.callbacks import BaseCallback
+    from stable_baselines3.common.vec_env import sync_envs_normalization
 
-    class ValidationCallback(EvalCallback):
-        """EvalCallback that can replay fixed validation episodes and keep the best checkpoint.
+    class ValidationCallback(BaseCallback):
+        """Every ``eval_freq`` calls, play the validation episodes ``reset(seed=s)`` for s in ``seeds``.
 
-        With ``validation_seed`` the eval env is re-seeded before every evaluation (so all
-        checkpoints are compared on the same episodes) and, when the mean return improves,
-        the model (and the training env's VecNormalize statistics) are saved to ``best_dir``.
+        The policy acts deterministically on the validation env (with the training env's
+        observation normalisation, rewards raw), so every checkpoint is scored on the same
+        episodes. ``log_path/evaluations.npz`` gets ``timesteps``, ``results`` (returns, one
+        column per seed) and ``ep_lengths``, as SB3's EvalCallback writes them. With
+        ``best_dir`` the checkpoint with the best mean return is saved there (model and
+        normalisation) and its step kept in ``best_timestep``.
         """
 
-        def __init__(self, *args: Any, validation_seed: int | None = None, best_dir: Path | None = None,
-                     **kwargs: Any) -> None:
-            super().__init__(*args, **kwargs)
-            self.validation_seed = validation_seed
+        def __init__(self, eval_env: Any, seeds: list[int], eval_freq: int, log_path: Path,
+                     best_dir: Path | None = None) -> None:
+            super().__init__(verbose=0)
+            self.eval_env = eval_env
+            self.seeds = list(seeds)
+            self.eval_freq = int(eval_freq)
+            self.log_path = Path(log_path)
             self.best_dir = best_dir
+            self.best_mean = -float("inf")
             self.best_timestep: int | None = None
+            self.timesteps: list[int] = []
+            self.results: list[list[float]] = []
+            self.lengths: list[list[int]] = []
+
+        def _episode(self, seed: int) -> tuple[float, int]:
+            env = self.eval_env
+            env.seed(seed)
+            obs = env.reset()
+            total, n = 0.0, 0
+            while True:
+                action, _ = self.model.predict(obs, deterministic=True)
+                obs, reward, done, _ = env.step(action)
+                total += float(reward[0])
+                n += 1
+                if done[0]:
+                    return total, n
 
         def _on_step(self) -> bool:
-            due = self.eval_freq > 0 and self.n_calls % self.eval_freq == 0
-            if due and self.validation_seed is not None:
-                self.eval_env.seed(self.validation_seed)
-            best_before = self.best_mean_reward
-            cont = super()._on_step()
-            if due and self.best_dir is not None and self.best_mean_reward > best_before:
-                self.best_dir.mkdir(parents=True, exist_ok=True)
-                self.model.save(self.best_dir / "model.zip")
-                vn = self.model.get_vec_normalize_env()
-                if vn is not None:
-                    from agents.pretrained import save_obs_norm
+            if self.eval_freq <= 0 or self.n_calls % self.eval_freq:
+                return True
+            if self.model.get_vec_normalize_env() is not None:
+                sync_envs_normalization(self.training_env, self.eval_env)
+            runs = [self._episode(s) for s in self.seeds]
+            self.timesteps.append(int(self.num_timesteps))
+            self.results.append([r for r, _ in runs])
+            self.lengths.append([n for _, n in runs])
+            np.savez(self.log_path / "evaluations.npz", timesteps=np.array(self.timesteps),
+                     results=np.array(self.results), ep_lengths=np.array(self.lengths))
+            mean = float(np.mean(self.results[-1]))
+            self.logger.record("eval/mean_reward", mean)
+            if mean > self.best_mean:
+                self.best_mean = mean
+                if self.best_dir is not None:
+                    self.best_dir.mkdir(parents=True, exist_ok=True)
+                    self.model.save(self.best_dir / "model.zip")
+                    vn = self.model.get_vec_normalize_env()
+                    if vn is not None:
+                        from agents.pretrained import save_obs_norm
 
-                    vn.save(str(self.best_dir / "vecnormalize.pkl"))
-                    save_obs_norm(vn, self.best_dir / "obs_norm.json")
-                self.best_timestep = int(self.num_timesteps)
-            return cont
+                        vn.save(str(self.best_dir / "vecnormalize.pkl"))
+                        save_obs_norm(vn, self.best_dir / "obs_norm.json")
+                    self.best_timestep = int(self.num_timesteps)
+            return True
 
     return ValidationCallback
 

@@ -10,7 +10,7 @@ FracVarOrderOscillator-v0: &ppo_default
   n_steps: 256
   batch_size: 512
   gae_lambda: 0.95
-  gamma: 0.995
+  gamma: 0.99
   n_epochs: 10
   ent_coef: 0.0
   learning_rate: 1.0e-3
@@ -24,3 +24,6 @@ FracVarOrderImpulse-v0:
   <<: *ppo_default
 FracVarOrderHarmonic-v0:
   <<: *ppo_default
+FracVarOrderPrecision-v0:
+  <<: *ppo_default
+  gamma: 0.995

@@ -1,8 +1,6 @@
 # SAC hyperparameters, RL-Zoo format, keyed by env id. Loaded with yaml.safe_load
 # (training/config.py); policy_kwargs is a mapping, never a string to eval.
-# The plant has memory: agents get observation="full" (x, v, q, D^q x and the solver's
-# memory modes), which is Markov; observations and rewards are normalised (the rewards
-# are ~1e-3 per step, below the entropy bonus otherwise). gamma 0.995 ~ a 2 s horizon.
+# Observations and rewards are normalised (VecNormalize).
 FracVarOrderOscillator-v0: &sac_default
   n_timesteps: 20000
   env_kwargs:
@@ -12,7 +10,7 @@ FracVarOrderOscillator-v0: &sac_default
   learning_rate: 1.0e-3
   buffer_size: 100000
   batch_size: 256
-  gamma: 0.995
+  gamma: 0.99
   tau: 0.02
   train_freq: 1
   gradient_steps: 1
@@ -24,3 +22,6 @@ FracVarOrderImpulse-v0:
   <<: *sac_default
 FracVarOrderHarmonic-v0:
   <<: *sac_default
+FracVarOrderPrecision-v0:
+  <<: *sac_default
+  gamma: 0.995

@@ -38,3 +38,5 @@ FracVarOrderImpulse-v0:
   <<: *sac_lqr_default
 FracVarOrderHarmonic-v0:
   <<: *sac_lqr_default
+FracVarOrderPrecision-v0:
+  <<: *sac_lqr_default

@@ -1,5 +1,4 @@
 # TD3 hyperparameters, RL-Zoo format, keyed by env id (yaml.safe_load; see training/config.py).
-# Markov observation and normalisation as for SAC (see sac.yml).
 FracVarOrderOscillator-v0: &td3_default
   n_timesteps: 20000
   env_kwargs:
@@ -21,4 +20,6 @@ FracVarOrderOscillator-v0: &td3_default
 FracVarOrderImpulse-v0:
   <<: *td3_default
 FracVarOrderHarmonic-v0:
+  <<: *td3_default
+FracVarOrderPrecision-v0:
   <<: *td3_default
