@@ -1,10 +1,13 @@
 # SAC hyperparameters, RL-Zoo format, keyed by env id. Loaded with yaml.safe_load
 # (training/config.py); policy_kwargs is a mapping, never a string to eval.
-# Observations and rewards are normalised (VecNormalize).
+# Chosen by python -m training.search (docs/search/search_sac_<env>.md, seed 0, S on the search
+# episodes 20000..): the observation per task and, on the flagship, the learning rate.
+# Observations and rewards are normalised (VecNormalize); validation every 2000 steps on the
+# 5 episodes 10000..10004 (the learning curves of docs/benchmark/).
 FracVarOrderOscillator-v0: &sac_default
-  n_timesteps: 20000
+  n_timesteps: 20000          # S = 0.997 in 160 s (search; lr 3e-4: 0.995; observation="full": 0.987)
   env_kwargs:
-    observation: full
+    observation: default
   normalize: true
   policy: MlpPolicy
   learning_rate: 1.0e-3
@@ -18,10 +21,17 @@ FracVarOrderOscillator-v0: &sac_default
   ent_coef: auto
   policy_kwargs:
     net_arch: [64, 64]
+  eval_freq: 2000
+  eval_episodes: 5
 FracVarOrderImpulse-v0:
-  <<: *sac_default
+  <<: *sac_default            # S = 0.993 (search; "full": 0.989)
+  eval_episodes: 1            # one deterministic episode
 FracVarOrderHarmonic-v0:
-  <<: *sac_default
+  <<: *sac_default            # S = 0.907 (search; "default": no clock, see ppo.yml; 40k steps: 0.912 in 422 s)
+  env_kwargs:
+    observation: full
 FracVarOrderPrecision-v0:
-  <<: *sac_default
+  <<: *sac_default            # S = 0.005 (search; "default": -1.03)
   gamma: 0.995
+  env_kwargs:
+    observation: full
