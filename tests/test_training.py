@@ -78,3 +78,26 @@ def test_select_best_keeps_the_best_validation_checkpoint(tmp_path):
     assert list(evals["timesteps"]) == [100, 200, 300]
     assert info["selected_timestep"] == int(evals["timesteps"][int(np.argmax(rets))])
     assert (run_dir / "model.zip").exists() and (run_dir / "obs_norm.json").exists()
+
+
+@pytest.mark.parametrize("algo", ["sac", "ppo"])
+def test_training_episodes_are_not_evaluation_episodes(algo, tmp_path):
+    """The first training states come from the training seeds 100_000 + 1000 seed + i, not from seed + i
+    (SB3 re-seeds the env with the model's seed; train() seeds it again)."""
+    import gymnasium as gym
+
+    from training.config import train_env_seed
+
+    seed = 2
+    model, _, info = train(algo, ENV, seed=seed, timesteps=64, hyperparams={**SMOKE[algo], "normalize": False},
+                           save_dir=tmp_path, log_dir=None, progress_bar=False, eval_freq=10**9)
+    env = gym.make(ENV, **info["env_kwargs"])
+    want = env.reset(seed=train_env_seed(seed))[0]
+    # the observation of the first training step of env 0 (PPO's buffer holds its one rollout)
+    buf = model.replay_buffer if algo == "sac" else model.rollout_buffer
+    obs = buf.observations  # (steps, envs, dim), or flattened to (steps * envs, dim) by PPO's update
+    first = obs[0, 0] if obs.ndim == 3 else obs[0]
+    np.testing.assert_array_equal(first, want)
+    for s in range(3):
+        assert not np.allclose(first, env.reset(seed=seed + s)[0], atol=1e-6)
+

@@ -171,6 +171,9 @@ def train(
     cls = algo_class(algo)
     model = cls(kwargs.pop("policy", "MlpPolicy"), venv, seed=seed, verbose=verbose, tensorboard_log=tb,
                 device="cpu", **kwargs)
+    # SB3 seeds the env with the model's seed (set_random_seed), which would make the first training
+    # episode evaluation episode `seed`; the training envs start from their own seeds instead.
+    venv.seed(train_env_seed(seed))
     t0 = time.perf_counter()
     model.learn(total_timesteps=total, callback=callback, progress_bar=progress_bar,
                 tb_log_name=f"{label}_{env_id}_s{seed}")
@@ -207,7 +210,8 @@ def train(
                      "python": platform.python_version()},
         "machine": f"{platform.machine()}, {_cpu_count()} CPU cores",
     }
-    (run_dir / "config.yml").write_text(yaml.safe_dump(json.loads(json.dumps(info, default=str)), sort_keys=False))
+    info = json.loads(json.dumps(info, default=str))  # plain data (torch's version is a str subclass)
+    (run_dir / "config.yml").write_text(yaml.safe_dump(info, sort_keys=False))
     venv.close()
     eval_env.close()
     return model, run_dir, info
