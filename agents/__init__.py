@@ -12,6 +12,21 @@ from .lqr import LQRController, continuous_lqr_gain, linear_model
 from .optimal import OptimalControl, OptimalPlan, solve_episode
 from .pretrained import PretrainedAgent, load_pretrained
 
+
+def _guard_caches() -> None:
+    """Drop the cached machine code of this package if it or fracdamp_env changed (it inlines the kernel)."""
+    from pathlib import Path
+
+    import fracdamp_env
+    from fracdamp_env import _cache
+
+    from . import classical, optimal
+
+    _cache.guard("agents", [classical, optimal], [Path(fracdamp_env.__file__).parent, Path(__file__).parent])
+
+
+_guard_caches()
+
 __all__ = [
     "CONTROLLERS",
     "Controller",

@@ -5,6 +5,19 @@ from .exact import exact_constant_order
 from .laws import LAW_NAMES, LeftGuideError, OrderLaw, OrderRangeError, make_law
 from .solver import BatchSolver, OscillatorParams, Solver, Trajectory, simulate
 
+
+def _guard_caches() -> None:
+    """Drop numba's cached machine code of this package if any of its sources changed (:mod:`._cache`)."""
+    from pathlib import Path
+
+    from . import _cache, _kernel
+    from .envs import core
+
+    _cache.guard("fracdamp_env", [_kernel, core], [Path(__file__).parent])
+
+
+_guard_caches()
+
 __all__ = [
     "LAW_NAMES",
     "BatchSolver",
