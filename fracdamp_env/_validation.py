@@ -12,6 +12,9 @@ import numbers
 
 import numpy as np
 
+MAX_STEPS = 10**9
+"""The most steps one ``simulate`` call takes (a longer grid is refused, not overflowed)."""
+
 
 def as_real(name: str, value: object) -> float:
     """Return ``value`` as a Python float, or raise TypeError naming ``name``."""
@@ -54,6 +57,17 @@ def positive_int(name: str, value: object) -> int:
     return v
 
 
+def seed_value(name: str, value: object) -> int | None:
+    """A reset seed: None or an integer >= 0 (as a Python int), else TypeError / ValueError naming ``name``."""
+    if value is None:
+        return None
+    if isinstance(value, bool) or not isinstance(value, (numbers.Integral, np.integer)):
+        raise TypeError(f"'{name}' must be None or an integer >= 0, got {value!r} ({type(value).__name__})")
+    if int(value) < 0:
+        raise ValueError(f"'{name}' must be None or an integer >= 0, got {int(value)!r}")
+    return int(value)
+
+
 def finite_array(name: str, value: object, shape: tuple[int, ...] | None = None) -> np.ndarray:
     """Return ``value`` as a float64 array, raising if non-finite or of the wrong shape."""
     try:
@@ -68,6 +82,59 @@ def finite_array(name: str, value: object, shape: tuple[int, ...] | None = None)
     return arr
 
 
+def as_array(name: str, value: object, shape: tuple[int, ...]) -> np.ndarray:
+    """``value`` as a finite float64 array broadcast to ``shape`` (a copy), or an error naming ``name``.
+
+    A scalar or any shape that broadcasts (e.g. (1,)) is accepted; anything else raises
+    ValueError with the shapes, a non-numeric value TypeError (:func:`finite_array`).
+    """
+    arr = finite_array(name, value)
+    try:
+        return np.array(np.broadcast_to(arr, shape), dtype=np.float64)
+    except ValueError as exc:
+        raise ValueError(f"'{name}' must be a number or have shape {shape}, got shape {arr.shape}") from exc
+
+
+def index_array(name: str, value: object, n: int) -> np.ndarray:
+    """``value`` as a 1-D int64 array of distinct indices in [0, n), or an error naming ``name``.
+
+    Negative indices are refused (no wrap-around), as are booleans, floats and repeats:
+    the compiled kernels write these rows unchecked.
+    """
+    arr = np.asarray(value)
+    if arr.dtype == np.bool_ or not np.issubdtype(arr.dtype, np.integer):
+        if arr.size == 0 and arr.dtype == np.float64:  # np.asarray([]) is float64: an empty selection
+            arr = arr.astype(np.int64)
+        else:
+            raise TypeError(f"'{name}' must be an array of integer indices, got {value!r} (dtype {arr.dtype})")
+    if arr.ndim == 0:
+        arr = arr.reshape(1)
+    elif arr.ndim != 1:
+        raise ValueError(f"'{name}' must be one-dimensional, got shape {arr.shape}")
+    bad = arr[(arr < 0) | (arr >= n)]
+    if bad.size:
+        raise ValueError(f"'{name}' must hold indices in [0, {n}), got {int(bad[0])!r}")
+    if np.unique(arr).size != arr.size:
+        raise ValueError(f"'{name}' must not repeat an index, got {arr.tolist()!r}")
+    return arr.astype(np.int64)
+
+
+def env_int(name: str, default: int, minimum: int) -> int:
+    """The environment variable ``name`` as an integer >= ``minimum`` (``default`` if unset or empty)."""
+    import os
+
+    raw = os.environ.get(name, "").strip()
+    if not raw:
+        return default
+    try:
+        v = int(raw)
+    except ValueError:
+        raise ValueError(f"the environment variable {name} must be an integer >= {minimum}, got {raw!r}") from None
+    if v < minimum:
+        raise ValueError(f"the environment variable {name} must be an integer >= {minimum}, got {raw!r}")
+    return v
+
+
 def step_grid(t_final: object, dt: object) -> tuple[float, float, int]:
     """Validate a horizon ``t_final`` (s) and step ``dt`` (s); return (t_final, dt, n) with n dt = t_final.
 
@@ -78,6 +145,9 @@ def step_grid(t_final: object, dt: object) -> tuple[float, float, int]:
     t_final = positive("t_final", t_final)
     if t_final < dt:
         raise ValueError(f"'t_final' must be >= dt = {dt!r}, got {t_final!r}")
+    if t_final / dt > MAX_STEPS:
+        raise ValueError(f"'t_final' = {t_final!r} is {t_final / dt:.3g} steps of dt = {dt!r}; at most {MAX_STEPS} "
+                         "are simulated in one call")
     n = int(round(t_final / dt))
     if abs(n * dt - t_final) > 1e-9 * t_final:
         raise ValueError(f"'t_final' = {t_final!r} must be a whole number of steps dt = {dt!r}")

@@ -21,7 +21,7 @@ import math
 import numpy as np
 from scipy.linalg import expm
 
-from ._validation import finite, finite_array
+from ._validation import finite, finite_array, positive_int
 from .solver import OscillatorParams
 
 
@@ -36,7 +36,14 @@ def exact_constant_order(
     v0: float = 1.0,
     dps: int = 30,
 ) -> tuple[np.ndarray, np.ndarray]:
-    """Exact (x, v) at times ``t`` (s) of the free oscillator with constant order q in (0, 1]."""
+    """Exact (x, v) at times ``t`` (s) of the free oscillator with constant order q in (0, 1].
+
+    ``dps``: decimal digits of mpmath's working precision, an integer >= 15 (the results are
+    float64; the Talbot inversion loses digits, so fewer would return wrong numbers).
+    """
+    dps = positive_int("dps", dps)
+    if dps < 15:
+        raise ValueError(f"'dps' must be at least 15 (the results are float64), got {dps!r}")
     q = finite("q", q)
     if not (0.0 < q <= 1.0):
         raise ValueError(f"'q' must lie in (0, 1], got {q!r}")

@@ -95,7 +95,12 @@ class OrderLaw:
         if self.code == VISCOELASTIC_VISCOUS:
             r = x / self.guide_length
             return 0.5 * (1.0 - r * r)
-        return float(self.func(x, v))  # type: ignore[misc]
+        val = self.func(x, v)  # type: ignore[misc]
+        try:
+            return float(val)
+        except (TypeError, ValueError):
+            raise OrderRangeError(f"'law' (the callable {getattr(self.func, '__name__', self.func)!r}) returned "
+                                  f"{val!r} at x = {x!r}, v = {v!r}; the order must be a number in (0, 1]") from None
 
     def checked(self, x: float, v: float) -> float:
         """The order at (x, v), raising LeftGuideError / OrderRangeError outside (0, 1]."""
@@ -111,6 +116,14 @@ class OrderLaw:
                 "the order must lie in (0, 1]"
             )
         return q
+
+    def start_error(self, x0: float, v0: float) -> OrderRangeError:
+        """The error that explains why a start (x0, v0) was refused: the law's own, naming it and the q it gave."""
+        try:
+            self.checked(x0, v0)
+        except OrderRangeError as exc:
+            return exc
+        return OrderRangeError(f"'x0', 'v0' = ({x0!r}, {v0!r}) give no valid order of the {self.name} law")
 
 
 def make_law(law: object, guide_length: float = 1.0) -> OrderLaw:

@@ -83,9 +83,10 @@ import numba
 import numpy as np
 
 from . import _kernel as kn
-from ._validation import finite, finite_array, non_negative, positive, positive_int, step_grid
+from ._validation import (as_array, env_int, finite, finite_array, index_array, non_negative, positive, positive_int,
+                          step_grid)
 from .laws import CALLABLE, LeftGuideError, OrderLaw, OrderRangeError, make_law
-from .memory import MemoryNodes, make_nodes
+from .memory import PRESETS, MemoryNodes, make_nodes
 
 SCHEMES = ("trapezoid", "am3")
 MAX_STEP = {"trapezoid": 0.0025, "am3": 0.005}
@@ -104,11 +105,59 @@ def check_scheme(scheme: object) -> str:
     return scheme  # type: ignore[return-value]
 
 
+MAX_SUBSTEPS = 100_000
+"""The most solver steps per control interval (a longer ``dt`` at the default accuracy is refused)."""
+MAX_DIRECT_STEPS = 2_000_000
+"""The most steps of one ``simulate(method="direct")`` call (its history sum is O(n^2))."""
+
+
 def default_substeps(scheme: str, dt: float = 0.01) -> int:
     """The fewest steps per control interval ``dt`` (s) that keep the step h = dt / substeps within
     :data:`MAX_STEP` of ``scheme``, i.e. the default accuracy per unit time (4 trapezoidal or 2 am3
-    steps at dt = 0.01 s, 20 or 10 at dt = 0.05 s)."""
-    return max(1, math.ceil(dt / MAX_STEP[scheme] * (1.0 - 1e-9)))
+    steps at dt = 0.01 s, 20 or 10 at dt = 0.05 s). ValueError naming 'dt' beyond :data:`MAX_SUBSTEPS`."""
+    n = dt / MAX_STEP[scheme] * (1.0 - 1e-9)
+    if not n <= MAX_SUBSTEPS:
+        raise ValueError(f"'dt' = {dt!r} s needs {n:.3g} solver steps of at most {MAX_STEP[scheme]} s at the default "
+                         f"accuracy; at most {MAX_SUBSTEPS} are taken per interval: pass a shorter dt or 'substeps'")
+    return max(1, math.ceil(n))
+
+
+AM3_GROWTH_TOL = 1e-3
+"""Largest growth T omega_n (omega_n h)^3 / 24 of an undamped oscillation over the horizon T that the am3
+scheme accepts (:func:`check_am3_step`)."""
+AM3_DAMPING_TOL = 0.5
+"""Largest h c / m that the am3 scheme accepts (:func:`check_am3_step`)."""
+
+
+def check_am3_step(h: float, horizon: float, omega_n: float, damping_per_mass: float, dt: float) -> None:
+    """Refuse an am3 step h (s) that the scheme does not resolve, with ValueError naming 'substeps'.
+
+    The two-step Adams-Moulton rule applied to x' = lambda x has the characteristic polynomial
+    (1 - 5 mu / 12) z^2 - (1 + 2 mu / 3) z + mu / 12 with mu = lambda h. Two limits follow for the
+    oscillator m x'' + c D^q x + k x (the damper is stiffest in its viscous limit q = 1):
+
+    * on the imaginary axis, mu = i omega_n h, the principal root has |z| = 1 + (omega_n h)^4 / 24
+      + O((omega_n h)^6): an undamped oscillation grows by exp(T omega_n (omega_n h)^3 / 24) over the
+      horizon T, so T omega_n (omega_n h)^3 / 24 <= :data:`AM3_GROWTH_TOL`;
+    * on the real axis the rule is stable for -6 < mu < 0, but its principal root follows e^mu only
+      for |mu| below about 1 (at mu = -3 it is 0.18 against 0.05), so h c / m <= :data:`AM3_DAMPING_TOL`.
+
+    (The trapezoid is A-stable: |z| = 1 on the whole imaginary axis.) Measured with the viscoelastic
+    law, dt = 0.01 s, 2 steps: at omega_n = 10 rad/s (accepted) the error is 1.6e-5 m; at omega_n =
+    80 (refused) the velocity was off by 0.1-0.3 m/s, and at 500 the scheme blew up.
+    """
+    growth = horizon * omega_n * (omega_n * h) ** 3 / 24.0
+    stiff = h * damping_per_mass
+    if growth <= AM3_GROWTH_TOL and stiff <= AM3_DAMPING_TOL:
+        return
+    h_max = min((24.0 * AM3_GROWTH_TOL / (horizon * omega_n**4)) ** (1.0 / 3.0),
+                AM3_DAMPING_TOL / damping_per_mass if damping_per_mass > 0 else math.inf)
+    need = math.ceil(dt / h_max)
+    raise ValueError(
+        f"'substeps' = {round(dt / h)} gives the am3 scheme a step h = {h:.3g} s that it does not resolve for "
+        f"omega_n = {omega_n:.6g} rad/s, c/m = {damping_per_mass:.6g} 1/s over the horizon {horizon:.6g} s "
+        f"(T omega_n (omega_n h)^3 / 24 = {growth:.3g}, at most {AM3_GROWTH_TOL}; h c/m = {stiff:.3g}, at most "
+        f"{AM3_DAMPING_TOL}): use at least {need} steps per dt = {dt!r} s, or scheme='trapezoid'")
 
 STATUS_MESSAGES = {
     kn.LEFT_GUIDE: "left_guide",
@@ -139,6 +188,13 @@ class OscillatorParams:
         object.__setattr__(self, "omega_n", positive("omega_n", self.omega_n))
         object.__setattr__(self, "eta", non_negative("eta", self.eta))
         object.__setattr__(self, "guide_length", positive("guide_length", self.guide_length))
+        m, w = self.mass, self.omega_n
+        if not math.isfinite(m * w * w):
+            raise ValueError(f"'omega_n' = {w!r} with 'mass' = {m!r} gives a stiffness k = m omega_n^2 beyond the "
+                             "floating-point range")
+        if not math.isfinite(2.0 * self.eta * m * w * math.sqrt(w)):
+            raise ValueError(f"'eta' = {self.eta!r} with 'mass' = {m!r}, 'omega_n' = {w!r} gives a damping "
+                             "c = 2 eta m omega_n^1.5 beyond the floating-point range")
 
     @property
     def stiffness(self) -> float:
@@ -247,7 +303,7 @@ class BatchSolver:
             order, fewer steps for the same accuracy); see the module docstring.
     """
 
-    parallel_min_rows: int = int(os.environ.get("FRACDAMP_PARALLEL_MIN_ROWS", "256"))
+    parallel_min_rows: int = env_int("FRACDAMP_PARALLEL_MIN_ROWS", 256, 1)
     """Batches with at least this many rows are split over :attr:`threads` threads (the
     compiled step releases the GIL; results are bit-identical to one thread). Set the
     environment variable FRACDAMP_PARALLEL_MIN_ROWS (or this attribute) to change it."""
@@ -271,7 +327,9 @@ class BatchSolver:
         self.num = positive_int("num", num)
         self.dt = positive("dt", dt)
         self.substeps = default_substeps(scheme, self.dt) if substeps is None else positive_int("substeps", substeps)
-        horizon = positive("horizon", horizon)
+        if self.substeps > MAX_SUBSTEPS:
+            raise ValueError(f"'substeps' must be at most {MAX_SUBSTEPS}, got {self.substeps!r}")
+        self.horizon = horizon = positive("horizon", horizon)
         if params is None:
             params = OscillatorParams()
         plist = [params] * self.num if isinstance(params, OscillatorParams) else list(params)
@@ -286,9 +344,9 @@ class BatchSolver:
         stride = int(kn.soa_pad(self.num))
         self._soa = np.zeros((kn.N_SCALARS + self.nodes.n_modes, stride))
         self._psoa = np.zeros((kn.N_PARAMS, stride))
-        self.set_params(plist)
         self._status = np.zeros(self.num, dtype=np.int64)
         self._all = np.arange(self.num, dtype=np.int64)
+        self.set_params(plist)
 
     @property
     def state(self) -> np.ndarray:
@@ -316,13 +374,25 @@ class BatchSolver:
 
     # ------------------------------------------------------------------ parameters
     def set_params(self, params: list[OscillatorParams], idx: np.ndarray | None = None) -> None:
-        """Set the physical parameters of rows ``idx`` (all rows by default)."""
-        rows = np.arange(self.num) if idx is None else np.asarray(idx)
+        """Set the physical parameters of rows ``idx`` (all rows by default; distinct indices in [0, N)).
+
+        Raises ValueError / TypeError naming the argument, with nothing changed, for a wrong
+        count, a wrong type, a bad index, or (``scheme="am3"``) parameters too stiff for the
+        step (:func:`check_am3_step`).
+        """
+        rows = self._all if idx is None else index_array("idx", idx, self.num)
+        params = list(params) if isinstance(params, (list, tuple)) else params
+        if not isinstance(params, list):
+            raise TypeError(f"'params' must be a list of OscillatorParams, got {params!r}")
         if len(params) != rows.size:
             raise ValueError(f"'params' must hold {rows.size} entries, got {len(params)}")
         for p in params:
             if not isinstance(p, OscillatorParams):
                 raise TypeError(f"'params' entries must be OscillatorParams, got {p!r}")
+        if self.scheme == "am3" and params:
+            w = max(p.omega_n for p in params)
+            cm = max(p.damping / p.mass for p in params)
+            check_am3_step(self.h, self.horizon, w, cm, self.dt)
         if params and all(p is params[0] for p in params):  # one assignment (the autoresets of a vector env)
             p = params[0]
             self.params[rows] = (p.mass, p.stiffness, p.damping, p.guide_length, self.law.value)
@@ -373,7 +443,7 @@ class BatchSolver:
 
     def set_state(self, state: np.ndarray) -> None:
         """Restore a state returned by :meth:`get_state`."""
-        arr = np.asarray(state, dtype=np.float64)
+        arr = finite_array("state", state)
         if arr.shape != self.state.shape:
             raise ValueError(f"'state' must have shape {self.state.shape}, got {arr.shape}")
         self.state[:] = arr
@@ -389,9 +459,9 @@ class BatchSolver:
         Returns the status per reset row (0 = ok, 1 = off the guide, 2 = order out of
         range); rows with a non-zero status are left unchanged.
         """
-        rows = self._all if idx is None else np.asarray(idx, dtype=np.int64)
-        x0a = np.broadcast_to(finite_array("x0", x0), rows.shape).astype(np.float64)
-        v0a = np.broadcast_to(finite_array("v0", v0), rows.shape).astype(np.float64)
+        rows = self._all if idx is None else index_array("idx", idx, self.num)
+        x0a = as_array("x0", x0, rows.shape)
+        v0a = as_array("v0", v0, rows.shape)
         status = np.zeros(rows.size, dtype=np.int64)
         if self.law.code == CALLABLE:
             for n, i in enumerate(rows):
@@ -419,10 +489,7 @@ class BatchSolver:
         failed keeps its state from before the call. Non-finite forces raise ValueError
         before anything is changed.
         """
-        f = finite_array("force", force)
-        if f.shape != (self.num,):
-            f = np.broadcast_to(f, (self.num,)).astype(np.float64)
-        return self.step_unchecked(np.ascontiguousarray(f))
+        return self.step_unchecked(as_array("force", force, (self.num,)))
 
     def _n_threads(self) -> int:
         return min(self.threads, self.num) if self.num >= self.parallel_min_rows else 1
@@ -615,8 +682,7 @@ class Solver:
         v0 = finite("v0", v0)
         st = int(self.batch.reset(x0, v0)[0])
         if st != kn.OK:
-            self.law.checked(x0, v0)  # raises the precise error
-            raise OrderRangeError(f"'x0', 'v0' = ({x0!r}, {v0!r}) give no valid order")
+            raise self.law.start_error(x0, v0)
 
     def step(self, force: float = 0.0) -> None:
         """Advance one interval dt with constant force (N); raises and keeps the state on failure."""
@@ -723,6 +789,18 @@ def simulate(
     params, x0, v0, dt, t_final, n = _check_common(eta, omega_n, mass, guide_length, x0, v0, t_final, dt)
     if method not in ("fast", "direct"):
         raise ValueError(f"'method' must be 'fast' or 'direct', got {method!r}")
+    check_scheme(scheme)
+    if accuracy not in PRESETS:
+        raise ValueError(f"'accuracy' must be one of {tuple(PRESETS)}, got {accuracy!r}")
+    if substeps is not None:
+        substeps = positive_int("substeps", substeps)
+        if substeps > MAX_SUBSTEPS:
+            raise ValueError(f"'substeps' must be at most {MAX_SUBSTEPS}, got {substeps!r}")
+    if method == "direct" and n * (substeps or 1) > MAX_DIRECT_STEPS:
+        raise ValueError(f"'substeps' = {substeps or 1} and 't_final' = {t_final!r} ask the direct method for "
+                         f"{n * (substeps or 1)} steps; its O(n^2) history sum takes at most {MAX_DIRECT_STEPS}")
+    if method == "direct" and scheme != "trapezoid":
+        raise ValueError(f"'scheme' = {scheme!r} is not available with method='direct', which is trapezoidal")
     law_obj = make_law(law, params.guide_length)
     force = _control_fn(control, n)
     if method == "direct":
