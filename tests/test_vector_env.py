@@ -102,7 +102,7 @@ def test_vector_api_spaces_autoreset_metadata():
     assert venv.action_space.shape == (5, 1) and venv.observation_space.shape == (5, 3)
     obs, info = venv.reset(seed=[1, 2, 3, 4, 5])
     assert venv.observation_space.contains(obs)
-    with pytest.raises(ValueError, match="'action'"):
+    with pytest.raises(ValueError, match="'actions'"):
         venv.step(np.full((5, 1), np.nan, np.float32))
     with pytest.raises(ValueError, match="'actions'"):
         venv.step(np.zeros((4, 1), np.float32))

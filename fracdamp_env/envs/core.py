@@ -28,16 +28,17 @@ from __future__ import annotations
 
 import math
 import numbers
-from collections.abc import Callable
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
 
 import numpy as np
 from numba import njit, prange
 
 from .. import _kernel as kn
-from .._validation import finite, non_negative, positive, positive_int
+from .._validation import as_array, finite, non_negative, positive, positive_int
 from ..laws import make_law
-from ..solver import DEFAULT_SUBSTEPS, STATUS_MESSAGES, OscillatorParams, check_scheme, default_substeps
+from ..solver import (DEFAULT_SUBSTEPS, MAX_SUBSTEPS, STATUS_MESSAGES, OscillatorParams, check_am3_step, check_scheme,
+                      default_substeps)
 
 MAX_EPISODE_STEPS = 600
 """Default episode length in steps where no registration gives one (the vector env's default, and
@@ -72,6 +73,7 @@ class Forcing:
         phase: harmonic phase phi (rad).
         impulse: impulse magnitude (N s).
         func: the user's F0(t) for ``kind == "callable"``.
+        limit: the largest |F0| (N) a callable may return (:func:`force_limit`).
     """
 
     kind: str = "none"
@@ -80,6 +82,26 @@ class Forcing:
     phase: float = 0.0
     impulse: float = 1.0
     func: Callable[[float], float] | None = field(default=None, compare=False)
+    limit: float = math.inf
+
+
+FORCE_LIMIT = 1e6
+"""Forces (N) are refused beyond FORCE_LIMIT k L, the spring's force at the end of the guide times a million
+(:func:`force_limit`): beyond it one step leaves any physical scale and the rewards the floating-point range."""
+
+
+def force_limit(params: OscillatorParams) -> float:
+    """The largest admissible force magnitude in N, FORCE_LIMIT k L at the nominal parameters."""
+    return FORCE_LIMIT * params.stiffness * params.guide_length
+
+
+def _callable_force(forcing: Forcing, t: float) -> float:
+    """F0(t) of a callable forcing, finite and within its limit, or ValueError naming 'forcing(t)'."""
+    f = finite("forcing(t)", forcing.func(t))  # type: ignore[misc]
+    if abs(f) > forcing.limit:
+        raise ValueError(f"'forcing(t)' returned {f!r} N at t = {t!r}, beyond the {forcing.limit:.3g} N of "
+                         "force_limit")
+    return f
 
 
 def external_force(forcing: Forcing, t: np.ndarray | float) -> np.ndarray | float:
@@ -90,9 +112,9 @@ def external_force(forcing: Forcing, t: np.ndarray | float) -> np.ndarray | floa
         return forcing.amplitude * np.sin(forcing.frequency * np.asarray(t, dtype=np.float64) + forcing.phase)
     if forcing.kind == "callable":
         if isinstance(t, float):
-            return finite("forcing(t)", forcing.func(t))  # type: ignore[misc]
+            return _callable_force(forcing, t)
         ts = np.asarray(t, dtype=np.float64)
-        return np.array([finite("forcing(t)", forcing.func(float(s))) for s in ts.ravel()]).reshape(ts.shape)  # type: ignore[misc]
+        return np.array([_callable_force(forcing, float(s)) for s in ts.ravel()]).reshape(ts.shape)
     if isinstance(t, float):
         return 0.0
     return np.zeros(np.shape(t))
@@ -242,11 +264,13 @@ def make_config(
     except (TypeError, ValueError) as exc:  # make_law names its argument 'law'
         raise type(exc)(f"'order_law': {exc}") from exc
     dt = positive("dt", dt)
+    if horizon is None and not math.isfinite(MAX_EPISODE_STEPS * dt):
+        raise ValueError(f"'dt' = {dt!r} s is too long: the default horizon {MAX_EPISODE_STEPS} dt overflows")
     velocity_limit = positive("velocity_limit", velocity_limit)
-    if forcing is None or forcing == "none":
+    if forcing is None or (isinstance(forcing, str) and forcing == "none"):
         frc = Forcing("none")
     elif callable(forcing):
-        frc = Forcing("callable", func=forcing)  # type: ignore[arg-type]
+        frc = Forcing("callable", func=forcing, limit=force_limit(params))  # type: ignore[arg-type]
     elif isinstance(forcing, str) and forcing in FORCINGS:
         freq = params.omega_n if forcing_frequency is None else positive("forcing_frequency", forcing_frequency)
         frc = Forcing(forcing, amplitude=finite("forcing_amplitude", forcing_amplitude), frequency=freq,
@@ -281,11 +305,29 @@ def make_config(
     if law.has_guide:
         for x in x_extent:
             law.checked(x, 0.0)  # the position laws must be defined at the initial positions
-    if horizon is None:
-        horizon = MAX_EPISODE_STEPS * dt
+    horizon = positive("horizon", MAX_EPISODE_STEPS * dt if horizon is None else horizon)
     substeps = default_substeps(check_scheme(scheme), dt) if substeps is None else positive_int("substeps", substeps)
+    if substeps > MAX_SUBSTEPS:
+        raise ValueError(f"'substeps' must be at most {MAX_SUBSTEPS}, got {substeps!r}")
     if accuracy not in ("default", "fine"):
         raise ValueError(f"'accuracy' must be 'default' or 'fine', got {accuracy!r}")
+    eta_r = _range("eta_range", eta_range, lower=0.0)
+    if scheme == "am3":  # the stiffest episode the ranges allow must be resolved by the step
+        w_max = params.omega_n if omega_r is None else omega_r[1]
+        eta_max = params.eta if eta_r is None else eta_r[1]
+        check_am3_step(dt / substeps, horizon, w_max, 2.0 * eta_max * w_max**1.5, dt)
+    max_force = positive("max_force", max_force)
+    limit = force_limit(params)
+    for name, f in (("max_force", max_force), ("forcing_amplitude", frc.amplitude if frc.kind == "harmonic" else 0.0)):
+        if abs(f) > limit:
+            raise ValueError(f"'{name}' = {f!r} N is beyond {limit:.3g} N, a million times the spring's force k L at "
+                             "the end of the guide: the states and rewards would leave the floating-point range")
+    weights = (non_negative("position_weight", position_weight), non_negative("velocity_weight", velocity_weight),
+               non_negative("action_cost", action_cost))
+    worst = weights[0] * L**2 + weights[1] * (velocity_limit / params.omega_n) ** 2 + weights[2]
+    if not worst * horizon < 1e300:
+        raise ValueError(f"'position_weight', 'velocity_weight', 'action_cost' = {weights!r} make the worst cost over "
+                         f"the horizon, {worst * horizon:.3g}, too large to stay finite")
     return EnvConfig(
         order_law=order_law,
         eta=params.eta,
@@ -293,20 +335,20 @@ def make_config(
         mass=params.mass,
         guide_length=L,
         dt=dt,
-        max_force=positive("max_force", max_force),
-        action_cost=non_negative("action_cost", action_cost),
-        position_weight=non_negative("position_weight", position_weight),
-        velocity_weight=non_negative("velocity_weight", velocity_weight),
+        max_force=max_force,
+        action_cost=weights[2],
+        position_weight=weights[0],
+        velocity_weight=weights[1],
         forcing=frc,
         observation=observation,
         obs_noise_std=non_negative("obs_noise_std", obs_noise_std),
-        eta_range=_range("eta_range", eta_range, lower=0.0),
+        eta_range=eta_r,
         omega_n_range=omega_r,
         x0_range=x0r,
         v0_range=v0r,
         amplitude_range=ampr,
         velocity_limit=velocity_limit,
-        horizon=positive("horizon", horizon),
+        horizon=horizon,
         substeps=substeps,
         accuracy=accuracy,
         scheme=scheme,
@@ -331,6 +373,35 @@ def sample_params(config: EnvConfig, rng: np.random.Generator) -> OscillatorPara
     return OscillatorParams(config.mass, omega_n, eta, config.guide_length)
 
 
+def check_options(config: EnvConfig, options: object, num: int | None = None) -> dict[str, object]:
+    """The validated ``reset`` options: {"x0": ..., "v0": ...} with either key optional.
+
+    For the single env (``num`` None) each value is a finite number; for a vector env of
+    ``num`` envs a number or an array of shape (num,). |x0| <= L and |v0| <= v_lim are
+    required. Raises TypeError / ValueError naming ``options`` or the key, before anything is
+    drawn or reset, so a refused reset changes nothing.
+    """
+    if options is None:
+        return {}
+    if not isinstance(options, Mapping):
+        raise TypeError(f"'options' must be a dict with the keys 'x0' and/or 'v0', got {options!r}")
+    unknown = set(options) - {"x0", "v0"}
+    if unknown:
+        raise ValueError(f"'options' accepts the keys 'x0' and 'v0', got {sorted(unknown, key=str)!r}")
+    out: dict[str, object] = {}
+    for key, bound, bname in (("x0", config.guide_length, "guide_length"), ("v0", config.velocity_limit,
+                                                                            "velocity_limit")):
+        if key not in options:
+            continue
+        label = key if num is None else f"options['{key}']"
+        val = finite(key, options[key]) if num is None else as_array(label, options[key], (num,))
+        worst = float(np.max(np.abs(val)))
+        if worst > bound:
+            raise ValueError(f"'{label}' must satisfy |{key}| <= {bname} = {bound!r}, got {worst!r}")
+        out[key] = val
+    return out
+
+
 def initial_state(config: EnvConfig, rng: np.random.Generator, params: OscillatorParams,
                   options: dict | None = None) -> tuple[float, float]:
     """(x0, v0) of an episode: uniform draws, plus impulse / mass for an impulse forcing.
@@ -339,9 +410,9 @@ def initial_state(config: EnvConfig, rng: np.random.Generator, params: Oscillato
     the amplitude A then the phase phi ~ U(0, 2 pi), x0 = A cos(phi), v0 = -A omega_n sin(phi)
     with the episode's omega_n (``params``).
 
-    ``options = {"x0": ..., "v0": ...}`` overrides either value exactly (the draws are still
-    made, so the random stream does not depend on the options); the impulse is then not
-    added to an explicit v0. Values outside |x0| <= L, |v0| <= v_lim raise ValueError.
+    ``options`` (from :func:`check_options`, one float per key) overrides either value exactly
+    (the draws are still made, so the random stream does not depend on the options); the
+    impulse is then not added to an explicit v0.
     """
     if config.amplitude_range is not None:
         amp = uniform(rng, config.amplitude_range)
@@ -354,17 +425,8 @@ def initial_state(config: EnvConfig, rng: np.random.Generator, params: Oscillato
     if config.forcing.kind == "impulse":
         v0 += config.forcing.impulse / params.mass
     if options:
-        unknown = set(options) - {"x0", "v0"}
-        if unknown:
-            raise ValueError(f"'options' accepts the keys 'x0' and 'v0', got {sorted(unknown)!r}")
-        if "x0" in options:
-            x0 = finite("x0", options["x0"])
-            if abs(x0) > config.guide_length:
-                raise ValueError(f"'x0' must satisfy |x0| <= guide_length = {config.guide_length!r}, got {x0!r}")
-        if "v0" in options:
-            v0 = finite("v0", options["v0"])
-            if abs(v0) > config.velocity_limit:
-                raise ValueError(f"'v0' must satisfy |v0| <= velocity_limit = {config.velocity_limit!r}, got {v0!r}")
+        x0 = float(options.get("x0", x0))  # type: ignore[arg-type]
+        v0 = float(options.get("v0", v0))  # type: ignore[arg-type]
     return x0, v0
 
 
@@ -381,18 +443,19 @@ def _clip_into(a, out):
 
 
 def clip_actions(actions: np.ndarray, out: np.ndarray | None = None) -> np.ndarray:
-    """Actions as float64 (N,) clipped to [-1, 1] (into ``out`` if given); ValueError if any entry is not finite.
+    """Actions as float64 (N,) clipped to [-1, 1] (into ``out`` if given); ValueError naming 'actions' if any
+    entry is not finite, TypeError if they are not numbers.
 
     One compiled pass for float32 and float64 arrays (about 3 us at N = 1024 against 19 us
     for the numpy expression), numpy for anything else.
     """
     a = actions if isinstance(actions, np.ndarray) and actions.dtype in (np.float32, np.float64) else (
-        np.asarray(actions, dtype=np.float64))
+        _numeric("actions", actions))
     flat = a.reshape(-1)
     if out is None or out.shape != flat.shape:
         out = np.empty(flat.shape)
     if not _clip_into(flat, out):
-        raise ValueError(f"'action' must be finite, got {np.asarray(actions)!r}")
+        raise ValueError(f"'actions' must be finite, got {np.asarray(actions)!r}")
     return out
 
 
@@ -546,12 +609,20 @@ def evaluate(state, params, status, a, const, omega, qpar, noise, bounds, obs, o
     evaluate_soa(S, P, status, a, const, omega, qpar, noise, bounds, obs, out, 0, n)
 
 
+def _numeric(name: str, value: object) -> np.ndarray:
+    """``value`` as a float64 array, or TypeError naming ``name`` (strings, dicts, None, ...)."""
+    try:
+        return np.asarray(value, dtype=np.float64)
+    except (TypeError, ValueError):
+        raise TypeError(f"'{name}' must be numbers, got {value!r} ({type(value).__name__})") from None
+
+
 def clip_action(action: object) -> float:
     """One action as a float clipped to [-1, 1] (the scalar case of :func:`clip_actions`)."""
-    if isinstance(action, np.ndarray) and action.shape == (1,):
+    if isinstance(action, np.ndarray) and action.shape == (1,) and action.dtype.kind == "f":
         a = float(action[0])
     else:
-        arr = np.asarray(action, dtype=np.float64)
+        arr = _numeric("action", action)
         if arr.shape != (1,):
             raise ValueError(f"'action' must have shape (1,), got shape {arr.shape}")
         a = float(arr[0])

@@ -7,8 +7,10 @@ from typing import Any
 import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
+from gymnasium.error import ResetNeeded
 
 from .. import _kernel as kn
+from .._validation import seed_value
 from ..solver import BatchSolver, OscillatorParams
 from . import core
 
@@ -236,6 +238,7 @@ class FracVarOrderOscillatorEnv(gym.Env[np.ndarray, np.ndarray]):
         self._force = np.zeros(1)
         self._n = 0
         self._last_u = 0.0
+        self._needs_reset = True
         self._renderer = None
         self.render_fps = self.metadata["render_fps"]
 
@@ -245,15 +248,18 @@ class FracVarOrderOscillatorEnv(gym.Env[np.ndarray, np.ndarray]):
         return float(core.external_force(self.config.forcing, float(t)))
 
     def reset(self, *, seed: int | None = None, options: dict | None = None) -> tuple[np.ndarray, dict]:
-        super().reset(seed=seed)
         cfg = self.config
+        seed = seed_value("seed", seed)
+        opts = core.check_options(cfg, options)  # before anything is seeded or drawn
+        super().reset(seed=seed)
         self.params = core.sample_params(cfg, self.np_random)
-        x0, v0 = core.initial_state(cfg, self.np_random, self.params, options)
+        x0, v0 = core.initial_state(cfg, self.np_random, self.params, opts)
         self.solver.set_params([self.params])
         if self.solver.reset(x0, v0)[0] != 0:
-            raise ValueError(f"'x0', 'v0' = ({x0!r}, {v0!r}) are outside the domain of the order law")
+            raise self.solver.law.start_error(x0, v0)
         self._n = 0
         self._last_u = 0.0
+        self._needs_reset = False
         obs = self._evaluate(self._zero_status, self._zero)
         info = self._info(0.0, 0.0)
         if self.render_mode == "human":
@@ -261,6 +267,8 @@ class FracVarOrderOscillatorEnv(gym.Env[np.ndarray, np.ndarray]):
         return obs, info
 
     def step(self, action: np.ndarray) -> tuple[np.ndarray, float, bool, bool, dict]:
+        if self._needs_reset:
+            raise ResetNeeded("Cannot call env.step() before calling env.reset()")
         cfg = self.config
         a = core.clip_action(action)
         t_n = self._n * cfg.dt

@@ -6,11 +6,12 @@ from typing import Any
 
 import numpy as np
 from gymnasium import spaces
+from gymnasium.error import ResetNeeded
 from gymnasium.utils import seeding
 from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
 
-from .._validation import positive_int
+from .._validation import positive_int, seed_value
 from ..solver import BatchSolver
 from . import core
 
@@ -94,6 +95,7 @@ class FracVarOrderOscillatorVectorEnv(VectorEnv):
         self._has_f0 = cfg.forcing.kind in ("harmonic", "callable")
         self._randomised = cfg.eta_range is not None or cfg.omega_n_range is not None
         self._renderers: list | None = None
+        self._needs_reset = True
 
     # ------------------------------------------------------------------ seeding
     @property
@@ -103,13 +105,21 @@ class FracVarOrderOscillatorVectorEnv(VectorEnv):
             self._rngs = [seeding.np_random(None)[0] for _ in range(self.num_envs)]
         return self._rngs
 
-    def _seed(self, seed: int | list[int | None] | None) -> None:
+    def _check_seed(self, seed: object) -> list[int | None] | None:
+        """The per-env seeds of ``reset(seed=...)`` (None: keep the generators), or an error naming 'seed'."""
         if seed is None:
+            return None
+        if isinstance(seed, (list, tuple)):
+            if len(seed) != self.num_envs:
+                raise ValueError(f"'seed' must be an int or a list of {self.num_envs} seeds, got {seed!r}")
+            return [seed_value("seed", s) for s in seed]
+        first = seed_value("seed", seed)
+        return [first + i for i in range(self.num_envs)]  # type: ignore[operator]
+
+    def _seed(self, seeds: list[int | None] | None) -> None:
+        if seeds is None:
             return
-        seeds = [seed + i for i in range(self.num_envs)] if isinstance(seed, (int, np.integer)) else list(seed)
-        if len(seeds) != self.num_envs:
-            raise ValueError(f"'seed' must be an int or a list of {self.num_envs} seeds, got {seed!r}")
-        self._rngs = [seeding.np_random(None if s is None else int(s))[0] for s in seeds]
+        self._rngs = [seeding.np_random(s)[0] for s in seeds]
         self._np_random, self._np_random_seed = seeding.np_random(seeds[0])
 
     # ------------------------------------------------------------------ reset / step
@@ -118,13 +128,9 @@ class FracVarOrderOscillatorVectorEnv(VectorEnv):
         cfg = self.config
         x0 = np.empty(rows.size)
         v0 = np.empty(rows.size)
-        opts = [None] * rows.size
-        if options:
-            bad = set(options) - {"x0", "v0"}
-            if bad:
-                raise ValueError(f"'options' accepts the keys 'x0' and 'v0', got {sorted(bad)!r}")
-            arrs = {k: np.broadcast_to(np.asarray(v, dtype=np.float64), (self.num_envs,)) for k, v in options.items()}
-            opts = [{k: float(a[i]) for k, a in arrs.items()} for i in rows]
+        opts: list[dict | None] = [None] * rows.size
+        if options:  # validated by core.check_options: arrays of shape (num_envs,)
+            opts = [{k: float(a[i]) for k, a in options.items()} for i in rows]  # type: ignore[index]
         rngs = self.np_randoms
         plist = []
         nominal = cfg.nominal_params
@@ -134,8 +140,9 @@ class FracVarOrderOscillatorVectorEnv(VectorEnv):
             self.params[i] = p
             plist.append(p)
         self.solver.set_params(plist, rows)
-        if np.any(self.solver.reset(x0, v0, rows)):
-            raise ValueError(f"'x0', 'v0' = ({x0!r}, {v0!r}) include states outside the domain of the order law")
+        bad = np.flatnonzero(self.solver.reset(x0, v0, rows))
+        if bad.size:
+            raise self.solver.law.start_error(float(x0[bad[0]]), float(v0[bad[0]]))
         self._steps[rows] = 0
         self._u[rows] = 0.0
         self._force[rows] = 0.0
@@ -165,10 +172,13 @@ class FracVarOrderOscillatorVectorEnv(VectorEnv):
 
     def reset(self, *, seed: int | list[int | None] | None = None,
               options: dict | None = None) -> tuple[np.ndarray, dict]:
-        self._seed(seed)
+        seeds = self._check_seed(seed)  # both checked before anything is seeded or drawn
+        opts = core.check_options(self.config, options, self.num_envs)
+        self._seed(seeds)
         rows = np.arange(self.num_envs)
-        self._start_rows(rows, options)
+        self._start_rows(rows, opts)
         self._prev_done[:] = False
+        self._needs_reset = False
         obs = np.empty((self.num_envs, self._bounds.shape[1]), np.float32)
         self._observe_rows(rows, obs)
         n = self.num_envs
@@ -177,10 +187,16 @@ class FracVarOrderOscillatorVectorEnv(VectorEnv):
         return obs, self._info(res, np.zeros(n, np.int64), np.zeros(n, dtype=bool))
 
     def step(self, actions: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, dict]:
+        if self._needs_reset:
+            raise ResetNeeded("Cannot call step() before calling reset()")
         cfg = self.config
         n = self.num_envs
-        if np.shape(actions) not in ((n, 1), (n,)):
-            raise ValueError(f"'actions' must have shape ({n}, 1), got shape {np.shape(actions)}")
+        try:
+            shape = np.shape(actions)
+        except ValueError:  # ragged nested sequences
+            raise TypeError(f"'actions' must be an array of shape ({n}, 1), got {actions!r}") from None
+        if shape not in ((n, 1), (n,)):
+            raise ValueError(f"'actions' must have shape ({n}, 1), got shape {shape}")
         a = core.clip_actions(actions, self._a)
         np.multiply(cfg.max_force, a, out=self._u)
         if self._has_f0:
