@@ -215,8 +215,11 @@ class Controller:
         episode_start: np.ndarray | None = None,
         deterministic: bool = True,
     ) -> tuple[np.ndarray, Any]:
-        """SB3-compatible: action(s) of shape (1,) or (n, 1) as float32, and ``state`` unchanged."""
-        obs = np.asarray(observation, dtype=np.float64)
+        """SB3-compatible: action(s) of shape (1,) or (n, 1) as float32, and ``state`` unchanged.
+
+        ValueError / TypeError naming 'observation' for a non-numeric or non-finite one.
+        """
+        obs = check_observation(observation)
         if episode_start is not None and np.any(episode_start):
             self.reset()
         if obs.ndim == 2:
@@ -227,6 +230,35 @@ class Controller:
         else:
             out = np.asarray(self.act(obs), dtype=np.float64).reshape(1)
         return np.clip(out, -1.0, 1.0).astype(np.float32), state
+
+
+def check_observation(observation: object) -> np.ndarray:
+    """``observation`` as a float64 array, or TypeError / ValueError naming 'observation'.
+
+    Every controller's ``predict`` checks its input so that a NaN observation gives an error,
+    not a NaN action.
+    """
+    try:
+        obs = np.asarray(observation, dtype=np.float64)
+    except (TypeError, ValueError):
+        raise TypeError(f"'observation' must be an array of numbers, got {observation!r}") from None
+    if obs.ndim not in (1, 2) or obs.size == 0:
+        raise ValueError(f"'observation' must have shape (obs_dim,) or (n, obs_dim), got shape {obs.shape}")
+    if not np.all(np.isfinite(obs)):
+        raise ValueError(f"'observation' must be finite, got {obs.tolist()!r}")
+    return obs
+
+
+def check_env(env: Any, who: str) -> Any:
+    """``env`` if it is a single fracdamp_env environment (``gym.make``), else TypeError naming 'env'."""
+    import gymnasium as gym
+
+    if isinstance(env, gym.vector.VectorEnv) or hasattr(env, "num_envs"):
+        raise TypeError(f"{who} needs a single environment (gym.make), got the vector env {env!r}: build one "
+                        "controller per env of gym.make(id, ...)")
+    if not isinstance(env, gym.Env) or getattr(env.unwrapped, "config", None) is None:
+        raise TypeError(f"'env' must be a fracdamp_env environment made with gym.make, got {env!r}")
+    return env
 
 
 def check_action(name: str, action: object, shape: tuple[int, ...] = (1,)) -> np.ndarray:

@@ -15,9 +15,11 @@ from __future__ import annotations
 from collections.abc import Callable
 from typing import Any
 
+from .base import check_env
 from .classical import PassiveController, PDController
 from .lqr import LQRController
 from .optimal import OptimalControl
+from .pretrained import available
 
 Builder = Callable[..., Any]
 
@@ -29,6 +31,9 @@ def _pretrained(algo: str) -> Builder:
 
         if kwargs:
             raise TypeError(f"pretrained {algo!r} takes no keyword arguments, got {sorted(kwargs)}")
+        if env.spec is None:
+            raise ValueError(f"pretrained {algo!r} is chosen by the env id: make 'env' with gym.make(id, ...); "
+                             f"this {type(env.unwrapped).__name__} has no spec")
         agent = load_pretrained(algo, env.spec.id)
         model = getattr(getattr(agent, "policy", agent), "model", None)
         want = getattr(getattr(model, "observation_space", None), "shape", None)
@@ -54,6 +59,8 @@ CONTROLLERS: dict[str, Builder] = {
     # RL agents: the pretrained models of agents/pretrained/ (needs the ``train`` extra).
     **{algo: _pretrained(algo) for algo in ("sac", "td3", "ppo", "a2c", "ddpg", "tqc")},
 }
+# ... and the residual agents shipped there ("sac+lqr", ...).
+CONTROLLERS.update({label: _pretrained(label) for label in sorted({a for a, _ in available()}) if "+" in label})
 
 
 def register_controller(name: str, builder: Builder, *, overwrite: bool = False) -> None:
@@ -83,4 +90,4 @@ def make_controller(name: str, env: Any, **kwargs: Any) -> Any:
     key = name.lower()
     if key not in CONTROLLERS:
         raise ValueError(f"unknown controller {name!r}; registered: {', '.join(CONTROLLERS)}")
-    return CONTROLLERS[key](env, **kwargs)
+    return CONTROLLERS[key](check_env(env, f"controller {name!r}"), **kwargs)

@@ -54,8 +54,13 @@ class PretrainedAgent:
         return np.clip(z, -n["clip"], n["clip"]).astype(np.float32)
 
     def predict(self, observation, state=None, episode_start=None, deterministic: bool = True):
-        """Action in [-1, 1] for ``observation``; same signature and return as SB3's predict."""
-        return self.model.predict(self.normalize(observation), state=state, episode_start=episode_start,
+        """Action in [-1, 1] for ``observation``; same signature and return as SB3's predict.
+
+        ValueError / TypeError naming 'observation' for a non-numeric or non-finite one.
+        """
+        from .base import check_observation
+
+        return self.model.predict(self.normalize(check_observation(observation)), state=state, episode_start=episode_start,
                                   deterministic=deterministic)
 
 
