@@ -1,0 +1,331 @@
+"""The bad-input contract: every public entry answers bad input with a ValueError / TypeError naming the
+argument, and a rejected call leaves the state byte for byte as it was.
+
+Each table below is (entry, argument name, bad value); every value kind is tried where it is bad:
+NaN, +-inf, huge, zero, negative, wrong type, wrong shape, wrong length, an index out of range, an
+unknown string. ``test_contract_size`` counts the pairs.
+"""
+
+from __future__ import annotations
+
+import math
+import pickle
+import re
+
+import gymnasium as gym
+import numpy as np
+import pytest
+
+import fracdamp_env as fe
+from agents import load_pretrained, make_controller
+from fracdamp_env.envs.oscillator import FracVarOrderOscillatorEnv
+
+NAN, INF = math.nan, math.inf
+NONFINITE = [NAN, INF, -INF]
+WRONG_TYPE = ["a", {}, [1.0, 2.0], object()]
+
+
+def _expect(fn, name):
+    """Call ``fn``; it must raise ValueError/TypeError whose message names ``name`` (quoted)."""
+    with pytest.raises((ValueError, TypeError)) as exc:
+        fn()
+    assert re.search(rf"'{re.escape(name)}'", str(exc.value)), (name, str(exc.value))
+
+
+# ---------------------------------------------------------------- gym.make kwargs
+_POS = NONFINITE + WRONG_TYPE + [0.0, -1.0]
+MAKE = (
+    [("eta", v) for v in NONFINITE + WRONG_TYPE + [-0.1]]
+    + [(k, v) for k in ("omega_n", "mass", "guide_length", "dt", "max_force", "velocity_limit", "horizon")
+       for v in _POS]
+    + [(k, v) for k in ("action_cost", "position_weight", "velocity_weight", "obs_noise_std")
+       for v in NONFINITE + WRONG_TYPE + [-1.0]]
+    + [("omega_n", 1e200), ("dt", 1e308), ("max_force", 1e200), ("position_weight", 1e308), ("substeps", 0),
+       ("substeps", -2), ("substeps", 1.5), ("substeps", "4"), ("substeps", 10**9)]
+    + [(k, v) for k in ("order_law", "observation", "forcing", "accuracy", "scheme") for v in ("unknown", 3.5j)]
+    + [("order_law", v) for v in (0.0, 1.5, -0.5, NAN)]
+    + [(k, v) for k in ("eta_range", "omega_n_range", "amplitude_range", "x0_range", "v0_range")
+       for v in ((1.0, 0.0), (NAN, 1.0), "ab", (0.0, INF), (1, 2, 3))]
+    + [("omega_n_range", (0.0, 2.0)), ("eta_range", (-1.0, 0.5)), ("amplitude_range", (0.1, 5.0)),
+       ("x0_range", (-2.0, 0.0)), ("v0_range", (0.0, 9.0))]
+    + [("render_mode", "ascii")]
+)
+MAKE_FORCING = (
+    [("forcing_amplitude", v) for v in NONFINITE + WRONG_TYPE + [1e308]]
+    + [("forcing_frequency", v) for v in NONFINITE + WRONG_TYPE + [0.0, -2.0]]
+    + [("forcing_phase", v) for v in NONFINITE + WRONG_TYPE]
+)
+MAKE_IMPULSE = [("impulse", v) for v in NONFINITE + WRONG_TYPE + [1e9]]
+
+
+@pytest.mark.parametrize(("name", "value"), MAKE, ids=[f"{k}={v!r}" for k, v in MAKE])
+def test_make_kwargs(name, value):
+    kw = {name: value}
+    if name in ("x0_range", "v0_range"):
+        kw["amplitude_range"] = None  # the flagship starts by amplitude; these are exclusive with it
+    _expect(lambda: gym.make("FracVarOrderOscillator-v0", **kw), name)
+
+
+@pytest.mark.parametrize(("name", "value"), MAKE_FORCING + MAKE_IMPULSE,
+                         ids=[f"{k}={v!r}" for k, v in MAKE_FORCING + MAKE_IMPULSE])
+def test_make_forcing_kwargs(name, value):
+    env_id = "FracVarOrderImpulse-v0" if name == "impulse" else "FracVarOrderHarmonic-v0"
+    _expect(lambda: gym.make(env_id, **{name: value}), name)
+
+
+MAKE_VEC = [kv for kv in MAKE[:40] if kv[0] != "render_mode"] + [("num_envs", 0), ("num_envs", 2.5),
+                                                                   ("max_episode_steps", 0)]
+
+
+@pytest.mark.parametrize(("name", "value"), MAKE_VEC, ids=[f"{k}={v!r}" for k, v in MAKE_VEC])
+def test_make_vec_kwargs(name, value):
+    kw = {name: value}
+    if name in ("x0_range", "v0_range"):
+        kw["amplitude_range"] = None
+    n = kw.pop("num_envs", 2)
+    _expect(lambda: gym.make_vec("FracVarOrderOscillator-v0", num_envs=n, vectorization_mode="vector_entry_point",
+                                 **kw), name)
+
+
+# ---------------------------------------------------------------- env state snapshots
+def _single_state(env):
+    u = env.unwrapped
+    return pickle.dumps((u.solver.get_state(), u.solver.params.copy(), u._n, u.np_random.bit_generator.state))
+
+
+def _vector_state(venv):
+    return pickle.dumps((venv.solver.get_state(), venv.solver.params.copy(), venv._steps.copy(),
+                         [r.bit_generator.state for r in venv.np_randoms], venv._prev_done.copy()))
+
+
+RESET = (
+    [("options", v) for v in ("notadict", 3, [("x0", 0.1)])]
+    + [("options", {"y": 1.0}), ("options", {"x0": 0.1, "z": 0.0})]
+    + [(k, {k: v}) for k in ("x0", "v0") for v in NONFINITE + WRONG_TYPE + [1e9, -1e9, np.zeros(2)]]
+    + [("seed", v) for v in (-1, 1.5, "a", [1, 2])]
+)
+
+
+@pytest.mark.parametrize(("name", "value"), RESET, ids=[f"{k}={v!r}" for k, v in RESET])
+def test_single_reset_keeps_state(name, value):
+    env = gym.make("FracVarOrderOscillator-v0")
+    env.reset(seed=3)
+    env.step(np.array([0.4], np.float32))
+    before = _single_state(env)
+    if name == "seed":
+        _expect(lambda: env.reset(seed=value), name)
+    else:
+        _expect(lambda: env.reset(options=value), name)
+    assert _single_state(env) == before
+
+
+STEP = [("action", v) for v in [*WRONG_TYPE, None, np.array([NAN], np.float32), np.array([INF]), np.array([-INF]),
+                                np.zeros(2, np.float32), np.zeros((1, 1)), np.float32(0.1), np.array(["a"])]]
+
+
+@pytest.mark.parametrize(("name", "value"), STEP, ids=[f"{k}={v!r}" for k, v in STEP])
+def test_single_step_keeps_state(name, value):
+    for env in (gym.make("FracVarOrderOscillator-v0"), FracVarOrderOscillatorEnv()):
+        env.reset(seed=1)
+        env.step(np.array([0.2], np.float32))
+        before = _single_state(env)
+        _expect(lambda env=env: env.step(value), name)
+        assert _single_state(env) == before
+
+
+def _venv(n=3, **kw):
+    venv = gym.make_vec("FracVarOrderOscillator-v0", num_envs=n, vectorization_mode="vector_entry_point", **kw)
+    venv.reset(seed=5)
+    venv.step(np.full((n, 1), 0.3, np.float32))
+    return venv
+
+
+VSTEP = [("actions", v) for v in [np.zeros((2, 1)), np.zeros((3, 2)), np.zeros(4), "abc", None, {},
+                                  np.full((3, 1), NAN), np.array([[0.1], [INF], [0.0]]), np.array([["a"]] * 3)]]
+VRESET = ([("options", {"x0": v}) for v in (np.zeros(2), np.zeros((3, 3)), np.full(3, NAN), "a", np.full(3, 5.0))]
+          + [("options", "notadict"), ("options", {"w": 0.0})]
+          + [("seed", v) for v in ([1, 2], [1, 2, "a"], -3, 2.5, "s")])
+
+
+@pytest.mark.parametrize(("name", "value"), VSTEP + VRESET, ids=[f"{k}={v!r}" for k, v in VSTEP + VRESET])
+def test_vector_entries_keep_state(name, value):
+    venv = _venv()
+    before = _vector_state(venv)
+    if name == "actions":
+        _expect(lambda: venv.step(value), "actions")
+    elif name == "seed":
+        _expect(lambda: venv.reset(seed=value), "seed")
+    else:
+        key = next(iter(value)) if isinstance(value, dict) and value else None
+        names = {"x0": "options['x0']"}
+        _expect(lambda: venv.reset(options=value), names.get(key, "options") if key != "w" else "options")
+    assert _vector_state(venv) == before
+
+
+def test_vector_step_before_reset_is_refused():
+    venv = gym.make_vec("FracVarOrderOscillator-v0", num_envs=2, vectorization_mode="vector_entry_point")
+    with pytest.raises(gym.error.ResetNeeded):
+        venv.step(np.zeros((2, 1), np.float32))
+    env = FracVarOrderOscillatorEnv()
+    with pytest.raises(gym.error.ResetNeeded):
+        env.step(np.zeros(1, np.float32))
+
+
+# ---------------------------------------------------------------- simulate, exact_constant_order
+SIMULATE = (
+    [(k, v) for k in ("eta", "x0", "v0") for v in NONFINITE + WRONG_TYPE]
+    + [(k, v) for k in ("omega_n", "mass", "guide_length", "t_final", "dt") for v in NONFINITE + WRONG_TYPE + [0.0,
+                                                                                                       -1.0]]
+    + [("t_final", 1e308), ("t_final", 6.005), ("omega_n", 1e200), ("eta", -0.5)]
+    + [(k, "unknown") for k in ("method", "accuracy", "scheme", "law")]
+    + [("substeps", v) for v in (0, -1, 1.5, "2", 10**9)]
+    + [("control", v) for v in (np.zeros(3), np.full(600, NAN), "a")]
+)
+
+
+@pytest.mark.parametrize(("name", "value"), SIMULATE, ids=[f"{k}={v!r}" for k, v in SIMULATE])
+@pytest.mark.parametrize("method", ["fast", "direct"])
+def test_simulate(name, value, method):
+    if name == "method":
+        method = value
+    kw = {} if name in ("method", "law") else {name: value}
+    law = value if name == "law" else "viscoelastic"
+    _expect(lambda: fe.simulate(law, method=method, t_final=0.05 if name not in ("t_final", "control") else 6.0,
+                                **kw), name)
+
+
+EXACT = ([("t", v) for v in (np.array([NAN]), np.array([-1.0]), "a")] + [("q", v) for v in NONFINITE + [0.0, 1.5, "a"]]
+         + [(k, v) for k in ("eta", "x0", "v0") for v in NONFINITE + ["a"]]
+         + [("dps", v) for v in (0, -5, 10, "a", 20.5)] + [("omega_n", 0.0), ("mass", -1.0)])
+
+
+@pytest.mark.parametrize(("name", "value"), EXACT, ids=[f"{k}={v!r}" for k, v in EXACT])
+def test_exact_constant_order(name, value):
+    kw = {"t": [0.5], "q": 0.5, name: value}
+    _expect(lambda: fe.exact_constant_order(kw.pop("t"), kw.pop("q"), **kw), name)
+
+
+# ---------------------------------------------------------------- BatchSolver, Solver
+def _batch(scheme="trapezoid"):
+    bs = fe.BatchSolver("viscoelastic", 4, scheme=scheme)
+    bs.reset([0.1, -0.2, 0.3, 0.0], 0.5)
+    bs.step(np.full(4, 0.2))
+    return bs
+
+
+BATCH_CALLS = (
+    [("idx", lambda bs, v=v: bs.reset(0.3, 0.0, idx=v)) for v in ([16], [4], [-1], [100000000], [0.5], [True],
+                                                                     [[0, 1]], [1, 1], "a")]
+    + [("x0", lambda bs, v=v: bs.reset(v, 0.0)) for v in (np.zeros(3), np.full(4, NAN), "a", np.zeros((2, 2)))]
+    + [("v0", lambda bs, v=v: bs.reset(0.0, v, idx=[0, 1])) for v in (np.zeros(3), INF, "a")]
+    + [("force", lambda bs, v=v: bs.step(v)) for v in (np.zeros(3), np.full(4, NAN), INF, "a", np.zeros((4, 2)))]
+    + [("state", lambda bs, v=v: bs.set_state(v)) for v in (np.zeros((3, 5)), "a", None)]
+    + [("state", lambda bs: bs.set_state(np.full_like(bs.get_state(), NAN)))]
+    + [("params", lambda bs, v=v: bs.set_params(v)) for v in ([fe.OscillatorParams()] * 3, ["a"] * 4, "abcd", None)]
+    + [("idx", lambda bs: bs.set_params([fe.OscillatorParams()], idx=[7]))]
+)
+
+
+@pytest.mark.parametrize(("name", "call"), BATCH_CALLS, ids=[f"{k}-{i}" for i, (k, _) in enumerate(BATCH_CALLS)])
+def test_batch_solver_keeps_state(name, call):
+    bs = _batch()
+    before = pickle.dumps((bs.get_state(), bs.params.copy()))
+    _expect(lambda: call(bs), name)
+    assert pickle.dumps((bs.get_state(), bs.params.copy())) == before
+
+
+BATCH_MAKE = ([("num", v) for v in (0, -1, 2.5, "a")] + [("dt", v) for v in NONFINITE + [0.0, "a"]]
+              + [("substeps", v) for v in (0, 2.5, 10**9)] + [("horizon", v) for v in NONFINITE + [0.0]]
+              + [("accuracy", "coarse"), ("scheme", "rk4"), ("law", "elastic"), ("params", [fe.OscillatorParams()] * 2)])
+
+
+@pytest.mark.parametrize(("name", "value"), BATCH_MAKE, ids=[f"{k}={v!r}" for k, v in BATCH_MAKE])
+def test_batch_solver_construction(name, value):
+    kw = {"num": 4, name: value}
+    law = kw.pop("law", "viscoelastic")
+    _expect(lambda: fe.BatchSolver(law, **kw), name)
+
+
+def test_am3_refuses_steps_it_does_not_resolve():
+    """The am3 scheme refuses a stiff plant (it returned velocities off by 0.3 m/s at omega_n = 80)."""
+    for kw in ({"omega_n": 80.0}, {"omega_n": 500.0}, {"omega_n": 20.0, "eta": 0.0}):
+        _expect(lambda kw=kw: fe.simulate("viscoelastic", scheme="am3", **kw), "substeps")
+    fe.simulate("viscoelastic", scheme="am3", omega_n=20.0, substeps=8, t_final=0.05)  # resolved: accepted
+    _expect(lambda: gym.make("FracVarOrderPrecision-v0", scheme="am3", omega_n_range=(1.0, 60.0)), "substeps")
+    bs = fe.BatchSolver("viscoelastic", 2, scheme="am3")
+    bs.reset(0.1, 0.0)
+    before = pickle.dumps((bs.get_state(), bs.params.copy()))
+    _expect(lambda: bs.set_params([fe.OscillatorParams(omega_n=80.0)] * 2), "substeps")
+    assert pickle.dumps((bs.get_state(), bs.params.copy())) == before
+
+
+SOLVER = ([("x0", lambda s, v=v: s.reset(v, 0.0)) for v in NONFINITE + ["a"]]
+          + [("force", lambda s, v=v: s.step(v)) for v in NONFINITE + ["a", [1.0, 2.0]]])
+
+
+@pytest.mark.parametrize(("name", "call"), SOLVER, ids=[f"{k}-{i}" for i, (k, _) in enumerate(SOLVER)])
+def test_solver_keeps_state(name, call):
+    s = fe.Solver("viscoelastic")
+    s.reset(0.1, 0.4)
+    s.step(0.3)
+    before = s.get_state().tobytes()
+    _expect(lambda: call(s), name)
+    assert s.get_state().tobytes() == before
+
+
+@pytest.mark.parametrize("q", [2.0, NAN, -0.5, "s"])
+def test_callable_law_out_of_range_at_reset_names_law_and_q(q):
+    env = gym.make("FracVarOrderOscillator-v0", order_law=lambda x, v: q)
+    with pytest.raises(fe.OrderRangeError, match=r"'law' \(.*callable.*\) (gave q = |returned )" + re.escape(repr(q))):
+        env.reset(seed=0)
+    with pytest.raises(fe.OrderRangeError, match=r"'law'"):
+        fe.Solver(lambda x, v: q).reset(0.0, 0.0)
+
+
+# ---------------------------------------------------------------- controllers, pretrained
+def _controller_cases():
+    single = lambda: gym.make("FracVarOrderOscillator-v0")  # noqa: E731
+    vector = lambda: gym.make_vec("FracVarOrderOscillator-v0", num_envs=2,  # noqa: E731
+                                  vectorization_mode="vector_entry_point")
+    cases = [("name=None", lambda: make_controller(None, single()), "name"),
+             ("name=3", lambda: make_controller(3, single()), "name"),
+             ("name=mpc", lambda: make_controller("mpc", single()), "mpc")]
+    for name in ("passive", "pd", "lqr", "optimal", "sac"):
+        cases += [(f"{name}-vector", lambda name=name: make_controller(name, vector()), name),
+                  (f"{name}-object", lambda name=name: make_controller(name, object()), "env"),
+                  (f"{name}-None", lambda name=name: make_controller(name, None), "env")]
+    cases += [("sac-no-spec", lambda: make_controller("sac", FracVarOrderOscillatorEnv(observation="full")), "sac"),
+              ("pd-kp-nan", lambda: make_controller("pd", single(), kp=NAN, kd=1.0), "kp"),
+              ("pretrained-ddpg", lambda: load_pretrained("ddpg", "FracVarOrderHarmonic-v0"), "algo"),
+              ("pretrained-env", lambda: load_pretrained("sac", "NoSuchEnv-v0"), "env_id"),
+              ("pretrained-algo-3", lambda: load_pretrained(3, "FracVarOrderOscillator-v0"), "algo")]
+    return cases
+
+
+CONTROLLER_CASES = _controller_cases()
+
+
+@pytest.mark.parametrize(("fn", "name"), [c[1:] for c in CONTROLLER_CASES], ids=[c[0] for c in CONTROLLER_CASES])
+def test_make_controller_and_load_pretrained(fn, name):
+    _expect(fn, name)
+
+
+OBS = [np.array([NAN, 0.0, 0.5]), np.array([0.0, INF, 0.5]), "abc", np.zeros(0), None]
+
+
+@pytest.mark.parametrize("obs", OBS, ids=[repr(o) for o in OBS])
+@pytest.mark.parametrize("name", ["passive", "pd", "lqr"])
+def test_controllers_refuse_bad_observations(name, obs):
+    env = gym.make("FracVarOrderOscillator-v0")
+    env.reset(seed=0)
+    ctrl = make_controller(name, env, **({"kp": 1.0, "kd": 1.0} if name == "pd" else {}))
+    _expect(lambda: ctrl.predict(obs), "observation")
+
+
+def test_residual_agents_are_made_by_name():
+    """The shipped residual agent ("sac+lqr") is a registered controller name, bound to its env."""
+    env = gym.make("FracVarOrderPrecision-v0", observation="full")
+    agent = make_controller("sac+lqr", env)
+    obs, _ = env.reset(seed=0)
+    action, _ = agent.predict(obs)
+    assert action.shape == (1,) and np.all(np.isfinite(action))
