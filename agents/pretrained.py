@@ -60,7 +60,8 @@ class PretrainedAgent:
         """
         from .base import check_observation
 
-        return self.model.predict(self.normalize(check_observation(observation)), state=state, episode_start=episode_start,
+        obs = self.normalize(check_observation(observation))
+        return self.model.predict(obs, state=state, episode_start=episode_start,
                                   deterministic=deterministic)
 
 

@@ -83,8 +83,17 @@ import numba
 import numpy as np
 
 from . import _kernel as kn
-from ._validation import (as_array, env_int, finite, finite_array, index_array, non_negative, positive, positive_int,
-                          step_grid)
+from ._validation import (
+    as_array,
+    env_int,
+    finite,
+    finite_array,
+    index_array,
+    non_negative,
+    positive,
+    positive_int,
+    step_grid,
+)
 from .laws import CALLABLE, LeftGuideError, OrderLaw, OrderRangeError, make_law
 from .memory import PRESETS, MemoryNodes, make_nodes
 

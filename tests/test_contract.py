@@ -236,7 +236,8 @@ def test_batch_solver_keeps_state(name, call):
 
 BATCH_MAKE = ([("num", v) for v in (0, -1, 2.5, "a")] + [("dt", v) for v in NONFINITE + [0.0, "a"]]
               + [("substeps", v) for v in (0, 2.5, 10**9)] + [("horizon", v) for v in NONFINITE + [0.0]]
-              + [("accuracy", "coarse"), ("scheme", "rk4"), ("law", "elastic"), ("params", [fe.OscillatorParams()] * 2)])
+              + [("accuracy", "coarse"), ("scheme", "rk4"), ("law", "elastic"),
+                 ("params", [fe.OscillatorParams()] * 2)])
 
 
 @pytest.mark.parametrize(("name", "value"), BATCH_MAKE, ids=[f"{k}={v!r}" for k, v in BATCH_MAKE])

@@ -37,8 +37,15 @@ from numba import njit, prange
 from .. import _kernel as kn
 from .._validation import as_array, finite, non_negative, positive, positive_int
 from ..laws import make_law
-from ..solver import (DEFAULT_SUBSTEPS, MAX_SUBSTEPS, STATUS_MESSAGES, OscillatorParams, check_am3_step, check_scheme,
-                      default_substeps)
+from ..solver import (
+    DEFAULT_SUBSTEPS,
+    MAX_SUBSTEPS,
+    STATUS_MESSAGES,
+    OscillatorParams,
+    check_am3_step,
+    check_scheme,
+    default_substeps,
+)
 
 MAX_EPISODE_STEPS = 600
 """Default episode length in steps where no registration gives one (the vector env's default, and
