@@ -9,8 +9,10 @@ runs of about 0.5 s, alternating with CartPole's in the same process. Batches of
 (CartPoleVectorEnv uses one); the N = 1024 row is also measured on one thread, and with
 the opt-in third-order scheme (``scheme="am3"``, 2 steps per dt, at least the default
 accuracy: worst error 4.4e-6 against the trapezoid's 9.3e-6 in ``benchmarks/accuracy.py``).
+The default id is ``FracVarOrderPrecision-v0`` (dt = 0.01 s, 4 solver steps per env-step, the
+configuration this benchmark has always measured); the flagship takes 20 per env-step.
 
-Run: ``python -m benchmarks.vector_throughput [--seconds 0.5]``.
+Run: ``python -m benchmarks.vector_throughput [--env ID] [--seconds 0.5]``.
 """
 
 from __future__ import annotations
@@ -62,12 +64,13 @@ def paired(env, actions: np.ndarray, ref, ref_actions: np.ndarray, seconds: floa
 def main(argv: list[str] | None = None) -> dict[int, tuple[float, float]]:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--seconds", type=float, default=0.5, help="length of one timed run (4 per env and size)")
+    parser.add_argument("--env", default="FracVarOrderPrecision-v0")
     args = parser.parse_args(argv)
     rng = np.random.default_rng(0)
     rows = {}
     for n in SIZES:
         n_steps = max(10, min(2000, 20000 // n))
-        ours = gym.make_vec("FracVarOrderOscillator-v0", num_envs=n, vectorization_mode="vector_entry_point")
+        ours = gym.make_vec(args.env, num_envs=n, vectorization_mode="vector_entry_point")
         acts = rng.uniform(-1, 1, size=(n_steps, n, 1)).astype(np.float32)
         cart = CartPoleVectorEnv(num_envs=n)
         cacts = rng.integers(0, 2, size=(n_steps * 10, n))
@@ -77,10 +80,10 @@ def main(argv: list[str] | None = None) -> dict[int, tuple[float, float]]:
             threads = solver.threads if n >= solver.parallel_min_rows else 1
             solver.threads = 1
             one_thread = paired(ours, acts, cart, cacts, args.seconds)
-            am3 = gym.make_vec("FracVarOrderOscillator-v0", num_envs=n, vectorization_mode="vector_entry_point",
+            am3 = gym.make_vec(args.env, num_envs=n, vectorization_mode="vector_entry_point",
                                scheme="am3")
             am3_rates = paired(am3, acts, cart, cacts, args.seconds)
-    print(f"{'N':>6} | {'FracVarOrderOscillator-v0':>26} | {'CartPoleVectorEnv':>18} | ratio")
+    print(f"{'N':>6} | {args.env:>26} | {'CartPoleVectorEnv':>18} | ratio")
     for n, (a, b) in rows.items():
         print(f"{n:>6} | {a:>20,.0f} st/s | {b:>12,.0f} st/s | {a / b:.3f}")
     a, b = rows[SIZES[-1]]
