@@ -32,11 +32,11 @@ def test_each_algorithm_trains_a_few_hundred_steps(algo, tmp_path):
 
 
 def test_same_seed_gives_same_actions(tmp_path):
-    obs = np.random.default_rng(0).uniform(-1, 1, size=(64, 48)).astype(np.float32)  # observation="full"
     acts = []
     for k in range(2):
         model, _, _ = train("sac", ENV, seed=7, timesteps=300, hyperparams=SMOKE["sac"], save_dir=tmp_path / str(k),
                             log_dir=None, progress_bar=False, eval_freq=10**9)
+        obs = np.random.default_rng(0).uniform(-1, 1, size=(64, *model.observation_space.shape)).astype(np.float32)
         acts.append(model.predict(obs, deterministic=True)[0])
     np.testing.assert_array_equal(acts[0], acts[1])
 
@@ -44,7 +44,8 @@ def test_same_seed_gives_same_actions(tmp_path):
 def test_hyperparams_are_data_not_code():
     meta, kw = split_hyperparams(load_hyperparams("ppo", ENV))
     assert meta["n_envs"] >= 1 and meta["normalize"] is True
-    assert meta["env_kwargs"] == {"observation": "full"}
+    assert meta["env_kwargs"] == {"observation": "default"}  # (x, v, q) learns best on the flagship (docs/search)
+    assert load_hyperparams("ppo", "FracVarOrderHarmonic-v0")["env_kwargs"] == {"observation": "full"}
     assert isinstance(kw["policy_kwargs"], dict)
     with pytest.raises(ValueError, match="'env'"):
         load_hyperparams("sac", "NoSuchEnv-v0")
