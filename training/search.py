@@ -136,13 +136,15 @@ def _write_markdown(path: Path, algo: str, env_id: str, rows: list[dict[str, Any
     ranked = sorted(by_point.items(), key=lambda kv: -np.mean([float(r["S_mean"]) for r in kv[1]]))
     lines = [f"**Search: {algo} on {env_id}** — S on the search episodes (seeds {SEARCH_SEED}..., disjoint from "
              "training, checkpoint validation and the evaluation seeds 0..19); one row per grid point, S as mean ± "
-             "std over its training seeds of each run's mean over the episodes; best first.", "",
+             "std over its training seeds of each run's mean over the episodes (the one run's mean for one seed); "
+             "best first.", "",
              "| grid point | S | per seed | J | timesteps | wall-clock [s] |", "|---|---|---|---|---|---|"]
     for label, rs in ranked:
         ss = np.array([float(r["S_mean"]) for r in rs])
         walls = np.array([float(r["wall_clock_s"]) for r in rs])
         per_seed = ", ".join(f"s{r['seed']}: {float(r['S_mean']):.3f}" for r in rs)
-        lines.append(f"| `{label}` | {ss.mean():.3f} ± {ss.std():.3f} | {per_seed} "
+        score = f"{ss.mean():.3f} ± {ss.std():.3f}" if ss.size > 1 else f"{ss[0]:.3f}"
+        lines.append(f"| `{label}` | {score} | {per_seed} "
                      f"| {np.mean([float(r['J_mean']) for r in rs]):.4f} | {rs[0]['timesteps']} | {walls.mean():.0f} |")
     lines += ["", "Commands:", ""] + [f"    {c}" for c in commands]
     path.write_text("\n".join(lines) + "\n")

@@ -2,14 +2,13 @@ algo: ppo
 env_id: FracVarOrderPrecision-v0
 seed: 2
 residual: null
-env_kwargs:
-  observation: full
+env_kwargs: &id001
+  observation: default
 config:
   algo: ppo
   residual: null
   env_id: FracVarOrderPrecision-v0
-  env_kwargs:
-    observation: full
+  env_kwargs: *id001
   seed: 2
   timesteps: 200000
   n_envs: 16
@@ -18,7 +17,7 @@ config:
     n_timesteps: 200000
     n_envs: 16
     env_kwargs:
-      observation: full
+      observation: default
     policy: MlpPolicy
     normalize: true
     n_steps: 256
@@ -36,7 +35,10 @@ config:
       - 64
       - 64
       log_std_init: -1.0
-  wall_clock_s: 133.6
+    eval_freq: 10000
+    eval_episodes: 5
+  wall_clock_s: 50.1
+  selected_timestep: null
   versions:
     stable_baselines3: 2.9.2
     torch: 2.13.0+cpu
@@ -45,5 +47,10 @@ config:
 evaluation:
   episodes: 20
   seed: 0
-  mean_return: -0.10472802134806876
-  S: -0.23411021372776447
+  mean_return: -0.09486568449428408
+  S: 0.522096300952942
+heldout:
+  episodes: 20
+  seed: 500000
+  mean_return: -0.1074965692817714
+  S: 0.37417693833716503

@@ -1,16 +1,15 @@
 algo: sac
 env_id: FracVarOrderPrecision-v0
-seed: 1
+seed: 0
 residual: null
-env_kwargs:
+env_kwargs: &id001
   observation: full
 config:
   algo: sac
   residual: null
   env_id: FracVarOrderPrecision-v0
-  env_kwargs:
-    observation: full
-  seed: 1
+  env_kwargs: *id001
+  seed: 0
   timesteps: 20000
   n_envs: 1
   normalize: true
@@ -33,7 +32,10 @@ config:
       net_arch:
       - 64
       - 64
-  wall_clock_s: 266.9
+    eval_freq: 2000
+    eval_episodes: 5
+  wall_clock_s: 190.1
+  selected_timestep: null
   versions:
     stable_baselines3: 2.9.2
     torch: 2.13.0+cpu
@@ -42,5 +44,10 @@ config:
 evaluation:
   episodes: 20
   seed: 0
-  mean_return: -0.09407173176441476
-  S: 0.652188850048303
+  mean_return: -0.09235746004365641
+  S: 0.8350426984583572
+heldout:
+  episodes: 20
+  seed: 500000
+  mean_return: -0.1042280830658224
+  S: 0.8134863098679521

@@ -1,23 +1,22 @@
 algo: td3
 env_id: FracVarOrderPrecision-v0
-seed: 1
+seed: 2
 residual: null
-env_kwargs:
-  observation: full
+env_kwargs: &id001
+  observation: default
 config:
   algo: td3
   residual: null
   env_id: FracVarOrderPrecision-v0
-  env_kwargs:
-    observation: full
-  seed: 1
+  env_kwargs: *id001
+  seed: 2
   timesteps: 20000
   n_envs: 1
   normalize: true
   hyperparams:
     n_timesteps: 20000
     env_kwargs:
-      observation: full
+      observation: default
     normalize: true
     policy: MlpPolicy
     learning_rate: 0.001
@@ -34,7 +33,10 @@ config:
       net_arch:
       - 64
       - 64
-  wall_clock_s: 227.8
+    eval_freq: 2000
+    eval_episodes: 5
+  wall_clock_s: 94.7
+  selected_timestep: null
   versions:
     stable_baselines3: 2.9.2
     torch: 2.13.0+cpu
@@ -43,5 +45,10 @@ config:
 evaluation:
   episodes: 20
   seed: 0
-  mean_return: -0.09751646472272787
-  S: 0.31171483413508627
+  mean_return: -0.09693178842513724
+  S: 0.49563918925713935
+heldout:
+  episodes: 20
+  seed: 500000
+  mean_return: -0.10986518184487777
+  S: 0.37317016292133437

@@ -1,0 +1,53 @@
+algo: sac
+env_id: FracVarOrderHarmonic-v0
+seed: 1
+residual: null
+env_kwargs: &id001
+  observation: full
+config:
+  algo: sac
+  residual: null
+  env_id: FracVarOrderHarmonic-v0
+  env_kwargs: *id001
+  seed: 1
+  timesteps: 20000
+  n_envs: 1
+  normalize: true
+  hyperparams:
+    n_timesteps: 20000
+    env_kwargs:
+      observation: full
+    normalize: true
+    policy: MlpPolicy
+    learning_rate: 0.001
+    buffer_size: 100000
+    batch_size: 256
+    gamma: 0.99
+    tau: 0.02
+    train_freq: 1
+    gradient_steps: 1
+    learning_starts: 1000
+    ent_coef: auto
+    policy_kwargs:
+      net_arch:
+      - 64
+      - 64
+    eval_freq: 2000
+    eval_episodes: 5
+  wall_clock_s: 142.8
+  selected_timestep: null
+  versions:
+    stable_baselines3: 2.9.2
+    torch: 2.13.0+cpu
+    python: 3.11.7
+  machine: x86_64, 2 CPU cores
+evaluation:
+  episodes: 20
+  seed: 0
+  mean_return: -0.1662218046946725
+  S: 0.9065650168248137
+heldout:
+  episodes: 20
+  seed: 500000
+  mean_return: -0.14663879282271414
+  S: 0.908466507220402
