@@ -48,6 +48,38 @@ def test_factory_builds_pretrained_and_rejects_unknown():
     assert action.shape == (1,)
     with pytest.raises(ValueError, match="no pretrained model"):
         load_pretrained("ddpg", "FracVarOrderHarmonic-v0")
-    if meta["env_kwargs"].get("observation") == "full":
-        with pytest.raises(ValueError, match="env_kwargs"):
-            make_controller("sac", gym.make(ENV))  # default (x, v, q) observation: wrong layout
+    assert meta["env_kwargs"] == {"observation": "default"}
+    with pytest.raises(ValueError, match="env_kwargs"):
+        make_controller("sac", gym.make(ENV, observation="full"))  # trained on (x, v, q): wrong layout
+    harmonic = yaml.safe_load((PRETRAINED_DIR / "sac_FracVarOrderHarmonic-v0.yml").read_text())
+    assert harmonic["env_kwargs"] == {"observation": "full"}  # the clock the harmonic task needs
+    with pytest.raises(ValueError, match="env_kwargs"):
+        make_controller("sac", gym.make("FracVarOrderHarmonic-v0"))
+
+
+def test_every_registered_id_ships_sac_td3_and_ppo():
+    from fracdamp_env.envs import ENV_IDS
+
+    shipped = set(available())
+    missing = [(a, e) for e in ENV_IDS for a in ("sac", "td3", "ppo") if (a, e) not in shipped]
+    assert not missing, missing
+
+
+def test_shipped_flagship_agents_score_the_same_on_held_out_episodes():
+    """The flagship agents, chosen as the best of 3 seeds on the table episodes, score within 0.03 of S
+    on 20 episodes no training, validation or selection saw (seeds 500_000...), and that score reproduces."""
+    from training.config import HELDOUT_SEED
+
+    agents, metas = [], {}
+    for algo in ("sac", "td3", "ppo"):
+        meta = yaml.safe_load((PRETRAINED_DIR / f"{algo}_{ENV}.yml").read_text())
+        assert meta["heldout"]["seed"] == HELDOUT_SEED and meta["heldout"]["episodes"] == 20
+        assert abs(meta["heldout"]["S"] - meta["evaluation"]["S"]) <= 0.03, algo
+        assert meta["evaluation"]["S"] >= 0.95, algo
+        metas[algo] = meta
+        agents.append((algo, load_pretrained(algo, ENV)))
+    res = evaluate(ENV, agents, n_episodes=20, seed=HELDOUT_SEED, out_dir=None, plot=False, progress=False,
+                   verbose=False, env_kwargs={"observation": "default"})
+    for algo, meta in metas.items():
+        row = next(r for r in res.summary if r["controller"] == algo)
+        assert row["S_mean"] == pytest.approx(meta["heldout"]["S"], rel=0.01, abs=0.005), algo
