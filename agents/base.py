@@ -24,8 +24,9 @@ from typing import Any
 
 import numpy as np
 
-from fracdamp_env import _kernel as kn
+from fracdamp_env.envs.reward import stage_cost
 from fracdamp_env.laws import CALLABLE
+from fracdamp_env.layout import C, K, M, T
 from fracdamp_env.memory import MemoryNodes
 from fracdamp_env.solver import BatchSolver
 
@@ -84,27 +85,28 @@ class Plant:
     @property
     def mass(self) -> float:
         """m (kg)."""
-        return float(self.params[kn.M])
+        return float(self.params[M])
 
     @property
     def stiffness(self) -> float:
         """k (N/m)."""
-        return float(self.params[kn.K])
+        return float(self.params[K])
 
     @property
     def damping(self) -> float:
         """c (N s^q / m)."""
-        return float(self.params[kn.C])
+        return float(self.params[C])
 
     def with_(self, **changes: Any) -> Plant:
         """A copy with some fields replaced (e.g. ``forcing`` for a shorter horizon)."""
         return replace(self, **changes)
 
     def stage_cost(self, x1: np.ndarray, v1: np.ndarray, a: np.ndarray) -> np.ndarray:
-        """Per-step cost dt (w_x x_{n+1}^2 + w_v (v_{n+1}/omega_n)^2 + c_a a_n^2) = -reward."""
-        return self.dt * (self.position_weight * np.square(x1)
-                          + self.velocity_weight * np.square(np.asarray(v1) / self.omega_n)
-                          + self.action_cost * np.square(a))
+        """Per-step cost dt (w_x x_{n+1}^2 + w_v (v_{n+1}/omega_n)^2 + c_a a_n^2) = -reward
+        (:func:`fracdamp_env.envs.reward.stage_cost`, the env's own)."""
+        return stage_cost(np.asarray(x1, dtype=np.float64), np.asarray(v1, dtype=np.float64),
+                          np.asarray(a, dtype=np.float64), self.position_weight, self.velocity_weight,
+                          self.action_cost, self.dt, self.omega_n)
 
 
 def plant_from_solver(
@@ -142,7 +144,7 @@ def plant_from_solver(
             raise ValueError(f"'forcing' must hold {horizon} values, got shape {f0.shape}")
     if not np.all(np.isfinite(f0)):
         raise ValueError("'forcing' must be finite")
-    wn = math.sqrt(p[kn.K] / p[kn.M]) if omega_n is None else float(omega_n)
+    wn = math.sqrt(p[K] / p[M]) if omega_n is None else float(omega_n)
     return Plant(law_code=int(solver.law.code), params=p, nodes=solver.nodes, dt=solver.dt,
                  substeps=solver.substeps, max_force=float(max_force), position_weight=float(position_weight),
                  velocity_weight=float(velocity_weight), action_cost=float(action_cost), omega_n=wn, forcing=f0)
@@ -170,13 +172,13 @@ def plant_from_env(env: Any, horizon: int | None = None) -> Plant:
     u = env.unwrapped
     cfg = u.config
     solver = u.solver
-    t = float(solver.state[0, kn.T])
+    t = float(solver.state[0, T])
     n_done = int(round(t / solver.dt))
     if horizon is None:
         horizon = max(episode_horizon(env) - n_done, 0)
     ts = t + solver.dt * (np.arange(horizon) + 0.5)
     f0 = np.array([float(u.external_force(ti)) for ti in ts])
-    wn = float(getattr(cfg, "omega_n", math.sqrt(solver.params[0, kn.K] / solver.params[0, kn.M])))
+    wn = float(getattr(cfg, "omega_n", math.sqrt(solver.params[0, K] / solver.params[0, M])))
     return plant_from_solver(solver, 0, horizon=horizon, forcing=f0, max_force=cfg.max_force,
                              position_weight=cfg.position_weight, velocity_weight=cfg.velocity_weight,
                              action_cost=cfg.action_cost, omega_n=wn)

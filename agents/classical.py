@@ -12,7 +12,7 @@ k_p (N/m) and k_d (N s/m) minimise the mean episode cost
 over a training set of initial states drawn by ``env.reset(seed=s)`` for the seeds
 ``TRAIN_SEED_BASE + i`` (disjoint from the evaluation seeds, which start at 0), by
 Nelder-Mead. The closed loops of all training episodes are simulated together by the
-compiled kernel (``step_batch``), so a tuning takes about a second.
+compiled kernel (:func:`fracdamp_env.kernel.rows.step_batch`), so a tuning takes about a second.
 """
 
 from __future__ import annotations
@@ -24,7 +24,9 @@ import numpy as np
 from numba import njit
 from scipy.optimize import minimize
 
-from fracdamp_env import _kernel as kn
+from fracdamp_env.envs.reward import stage_cost
+from fracdamp_env.kernel.rows import step_batch
+from fracdamp_env.layout import OK, V, X
 
 from .base import Controller, Plant, plant_from_env
 
@@ -43,7 +45,7 @@ class PassiveController(Controller):
 
 
 @njit(cache=True)
-def _pd_costs(states, params, law, f0, kp, kd, umax, nsub, h, decay, cnew, cold, qpar, dt, wx, wv, ca, wn):
+def _pd_costs(states, params, law, f0, kp, kd, umax, nsub, h, nodes, dt, wx, wv, ca, wn):
     """Episode cost of u = sat(-kp x - kd v) for every row of ``states`` (copied, not changed)."""
     st = states.copy()
     nrow = st.shape[0]
@@ -54,31 +56,27 @@ def _pd_costs(states, params, law, f0, kp, kd, umax, nsub, h, decay, cnew, cold,
     status = np.zeros(nrow, dtype=np.int64)
     for n in range(f0.shape[0]):
         for i in range(nrow):
-            a = (-kp * st[i, kn.X] - kd * st[i, kn.V]) / umax
+            a = (-kp * st[i, X] - kd * st[i, V]) / umax
             a = min(1.0, max(-1.0, a))
             act[i] = a
             force[i] = f0[n] + umax * a
-        kn.step_batch(st, params, force, law, nsub, h, decay, cnew, cold, qpar, status)
+        step_batch(st, params, force, law, nsub, h, nodes, status)
         for i in range(nrow):
             if not alive[i]:
                 continue
-            if status[i] != kn.OK:
+            if status[i] != OK:
                 alive[i] = False
                 cost[i] += FAIL_PENALTY
                 continue
-            x = st[i, kn.X]
-            v = st[i, kn.V] / wn
-            cost[i] += dt * (wx * x * x + wv * v * v + ca * act[i] * act[i])
+            cost[i] += stage_cost(st[i, X], st[i, V], act[i], wx, wv, ca, dt, wn)
     return cost
 
 
 def pd_episode_costs(plant: Plant, states: np.ndarray, params: np.ndarray, kp: float, kd: float) -> np.ndarray:
     """Episode costs J of the saturated PD law from each solver row of ``states`` (rows of ``params``)."""
-    nd = plant.nodes
     return _pd_costs(np.ascontiguousarray(states), np.ascontiguousarray(params), plant.law_code, plant.forcing,
-                     float(kp), float(kd), plant.max_force, plant.substeps, plant.h, nd.decay,
-                     nd.coef_new, nd.coef_old, nd.qpar, plant.dt, plant.position_weight, plant.velocity_weight,
-                     plant.action_cost, plant.omega_n)
+                     float(kp), float(kd), plant.max_force, plant.substeps, plant.h, plant.nodes.arrays, plant.dt,
+                     plant.position_weight, plant.velocity_weight, plant.action_cost, plant.omega_n)
 
 
 def training_set(env: Any, n: int, seed_base: int = TRAIN_SEED_BASE) -> tuple[np.ndarray, np.ndarray, list[int]]:

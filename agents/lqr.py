@@ -49,8 +49,11 @@ from typing import Any
 import numpy as np
 import scipy.linalg as sla
 
-from fracdamp_env import _kernel as kn
-from fracdamp_env.laws import CONSTANT
+from fracdamp_env.envs.reward import quadratic_weights
+from fracdamp_env.kernel.orders import CONSTANT, order
+from fracdamp_env.kernel.rows import step_batch
+from fracdamp_env.kernel.special import singular
+from fracdamp_env.layout import N_SCALARS, OK, PHI, PHI0, QC, VI, YP, Q, R, T, V, X
 
 from .base import Controller, Plant, plant_from_env
 
@@ -78,19 +81,19 @@ class LinearModel:
 
 def _kernel_layout(plant: Plant, q: float) -> tuple[np.ndarray, np.ndarray]:
     """The embedding E (kernel row <- model state) and projection P (model state <- row)."""
-    ncols = kn.N_SCALARS + plant.nodes.n_modes
+    ncols = N_SCALARS + plant.nodes.n_modes
     h = plant.h
     if q >= 1.0:
         E = np.zeros((ncols, 2))
-        E[kn.X, 0] = 1.0
-        E[kn.V, 1] = 1.0
-        E[kn.YP, 1] = 1.0
-        E[kn.R, 1] = 1.0  # R = D^1 x - v0 = V at q = 1 with v0 = 0
+        E[X, 0] = 1.0
+        E[V, 1] = 1.0
+        E[YP, 1] = 1.0
+        E[R, 1] = 1.0  # R = D^1 x - v0 = V at q = 1 with v0 = 0
         P = np.zeros((2, ncols))
-        P[0, kn.X] = 1.0
-        P[1, kn.V] = 1.0
+        P[0, X] = 1.0
+        P[1, V] = 1.0
         return E, P
-    cols = [kn.X, kn.V, kn.YP, kn.R] + list(range(kn.PHI, ncols))
+    cols = [X, V, YP, R] + list(range(PHI, ncols))
     d = len(cols)
     E = np.zeros((ncols, d))
     P = np.zeros((d, ncols))
@@ -98,9 +101,9 @@ def _kernel_layout(plant: Plant, q: float) -> tuple[np.ndarray, np.ndarray]:
         E[c, i] = 1.0
         P[i, c] = 1.0
     # PHI0 = X - h/2 (V + YP) on the invariant manifold c* = 0.
-    E[kn.PHI0, 0] = 1.0
-    E[kn.PHI0, 1] = -0.5 * h
-    E[kn.PHI0, 2] = -0.5 * h
+    E[PHI0, 0] = 1.0
+    E[PHI0, 1] = -0.5 * h
+    E[PHI0, 2] = -0.5 * h
     return E, P
 
 
@@ -108,12 +111,11 @@ def _step_row(plant: Plant, q: float, row: np.ndarray, force: float) -> np.ndarr
     """One control interval of the kernel at constant order q (v0 = 0)."""
     nd = plant.nodes
     p = plant.params.copy()
-    p[kn.QC] = q
+    p[QC] = q
     st = row.reshape(1, -1).copy()
     status = np.zeros(1, dtype=np.int64)
-    kn.step_batch(st, p.reshape(1, -1), np.array([force]), CONSTANT, plant.substeps, plant.h,
-                  nd.decay, nd.coef_new, nd.coef_old, nd.qpar, status)
-    if status[0] != kn.OK:
+    step_batch(st, p.reshape(1, -1), np.array([force]), CONSTANT, plant.substeps, plant.h, nd.arrays, status)
+    if status[0] != OK:
         raise RuntimeError(f"kernel step failed with status {int(status[0])} while extracting the model")
     return st[0]
 
@@ -130,14 +132,14 @@ def linear_model(plant: Plant, q: float) -> LinearModel:
     E, P = _kernel_layout(plant, q)
     d = E.shape[1]
     base = np.zeros(E.shape[0])
-    base[kn.T] = 1.0  # any t > 0: with v0 = 0 the singular part vanishes
-    base[kn.Q] = q
+    base[T] = 1.0  # any t > 0: with v0 = 0 the singular part vanishes
+    base[Q] = q
     A = np.empty((d, d))
     for i in range(d):
         row = base.copy()
         row += E[:, i]
-        row[kn.T] = 1.0
-        row[kn.Q] = q
+        row[T] = 1.0
+        row[Q] = q
         A[:, i] = P @ _step_row(plant, q, row, 0.0)
     B = (P @ _step_row(plant, q, base, 1.0)).reshape(d, 1)
     if q >= 1.0:
@@ -155,10 +157,12 @@ def dlqr_post_step(model: LinearModel, plant: Plant) -> tuple[np.ndarray, np.nda
     """
     A, B = model.A, model.B
     d = model.dim
+    qx, qv, qa = quadratic_weights(plant.position_weight, plant.velocity_weight, plant.action_cost, plant.dt,
+                                   plant.omega_n)  # the env's stage cost as a quadratic form
     Qz = np.zeros((d, d))
-    Qz[0, 0] = plant.dt * plant.position_weight
-    Qz[1, 1] = plant.dt * plant.velocity_weight / plant.omega_n**2
-    r = plant.dt * plant.action_cost / plant.max_force**2
+    Qz[0, 0] = qx
+    Qz[1, 1] = qv
+    r = qa / plant.max_force**2
     Q = A.T @ Qz @ A
     R = np.array([[r]]) + B.T @ Qz @ B
     S = A.T @ Qz @ B
@@ -170,8 +174,8 @@ def dlqr_post_step(model: LinearModel, plant: Plant) -> tuple[np.ndarray, np.nda
 
 def equilibrium_order(plant: Plant) -> float:
     """q* = q(0, 0): the order law at the equilibrium (the constant for a constant law)."""
-    q, st = kn.order(plant.law_code, plant.params, 0.0, 0.0)
-    if st != kn.OK:
+    q, st = order(plant.law_code, plant.params, 0.0, 0.0)
+    if st != OK:
         raise ValueError(f"the order law gives no valid order at the equilibrium (q = {q!r})")
     return float(q)
 
@@ -214,15 +218,15 @@ class LQRController(Controller):
     @staticmethod
     def model_state(row: np.ndarray, plant: Plant, model: LinearModel) -> np.ndarray:
         """Map a solver row to the model coordinates (velocity modes, D^q x; see module docstring)."""
-        v0 = row[kn.VI]
-        t = row[kn.T]
+        v0 = row[VI]
+        t = row[T]
         if model.q >= 1.0:
-            return np.array([row[kn.X], row[kn.V]])
+            return np.array([row[X], row[V]])
         h = plant.h
         w = plant.nodes.omega
-        phi = row[kn.PHI:] + v0 * (np.exp(-w * h) - np.exp(-w * t)) / w
-        r = row[kn.R] + kn.singular(t, row[kn.Q], v0)
-        return np.concatenate(([row[kn.X], row[kn.V], row[kn.YP] + v0, r], phi))
+        phi = row[PHI:] + v0 * (np.exp(-w * h) - np.exp(-w * t)) / w
+        r = row[R] + singular(t, row[Q], v0)
+        return np.concatenate(([row[X], row[V], row[YP] + v0, r], phi))
 
     def act(self, obs: np.ndarray) -> np.ndarray:
         """a = clip(-K z / u_max, -1, 1) with z from the env's solver."""

@@ -14,7 +14,7 @@ minimum. L-BFGS-B finds a local minimum; for a constant order the problem is a c
 quadratic program, for the state-dependent orders it is mildly non-convex, and the
 tests and the evaluation check that two different starting points agree.
 
-The adjoint (notation of :mod:`fracdamp_env._kernel`, one solver sub-step of size h)
+The adjoint (notation of :mod:`fracdamp_env.layout`, one solver sub-step of size h)
 ----------------------------------------------------------------------------------
 The differentiable state is s = (X, V, YP, R, Q, PHI0, PHI_1..J); T, XI, VI (= v0) are
 constants of the episode. A sub-step with force F is
@@ -61,8 +61,12 @@ import numpy as np
 from numba import njit
 from scipy.optimize import minimize
 
-from fracdamp_env import _kernel as kn
-from fracdamp_env.laws import VISCOELASTIC, VISCOELASTIC_VISCOUS, VISCOUS_VISCOELASTIC
+from fracdamp_env.envs.reward import stage_cost_grad
+from fracdamp_env.kernel.orders import order_grad
+from fracdamp_env.kernel.rows import step_batch
+from fracdamp_env.kernel.special import last_interval_dq, memory_vjp, memory_weights_dq, singular_integral_dq
+from fracdamp_env.kernel.trapezoid import advance_modes_vjp, update_given_order_dq, update_given_order_vjp
+from fracdamp_env.layout import OK, VI, YP, C, K, M, Q, R, T, V, X
 
 from .base import Controller, ControllerError, Plant, plant_from_env
 
@@ -70,53 +74,12 @@ FAIL_PENALTY = 1e3  # cost (per unit of episode fraction left) of a trial plan w
 
 
 @njit(cache=True)
-def _digamma(x):
-    """psi(x) for x > 0: recurrence up to x >= 6, then the asymptotic series (error < 1e-13)."""
-    r = 0.0
-    while x < 6.0:
-        r -= 1.0 / x
-        x += 1.0
-    f = 1.0 / (x * x)
-    return r + math.log(x) - 0.5 / x - f * (1.0 / 12 - f * (1.0 / 120 - f * (1.0 / 252 - f * (1.0 / 240 - f / 132))))
-
-
-@njit(cache=True)
-def _order_grad(law, p, x, v):
-    """(dq/dx, dq/dv) of the order law at (x, v); sign(0) = 0 for the |v| of the viscoelastic law."""
-    if law == VISCOELASTIC:
-        th = math.tanh(abs(v))
-        s = 1.0 if v > 0.0 else (-1.0 if v < 0.0 else 0.0)
-        return 0.0, 0.5 * (1.0 - th * th) * s
-    if law == VISCOUS_VISCOELASTIC:
-        return x / (p[kn.L] * p[kn.L]), 0.0
-    if law == VISCOELASTIC_VISCOUS:
-        return -x / (p[kn.L] * p[kn.L]), 0.0
-    return 0.0, 0.0
-
-
-@njit(cache=True)
-def _dsingular_dq(t, h, q, v0):
-    """d/dq of I(q) = v0 ((t+h)^(2-q) - t^(2-q)) / Gamma(3-q)."""
-    if v0 == 0.0:
-        return 0.0
-    b = 2.0 - q
-    g = math.gamma(3.0 - q)
-    if t <= 0.0:
-        ps = h**b
-        dps = math.log(h) * ps
-    else:
-        ps = (t + h) ** b - t**b
-        dps = math.log(t + h) * (t + h) ** b - math.log(t) * t**b
-    return v0 * (-dps / g + ps / g * _digamma(3.0 - q))
-
-
-@njit(cache=True)
-def _forward(state0, params, law, a, f0, umax, nsub, h, decay, cnew, cold, qpar, traj):
+def _forward(state0, params, law, a, f0, umax, nsub, h, nodes, traj):
     """Roll the solver out under actions ``a``; stores every sub-step state in ``traj``.
 
     Returns (status, n): status 0 and n = N on success, else the kernel status and the
-    control step that failed. Uses the kernel's own ``step_batch``, so the rollout is the
-    environment's to the last bit.
+    control step that failed. Steps with the kernel's own ``step_batch`` (one sub-step a call),
+    so the rollout is the environment's solver.
     """
     n_steps = a.shape[0]
     traj[0, :] = state0
@@ -129,35 +92,40 @@ def _forward(state0, params, law, a, f0, umax, nsub, h, decay, cnew, cold, qpar,
         for s in range(nsub):
             k = n * nsub + s
             buf[0, :] = traj[k]
-            kn.step_batch(buf, p2, force, law, 1, h, decay, cnew, cold, qpar, st)
-            if st[0] != kn.OK:
+            step_batch(buf, p2, force, law, 1, h, nodes, st)
+            if st[0] != OK:
                 return st[0], n
             traj[k + 1, :] = buf[0]
     return 0, n_steps
 
 
 @njit(cache=True)
-def _substep_vjp(pre, post, p, law, h, u0, du, decay, cnew, cold, lam):
-    """Reverse-mode step: overwrite ``lam`` (adjoint of ``post``) by the adjoint of ``pre``; return dJ/dF."""
-    m = p[kn.M]
-    k = p[kn.K]
-    c = p[kn.C]
-    v = pre[kn.V]
-    v0 = pre[kn.VI]
-    t = pre[kn.T]
-    q0 = pre[kn.Q]
-    v1 = post[kn.V]
-    x1 = post[kn.X]
-    q1 = post[kn.Q]
-    yn = v - v0
-    nm = pre.shape[0] - kn.PHI
+def _substep_vjp(pre, post, p, law, h, u0, du, nodes, lam):
+    """Reverse-mode sub-step: overwrite ``lam`` (adjoint of ``post``) by the adjoint of ``pre``; return dJ/dF.
 
-    lx1 = lam[kn.X]
-    lv1 = lam[kn.V]
-    lr1 = lam[kn.R]
-    lq1 = lam[kn.Q]
-    lyp_out = lam[kn.YP]
-
+    Composed of the derivatives that stand next to the step itself: the q-derivatives of the
+    memory part and of the last interval (:mod:`fracdamp_env.kernel.special`), of the step
+    (:func:`fracdamp_env.kernel.trapezoid.update_given_order_dq`), the order law's gradient
+    (:func:`fracdamp_env.kernel.orders.order_grad`, for the implicit function theorem), the step's
+    reverse mode at a fixed order (``update_given_order_vjp``), the memory's (``memory_vjp``) and the
+    mode advance's (``advance_modes_vjp``).
+    """
+    decay, cnew, cold = nodes[0], nodes[1], nodes[2]
+    m = p[M]
+    k = p[K]
+    c = p[C]
+    v = pre[V]
+    v0 = pre[VI]
+    t = pre[T]
+    q0 = pre[Q]
+    v1 = post[V]
+    x1 = post[X]
+    q1 = post[Q]
+    lx1 = lam[X]
+    lv1 = lam[V]
+    lr1 = lam[R]
+    lq1 = lam[Q]
+    lyp_out = lam[YP]
     # q-dependent coefficients and their q-derivatives at q1.
     if q1 >= 1.0:
         beta = 1.0
@@ -167,94 +135,46 @@ def _substep_vjp(pre, post, p, law, h, u0, du, decay, cnew, cold, lam):
         r = 1.0
         dhist = 0.0
     else:
-        beta = h ** (1.0 - q1) / math.gamma(3.0 - q1)
-        dbeta = beta * (_digamma(3.0 - q1) - math.log(h))
-        ex = math.exp(q1 * u0)
-        S = math.sin(math.pi * q1) / math.pi * du * ex
-        dS = math.cos(math.pi * q1) * du * ex + S * u0
-        r = math.exp(q1 * du)
-        E = 1.0 / math.expm1(q1 * du)
-        dE = -du * r * E * E
-        pj = 0.0
-        dpj = 0.0
-        rp = 1.0
-        for j in range(nm):
-            ph = post[kn.PHI + j]
-            pj += rp * ph
-            dpj += j * du * rp * ph
-            rp *= r
-        P = pj + post[kn.PHI0] * E
-        dP = dpj + post[kn.PHI0] * dE
-        dhist = dS * P + S * dP
-    A = m + 0.25 * h * h * k + 0.5 * c * h * beta
-    drg = dhist + dbeta * (1.0 - q1) * yn - beta * yn
-    dA = 0.5 * c * h * dbeta
-    drhs = -0.5 * c * h * (drg - dbeta * v0) - 0.5 * c * _dsingular_dq(t, h, q1, v0)
-    dv1 = (drhs - v1 * dA) / A
-    dx1 = 0.5 * h * dv1
-    dr1 = drg + dbeta * (v1 - v0) + beta * dv1
-
+        beta, dbeta = last_interval_dq(q1, h)
+        S, r, E, dhist = memory_weights_dq(post, q1, du, u0)
+    A, dx1, dv1, dr1 = update_given_order_dq(m, k, c, h, v, v0, v1, q1, beta, dbeta, dhist,
+                                             singular_integral_dq(t, h, q1, v0))
     # Implicit function theorem for q1 = qlaw(x1, v1).
-    qx, qv = _order_grad(law, p, x1, v1)
+    qx, qv = order_grad(law, p, x1, v1)
     if qx != 0.0 or qv != 0.0:
         D = 1.0 - qx * dx1 - qv * dv1
         kap = (lq1 + lx1 * dx1 + lv1 * dv1 + lr1 * dr1) / D
         lx1 += kap * qx
         lv1 += kap * qv
-
-    # Explicit formulas at fixed q1.
-    lrg = lr1
-    lv1 += lr1 * beta
-    lX = lx1
-    lV = 0.5 * h * lx1 + lyp_out
-    lv1 += 0.5 * h * lx1
-    lrhs = lv1 / A
-    lV += lrhs * (m - 0.25 * h * h * k)
-    lF = lrhs * h
-    lX -= lrhs * h * k
-    lR = -0.5 * c * h * lrhs
-    lrg -= 0.5 * c * h * lrhs
-    lQ = -0.5 * c * lrhs * _dsingular_dq(t, h, q0, v0)
-    lV += lrg * beta * (1.0 - q1)
+    # The step at fixed q1, the memory part, the mode advance.
+    lX, lV, lF, lR, lrg, li0 = update_given_order_vjp(m, k, c, h, q1, beta, A, lx1, lv1, lr1, lyp_out)
+    lQ = li0 * singular_integral_dq(t, h, q0, v0)
     if q1 < 1.0:
-        rp = lrg * S
-        for j in range(nm):
-            lam[kn.PHI + j] += rp
-            rp *= r
-        lam[kn.PHI0] += lrg * S * E
-
-    # Mode advance.
-    lYP = 0.0
-    for j in range(nm):
-        lp = lam[kn.PHI + j]
-        lV += cnew[j] * lp
-        lYP += cold[j] * lp
-        lam[kn.PHI + j] = decay[j] * lp
-    lV += 0.5 * h * lam[kn.PHI0]
-    lYP += 0.5 * h * lam[kn.PHI0]
-
-    lam[kn.X] = lX
-    lam[kn.V] = lV
-    lam[kn.YP] = lYP
-    lam[kn.R] = lR
-    lam[kn.Q] = lQ
+        memory_vjp(lam, lrg, S, r, E)
+    lV, lYP = advance_modes_vjp(lam, h, decay, cnew, cold, lV)
+    lam[X] = lX
+    lam[V] = lV
+    lam[YP] = lYP
+    lam[R] = lR
+    lam[Q] = lQ
     return lF
 
 
 @njit(cache=True)
-def _backward(traj, params, law, a, umax, nsub, h, u0, du, decay, cnew, cold, dt, wx, wv, ca, wn, grad):
+def _backward(traj, params, law, a, umax, nsub, h, u0, du, nodes, dt, wx, wv, ca, wn, grad):
     """Gradient dJ/da of the episode cost (exact for the discrete solver) into ``grad``."""
     n_steps = a.shape[0]
     lam = np.zeros(traj.shape[1])
     for n in range(n_steps - 1, -1, -1):
         post = traj[(n + 1) * nsub]
-        lam[kn.X] += 2.0 * dt * wx * post[kn.X]
-        lam[kn.V] += 2.0 * dt * wv * post[kn.V] / (wn * wn)
+        gx, gv, ga = stage_cost_grad(post[X], post[V], a[n], wx, wv, ca, dt, wn)
+        lam[X] += gx
+        lam[V] += gv
         gf = 0.0
         for s in range(nsub - 1, -1, -1):
             k = n * nsub + s
-            gf += _substep_vjp(traj[k], traj[k + 1], params, law, h, u0, du, decay, cnew, cold, lam)
-        grad[n] = umax * gf + 2.0 * dt * ca * a[n]
+            gf += _substep_vjp(traj[k], traj[k + 1], params, law, h, u0, du, nodes, lam)
+        grad[n] = umax * gf + ga
 
 
 class EpisodeProblem:
@@ -277,8 +197,7 @@ class EpisodeProblem:
         pl = self.plant
         nd = pl.nodes
         return _forward(self.state0, pl.params, pl.law_code, np.ascontiguousarray(a, dtype=np.float64),
-                        pl.forcing, pl.max_force, pl.substeps, pl.h, nd.decay, nd.coef_new,
-                        nd.coef_old, nd.qpar, self.traj)
+                        pl.forcing, pl.max_force, pl.substeps, pl.h, nd.arrays, self.traj)
 
     def states(self) -> np.ndarray:
         """Solver rows at the control instants t_0..t_N of the last rollout, shape (N+1, ncols)."""
@@ -287,10 +206,10 @@ class EpisodeProblem:
     def cost(self, a: np.ndarray) -> float:
         """Episode cost J(a); inf if the rollout fails (order law off its guide, ...)."""
         st, _ = self.rollout(a)
-        if st != kn.OK:
+        if st != OK:
             return math.inf
         s = self.states()
-        return float(np.sum(self.plant.stage_cost(s[1:, kn.X], s[1:, kn.V], a)))
+        return float(np.sum(self.plant.stage_cost(s[1:, X], s[1:, V], a)))
 
     def value_and_grad(self, a: np.ndarray) -> tuple[float, np.ndarray]:
         """(J(a), dJ/da) with the adjoint gradient; a failed rollout gets a large finite penalty."""
@@ -299,14 +218,13 @@ class EpisodeProblem:
         nd = pl.nodes
         a = np.ascontiguousarray(a, dtype=np.float64)
         st, n_ok = self.rollout(a)
-        if st != kn.OK:
+        if st != OK:
             return FAIL_PENALTY * (1.0 + (pl.horizon - n_ok) / pl.horizon), np.zeros_like(a)
         s = self.states()
-        J = float(np.sum(pl.stage_cost(s[1:, kn.X], s[1:, kn.V], a)))
+        J = float(np.sum(pl.stage_cost(s[1:, X], s[1:, V], a)))
         g = np.empty_like(a)
         _backward(self.traj, pl.params, pl.law_code, a, pl.max_force, pl.substeps, pl.h, nd.u0, nd.du,
-                  nd.decay, nd.coef_new, nd.coef_old, pl.dt, pl.position_weight, pl.velocity_weight,
-                  pl.action_cost, pl.omega_n, g)
+                  nd.arrays, pl.dt, pl.position_weight, pl.velocity_weight, pl.action_cost, pl.omega_n, g)
         return J, g
 
 
@@ -453,7 +371,7 @@ class OptimalControl(Controller):
         result = solve_episode(plant, state0, list(self.starts), max_iter=self.max_iter, pgtol=self.pgtol)
         self._plan = result
         self._state0 = state0
-        self._first_step = int(round(state0[kn.T] / solver.dt))
+        self._first_step = int(round(state0[T] / solver.dt))
         self.plans.append(result)
         return result
 
@@ -461,7 +379,7 @@ class OptimalControl(Controller):
         """The planned action of the current step (plans first if a new episode started)."""
         solver = self.env.unwrapped.solver
         row = solver.state[0]
-        n_now = int(round(row[kn.T] / solver.dt))
+        n_now = int(round(row[T] / solver.dt))
         fresh = n_now == 0 and (self._state0 is None or not np.array_equal(row, self._state0))
         if self._plan is None or fresh or n_now < self._first_step:
             self.plan()

@@ -1,6 +1,6 @@
 """How much a second thread adds on this machine, for SIMD work and for scalar work.
 
-The batched solver's loops over envs (``fracdamp_env._kernel``) are vectorised (AVX2,
+The batched solver's loops over envs (``fracdamp_env.kernel.block``) are vectorised (AVX2,
 four envs per instruction). Two kinds of compiled loop are timed, each
 on one thread and then the same work twice on two threads at once (Python threads, the
 compiled functions release the GIL), and the speed-up 2 t(1 thread) / t(2 threads) is

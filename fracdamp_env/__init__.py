@@ -3,17 +3,22 @@
 from .envs import registration as _registration  # noqa: F401  (registers the Gymnasium ids on import)
 from .exact import exact_constant_order
 from .laws import LAW_NAMES, LeftGuideError, OrderLaw, OrderRangeError, make_law
-from .solver import BatchSolver, OscillatorParams, Solver, Trajectory, simulate
+from .params import OscillatorParams
+from .simulation import simulate
+from .solver import BatchSolver, Solver
+from .trajectory import Trajectory
 
 
 def _guard_caches() -> None:
     """Drop numba's cached machine code of this package if any of its sources changed (:mod:`._cache`)."""
     from pathlib import Path
 
-    from . import _cache, _kernel
-    from .envs import core
+    from . import _cache
+    from .envs import core, reward
+    from .kernel import am3, block, iteration, orders, rows, special, threads, trapezoid
 
-    _cache.guard("fracdamp_env", [_kernel, core], [Path(__file__).parent])
+    modules = [am3, block, iteration, orders, rows, special, threads, trapezoid, core, reward]
+    _cache.guard("fracdamp_env", modules, [Path(__file__).parent])
 
 
 _guard_caches()

@@ -2,7 +2,7 @@
 
 numba caches a compiled function (``@njit(cache=True)``) next to its module and invalidates the
 entry when *that* module's file changes, but not when a function it inlined from another file
-changes: editing ``_vmath.py`` (inlined into the kernel) kept running the old machine code until
+changes: editing ``kernel/vmath.py`` (inlined into the kernel) kept running the old machine code until
 the caches were deleted by hand. :func:`guard` closes the gap: it hashes every ``.py`` file of the
 source trees the compiled code may depend on and keeps the digest in a stamp file beside numba's
 cache files; when the digest differs, the cache files of the guarded modules are deleted before

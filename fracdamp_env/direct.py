@@ -7,10 +7,10 @@ tau^(-q)/Gamma(1-q) against the piecewise-linear y = v - v0:
 
 with a_k = t_{n+1} - t_{k+1}, b_k = a_k + h, P1(tau) = tau^(1-q)/Gamma(2-q) and
 P2(tau) = tau^(2-q)/Gamma(3-q). Everything else (the implicit q iteration, the exact
-last interval and singular part, the trapezoidal step) is the compiled code of
-:mod:`fracdamp_env._kernel`, so ``method="direct"`` differs from ``"fast"`` only by
-the kernel's sum-of-exponentials approximation. It is the reference that the tests
-use to check the fast method.
+last interval and singular part, the trapezoidal step :func:`fracdamp_env.kernel.trapezoid.implicit_update`,
+the order iteration :func:`fracdamp_env.kernel.iteration.solve_order`) is the code of the fast method,
+so ``method="direct"`` differs from ``"fast"`` only by the kernel's sum-of-exponentials
+approximation. It is the reference that the tests use to check the fast method.
 """
 
 from __future__ import annotations
@@ -20,8 +20,14 @@ from collections.abc import Callable
 
 import numpy as np
 
-from . import _kernel as kn
-from .laws import CALLABLE, LeftGuideError, OrderLaw, OrderRangeError
+from .kernel.iteration import solve_order
+from .kernel.orders import order
+from .kernel.special import singular
+from .kernel.trapezoid import implicit_update
+from .laws import CALLABLE, OrderLaw
+from .layout import OK
+from .python_law import law_value
+from .trajectory import Trajectory, status_error
 
 
 def _history(y: np.ndarray, n: int, q: float, h: float, logj: np.ndarray) -> float:
@@ -41,27 +47,22 @@ def _history(y: np.ndarray, n: int, q: float, h: float, logj: np.ndarray) -> flo
     return float(yk @ (p1[ib] - p1[ia]) + dy @ (p2[ib] - p2[ia] - h * p1[ia]))
 
 
-def _order(law: OrderLaw, p: np.ndarray, x: float, v: float) -> tuple[float, int]:
+def _law(law: OrderLaw, p: np.ndarray) -> Callable[[object, float, float], tuple[float, int]]:
+    """The law as the iteration calls it, law(lctx, x, v) -> (q, status): compiled for a named law."""
     if law.code != CALLABLE:
-        return kn.order(law.code, p, x, v)
-    try:
-        return law.checked(x, v), kn.OK
-    except LeftGuideError:
-        return math.nan, kn.LEFT_GUIDE
-    except OrderRangeError:
-        return math.nan, kn.ORDER_RANGE
+        return lambda lctx, x, v: order(law.code, p, x, v)
+    return law_value
 
 
 def simulate_direct(law: OrderLaw, params, x0: float, v0: float, n: int, dt: float,
-                    force: Callable, substeps: int = 1):
+                    force: Callable, substeps: int = 1) -> Trajectory:
     """Trajectory on t = 0, dt, ..., n dt by direct product integration (see module doc)."""
-    from .solver import Trajectory, _status_error
-
     m, k, c = params.mass, params.stiffness, params.damping
     p = np.array([m, k, c, params.guide_length, law.value])
-    q, st = _order(law, p, x0, v0)
-    if st != kn.OK:
-        law.checked(x0, v0)
+    law_fn = _law(law, p)
+    q, st = law_fn(law, x0, v0)
+    if st != OK:
+        raise law.start_error(x0, v0)
     h = dt / substeps
     total = n * substeps
     y = np.zeros(total + 1)
@@ -72,28 +73,25 @@ def simulate_direct(law: OrderLaw, params, x0: float, v0: float, n: int, dt: flo
     step = 0
     for i in range(n + 1):
         out["x"][i], out["v"][i], out["q"][i] = x, v, q
-        out["d"][i] = kn.singular(t, q, v0) + r
+        out["d"][i] = singular(t, q, v0) + r
         if i == n:
             break
         f = force(i * dt, x, v, q, i)
         out["u"][i] = f
         for _ in range(substeps):
-            q1 = q
-            dq_old = math.inf
-            for _it in range(kn.MAX_ITER):
-                hist = _history(y, step, q1, h, logj)
-                x1, v1, r1 = kn.implicit_update(m, k, c, h, f, x, v, v0, r, q, q1, t, hist)
-                qn, st = _order(law, p, x1, v1)
-                if st != kn.OK:
-                    raise _status_error(st, law, x1, v1, t + h)
-                dq = abs(qn - q1)
-                if kn.converged(dq, dq_old):
-                    break
-                dq_old = dq
-                q1 = qn
-            else:
-                raise _status_error(kn.NO_CONVERGENCE, law, x1, v1, t + h)
+            ctx = (y, step, h, logj, m, k, c, f, x, v, v0, r, q, t)
+            st, q1, sol, _ = solve_order.py_func(_solve, ctx, law_fn, law, 0, q, 0.0, 0.0, math.inf,
+                                                 (0.0, 0.0, 0.0, 0.0), 0.0)
+            if st != OK:
+                raise status_error(st, law, sol[0], sol[1], t + h)
             step += 1
-            x, v, r, q, t = x1, v1, r1, q1, t + h
+            x, v, r, q, t = sol[0], sol[1], sol[2], q1, t + h
             y[step] = v - v0
     return Trajectory(t=dt * np.arange(n + 1), **out)
+
+
+def _solve(ctx: tuple, q1: float) -> tuple[float, float, float, float]:
+    """The trapezoidal step at the trial order q1 with the exact memory (the iteration's ``solve``)."""
+    y, step, h, logj, m, k, c, f, x, v, v0, r, q0, t = ctx
+    x1, v1, r1 = implicit_update(m, k, c, h, f, x, v, v0, r, q0, q1, t, _history(y, step, q1, h, logj))
+    return x1, v1, r1, 0.0

@@ -22,7 +22,7 @@ import numpy as np
 from scipy.linalg import expm
 
 from ._validation import finite, finite_array, positive_int
-from .solver import OscillatorParams
+from .params import OscillatorParams
 
 
 def exact_constant_order(

@@ -22,18 +22,13 @@ guide (|x| > L, or |x| >= L for the viscoelastic-viscous law), and
 
 from __future__ import annotations
 
-import math
 from collections.abc import Callable
 from dataclasses import dataclass, field
 
 from ._validation import finite, positive
 
-# Integer codes used by the compiled kernels (fracdamp_env._kernel).
-CONSTANT = 0
-VISCOELASTIC = 1
-VISCOUS_VISCOELASTIC = 2
-VISCOELASTIC_VISCOUS = 3
-CALLABLE = 4
+# Integer codes of the laws in compiled code, and the compiled laws themselves (the one definition).
+from .kernel.orders import CALLABLE, CONSTANT, VISCOELASTIC, VISCOELASTIC_VISCOUS, VISCOUS_VISCOELASTIC, order_at
 
 LAW_NAMES = ("viscoelastic", "viscous-viscoelastic", "viscoelastic-viscous")
 _CODES = {
@@ -84,17 +79,13 @@ class OrderLaw:
         return True
 
     def __call__(self, x: float, v: float) -> float:
-        """The order q at position ``x`` (m) and velocity ``v`` (m/s), unchecked."""
-        if self.code == CONSTANT:
-            return self.value
-        if self.code == VISCOELASTIC:
-            return 0.5 + 0.5 * math.tanh(abs(v))
-        if self.code == VISCOUS_VISCOELASTIC:
-            r = x / self.guide_length
-            return 0.5 * (1.0 + r * r)
-        if self.code == VISCOELASTIC_VISCOUS:
-            r = x / self.guide_length
-            return 0.5 * (1.0 - r * r)
+        """The order q at position ``x`` (m) and velocity ``v`` (m/s), unchecked.
+
+        A named or constant law is evaluated by the compiled law the solver steps with
+        (:func:`fracdamp_env.kernel.orders.order_at`), so the two never disagree.
+        """
+        if self.code != CALLABLE:
+            return order_at(self.code, self.guide_length, self.value, float(x), float(v))[0]
         val = self.func(x, v)  # type: ignore[misc]
         try:
             return float(val)

@@ -23,6 +23,7 @@ Jiang, Zhang, Zhang & Zhang (2017), Baffet & Hesthaven (2017).
 
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass
 
@@ -57,8 +58,7 @@ class MemoryNodes:
             + quad[0, j] y_n + quad[1, j] y_{n-1} + quad[2, j] y_{n-2}, exact for y
             quadratic through the three values.
         qpar: (du, u0, log h) as a float64 array, from which the compiled kernel
-            evaluates the order-only coefficients of a step (``_kernel.step_coefs``,
-            :func:`q_coefficients` in numpy).
+            evaluates the order-only coefficients of a step (:func:`fracdamp_env.kernel.special.coefs_at`).
     """
 
     h: float
@@ -71,6 +71,11 @@ class MemoryNodes:
     coef_old: np.ndarray
     quad: tuple[np.ndarray, np.ndarray, np.ndarray]
     qpar: np.ndarray
+
+    @functools.cached_property
+    def arrays(self) -> tuple[np.ndarray, ...]:
+        """The bundle the compiled steppers take: (decay, coef_new, coef_old, quad0, quad1, quad2, qpar)."""
+        return (self.decay, self.coef_new, self.coef_old, *self.quad, self.qpar)
 
     @property
     def n_modes(self) -> int:
@@ -134,24 +139,10 @@ def make_nodes(h: float, horizon: float, accuracy: str = "default") -> MemoryNod
     # ... and quadratic through y_n, y_{n-1}, y_{n-2} (s = 0, 1, 2; Lagrange basis in s).
     quad = tuple(np.ascontiguousarray(a) for a in (decay * h * (p0 - 1.5 * p1 + 0.5 * p2),
                                                    decay * h * (2.0 * p1 - p2), decay * h * 0.5 * (p2 - p1)))
-    if du > 1.4:  # the kernel's expm1(q du) is accurate for q du <= 1.4 (_vmath.vexpm1)
+    if du > 1.4:  # the kernel's expm1(q du) is accurate for q du <= 1.4 (kernel.vmath.vexpm1)
         raise ValueError(f"node spacing du must be <= 1.4, got {du!r} (accuracy preset {accuracy!r})")
     qpar = np.array([du, u0, math.log(h)])
     return MemoryNodes(h, horizon, du, u0, omega, decay, coef_new, coef_old, quad, qpar)
-
-
-def q_coefficients(q: np.ndarray, h: float, u0: float, du: float) -> np.ndarray:
-    """The order-only coefficients of one step of size h (s), shape (5,) + q.shape.
-
-    Rows: r = e^{q du} (the Horner variable of the memory sum), a = sin(pi q)/pi du e^{q u0}
-    (weight of mode j is a r^j), ab = a / (e^{q du} - 1) (weight of the lumped mode
-    Phi_0), gi = 1/Gamma(3 - q) and beta = h^(1-q)/Gamma(3 - q) (weight of the last
-    interval). ``q`` in (0, 1]; these are the only special functions a step needs.
-    """
-    q = np.asarray(q, dtype=float)
-    a = np.sin(np.pi * q) / np.pi * du * np.exp(q * u0)
-    gi = 1.0 / _gamma(3.0 - q)
-    return np.stack([np.exp(q * du), a, a / np.expm1(q * du), gi, np.exp((1.0 - q) * math.log(h)) * gi])
 
 
 def exact_kernel(tau: np.ndarray, q: float) -> np.ndarray:

@@ -11,9 +11,9 @@ from pathlib import Path
 
 import fracdamp_env
 
-# q of the viscoelastic law at v = 0.3 through the compiled kernel (it inlines _vmath.vexp)
-CODE = ("import numpy as np, fracdamp_env._kernel as kn; "
-        "print(repr(kn.order(kn.VISCOELASTIC, np.array([1.0, 4.0, 1.0, 1.0, 1.0]), 0.0, 0.3)[0]))")
+# q of the viscoelastic law at v = 0.3 through the compiled kernel (it inlines kernel/vmath.py's vexp)
+CODE = ("import numpy as np, fracdamp_env.kernel.orders as ko; "
+        "print(repr(ko.order(ko.VISCOELASTIC, np.array([1.0, 4.0, 1.0, 1.0, 1.0]), 0.0, 0.3)[0]))")
 
 
 def _run(root: Path) -> float:
@@ -29,10 +29,10 @@ def test_editing_an_inlined_source_recompiles_on_next_import(tmp_path):
     shutil.copytree(Path(fracdamp_env.__file__).parent, pkg, ignore=shutil.ignore_patterns("__pycache__"))
     q0 = _run(tmp_path)
     assert q0 == 0.5 + 0.5 * math.tanh(0.3) or abs(q0 - (0.5 + 0.5 * math.tanh(0.3))) < 1e-15
-    assert list((pkg / "__pycache__").glob("_kernel.order-*.nbc"))  # numba cached it
+    assert list((pkg / "kernel" / "__pycache__").glob("orders.order-*.nbc"))  # numba cached it
     assert _run(tmp_path) == q0  # and reuses it
     # Edit the inlined exponential (a file the cached function does not live in): exp(x) -> exp(x + 0.25).
-    vm = pkg / "_vmath.py"
+    vm = pkg / "kernel" / "vmath.py"
     src = vm.read_text()
     old = "    x = min(max(x, -708.0), 708.0)\n    kd = x * _INV_LN2 + _SHIFT"
     assert src.count(old) == 1

@@ -25,8 +25,7 @@ from agents import (
 )
 from agents.lqr import dlqr_post_step
 from agents.optimal import EpisodeProblem
-from fracdamp_env import BatchSolver, OscillatorParams
-from fracdamp_env import _kernel as kn
+from fracdamp_env import BatchSolver, OscillatorParams, layout
 
 # --------------------------------------------------------------------------- adjoint gradient
 
@@ -95,7 +94,7 @@ def _model_step_error(x0):
     m = linear_model(pl, 0.6)
     row = s.get_state()[0]
     # the invariant of the zero-frequency mode: PHI0 - X + h/2 (V + YP) = -x0
-    assert abs(row[kn.PHI0] - row[kn.X] + 0.5 * pl.h * (row[kn.V] + row[kn.YP]) + x0) < 1e-14
+    assert abs(row[layout.PHI0] - row[layout.X] + 0.5 * pl.h * (row[layout.V] + row[layout.YP]) + x0) < 1e-14
     z = LQRController.model_state(row, pl, m)
     s.step(0.3)
     z1 = LQRController.model_state(s.get_state()[0], pl, m)

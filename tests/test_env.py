@@ -13,7 +13,7 @@ import numpy as np
 import pytest
 
 import fracdamp_env
-from fracdamp_env.envs import ENV_IDS, core
+from fracdamp_env.envs import ENV_IDS, config, starts
 
 os.environ.setdefault("SDL_VIDEODRIVER", "dummy")
 
@@ -75,7 +75,7 @@ def test_precision_task_is_the_earlier_flagship():
     cfg = env.unwrapped.config
     assert (cfg.eta, cfg.dt, cfg.horizon, cfg.substeps) == (0.5, 0.01, 6.0, 4)
     assert (cfg.x0_range, cfg.v0_range, cfg.amplitude_range) == ((-0.5, 0.5), (-1.0, 1.0), None)
-    assert core.make_config(order_law="viscoelastic") == cfg  # the class defaults
+    assert config.make_config(order_law="viscoelastic") == cfg  # the class defaults
 
 
 def test_amplitude_starts():
@@ -110,7 +110,7 @@ def test_spaces_and_bounds():
     np.testing.assert_array_equal(env.observation_space.low, [-1.0, -5.0, 0.0])
     full = gym.make("FracVarOrderOscillator-v0", observation="full")
     n_modes = full.unwrapped.solver.nodes.n_modes
-    assert full.observation_space.shape == (core.N_FULL_SCALARS + n_modes,)
+    assert full.observation_space.shape == (config.N_FULL_SCALARS + n_modes,)
     assert np.all(np.isfinite(full.observation_space.high))
 
 
@@ -231,12 +231,10 @@ def test_reset_options_and_paper_cases():
 
 
 def test_uniform_draw_is_numpys_bit_for_bit():
-    """core.uniform (the episode-start draws) gives the values of Generator.uniform, stream included."""
-    from fracdamp_env.envs import core
-
+    """starts.uniform (the episode-start draws) gives the values of Generator.uniform, stream included."""
     for bounds in [(-0.5, 0.5), (-1.0, 1.0), (0.3, 0.7), (1.8, 2.2), (-1e-3, 2.5)]:
         a, b = np.random.default_rng(5), np.random.default_rng(5)
-        ours = [core.uniform(a, bounds) for _ in range(2000)]
+        ours = [starts.uniform(a, bounds) for _ in range(2000)]
         ref = [float(b.uniform(*bounds)) for _ in range(2000)]
         assert ours == ref, bounds
 
@@ -271,21 +269,22 @@ def test_observation_noise_and_full_layout():
 def test_am3_full_observation_carries_the_previous_steps():
     """With scheme="am3" the full observation appends x_{n-1}, R_{n-1}, v_{n-2}, S_{n-1}, E_{n-1},
     F_{n-1}, F_{n-2}: a solver row rebuilt from the observation alone steps to the same next state."""
-    from fracdamp_env import _kernel as kn
+    from fracdamp_env import layout
 
     env = gym.make("FracVarOrderPrecision-v0", observation="full", scheme="am3")
     s = env.unwrapped.solver
     assert s.scheme == "am3" and s.substeps == 2
     n_modes = s.nodes.n_modes
-    assert env.observation_space.shape == (core.N_FULL_SCALARS + n_modes + core.N_AM3_EXTRAS,)
+    assert env.observation_space.shape == (config.N_FULL_SCALARS + n_modes + config.N_AM3_EXTRAS,)
     env.reset(seed=4)
     for a in np.random.default_rng(0).uniform(-1, 1, 25):
         obs, *_ = env.step(np.array([a], np.float32))
     row = s.state[0]
-    extras = obs[core.N_FULL_SCALARS + n_modes:]
-    np.testing.assert_allclose(extras, [row[kn.XP], row[kn.RP], row[kn.YPP] + row[kn.VI], row[kn.SP], row[kn.EP],
-                                        row[kn.FP], row[kn.FPP]], rtol=1e-6, atol=1e-12)
-    assert row[kn.FP] == pytest.approx(float(np.float32(row[kn.FP])), rel=1e-6) and row[kn.FP] != 0.0
+    extras = obs[config.N_FULL_SCALARS + n_modes:]
+    L = layout
+    np.testing.assert_allclose(extras, [row[L.XP], row[L.RP], row[L.YPP] + row[L.VI], row[L.SP], row[L.EP],
+                                        row[L.FP], row[L.FPP]], rtol=1e-6, atol=1e-12)
+    assert row[layout.FP] == pytest.approx(float(np.float32(row[layout.FP])), rel=1e-6) and row[layout.FP] != 0.0
 
 
 def test_optimal_controller_refuses_am3_envs():

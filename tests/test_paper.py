@@ -7,14 +7,13 @@ import numpy as np
 import pytest
 
 from fracdamp_env import LeftGuideError, exact_constant_order, simulate
+from fracdamp_env.exact import complex_pole
+from fracdamp_env.free_response import equivalent_linearisation, measure_free_response
 from fracdamp_env.paper import (
     PAPER_ETAS,
-    complex_pole,
     constant_order_response,
     constant_order_series,
-    equivalent_linearisation,
     frozen_order,
-    measure_free_response,
     successive_iteration,
 )
 

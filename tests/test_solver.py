@@ -74,7 +74,7 @@ def test_memory_kernel_accuracy():
 
 
 def _coefs_mpmath(q, h, u0, du):
-    """(r, a, ab, gi, beta) of ``_kernel.step_coefs`` at the binary value q, to 30 digits."""
+    """(r, a, ab, gi, beta) of ``kernel.special.step_coefs`` at the binary value q, to 30 digits."""
     import mpmath as mp
 
     with mp.workdps(30):
@@ -92,13 +92,13 @@ def test_order_coefficients_match_special_functions(h, horizon, accuracy):
     within a few ulps of 30-digit references, relative, also where sin(pi q) vanishes."""
     from numba import njit
 
-    from fracdamp_env import _kernel as kn
+    from fracdamp_env.kernel.special import step_coefs
 
     @njit(error_model="numpy")
     def coefs(qpar, q):
         out = np.empty((5, q.size))
         for i in range(q.size):
-            out[0, i], out[1, i], out[2, i], out[3, i], out[4, i] = kn.step_coefs(qpar, q[i])
+            out[0, i], out[1, i], out[2, i], out[3, i], out[4, i] = step_coefs(qpar, q[i])
         return out
 
     nodes = make_nodes(h, horizon, accuracy)
@@ -329,9 +329,12 @@ def test_exact_reference_at_long_times_with_light_damping():
 
 def test_secant_interpolation_of_the_step_is_at_rounding_level():
     """The last secant correction (<= INTERP_DQ) is applied by interpolating two solves of the step
-    in q (kn.secant_state); it agrees with a new solve at that order to ~1e-15, for both schemes."""
+    in q (secant_state); it agrees with a new solve at that order to ~1e-15, for both schemes."""
     from fracdamp_env import BatchSolver
-    from fracdamp_env import _kernel as kn
+    from fracdamp_env.kernel import am3, trapezoid
+    from fracdamp_env.kernel.iteration import INTERP_DQ, secant_state
+    from fracdamp_env.kernel.special import coefs_at
+    from fracdamp_env.layout import Q
 
     for scheme in ("trapezoid", "am3"):
         s = BatchSolver("viscoelastic", 1, scheme=scheme)
@@ -342,23 +345,17 @@ def test_secant_interpolation_of_the_step_is_at_rounding_level():
         p = s.params[0]
         nd = s.nodes
         f = 0.3
-        if scheme == "am3":
-            c0, _, _ = kn.am3_setup(row, p, f, s.h, nd.decay, *nd.quad, nd.qpar)
+        scheme_mod = am3 if scheme == "am3" else trapezoid
+        gi0 = coefs_at(*nd.qpar, row[Q])[3]
+        ctx, _, _ = scheme_mod.begin(row, p, f, s.h, nd.arrays, gi0, True)
 
-            def solve(q, row=row, c0=c0, p=p, s=s, nd=nd):
-                x1, v1, r1, _, gi1 = kn.am3_solve(row, p, s.h, nd.qpar, c0, q)
-                return np.array([x1, v1, r1, gi1])
-        else:
-            gi0 = kn.step_coefs(nd.qpar, row[kn.Q])[3]
-            lt, l1p, i0, _, _ = kn.begin_substep(row, p, f, s.h, nd.decay, nd.coef_new, nd.coef_old, gi0, True)
-
-            def solve(q, row=row, a=(lt, l1p, i0), p=p, f=f, s=s, nd=nd):
-                return np.array(kn.solve_given_order(row, p, f, s.h, nd.qpar, *a, q))
-        qa = float(row[kn.Q])
+        def solve(q, ctx=ctx, scheme_mod=scheme_mod):
+            return np.array(scheme_mod.solve(ctx, q))
+        qa = float(row[Q])
         qb = qa + 1e-6
-        qc = qb + kn.INTERP_DQ
+        qc = qb + INTERP_DQ
         a, b, c = solve(qa), solve(qb), solve(qc)
-        interp = np.array(kn.secant_state(qc, qb, qa, *b, *a))
+        interp = np.array(secant_state(qc, qb, qa, *b, *a))
         np.testing.assert_allclose(interp, c, rtol=1e-14, atol=1e-17)
         assert np.max(np.abs(b - c)) > 1e-12  # the correction itself is far above that level
 
@@ -382,9 +379,10 @@ def _mixed_batch(law, n, seed, scheme="trapezoid"):
 def test_batch_row_does_not_depend_on_its_neighbours_or_position(law, scheme):
     """A row stepped in a batch (vectorised loops), in a permuted batch, alone (the scalar path of
     small blocks), or through the row-major wrapper ends bit-identical; for am3 that wrapper is
-    ``step_batch_am3``, the row-by-row path, so the batch loops equal it bit for bit."""
+    ``step_batch_am3``, the row-by-row path, so the batch loops equal it bit for bit (and likewise
+    ``step_batch`` for the trapezoid)."""
     from fracdamp_env import BatchSolver
-    from fracdamp_env import _kernel as kn
+    from fracdamp_env.kernel.rows import step_batch, step_batch_am3
 
     n = 37  # not a multiple of the SIMD width: rows fall in vector bodies and remainders
     s, params, x0, v0, forces = _mixed_batch(law, n, 5, scheme)
@@ -398,11 +396,8 @@ def test_batch_row_does_not_depend_on_its_neighbours_or_position(law, scheme):
     for f in forces:
         assert not s.step(f).any()
         assert not sp.step(f[perm]).any()
-        if scheme == "am3":
-            kn.step_batch_am3(rowmajor, pr, f, s.law.code, s.substeps, s.h, nd.decay, *nd.quad, nd.qpar, st)
-        else:
-            kn.step_batch(rowmajor, pr, f, s.law.code, s.substeps, s.h, nd.decay, nd.coef_new, nd.coef_old,
-                          nd.qpar, st)
+        (step_batch_am3 if scheme == "am3" else step_batch)(rowmajor, pr, f, s.law.code, s.substeps, s.h,
+                                                             nd.arrays, st)
         assert not st.any()
     np.testing.assert_array_equal(sp.state, s.state[perm])
     np.testing.assert_array_equal(rowmajor, s.state)
@@ -419,7 +414,7 @@ def test_failed_batch_row_is_restored_while_the_others_advance(scheme):
     """A row that leaves its guide keeps its state from before the step, reports LEFT_GUIDE, and
     the other rows advance exactly as in a batch without it."""
     from fracdamp_env import BatchSolver
-    from fracdamp_env import _kernel as kn
+    from fracdamp_env.layout import LEFT_GUIDE
 
     law = "viscoelastic-viscous"  # guide half-length 1 m by default
     s = BatchSolver(law, 9, scheme=scheme)
@@ -433,7 +428,7 @@ def test_failed_batch_row_is_restored_while_the_others_advance(scheme):
     before = s.get_state()
     status = s.step(np.zeros(9)).copy()
     ref_status = ref.step(np.zeros(8))
-    assert status[4] == kn.LEFT_GUIDE and not np.delete(status, 4).any() and not ref_status.any()
+    assert status[4] == LEFT_GUIDE and not np.delete(status, 4).any() and not ref_status.any()
     np.testing.assert_array_equal(s.state[4], before[4])
     np.testing.assert_array_equal(s.state[keep], ref.state)
     assert np.all(s.t[keep] == pytest.approx(s.dt))

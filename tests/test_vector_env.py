@@ -201,11 +201,12 @@ def test_compiled_and_python_thread_pools_agree_also_in_a_forked_child(scheme, m
     cannot run in such a child, numba would end it), with the same result."""
     import multiprocessing
 
-    from fracdamp_env import solver
+    from fracdamp_env import _threads
+
 
     one = _threaded_run(scheme, 1)
     compiled = _threaded_run(scheme, 2)
-    assert solver._COMPILED["pid"] in (0, os.getpid())
+    assert _threads._COMPILED["pid"] in (0, os.getpid())
     np.testing.assert_array_equal(compiled, one)
     ctx = multiprocessing.get_context("fork")
     queue = ctx.Queue()
@@ -215,7 +216,7 @@ def test_compiled_and_python_thread_pools_agree_also_in_a_forked_child(scheme, m
     child.join(timeout=60)
     assert child.exitcode == 0
     np.testing.assert_array_equal(forked, one)
-    monkeypatch.setitem(solver._COMPILED, "usable", False)
+    monkeypatch.setitem(_threads._COMPILED, "usable", False)
     np.testing.assert_array_equal(_threaded_run(scheme, 2), one)
 
 

@@ -1,4 +1,4 @@
-"""Accuracy of the vectorisable elementary functions of the batch kernel (fracdamp_env._vmath)."""
+"""Accuracy of the vectorisable elementary functions of the batch kernel (fracdamp_env.kernel.vmath)."""
 
 from __future__ import annotations
 
@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 from numba import njit
 
-from fracdamp_env._vmath import RGAMMA3_COEFS, vexp, vexpm1, vlog, vlog1p, vrgamma3, vsinpi
+from fracdamp_env.kernel.vmath import RGAMMA3_COEFS, vexp, vexpm1, vlog, vlog1p, vrgamma3, vsinpi
 
 
 @njit(cache=False)

@@ -245,7 +245,8 @@ def _plot_trajectories(out: Path, env_id: str, best: dict[str, dict[str, Any]],
     """x(t), q(t), u(t) of evaluation episode 0 for the classical controllers and the shipped agents."""
     import gymnasium as gym
 
-    from .evaluate import _build_controllers, _plot, rollout
+    from .evaluate import _build_controllers, rollout
+    from .report import plot_trajectories
 
     records = []
     for algo, b in [("", None), *best.items()]:
@@ -257,7 +258,7 @@ def _plot_trajectories(out: Path, env_id: str, best: dict[str, dict[str, Any]],
                 c.bind(env)
             records.append(rollout(env, lab, c, 0, EVAL_SEED))
         env.close()
-    _plot(env_id, records, [r.controller for r in records], out / f"{env_id}_trajectories.png")
+    plot_trajectories(env_id, records, [r.controller for r in records], out / f"{env_id}_trajectories.png")
 
 
 def main(argv: list[str] | None = None) -> None:

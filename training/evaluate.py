@@ -33,7 +33,6 @@ episode) and ``trajectories.png`` (x(t), q(t), u(t) of episode 0 for every contr
 from __future__ import annotations
 
 import argparse
-import csv
 import json
 import math
 import numbers
@@ -49,10 +48,9 @@ import numpy as np
 import fracdamp_env  # noqa: F401  (registers the ids)
 from agents import make_controller
 from agents.base import check_action
-from fracdamp_env import _kernel as kn
+from training.report import report_markdown, summarise, write_outputs
 
 DEFAULT_CONTROLLERS = ("passive", "pd", "lqr", "optimal")
-METRICS = ("return", "J", "ISE", "IAE", "ITAE", "t_s", "peak_x", "rms_u", "max_u", "S")
 SETTLING_FRACTION = 0.02
 
 
@@ -168,7 +166,7 @@ def rollout(env: Any, label: str, ctrl: Any, episode: int, seed: int) -> Episode
     solver = u_env.solver
     cfg = u_env.config
     shape = env.action_space.shape
-    xs, vs, qs, us = [solver.state[0, kn.X]], [solver.state[0, kn.V]], [solver.state[0, kn.Q]], []
+    xs, vs, qs, us = [solver.x[0]], [solver.v[0]], [solver.q[0]], []
     cost = ret = 0.0
     terminated = False
     state = None
@@ -181,10 +179,9 @@ def rollout(env: Any, label: str, ctrl: Any, episode: int, seed: int) -> Episode
         cost += float(info["cost"])
         ret += float(r)
         us.append(float(info["u"]))
-        row = solver.state[0]
-        xs.append(row[kn.X])
-        vs.append(row[kn.V])
-        qs.append(row[kn.Q])
+        xs.append(solver.x[0])
+        vs.append(solver.v[0])
+        qs.append(solver.q[0])
         if terminated or truncated:
             break
     n = len(us)
@@ -221,77 +218,6 @@ def _metrics(rec: EpisodeRecord, dt: float, omega_n: float) -> dict[str, float]:
         "rms_u": float(np.sqrt(np.mean(rec.u**2))) if rec.u.size else 0.0,
         "max_u": float(np.max(np.abs(rec.u))) if rec.u.size else 0.0,
     }
-
-
-def _fmt(m: float, s: float, digits: int = 4) -> str:
-    """``mean ± std`` with ``digits`` significant digits; a std at rounding level prints as 0."""
-    if not math.isfinite(m):
-        return "n/a"
-    if s <= 1e-12 * max(abs(m), 1e-300):
-        s = 0.0
-    return f"{m:.{digits}g} ± {s:.2g}"
-
-
-def _summary(labels: list[str], records: list[EpisodeRecord]) -> list[dict[str, Any]]:
-    rows = []
-    jp = np.mean([r.cost for r in records if r.controller == "passive"])
-    jo = np.mean([r.cost for r in records if r.controller == "optimal"])
-    for lab in labels:
-        recs = [r for r in records if r.controller == lab]
-        row: dict[str, Any] = {"controller": lab, "episodes": len(recs)}
-        for k in METRICS:
-            vals = np.array([r.metrics[k] for r in recs], dtype=float)
-            ok = vals[np.isfinite(vals)]
-            row[f"{k}_mean"] = float(np.mean(ok)) if ok.size else math.nan
-            row[f"{k}_std"] = float(np.std(ok)) if ok.size else math.nan
-        row["settled"] = int(np.sum(np.isfinite([r.metrics["t_s"] for r in recs])))
-        row["terminated"] = int(sum(r.terminated for r in recs))
-        row["S_of_means"] = float((jp - row["J_mean"]) / (jp - jo)) if jp != jo else math.nan
-        rows.append(row)
-    return rows
-
-
-def _markdown(env_id: str, summary: list[dict[str, Any]], n: int, seeds: list[int]) -> str:
-    head = ("| controller | J | return | S | ISE | IAE | ITAE | t_s (2 %) [s] | settled | peak abs x [m] "
-            "| RMS u [N] | max abs u [N] |")
-    lines = [f"**{env_id}**: {n} episodes, seeds {seeds[0]}..{seeds[-1]}; mean ± std over episodes; "
-             "S = (J_passive − J)/(J_passive − J_optimal) per episode, then averaged.", "", head,
-             "|" + "---|" * 12]
-    for r in summary:
-        lines.append(
-            f"| {r['controller']} | {_fmt(r['J_mean'], r['J_std'], 5)} "
-            f"| {_fmt(r['return_mean'], r['return_std'], 5)} | {_fmt(r['S_mean'], r['S_std'], 3)} "
-            f"| {_fmt(r['ISE_mean'], r['ISE_std'])} "
-            f"| {_fmt(r['IAE_mean'], r['IAE_std'])} | {_fmt(r['ITAE_mean'], r['ITAE_std'])} "
-            f"| {_fmt(r['t_s_mean'], r['t_s_std'])} | {r['settled']}/{r['episodes']} "
-            f"| {_fmt(r['peak_x_mean'], r['peak_x_std'])} | {_fmt(r['rms_u_mean'], r['rms_u_std'])} "
-            f"| {_fmt(r['max_u_mean'], r['max_u_std'])} |")
-    return "\n".join(lines)
-
-
-def _plot(env_id: str, records: list[EpisodeRecord], labels: list[str], path: Path) -> None:
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    fig, axes = plt.subplots(3, 1, figsize=(8, 8), sharex=True)
-    for lab in labels:
-        rec = next(r for r in records if r.controller == lab and r.episode == 0)
-        axes[0].plot(rec.t, rec.x, label=lab)
-        axes[1].plot(rec.t, rec.q, label=lab)
-        axes[2].step(rec.t[:-1], rec.u, where="post", label=lab)
-    axes[0].set_ylabel("x [m]")
-    axes[1].set_ylabel("q")
-    axes[2].set_ylabel("u [N]")
-    axes[2].set_xlabel("t [s]")
-    axes[0].set_title(f"{env_id}, episode 0 (seed {records[0].seed})")
-    axes[0].legend(loc="upper right")
-    for ax in axes:
-        ax.grid(alpha=0.3)
-    fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
 
 
 def _optimal_check(ctrl: Any, records: list[EpisodeRecord], label: str) -> dict[str, float]:
@@ -368,7 +294,7 @@ def evaluate(
         for r in records:
             gap = jp[r.episode] - jo[r.episode]
             r.metrics["S"] = (jp[r.episode] - r.cost) / gap if gap > 0 else math.nan
-        summary = _summary(labels, records)
+        summary = summarise(labels, records)
         episodes = [{"controller": r.controller, "episode": r.episode, "seed": r.seed,
                      "terminated": r.terminated, **r.metrics} for r in records]
         opt = _optimal_check(ctrls["optimal"], records, "optimal")
@@ -376,39 +302,11 @@ def evaluate(
     finally:
         env.close()
     wall = time.perf_counter() - t_start
-    md = _markdown(env_id, summary, n_episodes, seeds)
-    extra = ["S of means (J_passive − mean J)/(J_passive − J_optimal): "
-             + ", ".join(f"{r['controller']} {r['S_of_means']:.4g}" for r in summary)]
-    if gains:
-        extra.append("Gains: " + "; ".join(f"{k}: " + ", ".join(f"{g}={v:.4g}" for g, v in d.items())
-                                           for k, d in gains.items()))
-    if opt:
-        extra.append("Optimal control: " + ", ".join(f"{k}={v:.3g}" for k, v in opt.items()))
-    extra.append(f"Wall time {wall:.1f} s.")
-    md = md + "\n\n" + "\n".join(extra) + "\n"
-    paths: dict[str, Path] = {}
-    if out_dir is not None:
-        folder = Path(out_dir) / env_id
-        folder.mkdir(parents=True, exist_ok=True)
-        paths["markdown"] = folder / "summary.md"
-        paths["markdown"].write_text(md)
-        paths["summary_csv"] = folder / "summary.csv"
-        _write_csv(paths["summary_csv"], summary)
-        paths["episodes_csv"] = folder / "episodes.csv"
-        _write_csv(paths["episodes_csv"], episodes)
-        if plot:
-            paths["png"] = folder / "trajectories.png"
-            _plot(env_id, records, labels, paths["png"])
+    md = report_markdown(env_id, summary, n_episodes, seeds, gains, opt, wall)
+    paths = write_outputs(out_dir, env_id, md, summary, episodes, records, labels, plot)
     if verbose:
         print(md)
     return EvaluationResult(env_id, seeds, summary, episodes, opt, gains, wall, paths, md, records)
-
-
-def _write_csv(path: Path, rows: list[dict[str, Any]]) -> None:
-    with path.open("w", newline="") as fh:
-        w = csv.DictWriter(fh, fieldnames=list(rows[0]))
-        w.writeheader()
-        w.writerows(rows)
 
 
 def main(argv: Sequence[str] | None = None) -> list[EvaluationResult]:

@@ -1,7 +1,10 @@
 """Gymnasium environments of the variable-order fractional oscillator.
 
-* :mod:`.core`: the configuration and the pure, batched functions (forces, costs,
-  observations, termination) that both environments use;
+* :mod:`.config`: the validated configuration (the ``gym.make`` kwargs) as frozen data;
+* :mod:`.starts`: the episode start (parameters and initial state drawn from ``np_random``);
+* :mod:`.reward`: the stage cost, its gradient and the termination penalty;
+* :mod:`.core`: the pure, batched functions of a step (forces, observations, costs,
+  termination) that both environments use;
 * :mod:`.oscillator`: :class:`FracVarOrderOscillatorEnv`, the single environment;
 * :mod:`.vector`: :class:`FracVarOrderOscillatorVectorEnv`, N environments in one batch;
 * :mod:`.sb3`: the vector env as a Stable-Baselines3 ``VecEnv`` (needs the ``train`` extra);

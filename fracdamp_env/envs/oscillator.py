@@ -9,10 +9,11 @@ import numpy as np
 from gymnasium import spaces
 from gymnasium.error import ResetNeeded
 
-from .. import _kernel as kn
 from .._validation import seed_value
-from ..solver import BatchSolver, OscillatorParams
-from . import core
+from ..layout import Q
+from ..params import OscillatorParams
+from ..solver import BatchSolver
+from . import config, core, starts
 
 
 class FracVarOrderOscillatorEnv(gym.Env[np.ndarray, np.ndarray]):
@@ -218,7 +219,7 @@ class FracVarOrderOscillatorEnv(gym.Env[np.ndarray, np.ndarray]):
             raise ValueError(f"'render_mode' must be None or one of {self.metadata['render_modes']}, "
                              f"got {render_mode!r}")
         self.render_mode = render_mode
-        self.config = core.make_config(**kwargs)
+        self.config = config.make_config(**kwargs)
         cfg = self.config
         self.params: OscillatorParams = cfg.nominal_params
         self.solver = BatchSolver(cfg.order_law, 1, self.params, dt=cfg.dt, substeps=cfg.substeps,
@@ -245,15 +246,15 @@ class FracVarOrderOscillatorEnv(gym.Env[np.ndarray, np.ndarray]):
     # ------------------------------------------------------------------ API
     def external_force(self, t: float) -> float:
         """The external force F0(t) in N at time t in s (0 for t > 0 with an impulse forcing)."""
-        return float(core.external_force(self.config.forcing, float(t)))
+        return float(config.external_force(self.config.forcing, float(t)))
 
     def reset(self, *, seed: int | None = None, options: dict | None = None) -> tuple[np.ndarray, dict]:
         cfg = self.config
         seed = seed_value("seed", seed)
-        opts = core.check_options(cfg, options)  # before anything is seeded or drawn
+        opts = starts.check_options(cfg, options)  # before anything is seeded or drawn
         super().reset(seed=seed)
-        self.params = core.sample_params(cfg, self.np_random)
-        x0, v0 = core.initial_state(cfg, self.np_random, self.params, opts)
+        self.params = starts.sample_params(cfg, self.np_random)
+        x0, v0 = starts.initial_state(cfg, self.np_random, self.params, opts)
         self.solver.set_params([self.params])
         if self.solver.reset(x0, v0)[0] != 0:
             raise self.solver.law.start_error(x0, v0)
@@ -282,10 +283,10 @@ class FracVarOrderOscillatorEnv(gym.Env[np.ndarray, np.ndarray]):
         out = self._out
         code = int(out[0, core.EVAL_CODE])
         cost = float(out[0, core.EVAL_COST])
-        pen = float(core.penalty(cfg, np.array([t_n]))[0]) if code else 0.0
+        pen = core.penalty(cfg, t_n) if code else 0.0
         info = self._info(float(self._force[0]), u, cost, pen)
         if code:
-            info["termination"] = core.TERMINATION_REASONS[code]
+            info["termination"] = config.TERMINATION_REASONS[code]
         if self.render_mode == "human":
             self.render()
         return obs, -cost - pen, code != 0, False, info
@@ -323,7 +324,7 @@ class FracVarOrderOscillatorEnv(gym.Env[np.ndarray, np.ndarray]):
 
     def _info(self, force: float, u: float, cost: float = 0.0, pen: float = 0.0) -> dict:
         out = self._out
-        return {"t": self._n * self.config.dt, "q": float(self.solver.state[0, kn.Q]), "force": force, "u": u,
+        return {"t": self._n * self.config.dt, "q": float(self.solver.state[0, Q]), "force": force, "u": u,
                 "derivative": float(out[0, core.EVAL_DERIV]), "energy": float(out[0, core.EVAL_ENERGY]),
                 "cost": cost, "penalty": pen}
 

@@ -13,7 +13,7 @@ from gymnasium.vector.utils import batch_space
 
 from .._validation import positive_int, seed_value
 from ..solver import BatchSolver
-from . import core
+from . import config, core, starts
 
 
 class FracVarOrderOscillatorVectorEnv(VectorEnv):
@@ -54,7 +54,7 @@ class FracVarOrderOscillatorVectorEnv(VectorEnv):
 
     metadata = {"render_modes": ["rgb_array"], "render_fps": 30, "autoreset_mode": AutoresetMode.NEXT_STEP}
 
-    def __init__(self, num_envs: int = 1, max_episode_steps: int | None = core.MAX_EPISODE_STEPS,
+    def __init__(self, num_envs: int = 1, max_episode_steps: int | None = config.MAX_EPISODE_STEPS,
                  render_mode: str | None = None, **kwargs: Any) -> None:
         self.num_envs = positive_int("num_envs", num_envs)
         self.max_episode_steps = None if max_episode_steps is None else positive_int(
@@ -63,7 +63,7 @@ class FracVarOrderOscillatorVectorEnv(VectorEnv):
             raise ValueError(f"'render_mode' must be None or one of {self.metadata['render_modes']}, "
                              f"got {render_mode!r}")
         self.render_mode = render_mode
-        self.config = core.make_config(**kwargs)
+        self.config = config.make_config(**kwargs)
         cfg = self.config
         n = self.num_envs
         self.params = [cfg.nominal_params] * n
@@ -89,8 +89,8 @@ class FracVarOrderOscillatorVectorEnv(VectorEnv):
         self._ones = np.ones(n, dtype=bool)
         self._no_term = np.full(n, "", dtype=object)
         # info["termination"] by code: one fancy index instead of a loop over the terminated envs
-        self._reasons = np.array([core.TERMINATION_REASONS.get(c, "") if c else ""
-                                  for c in range(max(core.TERMINATION_REASONS) + 1)], dtype=object)
+        self._reasons = np.array([config.TERMINATION_REASONS.get(c, "") if c else ""
+                                  for c in range(max(config.TERMINATION_REASONS) + 1)], dtype=object)
         self._rows = np.arange(n)
         self._has_f0 = cfg.forcing.kind in ("harmonic", "callable")
         self._randomised = cfg.eta_range is not None or cfg.omega_n_range is not None
@@ -129,14 +129,14 @@ class FracVarOrderOscillatorVectorEnv(VectorEnv):
         x0 = np.empty(rows.size)
         v0 = np.empty(rows.size)
         opts: list[dict | None] = [None] * rows.size
-        if options:  # validated by core.check_options: arrays of shape (num_envs,)
+        if options:  # validated by starts.check_options: arrays of shape (num_envs,)
             opts = [{k: float(a[i]) for k, a in options.items()} for i in rows]  # type: ignore[index]
         rngs = self.np_randoms
         plist = []
         nominal = cfg.nominal_params
         for k, i in enumerate(rows):
-            p = core.sample_params(cfg, rngs[i]) if self._randomised else nominal  # (no draws without ranges)
-            x0[k], v0[k] = core.initial_state(cfg, rngs[i], p, opts[k])
+            p = starts.sample_params(cfg, rngs[i]) if self._randomised else nominal  # (no draws without ranges)
+            x0[k], v0[k] = starts.initial_state(cfg, rngs[i], p, opts[k])
             self.params[i] = p
             plist.append(p)
         self.solver.set_params(plist, rows)
@@ -173,7 +173,7 @@ class FracVarOrderOscillatorVectorEnv(VectorEnv):
     def reset(self, *, seed: int | list[int | None] | None = None,
               options: dict | None = None) -> tuple[np.ndarray, dict]:
         seeds = self._check_seed(seed)  # both checked before anything is seeded or drawn
-        opts = core.check_options(self.config, options, self.num_envs)
+        opts = starts.check_options(self.config, options, self.num_envs)
         self._seed(seeds)
         rows = np.arange(self.num_envs)
         self._start_rows(rows, opts)

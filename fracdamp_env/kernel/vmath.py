@@ -2,7 +2,7 @@
 
 numba turns ``math.exp`` and friends into calls of the C library, and a loop that calls
 a function is not vectorised (there is no SVML on these machines). The batch kernel of
-:mod:`fracdamp_env._kernel` evaluates the same functions for every row of a batch, so
+:mod:`fracdamp_env.kernel` evaluates the same functions for every row of a batch, so
 here they are written out branch-free, with the exponent handled through the bits of
 the float (two small LLVM intrinsics), and loops over rows become SIMD loops (AVX2:
 four rows per instruction).
