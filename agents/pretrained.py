@@ -17,6 +17,21 @@ from typing import Any
 import numpy as np
 
 PRETRAINED_DIR = Path(__file__).with_name("pretrained")
+ALGOS = ("sac", "td3", "ppo", "a2c", "ddpg", "tqc")
+"""The Stable-Baselines3 (and sb3-contrib) algorithms a pretrained agent or a training run may use."""
+
+
+def algo_class(algo: str):
+    """The SB3 (or sb3-contrib) class for ``algo`` (one of :data:`ALGOS`); needs the ``train`` extra."""
+    if algo not in ALGOS:
+        raise ValueError(f"'algo' must be one of {ALGOS}, got {algo!r}")
+    if algo == "tqc":
+        from sb3_contrib import TQC
+
+        return TQC
+    import stable_baselines3 as sb3
+
+    return {"sac": sb3.SAC, "td3": sb3.TD3, "ppo": sb3.PPO, "a2c": sb3.A2C, "ddpg": sb3.DDPG}[algo]
 
 
 def pretrained_path(algo: str, env_id: str) -> Path:
@@ -88,8 +103,6 @@ def load_model(algo: str, zip_path: Path, obs_norm_path: Path | None = None, res
     With ``residual = {"base": name, "scale": s}`` the policy is wrapped in
     :class:`agents.residual.ResidualAgent` (bind it to an env before use).
     """
-    from training.config import algo_class
-
     model = algo_class(algo).load(str(zip_path), device="cpu")
     agent = PretrainedAgent(model, load_obs_norm(obs_norm_path) if obs_norm_path else None)
     if residual:

@@ -24,9 +24,10 @@ from typing import Any
 import gymnasium as gym
 import numpy as np
 
-from fracdamp_env._validation import positive
+from fracdamp_env._validation import positive, positive_int
 
 from .base import check_action
+from .registry import make_controller
 
 
 def _base_action(base: Any, obs: np.ndarray) -> np.ndarray:
@@ -44,10 +45,6 @@ class ResidualActionWrapper(gym.Wrapper):
     """
 
     def __init__(self, env: gym.Env, base: str = "lqr", scale: float = 0.3, repeat: int = 1) -> None:
-        from fracdamp_env._validation import positive_int
-
-        from .factory import make_controller
-
         super().__init__(env)
         self.scale = positive("scale", scale)
         self.repeat = positive_int("repeat", repeat)
@@ -91,8 +88,6 @@ class ResidualAgent:
     """
 
     def __init__(self, policy: Any, base: str = "lqr", scale: float = 0.3, repeat: int = 1) -> None:
-        from fracdamp_env._validation import positive_int
-
         self.policy = policy
         self.base_name = base
         self.scale = positive("scale", scale)
@@ -103,8 +98,6 @@ class ResidualAgent:
 
     def bind(self, env: gym.Env) -> None:
         """Build the base controller for ``env`` (the harness calls this with its evaluation env)."""
-        from .factory import make_controller
-
         self.env = env
         self.base = make_controller(self.base_name, env)
 

@@ -21,6 +21,8 @@ from typing import Any
 
 import yaml
 
+from agents.pretrained import ALGOS
+
 HYPERPARAMS_DIR = Path(__file__).with_name("hyperparams")
 
 # Episode seeds, disjoint by construction (env.reset(seed=...) draws the episode's start):
@@ -45,24 +47,9 @@ def validation_seeds(n: int) -> list[int]:
 def train_env_seed(seed: int) -> int:
     """The seed of the first training env of a run with seed ``seed`` (:data:`TRAIN_SEED_BASE`)."""
     return TRAIN_SEED_BASE + 1000 * int(seed)
-ALGOS = ("sac", "td3", "ppo", "a2c", "ddpg", "tqc")
 ON_POLICY = ("ppo", "a2c")
 _META_KEYS = ("n_timesteps", "n_envs", "normalize", "noise_type", "noise_std", "residual_scale", "residual_repeat",
               "env_kwargs", "eval_freq", "eval_episodes", "select_best")
-
-
-def algo_class(algo: str):
-    """The SB3 (or sb3-contrib) class for ``algo``."""
-    import stable_baselines3 as sb3
-
-    if algo == "tqc":
-        from sb3_contrib import TQC
-
-        return TQC
-    classes = {"sac": sb3.SAC, "td3": sb3.TD3, "ppo": sb3.PPO, "a2c": sb3.A2C, "ddpg": sb3.DDPG}
-    if algo not in classes:
-        raise ValueError(f"'algo' must be one of {ALGOS}, got {algo!r}")
-    return classes[algo]
 
 
 def load_hyperparams(algo: str, env_id: str, residual: str | None = None) -> dict[str, Any]:

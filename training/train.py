@@ -29,11 +29,11 @@ from typing import Any
 import numpy as np
 import yaml
 
+from agents.pretrained import ALGOS, algo_class
+
 from .config import (
-    ALGOS,
     ON_POLICY,
     VALIDATION_SEED_BASE,
-    algo_class,
     load_hyperparams,
     split_hyperparams,
     train_env_seed,
@@ -178,23 +178,40 @@ def train(
     model.learn(total_timesteps=total, callback=callback, progress_bar=progress_bar,
                 tb_log_name=f"{label}_{env_id}_s{seed}")
     wall = time.perf_counter() - t0
+    selected = _save_run(model, venv, callback, run_dir, normalize)
+    info = _run_info(algo, res, env_id, env_kwargs, seed, total, n, normalize, raw, wall, selected)
+    info = json.loads(json.dumps(info, default=str))  # plain data (torch's version is a str subclass)
+    (run_dir / "config.yml").write_text(yaml.safe_dump(info, sort_keys=False))
+    venv.close()
+    eval_env.close()
+    return model, run_dir, info
+
+
+def _save_run(model: Any, venv: Any, callback: Any, run_dir: Path, normalize: bool) -> int | None:
+    """Save the model (and the observation normalisation) to ``run_dir``; with a best checkpoint kept by
+    the validation, that one replaces the last. Returns the chosen step (None: the last)."""
     model.save(run_dir / "model.zip")
     if normalize:
         from agents.pretrained import save_obs_norm
 
         venv.save(str(run_dir / "vecnormalize.pkl"))
         save_obs_norm(venv, run_dir / "obs_norm.json")
-    selected = None
-    if select_best and callback.best_timestep is not None:
-        import shutil
+    if callback.best_dir is None or callback.best_timestep is None:
+        return None
+    import shutil
 
-        for f in callback.best_dir.iterdir():
-            shutil.copy(f, run_dir / f.name)
-        selected = callback.best_timestep
+    for f in callback.best_dir.iterdir():
+        shutil.copy(f, run_dir / f.name)
+    return callback.best_timestep
+
+
+def _run_info(algo: str, res: dict | None, env_id: str, env_kwargs: dict, seed: int, total: int, n: int,
+              normalize: bool, raw: dict, wall: float, selected: int | None) -> dict[str, Any]:
+    """What ``config.yml`` records of a run (everything needed to reproduce it)."""
     import stable_baselines3
     import torch
 
-    info = {
+    return {
         "algo": algo,
         "residual": res,
         "env_id": env_id,
@@ -210,11 +227,6 @@ def train(
                      "python": platform.python_version()},
         "machine": f"{platform.machine()}, {_cpu_count()} CPU cores",
     }
-    info = json.loads(json.dumps(info, default=str))  # plain data (torch's version is a str subclass)
-    (run_dir / "config.yml").write_text(yaml.safe_dump(info, sort_keys=False))
-    venv.close()
-    eval_env.close()
-    return model, run_dir, info
 
 
 @functools.cache
