@@ -28,7 +28,7 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from numba import njit
+from numba import literally, njit
 
 from ..layout import (
     NON_FINITE,
@@ -119,10 +119,11 @@ def soa_pad(n):
     return stride
 
 
-@njit(inline="always", error_model="numpy")
+@njit(cache=True, nogil=True, error_model="numpy")
 def _predict(B, W, I, law, n, h, lh, first, qpar, am3):
     """Stage 1: the start of the step (:func:`.trapezoid.predict` or :func:`.am3.am3_singular` and
     :func:`.am3.am3_start`) and the law at the predicted state, the first trial order."""
+    literally(am3)  # compiled per scheme: the other scheme's branches are pruned
     t_, x_, v_, vi_, yp_, r_, q_ = B[_B_T], B[_B_X], B[_B_V], B[_B_VI], B[_B_YP], B[_B_R], B[_B_Q]
     m_, k_, c_, f_ = B[_B_M], B[_B_K], B[_B_C], B[_B_F]
     lt_, l1p_, i0_, gi0_, xs_, vs_, yn_ = W[_W_LT], W[_W_L1P], W[_W_I0], W[_W_GI0], W[_W_XS], W[_W_VS], W[_W_YN]
@@ -154,10 +155,11 @@ def _predict(B, W, I, law, n, h, lh, first, qpar, am3):
         live[i] = 1 if stat[i] == OK else 0
 
 
-@njit(inline="always", error_model="numpy")
+@njit(cache=True, nogil=True, error_model="numpy")
 def _iterate0(S, lo, B, W, I, law, n, h, lh, nodes, am3):
     """Stage 2: move the modes from t_n to t_{n+1} (add [t_{n-1}, t_n]) in the pass of the solve at the
     first trial order, then Newton's step. live: 0 failed (or failed before), 1 iterating, 2 converged."""
+    literally(am3)  # compiled per scheme: the other scheme's branches are pruned
     yn_, yp_, p0_ = W[_W_YN], B[_B_YP], B[_B_P0]
     xa_, va_, ra_, ga_ = W[_W_XA], W[_W_VA], W[_W_RA], W[_W_GA]
     q1_, qn_, dqo_, qpv_, gpv_, slope_ = W[_W_Q1], W[_W_QN], W[_W_DQO], W[_W_QPV], W[_W_GPV], W[_W_SLOPE]
@@ -189,11 +191,12 @@ def _iterate0(S, lo, B, W, I, law, n, h, lh, nodes, am3):
         q1_[i] = next_order(0, q1, qn, 0.0, 0.0, math.inf, slope_[i]) if go else q1
 
 
-@njit(inline="always", error_model="numpy")
+@njit(cache=True, nogil=True, error_model="numpy")
 def _iterate1(S, lo, B, W, I, law, n, h, lh, nodes, am3):
     """Stage 3: the solve at the corrected order, the slope, the secant step and its interpolated state; then
     the result of every row: iterate 0 (converged there), iterate 1 (converged), the interpolated state (the
     law there agrees), else the row goes on iterating (live = 1)."""
+    literally(am3)  # compiled per scheme: the other scheme's branches are pruned
     xs_, vs_, rs_, gs_ = W[_W_XS], W[_W_VS], W[_W_RS], W[_W_GS]
     xa_, va_, ra_, ga_ = W[_W_XA], W[_W_VA], W[_W_RA], W[_W_GA]
     xc_, vc_, rc_, gc_ = W[_W_XC], W[_W_VC], W[_W_RC], W[_W_GC]
@@ -237,10 +240,24 @@ def _iterate1(S, lo, B, W, I, law, n, h, lh, nodes, am3):
     select_rows(pick, gs_, ga_, gc_, W[_W_G1], n)
 
 
-@njit(inline="always", error_model="numpy")
+@njit(cache=True, nogil=True, error_model="numpy")
+def _straggler_trapezoid(ctx, lctx, q1, qb, gb, prev, slope):
+    """The scalar iteration from iterate 2 for one row of a trapezoidal block (compiled on its own: it is
+    reached by a few rows per thousand, and kept out of the batch loops' function it compiles faster)."""
+    return solve_order(trapezoid.solve, ctx, law_value, lctx, 2, q1, qb, gb, abs(gb), prev, slope)
+
+
+@njit(cache=True, nogil=True, error_model="numpy")
+def _straggler_am3(ctx, lctx, q1, qb, gb, prev, slope):
+    """:func:`_straggler_trapezoid` for an am3 block."""
+    return solve_order(am3_scheme.solve, ctx, law_value, lctx, 2, q1, qb, gb, abs(gb), prev, slope)
+
+
+@njit(cache=True, nogil=True, error_model="numpy")
 def _stragglers(S, P, lo, B, W, I, law, n, h, lh, nodes, am3):
     """Stage 4: the rows still iterating (a few per thousand), one at a time from iterate 2 with the scalar
     iteration, continuing from the solves at iterates 1 (xs_ ...) and 0."""
+    literally(am3)  # compiled per scheme: the other scheme's branches are pruned
     live, stat = I[_I_LIVE], I[_I_STAT]
     qpar = nodes[6]
     for i in range(n):
@@ -254,13 +271,12 @@ def _stragglers(S, P, lo, B, W, I, law, n, h, lh, nodes, am3):
         if am3:
             c0 = (B[_B_NS][i], B[_B_T][i], W[_W_LT][i], W[_W_LT1][i], B[_B_VI][i], B[_B_V][i] - B[_B_VI][i],
                   B[_B_YP][i], W[_W_JUMP][i], W[_W_WW][i], W[_W_X0][i], W[_W_BASE][i], W[_W_S0][i])
-            st, q1, sol, slope = solve_order(am3_scheme.solve, (col, P[:, lo + i], h, qpar, c0), law_value, lctx, 2,
-                                             W[_W_QNX][i], q1, g, abs(g), prev, W[_W_SLOPE][i])
+            st, q1, sol, slope = _straggler_am3((col, P[:, lo + i], h, qpar, c0), lctx, W[_W_QNX][i], q1, g, prev,
+                                                W[_W_SLOPE][i])
         else:
             ctx = (col, B[_B_M][i], B[_B_K][i], B[_B_C][i], h, lh, B[_B_F][i], W[_W_LT][i], W[_W_L1P][i],
                    W[_W_I0][i], qpar)
-            st, q1, sol, slope = solve_order(trapezoid.solve, ctx, law_value, lctx, 2, W[_W_QNX][i], q1, g, abs(g),
-                                             prev, W[_W_SLOPE][i])
+            st, q1, sol, slope = _straggler_trapezoid(ctx, lctx, W[_W_QNX][i], q1, g, prev, W[_W_SLOPE][i])
         W[_W_X1][i], W[_W_V1][i], W[_W_R1][i], W[_W_G1][i] = sol
         W[_W_Q1][i] = q1
         W[_W_SLOPE][i] = slope
@@ -269,10 +285,11 @@ def _stragglers(S, P, lo, B, W, I, law, n, h, lh, nodes, am3):
         live[i] = 0
 
 
-@njit(inline="always", error_model="numpy")
+@njit(cache=True, nogil=True, error_model="numpy")
 def _commit(B, W, I, n, h, am3):
     """Stage 5: accept the solved step: shift y, advance t and store the new state (with am3 also shift the
     previous-step columns, :func:`.am3.am3_commit`)."""
+    literally(am3)  # compiled per scheme: the other scheme's branches are pruned
     stat = I[_I_STAT]
     t_, x_, v_, vi_, yp_, r_, q_, qs_ = B[_B_T], B[_B_X], B[_B_V], B[_B_VI], B[_B_YP], B[_B_R], B[_B_Q], B[_B_QS]
     q1_, g1_ = W[_W_Q1], W[_W_G1]
