@@ -25,6 +25,17 @@ NONFINITE = [NAN, INF, -INF]
 WRONG_TYPE = ["a", {}, [1.0, 2.0], object()]
 
 
+def _r(v):
+    """A repr that is the same in every process (test ids must be, for pytest-xdist)."""
+    if isinstance(v, dict):
+        return "{" + ", ".join(f"{k!r}: {_r(x)}" for k, x in v.items()) + "}"
+    return "object()" if type(v) is object else repr(v)
+
+
+def _ids(pairs):
+    return [f"{k}={_r(v)}" for k, v in pairs]
+
+
 def _expect(fn, name):
     """Call ``fn``; it must raise ValueError/TypeError whose message names ``name`` (quoted)."""
     with pytest.raises((ValueError, TypeError)) as exc:
@@ -58,7 +69,7 @@ MAKE_FORCING = (
 MAKE_IMPULSE = [("impulse", v) for v in NONFINITE + WRONG_TYPE + [1e9]]
 
 
-@pytest.mark.parametrize(("name", "value"), MAKE, ids=[f"{k}={v!r}" for k, v in MAKE])
+@pytest.mark.parametrize(("name", "value"), MAKE, ids=_ids(MAKE))
 def test_make_kwargs(name, value):
     kw = {name: value}
     if name in ("x0_range", "v0_range"):
@@ -67,7 +78,7 @@ def test_make_kwargs(name, value):
 
 
 @pytest.mark.parametrize(("name", "value"), MAKE_FORCING + MAKE_IMPULSE,
-                         ids=[f"{k}={v!r}" for k, v in MAKE_FORCING + MAKE_IMPULSE])
+                         ids=_ids(MAKE_FORCING + MAKE_IMPULSE))
 def test_make_forcing_kwargs(name, value):
     env_id = "FracVarOrderImpulse-v0" if name == "impulse" else "FracVarOrderHarmonic-v0"
     _expect(lambda: gym.make(env_id, **{name: value}), name)
@@ -77,7 +88,7 @@ MAKE_VEC = [kv for kv in MAKE[:40] if kv[0] != "render_mode"] + [("num_envs", 0)
                                                                    ("max_episode_steps", 0)]
 
 
-@pytest.mark.parametrize(("name", "value"), MAKE_VEC, ids=[f"{k}={v!r}" for k, v in MAKE_VEC])
+@pytest.mark.parametrize(("name", "value"), MAKE_VEC, ids=_ids(MAKE_VEC))
 def test_make_vec_kwargs(name, value):
     kw = {name: value}
     if name in ("x0_range", "v0_range"):
@@ -106,7 +117,7 @@ RESET = (
 )
 
 
-@pytest.mark.parametrize(("name", "value"), RESET, ids=[f"{k}={v!r}" for k, v in RESET])
+@pytest.mark.parametrize(("name", "value"), RESET, ids=_ids(RESET))
 def test_single_reset_keeps_state(name, value):
     env = gym.make("FracVarOrderOscillator-v0")
     env.reset(seed=3)
@@ -123,7 +134,7 @@ STEP = [("action", v) for v in [*WRONG_TYPE, None, np.array([NAN], np.float32), 
                                 np.zeros(2, np.float32), np.zeros((1, 1)), np.float32(0.1), np.array(["a"])]]
 
 
-@pytest.mark.parametrize(("name", "value"), STEP, ids=[f"{k}={v!r}" for k, v in STEP])
+@pytest.mark.parametrize(("name", "value"), STEP, ids=_ids(STEP))
 def test_single_step_keeps_state(name, value):
     for env in (gym.make("FracVarOrderOscillator-v0"), FracVarOrderOscillatorEnv()):
         env.reset(seed=1)
@@ -147,7 +158,7 @@ VRESET = ([("options", {"x0": v}) for v in (np.zeros(2), np.zeros((3, 3)), np.fu
           + [("seed", v) for v in ([1, 2], [1, 2, "a"], -3, 2.5, "s")])
 
 
-@pytest.mark.parametrize(("name", "value"), VSTEP + VRESET, ids=[f"{k}={v!r}" for k, v in VSTEP + VRESET])
+@pytest.mark.parametrize(("name", "value"), VSTEP + VRESET, ids=_ids(VSTEP + VRESET))
 def test_vector_entries_keep_state(name, value):
     venv = _venv()
     before = _vector_state(venv)
@@ -183,7 +194,7 @@ SIMULATE = (
 )
 
 
-@pytest.mark.parametrize(("name", "value"), SIMULATE, ids=[f"{k}={v!r}" for k, v in SIMULATE])
+@pytest.mark.parametrize(("name", "value"), SIMULATE, ids=_ids(SIMULATE))
 @pytest.mark.parametrize("method", ["fast", "direct"])
 def test_simulate(name, value, method):
     if name == "method":
@@ -199,7 +210,7 @@ EXACT = ([("t", v) for v in (np.array([NAN]), np.array([-1.0]), "a")] + [("q", v
          + [("dps", v) for v in (0, -5, 10, "a", 20.5)] + [("omega_n", 0.0), ("mass", -1.0)])
 
 
-@pytest.mark.parametrize(("name", "value"), EXACT, ids=[f"{k}={v!r}" for k, v in EXACT])
+@pytest.mark.parametrize(("name", "value"), EXACT, ids=_ids(EXACT))
 def test_exact_constant_order(name, value):
     kw = {"t": [0.5], "q": 0.5, name: value}
     _expect(lambda: fe.exact_constant_order(kw.pop("t"), kw.pop("q"), **kw), name)
@@ -240,7 +251,7 @@ BATCH_MAKE = ([("num", v) for v in (0, -1, 2.5, "a")] + [("dt", v) for v in NONF
                  ("params", [fe.OscillatorParams()] * 2)])
 
 
-@pytest.mark.parametrize(("name", "value"), BATCH_MAKE, ids=[f"{k}={v!r}" for k, v in BATCH_MAKE])
+@pytest.mark.parametrize(("name", "value"), BATCH_MAKE, ids=_ids(BATCH_MAKE))
 def test_batch_solver_construction(name, value):
     kw = {"num": 4, name: value}
     law = kw.pop("law", "viscoelastic")
