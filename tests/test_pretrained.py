@@ -18,23 +18,38 @@ def test_sac_is_shipped_for_the_default_env():
     assert ("sac", ENV) in available()
 
 
-def test_pretrained_agents_reproduce_their_table_scores():
-    """Every shipped agent, loaded fresh, scores within 1% of what its yml records (one shared evaluation)."""
+def _groups() -> dict[tuple, list]:
+    """The shipped agents grouped by evaluation configuration (one shared evaluation per group)."""
     by_config: dict[tuple, list] = {}
     for algo, env_id in available():
         meta = yaml.safe_load((PRETRAINED_DIR / f"{algo}_{env_id}.yml").read_text())
         ev = meta["evaluation"]
         key = (env_id, ev["episodes"], ev["seed"], yaml.safe_dump(meta["env_kwargs"]))
         by_config.setdefault(key, []).append((algo, meta))
-    assert by_config
-    for (env_id, episodes, seed, _), entries in by_config.items():
-        agents = [(algo, load_pretrained(algo, env_id)) for algo, _ in entries]
-        res = evaluate(env_id, agents, n_episodes=episodes, seed=seed, out_dir=None,
-                       env_kwargs=entries[0][1]["env_kwargs"], plot=False, progress=False, verbose=False)
-        for algo, meta in entries:
-            row = next(r for r in res.summary if r["controller"] == algo)
-            assert row["return_mean"] == pytest.approx(meta["evaluation"]["mean_return"], rel=0.01), algo
-            assert row["S_mean"] == pytest.approx(meta["evaluation"]["S"], rel=0.01, abs=0.005), algo
+    return by_config
+
+
+_GROUPS = _groups()
+
+
+def test_there_are_pretrained_groups():
+    assert _GROUPS
+
+
+@pytest.mark.parametrize("key", list(_GROUPS), ids=lambda k: f"{k[0]}-{k[1]}ep-seed{k[2]}-"
+                         + ",".join(f"{a}={b}" for a, b in sorted(yaml.safe_load(k[3]).items())))
+def test_pretrained_agents_reproduce_their_table_scores(key):
+    """Every shipped agent, loaded fresh, scores within 1% of what its yml records (one shared evaluation
+    per env id and configuration, so the groups spread over the test workers)."""
+    env_id, episodes, seed, _ = key
+    entries = _GROUPS[key]
+    agents = [(algo, load_pretrained(algo, env_id)) for algo, _ in entries]
+    res = evaluate(env_id, agents, n_episodes=episodes, seed=seed, out_dir=None,
+                   env_kwargs=entries[0][1]["env_kwargs"], plot=False, progress=False, verbose=False)
+    for algo, meta in entries:
+        row = next(r for r in res.summary if r["controller"] == algo)
+        assert row["return_mean"] == pytest.approx(meta["evaluation"]["mean_return"], rel=0.01), algo
+        assert row["S_mean"] == pytest.approx(meta["evaluation"]["S"], rel=0.01, abs=0.005), algo
 
 
 def test_factory_builds_pretrained_and_rejects_unknown():
