@@ -24,7 +24,7 @@ from typing import Any
 
 import numpy as np
 
-from fracdamp_env.envs.reward import stage_cost
+from fracdamp_env.envs.reward import ACTION_COST, POSITION_WEIGHT, VELOCITY_WEIGHT, stage_cost
 from fracdamp_env.laws import CALLABLE
 from fracdamp_env.layout import C, K, M, T
 from fracdamp_env.memory import MemoryNodes
@@ -66,9 +66,9 @@ class Plant:
     dt: float
     substeps: int
     max_force: float = 1.0
-    position_weight: float = 1.0
-    velocity_weight: float = 1.0
-    action_cost: float = 0.1
+    position_weight: float = POSITION_WEIGHT
+    velocity_weight: float = VELOCITY_WEIGHT
+    action_cost: float = ACTION_COST
     omega_n: float = 2.0
     forcing: np.ndarray = field(default_factory=lambda: np.zeros(DEFAULT_HORIZON))
 
@@ -116,9 +116,9 @@ def plant_from_solver(
     horizon: int = DEFAULT_HORIZON,
     forcing: object = None,
     max_force: float = 1.0,
-    position_weight: float = 1.0,
-    velocity_weight: float = 1.0,
-    action_cost: float = 0.1,
+    position_weight: float = POSITION_WEIGHT,
+    velocity_weight: float = VELOCITY_WEIGHT,
+    action_cost: float = ACTION_COST,
     omega_n: float | None = None,
 ) -> Plant:
     """Build a :class:`Plant` from a :class:`BatchSolver` row and the reward weights.

@@ -27,15 +27,12 @@ from dataclasses import dataclass, field
 
 from ._validation import finite, positive
 
-# Integer codes of the laws in compiled code, and the compiled laws themselves (the one definition).
-from .kernel.orders import CALLABLE, CONSTANT, VISCOELASTIC, VISCOELASTIC_VISCOUS, VISCOUS_VISCOELASTIC, order_at
+# The laws' codes and names, and the compiled laws themselves (the one definition).
+from .kernel.orders import CALLABLE, CONSTANT, GUIDED, NAMED, order_at
+from .layout import LEFT_GUIDE
 
-LAW_NAMES = ("viscoelastic", "viscous-viscoelastic", "viscoelastic-viscous")
-_CODES = {
-    "viscoelastic": VISCOELASTIC,
-    "viscous-viscoelastic": VISCOUS_VISCOELASTIC,
-    "viscoelastic-viscous": VISCOELASTIC_VISCOUS,
-}
+LAW_NAMES = tuple(NAMED)
+"""The paper's names of the named laws (:data:`fracdamp_env.kernel.orders.NAMED`)."""
 
 
 class OrderRangeError(ValueError):
@@ -51,8 +48,8 @@ class OrderLaw:
     """An order law q(x, v) of the damper, as frozen data.
 
     Attributes:
-        code: kernel code (CONSTANT, VISCOELASTIC, VISCOUS_VISCOELASTIC,
-            VISCOELASTIC_VISCOUS or CALLABLE).
+        code: kernel code: a value of :data:`fracdamp_env.kernel.orders.NAMED`, ``CONSTANT``
+            or ``CALLABLE``.
         name: the paper's name of the law, ``"constant"`` or ``"callable"``.
         value: the order for a constant law (unused otherwise).
         guide_length: half-length L of the guide in metres (position laws only).
@@ -68,15 +65,15 @@ class OrderLaw:
     @property
     def has_guide(self) -> bool:
         """True for the position laws of eq. (4.2.1), which are defined only for |x| <= L."""
-        return self.code in (VISCOUS_VISCOELASTIC, VISCOELASTIC_VISCOUS)
+        return self.code in GUIDED
 
     def on_guide(self, x: float) -> bool:
-        """Whether position ``x`` (m) is where this law is defined."""
-        if self.code == VISCOUS_VISCOELASTIC:
-            return abs(x) <= self.guide_length
-        if self.code == VISCOELASTIC_VISCOUS:
-            return abs(x) < self.guide_length
-        return True
+        """Whether position ``x`` (m) is where this law is defined: the compiled law's own verdict
+        (:func:`fracdamp_env.kernel.orders.order_at` does not report ``LEFT_GUIDE``); NaN is off the guide."""
+        if self.code not in GUIDED:
+            return True
+        x = float(x)
+        return x == x and order_at(self.code, self.guide_length, self.value, x, 0.0)[1] != LEFT_GUIDE
 
     def __call__(self, x: float, v: float) -> float:
         """The order q at position ``x`` (m) and velocity ``v`` (m/s), unchecked.
@@ -126,9 +123,9 @@ def make_law(law: object, guide_length: float = 1.0) -> OrderLaw:
     if isinstance(law, OrderLaw):
         return law
     if isinstance(law, str):
-        if law not in _CODES:
+        if law not in NAMED:
             raise ValueError(f"'law' must be one of {LAW_NAMES}, a number or a callable, got {law!r}")
-        return OrderLaw(_CODES[law], law, guide_length=guide_length)
+        return OrderLaw(NAMED[law], law, guide_length=guide_length)
     if callable(law):
         return OrderLaw(CALLABLE, "callable", guide_length=guide_length, func=law)
     if isinstance(law, bool):

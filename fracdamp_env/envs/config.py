@@ -19,7 +19,7 @@ from .._validation import finite, non_negative, positive, positive_int
 from ..laws import make_law
 from ..layout import STATUS_MESSAGES
 from ..params import MAX_SUBSTEPS, OscillatorParams, check_am3_step, check_scheme, default_substeps
-from .reward import worst_cost_rate
+from .reward import ACTION_COST, POSITION_WEIGHT, VELOCITY_WEIGHT, worst_cost_rate
 
 MAX_EPISODE_STEPS = 600
 """Default episode length in steps where no registration gives one (the vector env's default, and
@@ -127,7 +127,8 @@ class EnvConfig:
     """Validated configuration of the environments (all the kwargs of ``gym.make``).
 
     Build it with :func:`make_config`, which checks every field and raises ValueError /
-    TypeError naming the argument and the value. Units: SI (m, s, kg, N).
+    TypeError naming the argument and the value; the defaults live there (the reward weights'
+    in :mod:`.reward`), not here. Units: SI (m, s, kg, N).
 
     Attributes:
         order_law: the damper's order law: a name of :data:`fracdamp_env.LAW_NAMES`, a
@@ -165,29 +166,29 @@ class EnvConfig:
             controller, which differentiates the trapezoidal step, refuses it).
     """
 
-    order_law: object = "viscoelastic"
-    eta: float = 0.5
-    omega_n: float = 2.0
-    mass: float = 1.0
-    guide_length: float = 1.0
-    dt: float = 0.01
-    max_force: float = 1.0
-    action_cost: float = 0.1
-    position_weight: float = 1.0
-    velocity_weight: float = 1.0
-    forcing: Forcing = field(default_factory=Forcing)
-    observation: str = "default"
-    obs_noise_std: float = 0.0
-    eta_range: tuple[float, float] | None = None
-    omega_n_range: tuple[float, float] | None = None
-    x0_range: tuple[float, float] | None = DEFAULT_X0_RANGE
-    v0_range: tuple[float, float] | None = DEFAULT_V0_RANGE
-    amplitude_range: tuple[float, float] | None = None
-    velocity_limit: float = 5.0
-    horizon: float = 6.0
-    substeps: int = 4
-    accuracy: str = "default"
-    scheme: str = "trapezoid"
+    order_law: object
+    eta: float
+    omega_n: float
+    mass: float
+    guide_length: float
+    dt: float
+    max_force: float
+    action_cost: float
+    position_weight: float
+    velocity_weight: float
+    forcing: Forcing
+    observation: str
+    obs_noise_std: float
+    eta_range: tuple[float, float] | None
+    omega_n_range: tuple[float, float] | None
+    x0_range: tuple[float, float] | None
+    v0_range: tuple[float, float] | None
+    amplitude_range: tuple[float, float] | None
+    velocity_limit: float
+    horizon: float
+    substeps: int
+    accuracy: str
+    scheme: str
 
     @property
     def nominal_params(self) -> OscillatorParams:
@@ -255,9 +256,9 @@ def make_config(
     guide_length: float = 1.0,
     dt: float = 0.01,
     max_force: float = 1.0,
-    action_cost: float = 0.1,
-    position_weight: float = 1.0,
-    velocity_weight: float = 1.0,
+    action_cost: float = ACTION_COST,
+    position_weight: float = POSITION_WEIGHT,
+    velocity_weight: float = VELOCITY_WEIGHT,
     forcing: object = None,
     forcing_amplitude: float = 0.5,
     forcing_frequency: float | None = None,

@@ -1,6 +1,7 @@
 """The reward: the stage cost of a control step, its gradient, and the termination penalty.
 
-The one definition of each; the environments (compiled, :mod:`.core`), the PD tuning, the LQR
+The one definition of each, and of the default weights (:data:`POSITION_WEIGHT`,
+:data:`VELOCITY_WEIGHT`, :data:`ACTION_COST`); the environments (compiled, :mod:`.core`), the PD tuning, the LQR
 design, the optimal control and its adjoint (:mod:`agents`) all call these.
 
 * stage cost c_n = (w_x x_{n+1}^2 + w_v (v_{n+1}/omega)^2 + rho a_n^2) dt, with the post-step state,
@@ -17,6 +18,13 @@ The functions take scalars (inside compiled loops) or numpy arrays (from Python)
 from __future__ import annotations
 
 from numba import njit
+
+POSITION_WEIGHT = 1.0
+"""w_x, the default weight of x^2 in the stage cost (per m^2)."""
+VELOCITY_WEIGHT = 1.0
+"""w_v, the default weight of (v/omega_n)^2 in the stage cost (per m^2)."""
+ACTION_COST = 0.1
+"""rho, the default weight of the normalised action a^2 in the stage cost."""
 
 
 @njit(inline="always", error_model="numpy")

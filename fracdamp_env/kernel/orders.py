@@ -1,8 +1,12 @@
 """The order laws q(x, v) in compiled form, with their gradients (paper, eqs. 4.1.8 and 4.2.1).
 
 The one definition of each law: :class:`fracdamp_env.laws.OrderLaw` evaluates a named law
-through :func:`order_at`, the solver steps with it, and the optimal controller's adjoint takes
-:func:`order_grad` (:mod:`agents.optimal`). The integer codes below name the laws in compiled code.
+through :func:`order_at` (and decides where it is defined from its status), the solver steps
+with it, and the optimal controller's adjoint takes :func:`order_grad` (:mod:`agents.optimal`).
+The integer codes below name the laws in compiled code; :data:`NAMED` gives them their names.
+Adding a law is an edit of this file alone: a code, its name in :data:`NAMED` (and in
+:data:`GUIDED` if it has a guide), and a branch in :func:`order_at`, :func:`order_grad` and
+:func:`law_rows` (``tests/test_one_definition.py`` does it on a copy of the package).
 """
 
 from __future__ import annotations
@@ -24,6 +28,15 @@ VISCOELASTIC_VISCOUS = 3
 """q = (1 - (x/L)^2) / 2 inside the guide |x| < L (eq. 4.2.1)."""
 CALLABLE = 4
 """A Python callable q(x, v): stepped through the Python path of :class:`fracdamp_env.BatchSolver`."""
+
+NAMED = {
+    "viscoelastic": VISCOELASTIC,
+    "viscous-viscoelastic": VISCOUS_VISCOELASTIC,
+    "viscoelastic-viscous": VISCOELASTIC_VISCOUS,
+}
+"""The paper's name of each named law -> its code (``fracdamp_env.LAW_NAMES`` are the keys)."""
+GUIDED = frozenset({VISCOUS_VISCOELASTIC, VISCOELASTIC_VISCOUS})
+"""Codes of the laws defined only on the guide (:func:`order_at` reports ``LEFT_GUIDE`` off it)."""
 
 
 @njit(inline="always", error_model="numpy")

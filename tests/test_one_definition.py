@@ -1,0 +1,160 @@
+"""Each piece of physics has one definition: a reward weight or a new order law is an edit of one file.
+
+Both tests edit a copy of the package (one file each) and run the edited copy in a subprocess,
+where every consumer must follow the edit: the env's reward, the controllers' plant model and
+cost, the law evaluation from Python, the solver, the compiled batch loop and the law's gradient.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+import shutil
+import subprocess
+import sys
+from pathlib import Path
+
+import gymnasium as gym
+import numpy as np
+import pytest
+
+import fracdamp_env
+from fracdamp_env.kernel.iteration import Q_TOL
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def _copy_package(tmp_path: Path) -> Path:
+    pkg = tmp_path / "fracdamp_env"
+    shutil.copytree(Path(fracdamp_env.__file__).parent, pkg,
+                    ignore=shutil.ignore_patterns("__pycache__", "*.nbi", "*.nbc", "*.sha256"))
+    return pkg
+
+
+def _edit(path: Path, old: str, new: str) -> None:
+    src = path.read_text()
+    assert src.count(old) == 1, f"{path.name}: anchor not found once: {old!r}"
+    path.write_text(src.replace(old, new))
+
+
+def _run(tmp_path: Path, code: str) -> dict:
+    """Run ``code`` with the edited copy first on the path (agents and training from the repository)."""
+    env = {k: v for k, v in os.environ.items() if k not in ("NUMBA_CACHE_DIR", "NUMBA_DISABLE_JIT")}
+    env["PYTHONPATH"] = os.pathsep.join([str(tmp_path), str(ROOT)])
+    prelude = ("import json, fracdamp_env; from pathlib import Path; "
+               f"assert Path(fracdamp_env.__file__).parent == Path({str(tmp_path / 'fracdamp_env')!r})\n")
+    out = subprocess.run([sys.executable, "-c", prelude + code], cwd=tmp_path, env=env, capture_output=True,
+                         text=True, timeout=300)
+    assert out.returncode == 0, out.stderr[-3000:]
+    return json.loads(out.stdout.strip().splitlines()[-1])
+
+
+REWARD_PROBE = """
+import gymnasium as gym, numpy as np
+from agents.base import plant_from_env, plant_from_solver
+from fracdamp_env.envs.config import make_config
+env = gym.make("FracVarOrderOscillator-v0")
+env.reset(seed=3)
+u = env.unwrapped
+plant = plant_from_env(env)
+rows = []
+for a in (0.7, -0.4, 0.2):
+    a = float(np.float32(a))  # the action the env receives
+    _, r, _, _, info = env.step(np.array([a], np.float32))
+    rows.append([float(u.solver.x[0]), float(u.solver.v[0]), a, r, info["cost"],
+                 float(plant.stage_cost(np.array([u.solver.x[0]]), np.array([u.solver.v[0]]), np.array([a]))[0])])
+cfg = make_config()
+print(json.dumps({"rows": rows, "config": [cfg.position_weight, cfg.velocity_weight, cfg.action_cost],
+                  "plant": [plant.position_weight, plant.velocity_weight, plant.action_cost],
+                  "solver_plant": plant_from_solver(u.solver, horizon=1).position_weight,
+                  "dt": u.config.dt, "omega": u.config.omega_n}))
+"""
+
+
+def test_changing_a_reward_weight_is_one_edit(tmp_path):
+    """The default w_x lives in envs/reward.py alone: changing it there changes the env's reward, the
+    config, and the plant every model-based controller designs on (PD, LQR and the optimal control
+    take their weights and cost from it)."""
+    pkg = _copy_package(tmp_path)
+    _edit(pkg / "envs" / "reward.py", "POSITION_WEIGHT = 1.0\n", "POSITION_WEIGHT = 3.0\n")
+    got = _run(tmp_path, REWARD_PROBE)
+    assert got["config"] == [3.0, 1.0, 0.1]
+    assert got["plant"] == [3.0, 1.0, 0.1] and got["solver_plant"] == 3.0
+    dt, om = got["dt"], got["omega"]
+    for x, v, a, r, cost, plant_cost in got["rows"]:
+        expected = (3.0 * x * x + (v / om) ** 2 + 0.1 * a * a) * dt
+        assert r == pytest.approx(-expected, rel=1e-12) and cost == pytest.approx(expected, rel=1e-12)
+        assert plant_cost == pytest.approx(expected, rel=1e-12)
+    # and in this (unedited) process the same weight passed as a kwarg gives the same rewards
+    env = gym.make("FracVarOrderOscillator-v0", position_weight=3.0)
+    env.reset(seed=3)
+    for (_, _, a, r, _, _) in got["rows"]:
+        assert env.step(np.array([a], np.float32))[1] == r
+
+
+LAW = "0.6 + 0.3 * (v * v) / (1.0 + v * v)"  # a velocity law with q in [0.6, 0.9)
+
+LAW_PROBE = """
+import math, numpy as np, gymnasium as gym
+import fracdamp_env.kernel.orders as ko
+from fracdamp_env import LAW_NAMES, make_law, simulate
+law = make_law("test-law")
+env = gym.make("FracVarOrderOscillator-v0", order_law="test-law")
+obs, _ = env.reset(seed=0)
+u = env.unwrapped
+steps = []
+for a in (0.9, -0.5, 0.3, 0.0, -0.8):
+    obs, r, term, trunc, info = env.step(np.array([a], np.float32))
+    steps.append([float(u.solver.x[0]), float(u.solver.v[0]), info["q"], float(obs[2]), r])
+tr = simulate("test-law", x0=0.1, v0=0.5, t_final=1.0, dt=0.01)
+n = 8
+x = np.linspace(-0.5, 0.5, n); v = np.linspace(-2.0, 2.0, n)
+q = np.empty(n); st = np.zeros(n, np.int64)
+ko.law_rows(ko.TEST_LAW, np.ones(n), np.ones(n), x, v, q, st, n)
+p = np.array([1.0, 4.0, 1.0, 1.0, 1.0])
+grad = [list(ko.order_grad(ko.TEST_LAW, p, 0.1, vi)) for vi in (-1.3, 0.4)]
+print(json.dumps({"names": list(LAW_NAMES), "call": law(0.1, 0.7), "guided": law.has_guide, "steps": steps,
+                  "traj_q": tr.q.tolist(), "traj_v": tr.v.tolist(), "rows_q": q.tolist(), "rows_st": st.tolist(),
+                  "grad": grad}))
+"""
+
+
+def _law(v: float) -> float:
+    return 0.6 + 0.3 * (v * v) / (1.0 + v * v)
+
+
+def test_adding_an_order_law_is_one_edit(tmp_path):
+    """A new named law written into kernel/orders.py alone (a code, its name, a branch in order_at,
+    order_grad and law_rows) is known by name to make_law and gym.make, steps the env and the solver,
+    runs in the compiled batch loop, and differentiates for the adjoint."""
+    pkg = _copy_package(tmp_path)
+    orders = pkg / "kernel" / "orders.py"
+    _edit(orders, "\nNAMED = {\n", "\nTEST_LAW = 5\n\nNAMED = {\n")
+    _edit(orders, '    "viscoelastic-viscous": VISCOELASTIC_VISCOUS,\n}',
+          '    "viscoelastic-viscous": VISCOELASTIC_VISCOUS,\n    "test-law": TEST_LAW,\n}')
+    _edit(orders, "    else:\n        q = math.nan\n        st = ORDER_RANGE\n    if st == OK",
+          f"    elif law == TEST_LAW:\n        q = {LAW}\n"
+          "    else:\n        q = math.nan\n        st = ORDER_RANGE\n    if st == OK")
+    _edit(orders, "    return 0.0, 0.0\n",
+          "    if law == TEST_LAW:\n        return 0.0, 0.6 * v / ((1.0 + v * v) ** 2)\n    return 0.0, 0.0\n")
+    _edit(orders, "    else:\n        for i in range(n):\n            q_[i] = math.nan",
+          "    elif law == TEST_LAW:\n        for i in range(n):\n"
+          "            q_[i], st_[i] = order_at(TEST_LAW, gl_[i], qc_[i], x_[i], v_[i])\n"
+          "    else:\n        for i in range(n):\n            q_[i] = math.nan")
+    got = _run(tmp_path, LAW_PROBE)
+    assert got["names"][-1] == "test-law" and not got["guided"]
+    assert got["call"] == pytest.approx(_law(0.7), abs=1e-15)
+    for _x, v, q_info, q_obs, r in got["steps"]:
+        assert q_info == pytest.approx(_law(v), abs=2 * Q_TOL)  # the order iteration's tolerance
+        assert q_obs == pytest.approx(_law(v), abs=1e-6)  # float32 observation
+        assert math.isfinite(r)
+    assert got["traj_q"] == pytest.approx([_law(v) for v in got["traj_v"]], abs=2 * Q_TOL)
+    assert got["rows_st"] == [0] * 8
+    assert got["rows_q"] == pytest.approx([_law(v) for v in np.linspace(-2.0, 2.0, 8)], abs=1e-15)
+    for vi, (gx, gv) in zip((-1.3, 0.4), got["grad"], strict=True):
+        fd = (_law(vi + 1e-6) - _law(vi - 1e-6)) / 2e-6
+        assert gx == 0.0 and gv == pytest.approx(fd, rel=1e-7)
+    # the unedited package's trajectory under the viscoelastic law differs: the edit was what ran
+    ref = fracdamp_env.simulate("viscoelastic", x0=0.1, v0=0.5, t_final=1.0, dt=0.01)
+    assert np.max(np.abs(np.asarray(got["traj_q"]) - ref.q)) > 0.05
