@@ -1,16 +1,20 @@
 """Hyperparameters in RL-Zoo format: load, override and resolve into SB3 constructor kwargs.
 
 Files live in ``training/hyperparams/<algo>.yml`` keyed by env id and are read with
-``yaml.safe_load``. ``policy_kwargs`` is a YAML mapping (never a string to ``eval``);
-an ``activation_fn`` is given by name ("tanh", "relu", "elu", "leaky_relu").
-Keys that are not SB3 constructor arguments: ``n_timesteps``, ``n_envs``, ``normalize``
-(VecNormalize of observations and rewards), ``noise_type``/``noise_std`` (action noise
-for TD3/DDPG), ``residual_scale``/``residual_repeat`` (residual agents, see
-:mod:`agents.residual`; files ``<algo>_<base>.yml``), ``env_kwargs`` (``gym.make``
-keyword arguments the agent is trained and evaluated with; the command line's
-``--env-kwargs`` override them), ``eval_freq``/``eval_episodes``/``select_best`` (the
-periodic evaluation during training and the choice of the checkpoint with the best return
-on fixed validation episodes, see :func:`training.train.train`).
+``yaml.safe_load``; they are plain rl_zoo3 entries (``python -m rl_zoo3.train --conf-file
+training/hyperparams/<algo>.yml`` reads them as they are). ``policy_kwargs`` is a YAML mapping
+(never a string to ``eval``); an ``activation_fn`` is given by name ("tanh", "relu", "elu",
+"leaky_relu"). Keys that are not SB3 constructor arguments, as in RL Zoo: ``n_timesteps``,
+``n_envs``, ``normalize`` (VecNormalize of observations and rewards), ``noise_type``/``noise_std``
+(action noise for TD3/DDPG), ``env_kwargs`` (``gym.make`` keyword arguments the agent is trained
+and evaluated with; the command line's ``--env-kwargs`` override them).
+
+What only this project reads lives in ``training/hyperparams/project.yml`` (rl_zoo3 would pass
+it to the model constructor): keyed by the file's stem, then env id or ``default``,
+``residual_scale``/``residual_repeat`` (residual agents, see :mod:`agents.residual`; files
+``<algo>_<base>.yml``), ``eval_freq``/``eval_episodes``/``select_best`` (the periodic evaluation
+during training and the choice of the checkpoint with the best return on fixed validation
+episodes, see :func:`training.train.train`). :func:`load_hyperparams` returns both merged.
 """
 
 from __future__ import annotations
@@ -48,16 +52,14 @@ def train_env_seed(seed: int) -> int:
     """The seed of the first training env of a run with seed ``seed`` (:data:`TRAIN_SEED_BASE`)."""
     return TRAIN_SEED_BASE + 1000 * int(seed)
 ON_POLICY = ("ppo", "a2c")
-_META_KEYS = ("n_timesteps", "n_envs", "normalize", "noise_type", "noise_std", "residual_scale", "residual_repeat",
-              "env_kwargs", "eval_freq", "eval_episodes", "select_best")
+PROJECT_KEYS = ("residual_scale", "residual_repeat", "eval_freq", "eval_episodes", "select_best")
+"""Keys of ``project.yml``: read by :func:`training.train.train`, unknown to rl_zoo3."""
+_META_KEYS = ("n_timesteps", "n_envs", "normalize", "noise_type", "noise_std", "env_kwargs", *PROJECT_KEYS)
 
 
-def load_hyperparams(algo: str, env_id: str, residual: str | None = None) -> dict[str, Any]:
-    """The raw hyperparameter mapping for ``algo`` on ``env_id`` (a deep copy).
-
-    With ``residual`` (a base controller name) the file ``<algo>_<residual>.yml`` is used
-    when it exists (it may set ``residual_scale`` and ``residual_repeat``), else ``<algo>.yml``.
-    """
+def hyperparams_file(algo: str, residual: str | None = None) -> Path:
+    """The RL-Zoo file of ``algo``: ``<algo>_<residual>.yml`` when ``residual`` is given and it exists, else
+    ``<algo>.yml`` (ValueError naming 'algo' for an unknown algorithm or a missing file)."""
     if algo not in ALGOS:
         raise ValueError(f"'algo' must be one of {ALGOS}, got {algo!r}")
     path = HYPERPARAMS_DIR / f"{algo}.yml"
@@ -65,10 +67,52 @@ def load_hyperparams(algo: str, env_id: str, residual: str | None = None) -> dic
         path = HYPERPARAMS_DIR / f"{algo}_{residual}.yml"
     if not path.exists():
         raise ValueError(f"'algo' = {algo!r} has no hyperparameter file {path}")
+    return path
+
+
+def project_hyperparams(stem: str, env_id: str) -> dict[str, Any]:
+    """The ``project.yml`` keys of the file ``<stem>.yml`` on ``env_id`` (its ``default`` entry, then the id's)."""
+    table = yaml.safe_load((HYPERPARAMS_DIR / "project.yml").read_text()) or {}
+    entries = table.get(stem) or {}
+    out = {**(entries.get("default") or {}), **(entries.get(env_id) or {})}
+    unknown = sorted(set(out) - set(PROJECT_KEYS))
+    if unknown:
+        raise ValueError(f"project.yml: {stem}/{env_id} has keys {unknown} that are not among {PROJECT_KEYS}")
+    return copy.deepcopy(out)
+
+
+def read_zoo_entry(path: str | Path, env_id: str) -> dict[str, Any]:
+    """The entry of ``env_id`` in the RL-Zoo file ``path`` (a deep copy; ValueError naming 'env' or the file)."""
+    path = Path(path)
+    if not path.is_file():
+        raise ValueError(f"'conf_file' = {str(path)!r} is not a file")
     table = yaml.safe_load(path.read_text())
-    if env_id not in table:
-        raise ValueError(f"'env' = {env_id!r} has no entry in {path.name}; known: {sorted(table)}")
-    return copy.deepcopy(table[env_id])
+    if not isinstance(table, dict) or env_id not in table:
+        known = sorted(table) if isinstance(table, dict) else []
+        raise ValueError(f"'env' = {env_id!r} has no entry in {path.name}; known: {known}")
+    entry = table[env_id]
+    if not isinstance(entry, dict):
+        raise TypeError(f"the entry of {env_id!r} in {path.name} must be a mapping, got {entry!r}")
+    return copy.deepcopy(entry)
+
+
+def load_hyperparams(algo: str, env_id: str, residual: str | None = None,
+                     conf_file: str | Path | None = None) -> dict[str, Any]:
+    """The raw hyperparameter mapping for ``algo`` on ``env_id`` (a deep copy): the RL-Zoo entry merged with
+    its ``project.yml`` keys.
+
+    With ``residual`` (a base controller name) the file ``<algo>_<residual>.yml`` is used
+    when it exists (its project keys may set ``residual_scale`` and ``residual_repeat``), else
+    ``<algo>.yml``. ``conf_file`` replaces that RL-Zoo file by another (e.g. the best configuration
+    of :mod:`training.tune`), with the project keys still those of the algorithm's file.
+    """
+    path = hyperparams_file(algo, residual)
+    zoo = read_zoo_entry(conf_file if conf_file is not None else path, env_id)
+    clash = sorted(set(zoo) & set(PROJECT_KEYS))
+    if clash:
+        raise ValueError(f"{Path(conf_file or path).name}: {env_id} sets {clash}, which belong in project.yml "
+                         "(rl_zoo3 would pass them to the model constructor)")
+    return {**zoo, **project_hyperparams(path.stem, env_id)}
 
 
 def split_hyperparams(hp: dict[str, Any]) -> tuple[dict[str, Any], dict[str, Any]]:

@@ -1,7 +1,8 @@
 # PPO hyperparameters, RL-Zoo format, keyed by env id (yaml.safe_load; see training/config.py).
 # On-policy: trained on the native vector env through the SB3 VecEnv adapter. Chosen by
 # python -m training.search (docs/search/search_ppo_<env>.md, seed 0, S on the search episodes
-# 20000..); validation every 10000 steps on the episodes 10000..10004.
+# 20000..). Plain rl_zoo3 entries (python -m rl_zoo3.train --conf-file training/hyperparams/ppo.yml);
+# the validation during training.train (every 10000 steps on the episodes 10000..10004) is in project.yml.
 FracVarOrderOscillator-v0: &ppo_default
   n_timesteps: 200000         # S = 0.992 in 58 s (search; observation="full": 0.958)
   n_envs: 16
@@ -22,15 +23,11 @@ FracVarOrderOscillator-v0: &ppo_default
   policy_kwargs:
     net_arch: [64, 64]
     log_std_init: -1.0
-  eval_freq: 10000
-  eval_episodes: 5
 FracVarOrderImpulse-v0:
   <<: *ppo_default            # S = 0.978 (search; "full": 0.974)
-  eval_episodes: 1
 FracVarOrderHarmonic-v0:
   <<: *ppo_default            # S = 0.897 in 93 s (search; 200k steps: 0.857; "default", without the clock: 0.820)
   n_timesteps: 400000
-  eval_freq: 20000
   env_kwargs:
     observation: full
 FracVarOrderPrecision-v0:

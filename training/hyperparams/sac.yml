@@ -2,8 +2,9 @@
 # (training/config.py); policy_kwargs is a mapping, never a string to eval.
 # Chosen by python -m training.search (docs/search/search_sac_<env>.md, seed 0, S on the search
 # episodes 20000..): the observation per task and, on the flagship, the learning rate.
-# Observations and rewards are normalised (VecNormalize); validation every 2000 steps on the
-# 5 episodes 10000..10004 (the learning curves of docs/benchmark/).
+# Observations and rewards are normalised (VecNormalize). Plain rl_zoo3 entries; the validation
+# during training.train (every 2000 steps on the 5 episodes 10000..10004, the learning curves of
+# docs/benchmark/) is in project.yml.
 FracVarOrderOscillator-v0: &sac_default
   n_timesteps: 20000          # S = 0.997 in 160 s (search; lr 3e-4: 0.995; observation="full": 0.987)
   env_kwargs:
@@ -21,11 +22,8 @@ FracVarOrderOscillator-v0: &sac_default
   ent_coef: auto
   policy_kwargs:
     net_arch: [64, 64]
-  eval_freq: 2000
-  eval_episodes: 5
 FracVarOrderImpulse-v0:
   <<: *sac_default            # S = 0.993 (search; "full": 0.989)
-  eval_episodes: 1            # one deterministic episode
 FracVarOrderHarmonic-v0:
   <<: *sac_default            # S = 0.907 (search; "default": no clock, see ppo.yml; 40k steps: 0.912 in 422 s)
   env_kwargs:

@@ -1,6 +1,6 @@
 # TD3 hyperparameters, RL-Zoo format, keyed by env id (yaml.safe_load; see training/config.py).
 # Chosen by python -m training.search (docs/search/search_td3_<env>.md, seed 0, S on the search
-# episodes 20000..); validation as in sac.yml.
+# episodes 20000..). Plain rl_zoo3 entries; the validation during training.train is in project.yml.
 FracVarOrderOscillator-v0: &td3_default
   n_timesteps: 20000          # S = 0.994 in 117 s (search; observation="full": 0.986)
   env_kwargs:
@@ -19,15 +19,11 @@ FracVarOrderOscillator-v0: &td3_default
   noise_std: 0.1
   policy_kwargs:
     net_arch: [64, 64]
-  eval_freq: 2000
-  eval_episodes: 5
 FracVarOrderImpulse-v0:
   <<: *td3_default            # S = 0.986 (search; "full": 0.977)
-  eval_episodes: 1
 FracVarOrderHarmonic-v0:
   <<: *td3_default            # S = 0.907 in 302 s (search; 20k steps: 0.885 in 91 s)
   n_timesteps: 40000
-  eval_freq: 4000
   env_kwargs:
     observation: full
 FracVarOrderPrecision-v0:
