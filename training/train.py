@@ -1,9 +1,17 @@
 """Train a Stable-Baselines3 agent on a fracdamp_env task, then rank it against the classical controllers.
 
     python -m training.train --algo sac --env FracVarOrderOscillator-v0 \
-        [--env-kwargs key=value ...] [--seed N] [--timesteps N] [--n-envs N]
+        [--env-kwargs key=value ...] [--seed N] [--timesteps N] [--n-envs N] [--conf-file FILE]
 
-Hyperparameters come from ``training/hyperparams/<algo>.yml`` (RL-Zoo format). Off-policy
+Hyperparameters come from ``training/hyperparams/<algo>.yml`` (RL-Zoo format; ``--conf-file``
+another such file, e.g. the best entry of ``python -m training.tune``). The same files train
+with RL Zoo itself: ``python -m rl_zoo3.train --algo ppo --env FracVarOrderOscillator-v0
+--gym-packages fracdamp_env --conf-file training/hyperparams/ppo.yml`` (and ``rl_zoo3.enjoy``).
+What this command adds on top of RL Zoo: the comparison with the passive, PD, LQR and
+optimal controllers on the evaluation episodes, residual agents (``--residual``), the
+validation on fixed episodes with ``select_best`` (``training/hyperparams/project.yml``), the
+native vector env for on-policy algorithms and training envs seeded apart from the
+evaluation episodes. Off-policy
 algorithms train on SB3's DummyVecEnv; on-policy ones (PPO, A2C) on the native vector env
 through the SB3 adapter. Periodic evaluation (EvalCallback), TensorBoard logs under
 ``--log-dir``, a progress bar, and the model saved with its resolved ``config.yml``
@@ -104,6 +112,8 @@ def train(
     residual: str | None = None,
     residual_scale: float | None = None,
     residual_repeat: int | None = None,
+    conf_file: str | Path | None = None,
+    callbacks: list | None = None,
 ) -> tuple[Any, Path, dict]:
     """Train ``algo`` on ``env_id`` and save it; returns (model, run directory, run info).
 
@@ -124,11 +134,14 @@ def train(
     (with its observation normalisation) instead of the last one; the chosen step is recorded
     as ``selected_timestep`` in ``config.yml``. The run directory holds ``model.zip``,
     ``config.yml`` (everything needed to reproduce the run), ``vecnormalize.pkl`` if used,
-    and ``evaluations.npz`` with the validation returns.
+    and ``evaluations.npz`` with the validation returns. ``conf_file`` reads the RL-Zoo entry
+    from that file instead of ``<algo>.yml`` (:func:`training.config.load_hyperparams`);
+    ``callbacks`` are further SB3 callbacks run after the validation one (e.g. the reports of
+    :mod:`training.tune`).
     """
     if algo not in ALGOS:
         raise ValueError(f"'algo' must be one of {ALGOS}, got {algo!r}")
-    raw = load_hyperparams(algo, env_id, residual)
+    raw = load_hyperparams(algo, env_id, residual, conf_file=conf_file)
     raw.update(hyperparams or {})
     meta, kwargs = split_hyperparams(raw)
     env_kwargs = {**meta.get("env_kwargs", {}), **(env_kwargs or {})}
@@ -175,7 +188,8 @@ def train(
     # episode evaluation episode `seed`; the training envs start from their own seeds instead.
     venv.seed(train_env_seed(seed))
     t0 = time.perf_counter()
-    model.learn(total_timesteps=total, callback=callback, progress_bar=progress_bar,
+    model.learn(total_timesteps=total, callback=[callback, *callbacks] if callbacks else callback,
+                progress_bar=progress_bar,
                 tb_log_name=f"{label}_{env_id}_s{seed}")
     wall = time.perf_counter() - t0
     selected = _save_run(model, venv, callback, run_dir, normalize)
@@ -326,12 +340,15 @@ def main(argv: list[str] | None = None) -> None:
     ap.add_argument("--residual", default=None, help="learn a correction on top of this controller (e.g. lqr)")
     ap.add_argument("--residual-scale", type=float, default=None)
     ap.add_argument("--residual-repeat", type=int, default=None)
+    ap.add_argument("--conf-file", default=None, help="RL-Zoo hyperparameter file instead of training/hyperparams/"
+                    "<algo>.yml (e.g. the best_<algo>_<env>.yml of training.tune)")
     args = ap.parse_args(argv)
     env_kwargs = parse_env_kwargs(args.env_kwargs)
     model, run_dir, info = train(args.algo, args.env, env_kwargs=env_kwargs, seed=args.seed,
                                  timesteps=args.timesteps, n_envs=args.n_envs, save_dir=args.save_dir,
                                  log_dir=args.log_dir, eval_freq=args.eval_freq, residual=args.residual,
-                                 residual_scale=args.residual_scale, residual_repeat=args.residual_repeat)
+                                 residual_scale=args.residual_scale, residual_repeat=args.residual_repeat,
+                                 conf_file=args.conf_file)
     print(f"trained {args.algo} on {args.env} for {info['timesteps']} steps in {info['wall_clock_s']} s -> {run_dir}")
     if not args.no_compare:
         from agents.pretrained import load_model
