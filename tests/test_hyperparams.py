@@ -1,9 +1,11 @@
 """The hyperparameter files: RL-Zoo entries plus project.yml give training.train exactly its settings of
-before the split, and --conf-file reads another RL-Zoo file."""
+before the split, the search spaces are valid, and the plain training path needs none of the tune extra."""
 
 from __future__ import annotations
 
 import json
+import subprocess
+import sys
 from pathlib import Path
 
 import pytest
@@ -11,7 +13,9 @@ import yaml
 
 from training.config import HYPERPARAMS_DIR, PROJECT_KEYS, load_hyperparams, read_zoo_entry
 
+ROOT = Path(__file__).resolve().parents[1]
 SNAPSHOT = Path(__file__).with_name("data") / "effective_hyperparams.json"
+TUNE_EXTRA = ("ray", "optuna", "rl_zoo3", "rliable")
 
 
 def test_effective_hyperparams_are_those_of_before_the_split():
@@ -48,3 +52,37 @@ def test_a_conf_file_replaces_the_zoo_entry_and_keeps_the_project_keys(tmp_path)
         load_hyperparams("sac", "FracVarOrderOscillator-v0", conf_file=tmp_path / "missing.yml")
     with pytest.raises(ValueError, match="'env'"):
         load_hyperparams("sac", "FracVarOrderHarmonic-v0", conf_file=conf)
+
+
+def test_search_spaces_are_valid_and_hold_the_hand_tuned_entries():
+    from training.tune import SPACES_DIR, baseline_point, check_space, decode, load_space
+
+    algos = sorted(p.stem for p in SPACES_DIR.glob("*.yml"))
+    assert algos == ["ppo", "sac", "td3"]
+    for algo in algos:
+        space = load_space(algo, "FracVarOrderOscillator-v0")
+        entry = read_zoo_entry(HYPERPARAMS_DIR / f"{algo}.yml", "FracVarOrderOscillator-v0")
+        point = baseline_point(entry, space)
+        assert point is not None and set(point) == set(space), algo
+        assert decode(point, space)["policy_kwargs.net_arch"] == entry["policy_kwargs"]["net_arch"]
+    with pytest.raises(ValueError, match="'type'"):
+        check_space({"gamma": {"type": "normal"}})
+    with pytest.raises(ValueError, match="low < high"):
+        check_space({"gamma": {"type": "uniform", "low": 0.99, "high": 0.9}})
+    with pytest.raises(ValueError, match="scalars"):
+        check_space({"net": {"type": "categorical", "choices": [[64, 64]]}})
+
+
+def test_core_and_plain_training_do_not_import_the_tune_extra(tmp_path):
+    """fracdamp_env, agents and a real (tiny) training.train run import none of ray, optuna, rl_zoo3, rliable."""
+    code = (
+        "import sys\n"
+        "import fracdamp_env, agents, training.config, training.evaluate, training.train\n"
+        "from training.train import train\n"
+        f"train('sac', 'FracVarOrderOscillator-v0', timesteps=64, save_dir={str(tmp_path)!r}, log_dir=None,\n"
+        "      progress_bar=False, hyperparams={'learning_starts': 32, 'batch_size': 16}, eval_freq=32,\n"
+        "      eval_episodes=1)\n"
+        f"bad = sorted(m for m in sys.modules if m.split('.')[0] in {TUNE_EXTRA!r})\n"
+        "sys.exit(f'the plain training path imported {bad}' if bad else 0)\n")
+    res = subprocess.run([sys.executable, "-c", code], cwd=ROOT, capture_output=True, text=True, timeout=300)
+    assert res.returncode == 0, res.stdout[-2000:] + res.stderr[-2000:]
