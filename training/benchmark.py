@@ -2,7 +2,7 @@
 
     python -m training.benchmark [--env FracVarOrderOscillator-v0 ... | --env all] [--algos sac td3 ppo]
         [--seeds 0 1 2] [--timesteps N] [--episodes 20] [--out docs/benchmark] [--runs-dir runs/benchmark]
-        [--update-pretrained] [--reuse]
+        [--update-pretrained] [--reuse] [--ray | --address ADDR]
 
 For every env id: trains every algorithm with every seed (:func:`training.train.train`, yml
 budgets unless ``--timesteps``; models under ``<runs-dir>/models``), then evaluates all agents
@@ -20,7 +20,17 @@ seeds 0..19 (:mod:`training.evaluate`), and writes
   replayed at every checkpoint) against timesteps, mean over seeds with the min..max band,
   and the PD and LQR controllers' S on the same episodes as horizontal lines;
 * ``<out>/<env_id>_trajectories.png``: x(t), q(t), u(t) of evaluation episode 0 for every
-  controller (the shipped agent of each algorithm).
+  controller (the shipped agent of each algorithm);
+* ``<out>/<env_id>_iqm.png``: the interquartile mean of S per algorithm with its 95 %
+  stratified-bootstrap confidence interval (``rliable``, the ``tune`` extra; also in the table):
+  the scores are the per-episode S of every (training seed, evaluation episode), the episodes
+  are the strata (rliable's tasks) and the seeds are resampled within each
+  (:func:`iqm_intervals`).
+
+With ``--ray`` the runs are Ray tasks, one CPU each, on a local Ray instance sized to this
+machine's cores; with ``--address`` (or ``RAY_ADDRESS``) on that running cluster. Each run is a
+pure function of (algorithm, id, seed, configuration), with one torch thread as in the sequential
+path, so the tables are the same but for the wall-clock column (docs/tuning.md).
 
 ``--update-pretrained`` copies the best seed of each algorithm (by S on the table episodes)
 to ``agents/pretrained/`` with a yml that records its configuration and both scores. An
@@ -46,22 +56,53 @@ from .config import EVAL_SEED, HELDOUT_SEED, validation_seeds
 from .train import DEFAULT_ENV, train
 
 CLASSICAL = ("passive", "pd", "lqr", "optimal")
+IQM_REPS = 50_000
+"""Bootstrap replications of the IQM intervals (rliable's default), drawn from RandomState(0)."""
 
 
 def _row(summary: list[dict[str, Any]], label: str) -> dict[str, Any]:
     return next(r for r in summary if r["controller"] == label)
 
 
+def train_run(label: str, env_id: str, seed: int, env_kwargs: dict | None, timesteps: int | None,
+              runs_dir: str) -> tuple[str, dict[str, Any]]:
+    """Train one (algorithm, id, seed) of the benchmark; returns (run directory, run info).
+
+    A pure function of its arguments (the run's seeds, one torch thread): the unit of work of
+    the sequential loop and of a Ray task alike.
+    """
+    algo, _, base = label.partition("+")
+    _, run_dir, info = train(algo, env_id, env_kwargs=env_kwargs, seed=seed, timesteps=timesteps,
+                             save_dir=Path(runs_dir) / "models", log_dir=Path(runs_dir) / "tb", residual=base or None,
+                             progress_bar=False)
+    return str(run_dir), info
+
+
+def _train_on_ray(jobs: list[tuple[str, int]], env_id: str, env_kwargs: dict | None, timesteps: int | None,
+                  runs_dir: str, address: str | None) -> list[tuple[str, dict[str, Any]]]:
+    """The jobs as Ray tasks with one CPU each, results in the jobs' order (a failed run raises here)."""
+    import ray
+
+    from .tune import _ray_init
+
+    if not ray.is_initialized():
+        _ray_init(address, None)
+    task = ray.remote(num_cpus=1, max_retries=0)(train_run)
+    refs = [task.remote(label, env_id, seed, env_kwargs, timesteps, runs_dir) for label, seed in jobs]
+    return ray.get(refs)
+
+
 def benchmark(env_id: str = DEFAULT_ENV, algos: tuple[str, ...] = ("sac", "td3", "ppo"),
               seeds: tuple[int, ...] = (0, 1, 2), *, timesteps: int | None = None, episodes: int = 20,
               out: str | Path = "docs/benchmark", runs_dir: str | Path = "runs/benchmark",
               update_pretrained: bool = False, env_kwargs: dict | None = None,
-              reuse: bool = False) -> list[dict[str, Any]]:
+              reuse: bool = False, use_ray: bool = False, address: str | None = None) -> list[dict[str, Any]]:
     """Train, evaluate and tabulate one env id (see the module docstring); returns the table rows.
 
     ``algos`` entries are SB3 names or ``"<algo>+<base>"`` for a residual agent on top of
     a classical controller. With ``reuse`` a run whose model and config already exist
-    under ``<runs_dir>/models/`` is evaluated without retraining.
+    under ``<runs_dir>/models/`` is evaluated without retraining. With ``use_ray`` (or an
+    ``address``) the runs to train are Ray tasks (:func:`train_run`), the rest is the same.
     """
     from agents.pretrained import PRETRAINED_DIR, load_model
 
@@ -70,20 +111,29 @@ def benchmark(env_id: str = DEFAULT_ENV, algos: tuple[str, ...] = ("sac", "td3",
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     models = Path(runs_dir) / "models"
-    runs: dict[str, list[dict[str, Any]]] = {}
+    done: dict[tuple[str, int], tuple[Path, dict[str, Any]]] = {}
+    jobs = []
     for label in algos:
-        algo, _, base = label.partition("+")
         for seed in seeds:
             run_dir = models / f"{label}_{env_id}_s{seed}"
             if reuse and (run_dir / "model.zip").exists() and (run_dir / "config.yml").exists():
-                info = yaml.safe_load((run_dir / "config.yml").read_text())
+                done[label, seed] = run_dir, yaml.safe_load((run_dir / "config.yml").read_text())
                 print(f"{label} seed {seed}: reusing {run_dir}", flush=True)
             else:
-                _, run_dir, info = train(algo, env_id, env_kwargs=env_kwargs, seed=seed, timesteps=timesteps,
-                                         save_dir=models, log_dir=Path(runs_dir) / "tb", residual=base or None,
-                                         progress_bar=False)
-            print(f"{label} seed {seed}: {info['timesteps']} steps in {info['wall_clock_s']} s", flush=True)
-            runs.setdefault(label, []).append({"seed": seed, "dir": run_dir, "info": info, "algo": algo})
+                jobs.append((label, seed))
+    if jobs and (use_ray or address):
+        trained = _train_on_ray(jobs, env_id, env_kwargs, timesteps, str(Path(runs_dir).resolve()), address)
+    else:
+        trained = (train_run(label, env_id, seed, env_kwargs, timesteps, str(runs_dir)) for label, seed in jobs)
+    for (label, seed), (run_dir, info) in zip(jobs, trained, strict=True):
+        done[label, seed] = Path(run_dir), info
+        print(f"{label} seed {seed}: {info['timesteps']} steps in {info['wall_clock_s']} s", flush=True)
+    runs: dict[str, list[dict[str, Any]]] = {}
+    for label in algos:
+        for seed in seeds:
+            run_dir, info = done[label, seed]
+            runs.setdefault(label, []).append({"seed": seed, "dir": run_dir, "info": info,
+                                               "algo": label.partition("+")[0]})
 
     def agent(r: dict[str, Any]) -> Any:
         return load_model(r["algo"], r["dir"] / "model.zip", r["dir"] / "obs_norm.json",
@@ -101,6 +151,7 @@ def benchmark(env_id: str = DEFAULT_ENV, algos: tuple[str, ...] = ("sac", "td3",
     for label, rs in runs.items():
         groups.setdefault(yaml.safe_dump(run_kwargs(rs)), []).append(label)
     summary: list[dict[str, Any]] = []
+    episode_s: dict[str, list[float]] = {}
     check: dict[str, float] = {}
     for k, (kw_text, labels) in enumerate(groups.items()):
         kw = yaml.safe_load(kw_text)
@@ -109,13 +160,16 @@ def benchmark(env_id: str = DEFAULT_ENV, algos: tuple[str, ...] = ("sac", "td3",
                        env_kwargs=kw,
                        out_dir=None, plot=False, verbose=False, progress=False)
         summary += [r for r in res.summary if k == 0 or r["controller"] not in CLASSICAL]
+        for e in res.episodes:
+            episode_s.setdefault(e["controller"], []).append(float(e["S"]))
         check = check or res.optimal_check
     rows: list[dict[str, Any]] = []
     for lab in CLASSICAL:
         r = _row(summary, lab)
         rows.append({"algo": lab, "env_id": env_id, "return_mean": r["return_mean"], "return_std": r["return_std"],
                      "S_mean": r["S_mean"], "S_std": r["S_std"], "S_per_seed": "", "timesteps": "",
-                     "wall_clock_s": "", "seeds": ""})
+                     "wall_clock_s": "", "seeds": "", "S_IQM": "", "S_IQM_low": "", "S_IQM_high": ""})
+    iqm = iqm_intervals({algo: np.array([episode_s[f"{algo}-s{r['seed']}"] for r in rs]) for algo, rs in runs.items()})
     best: dict[str, dict[str, Any]] = {}
     for algo, rs in runs.items():
         rets = np.array([_row(summary, f"{algo}-s{r['seed']}")["return_mean"] for r in rs])
@@ -126,10 +180,12 @@ def benchmark(env_id: str = DEFAULT_ENV, algos: tuple[str, ...] = ("sac", "td3",
                      "S_mean": float(ss.mean()), "S_std": float(ss.std()),
                      "S_per_seed": " ".join(f"{s:.3f}" for s in ss),
                      "timesteps": rs[0]["info"]["timesteps"],
-                     "wall_clock_s": float(np.mean([r["info"]["wall_clock_s"] for r in rs])), "seeds": len(rs)})
+                     "wall_clock_s": float(np.mean([r["info"]["wall_clock_s"] for r in rs])), "seeds": len(rs),
+                     "S_IQM": iqm[algo][0], "S_IQM_low": iqm[algo][1], "S_IQM_high": iqm[algo][2]})
     heldout = _heldout(env_id, best, runs, episodes, agent)
     _write_table(out, env_id, rows, best, heldout, episodes, check)
     _plot_curves(out, env_id, runs)
+    _plot_iqm(out, env_id, iqm, len(seeds), episodes)
     _plot_trajectories(out, env_id, best, runs, agent)
     if update_pretrained:
         PRETRAINED_DIR.mkdir(exist_ok=True)
@@ -168,11 +224,15 @@ def _write_table(out: Path, env_id: str, rows: list[dict[str, Any]], best: dict[
     lines = [f"**{env_id}** — {episodes} evaluation episodes (seeds {EVAL_SEED}..{EVAL_SEED + episodes - 1}), "
              f"{platform.machine()} with {len(os.sched_getaffinity(0))} CPU cores, no GPU. RL rows: mean ± std over "
              "training seeds of each seed's mean over the episodes; classical rows: mean ± std over episodes.", "",
-             "| algo | return | S | S per seed | timesteps | wall-clock [s] | seeds |", "|---|---|---|---|---|---|---|"]
+             "IQM of S: interquartile mean of the per-episode S of every (seed, episode), 95 % stratified-bootstrap "
+             f"interval (rliable, {IQM_REPS} replications; seeds resampled within each episode).", "",
+             "| algo | return | S | IQM of S [95 % CI] | S per seed | timesteps | wall-clock [s] | seeds |",
+             "|---|---|---|---|---|---|---|---|"]
     for r in rows:
         wall = f"{r['wall_clock_s']:.0f}" if r["wall_clock_s"] != "" else ""
+        iqm = f"{r['S_IQM']:.3f} [{r['S_IQM_low']:.3f}, {r['S_IQM_high']:.3f}]" if r["S_IQM"] != "" else ""
         lines.append(f"| {r['algo']} | {r['return_mean']:.4f} ± {r['return_std']:.4f} "
-                     f"| {r['S_mean']:.3f} ± {r['S_std']:.3f} | {r['S_per_seed']} | {r['timesteps']} | {wall} "
+                     f"| {r['S_mean']:.3f} ± {r['S_std']:.3f} | {iqm} | {r['S_per_seed']} | {r['timesteps']} | {wall} "
                      f"| {r['seeds']} |")
     lines += ["", f"Shipped agents (the best seed of each algorithm on the table episodes) on those episodes and on "
               f"{episodes} held-out episodes (seeds {HELDOUT_SEED}..{HELDOUT_SEED + episodes - 1}), which no "
@@ -189,6 +249,53 @@ def _write_table(out: Path, env_id: str, rows: list[dict[str, Any]], best: dict[
         w.writeheader()
         w.writerows(rows)
     print("\n".join(lines))
+
+
+def iqm_intervals(scores: dict[str, np.ndarray], reps: int = IQM_REPS) -> dict[str, tuple[float, float, float]]:
+    """IQM and its 95 % stratified-bootstrap interval per algorithm, from ``rliable`` (the ``tune`` extra).
+
+    ``scores[algo]`` is a (runs, tasks) matrix, here (training seeds, evaluation episodes) of
+    per-episode S: the IQM is taken over all its entries, and the bootstrap resamples the runs
+    within each task (rliable's stratified bootstrap), ``reps`` times from ``RandomState(0)``
+    (the same intervals for the same scores). Returns {algo: (IQM, low, high)}.
+    """
+    try:
+        from rliable import library as rly
+        from rliable import metrics
+    except ImportError as exc:
+        raise ImportError("the IQM intervals of training.benchmark need rliable: pip install -e '.[tune]'") from exc
+    import warnings
+
+    out: dict[str, tuple[float, float, float]] = {}
+    for algo, m in scores.items():
+        m = np.asarray(m, dtype=float)
+        if m.ndim != 2 or m.size == 0 or not np.all(np.isfinite(m)):
+            raise ValueError(f"'scores' of {algo!r} must be a finite (runs, tasks) matrix, got shape {m.shape}")
+        with warnings.catch_warnings():  # arch: "random_state is deprecated" (rliable passes one)
+            warnings.simplefilter("ignore", FutureWarning)
+            point, ci = rly.get_interval_estimates({algo: m}, lambda x: np.array([metrics.aggregate_iqm(x)]),
+                                                   reps=int(reps), random_state=np.random.RandomState(0))
+        out[algo] = (float(point[algo][0]), float(ci[algo][0, 0]), float(ci[algo][1, 0]))
+    return out
+
+
+def _plot_iqm(out: Path, env_id: str, iqm: dict[str, tuple[float, float, float]], n_seeds: int, episodes: int) -> None:
+    """rliable's interval plot of the IQM of S per algorithm (``<out>/<env_id>_iqm.png``)."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    from rliable import plot_utils
+
+    algos = list(iqm)
+    point = {a: np.array([iqm[a][0]]) for a in algos}
+    interval = {a: np.array([[iqm[a][1]], [iqm[a][2]]]) for a in algos}
+    fig, axes = plot_utils.plot_interval_estimates(point, interval, metric_names=["IQM of S"], algorithms=algos,
+                                                   xlabel=f"S ({n_seeds} seeds x {episodes} episodes)",
+                                                   subfigure_width=5.0, row_height=0.5)
+    fig.suptitle(env_id, fontsize=10)
+    fig.savefig(out / f"{env_id}_iqm.png", dpi=110, bbox_inches="tight")
+    plt.close(fig)
 
 
 def validation_references(env_id: str, env_kwargs: dict, n: int) -> dict[str, np.ndarray]:
@@ -275,10 +382,13 @@ def main(argv: list[str] | None = None) -> None:
     ap.add_argument("--runs-dir", default="runs/benchmark")
     ap.add_argument("--update-pretrained", action="store_true")
     ap.add_argument("--reuse", action="store_true", help="evaluate runs already trained under RUNS_DIR/models")
+    ap.add_argument("--ray", action="store_true", help="train the runs as Ray tasks on a local Ray instance")
+    ap.add_argument("--address", default=None, help="train the runs as Ray tasks on this running Ray cluster")
     a = ap.parse_args(argv)
     for env_id in (list(ENV_IDS) if a.env == ["all"] else a.env):
         benchmark(env_id, tuple(a.algos), tuple(a.seeds), timesteps=a.timesteps, episodes=a.episodes, out=a.out,
-                  runs_dir=a.runs_dir, update_pretrained=a.update_pretrained, reuse=a.reuse)
+                  runs_dir=a.runs_dir, update_pretrained=a.update_pretrained, reuse=a.reuse, use_ray=a.ray,
+                  address=a.address)
 
 
 if __name__ == "__main__":
