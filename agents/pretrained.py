@@ -89,16 +89,26 @@ def save_obs_norm(vecnormalize: Any, path: Path) -> None:
 
 
 def load_obs_norm(path: Path) -> dict | None:
-    """Read the JSON written by :func:`save_obs_norm` (None if absent)."""
+    """Read the JSON written by :func:`save_obs_norm`, or the observation statistics of a VecNormalize
+    saved by SB3 or RL Zoo (``vecnormalize.pkl``, a pickle: load only files you trust). None if absent."""
     path = Path(path)
     if not path.exists():
         return None
+    if path.suffix == ".pkl":
+        import pickle
+
+        with path.open("rb") as fh:
+            vn = pickle.load(fh)  # (SB3's own format, as VecNormalize.load reads it)
+        rms = vn.obs_rms
+        return {"mean": np.asarray(rms.mean), "var": np.asarray(rms.var), "epsilon": float(vn.epsilon),
+                "clip": float(vn.clip_obs)}
     d = json.loads(path.read_text())
     return {"mean": np.asarray(d["mean"]), "var": np.asarray(d["var"]), "epsilon": d["epsilon"], "clip": d["clip"]}
 
 
 def load_model(algo: str, zip_path: Path, obs_norm_path: Path | None = None, residual: dict | None = None):
-    """Load an SB3 model zip (CPU) and its optional observation normalisation.
+    """Load an SB3 model zip (CPU) and its optional observation normalisation (``obs_norm.json``, or the
+    ``vecnormalize.pkl`` of an SB3 or RL-Zoo run).
 
     With ``residual = {"base": name, "scale": s}`` the policy is wrapped in
     :class:`agents.residual.ResidualAgent` (bind it to an env before use).
