@@ -147,6 +147,7 @@ def test_an_interrupted_sweep_resumes_without_rerunning_finished_trials(ray_env,
         if proc.poll() is None:
             proc.kill()
             proc.communicate()
+    assert proc.returncode == 130, first_out[-3000:]  # training.tune's exit status for an interrupted sweep
     before = events()
     ended = {e["trial_id"] for e in before if e["event"] == "end"}
     assert 1 <= len(ended) < 3, first_out[-3000:]

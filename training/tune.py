@@ -62,7 +62,7 @@ from .config import HYPERPARAMS_DIR, SEARCH_SEED, hyperparams_file, read_zoo_ent
 
 SPACES_DIR = HYPERPARAMS_DIR / "spaces"
 SPACE_TYPES = ("loguniform", "uniform", "int", "categorical")
-STATUSES = ("completed", "pruned", "failed")
+STATUSES = ("completed", "pruned", "failed", "interrupted")
 
 
 # ----------------------------------------------------------------------------- search spaces (pure data)
@@ -289,7 +289,13 @@ def _error_line(err: Any) -> str:
 
 
 def trial_rows(results: Any, budget: int) -> list[dict[str, Any]]:
-    """One row per trial of a Tune ResultGrid: id, status, score, steps, wall-clock, error, config, history."""
+    """One row per trial of a Tune ResultGrid: id, status, score, steps, wall-clock, error, config, history.
+
+    Status: failed (it raised), completed (it reached the budget), interrupted (Tune had not finished it:
+    the sweep was stopped, ``--resume`` continues it), else pruned (stopped by the scheduler).
+    """
+    analysis = getattr(results, "_experiment_analysis", None)  # Tune's own trial states, where available
+    tune_status = {tr.trial_id: tr.status for tr in getattr(analysis, "trials", None) or []}
     rows = []
     for r in results:
         m = r.metrics or {}
@@ -297,10 +303,12 @@ def trial_rows(results: Any, budget: int) -> list[dict[str, Any]]:
         history = [] if hist is None or "score" not in hist else [
             (float(t), float(s)) for t, s in zip(hist["timestamp"], hist["score"], strict=True)]
         steps = int(m.get("timesteps", 0) or 0)
+        found = re.search(r"_([0-9a-f]+(?:_\d{5})?)_\d", Path(r.path).name) if r.path else None
+        trial = m.get("trial_id") or (found.group(1) if found else "?")
         status = "failed" if r.error is not None else ("completed" if steps >= budget else "pruned")
-        found = re.search(r"_([0-9a-f]+_\d{5})_", Path(r.path).name) if r.path else None
-        rows.append({"trial": m.get("trial_id") or (found.group(1) if found else "?"),
-                     "status": status, "score": float(m["score"]) if "score" in m else math.nan,
+        if status != "failed" and tune_status.get(trial, "TERMINATED") not in ("TERMINATED", "ERROR"):
+            status = "interrupted"
+        rows.append({"trial": trial, "status": status, "score": float(m["score"]) if "score" in m else math.nan,
                      "timesteps": steps, "wall_clock_s": round(float(m.get("time_total_s", math.nan)), 1),
                      "error": "" if r.error is None else _error_line(r.error),
                      "config": dict(r.config or {}), "history": history})
@@ -343,7 +351,8 @@ def write_outputs(out: Path, algo: str, env_id: str, rows: list[dict[str, Any]],
     counts = {s: sum(r["status"] == s for r in rows) for s in STATUSES}
     imp = _importances(rows, space)
     lines = [f"**Search: {algo} on {env_id}**, {len(rows)} trials ({counts['completed']} completed, "
-             f"{counts['pruned']} pruned, {counts['failed']} failed), budget {budget} steps. Score: S on the search "
+             f"{counts['pruned']} pruned, {counts['failed']} failed, {counts['interrupted']} interrupted), budget "
+             f"{budget} steps. Score: S on the search "
              f"episodes (seeds {SEARCH_SEED}...), disjoint from the evaluation seeds 0..19; completed first, best "
              "first.",
              "", "| trial | status | S | timesteps | wall-clock [s] | configuration | error |",
@@ -373,16 +382,16 @@ def write_outputs(out: Path, algo: str, env_id: str, rows: list[dict[str, Any]],
 
 
 def _plot(path: Path, algo: str, env_id: str, rows: list[dict[str, Any]], imp: dict[str, float]) -> None:
-    """Left: every report's score against time since the first start, one line per trial; right: importances."""
+    """Left: every report's score against the time since the first report, one line per trial; right: importances."""
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
     fig, axes = plt.subplots(1, 2, figsize=(11, 4), dpi=90, gridspec_kw={"width_ratios": [3, 2]})
-    starts = [h[0][0] - r["wall_clock_s"] for r in rows for h in [r["history"]] if h]
-    t0 = min(starts) if starts else 0.0
-    colors = {"completed": "tab:blue", "pruned": "tab:gray", "failed": "tab:red"}
+    firsts = [r["history"][0][0] for r in rows if r["history"]]
+    t0 = min(firsts) if firsts else 0.0
+    colors = {"completed": "tab:blue", "pruned": "tab:gray", "failed": "tab:red", "interrupted": "tab:orange"}
     for r in rows:
         if r["history"]:
             t, s = zip(*r["history"], strict=True)
@@ -390,7 +399,7 @@ def _plot(path: Path, algo: str, env_id: str, rows: list[dict[str, Any]], imp: d
                          alpha=0.8)
     for status, c in colors.items():
         axes[0].plot([], [], color=c, label=f"{status} ({sum(r['status'] == status for r in rows)})")
-    axes[0].set_xlabel("time since the search started [min]")
+    axes[0].set_xlabel("time since the first report of the search [min]")
     axes[0].set_ylabel("S on the search episodes (clipped at -1)")
     axes[0].set_title(f"{algo} on {env_id}: every trial's reports")
     axes[0].legend(fontsize=8, loc="lower right")
@@ -511,6 +520,11 @@ def main(argv: list[str] | None = None) -> dict[str, Any]:
                  hyperparams=parse_env_kwargs(a.hyperparams), enqueue=json.loads(a.enqueue) if a.enqueue else None,
                  episodes=a.episodes, reports=a.reports, scheduler=a.scheduler, seed=a.seed,
                  max_concurrent=a.max_concurrent, num_cpus=a.num_cpus, resume=a.resume, command=cmd)
+    if res["counts"]["interrupted"]:
+        print(f"interrupted: continue with the same command and --resume (experiment in {a.out})", file=sys.stderr)
+        sys.exit(130)
+    if not res["counts"]["completed"]:
+        sys.exit("no trial completed")
     return res
 
 
