@@ -175,6 +175,27 @@ def test_iqm_intervals_are_rliables_and_reproducible():
         iqm, lo, hi = got[algo]
         assert iqm == pytest.approx(trim_mean(m.ravel(), 0.25), rel=1e-12)
         assert lo < iqm < hi and hi - lo < 0.2
-    assert iqm_intervals(scores, reps=500) == got  # a fixed RandomState: the same table every run
+    before = np.random.get_state()[1].copy()
+    assert iqm_intervals(scores, reps=500) == got  # a fixed seed: the same table every run
+    np.testing.assert_array_equal(np.random.get_state()[1], before)  # and the global generator left as it was
     with pytest.raises(ValueError, match="'scores'"):
         iqm_intervals({"a": np.array([1.0, np.nan])})
+
+
+def test_a_diverged_policy_is_reported_as_a_failure_not_a_score(tmp_path):
+    """The trial's report refuses non-finite policy parameters (the NaN-loss case) with FloatingPointError."""
+    import torch
+
+    from training.train import train
+    from training.tune import _report_callback_class
+
+    model, _, _ = train("sac", ENV, timesteps=16, hyperparams={"learning_starts": 8, "batch_size": 8},
+                        save_dir=tmp_path, log_dir=None, progress_bar=False, eval_freq=10**9)
+    ctx = {"env_id": ENV, "report_every": 8, "budget": 16, "seeds": [20_000], "log": str(tmp_path / "log"),
+           "ref": {"passive": [1.0], "optimal": [0.5]}}
+    cb = _report_callback_class()(ctx, {})
+    cb.init_callback(model)
+    with torch.no_grad():
+        next(model.policy.actor.parameters()).fill_(float("nan"))
+    with pytest.raises(FloatingPointError, match="diverged: non-finite policy parameters"):
+        cb.report()

@@ -57,7 +57,7 @@ from .train import DEFAULT_ENV, train
 
 CLASSICAL = ("passive", "pd", "lqr", "optimal")
 IQM_REPS = 50_000
-"""Bootstrap replications of the IQM intervals (rliable's default), drawn from RandomState(0)."""
+"""Bootstrap replications of the IQM intervals (rliable's default), drawn with numpy's generator seeded with 0."""
 
 
 def _row(summary: list[dict[str, Any]], label: str) -> dict[str, Any]:
@@ -256,8 +256,9 @@ def iqm_intervals(scores: dict[str, np.ndarray], reps: int = IQM_REPS) -> dict[s
 
     ``scores[algo]`` is a (runs, tasks) matrix, here (training seeds, evaluation episodes) of
     per-episode S: the IQM is taken over all its entries, and the bootstrap resamples the runs
-    within each task (rliable's stratified bootstrap), ``reps`` times from ``RandomState(0)``
-    (the same intervals for the same scores). Returns {algo: (IQM, low, high)}.
+    within each task (rliable's stratified bootstrap), ``reps`` times from numpy's generator seeded
+    with 0 (the same intervals for the same scores; the global generator's state is restored).
+    Returns {algo: (IQM, low, high)}.
     """
     try:
         from rliable import library as rly
@@ -271,10 +272,17 @@ def iqm_intervals(scores: dict[str, np.ndarray], reps: int = IQM_REPS) -> dict[s
         m = np.asarray(m, dtype=float)
         if m.ndim != 2 or m.size == 0 or not np.all(np.isfinite(m)):
             raise ValueError(f"'scores' of {algo!r} must be a finite (runs, tasks) matrix, got shape {m.shape}")
-        with warnings.catch_warnings():  # arch: "random_state is deprecated" (rliable passes one)
-            warnings.simplefilter("ignore", FutureWarning)
-            point, ci = rly.get_interval_estimates({algo: m}, lambda x: np.array([metrics.aggregate_iqm(x)]),
-                                                   reps=int(reps), random_state=np.random.RandomState(0))
+        # rliable 1.2's StratifiedBootstrap draws its indices from numpy's global generator (its random_state
+        # reaches arch only), so that one is seeded here, and put back as it was afterwards.
+        state = np.random.get_state()
+        try:
+            np.random.seed(0)
+            with warnings.catch_warnings():  # arch: "random_state is deprecated" (rliable passes one)
+                warnings.simplefilter("ignore", FutureWarning)
+                point, ci = rly.get_interval_estimates({algo: m}, lambda x: np.array([metrics.aggregate_iqm(x)]),
+                                                       reps=int(reps), random_state=np.random.RandomState(0))
+        finally:
+            np.random.set_state(state)
         out[algo] = (float(point[algo][0]), float(ci[algo][0, 0]), float(ci[algo][1, 0]))
     return out
 
