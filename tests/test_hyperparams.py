@@ -86,3 +86,14 @@ def test_core_and_plain_training_do_not_import_the_tune_extra(tmp_path):
         "sys.exit(f'the plain training path imported {bad}' if bad else 0)\n")
     res = subprocess.run([sys.executable, "-c", code], cwd=ROOT, capture_output=True, text=True, timeout=300)
     assert res.returncode == 0, res.stdout[-2000:] + res.stderr[-2000:]
+
+
+@pytest.mark.parametrize(("name", "value"), [("trials", 0), ("trials", "4"), ("budget", -1), ("budget", 1.5),
+                                             ("episodes", 0), ("reports", True), ("scheduler", "hyperband"),
+                                             ("max_concurrent", 0), ("seed", -1)])
+def test_tune_refuses_bad_arguments_by_name(name, value):
+    """Checked before Ray or the references are touched (so it runs without the tune extra)."""
+    from training.tune import search
+
+    with pytest.raises((ValueError, TypeError), match=f"'{name}'"):
+        search("sac", **{name: value})

@@ -426,16 +426,18 @@ def search(algo: str, env_id: str = "FracVarOrderOscillator-v0", *, trials: int 
 
     Returns ``{"rows": [...], "paths": {...}, "counts": {status: n}}``.
     """
-    if int(trials) < 1:
-        raise ValueError(f"'trials' must be >= 1, got {trials!r}")
+    for name, value in (("trials", trials), ("budget", budget), ("episodes", episodes), ("reports", reports),
+                        ("max_concurrent", max_concurrent), ("num_cpus", num_cpus), ("seed", seed)):
+        if value is None and name in ("budget", "max_concurrent", "num_cpus"):
+            continue
+        if isinstance(value, bool) or not isinstance(value, (int, np.integer)):
+            raise TypeError(f"'{name}' must be an integer, got {value!r}")
+        if value < (0 if name == "seed" else 1):
+            raise ValueError(f"'{name}' must be >= {0 if name == 'seed' else 1}, got {value!r}")
     if scheduler not in ("asha", "median", "none"):
         raise ValueError(f"'scheduler' must be 'asha', 'median' or 'none', got {scheduler!r}")
-    if int(episodes) < 1 or int(reports) < 1:
-        raise ValueError(f"'episodes' and 'reports' must be >= 1, got {episodes!r}, {reports!r}")
     base = {**read_zoo_entry(hyperparams_file(algo), env_id), **(hyperparams or {})}
     budget = int(budget if budget is not None else base.get("n_timesteps", 20000))
-    if budget < 1:
-        raise ValueError(f"'budget' must be >= 1, got {budget!r}")
     sp = load_space(algo, env_id, space)
     out = Path(out).resolve()
     out.mkdir(parents=True, exist_ok=True)
