@@ -92,10 +92,11 @@ def test_a_sweep_on_a_running_cluster_survives_a_failing_trial(ray_env, tmp_path
               f"|| {{ cat {tmp}/start.log; exit 90; }}; "
               f"{tune} --address 127.0.0.1:$PORT; rc=$?; ray stop > {tmp}/stop.log 2>&1; echo STOP_RC=$?; exit $rc")
     res = subprocess.run(_netns(script), cwd=ROOT, env=env, capture_output=True, text=True, timeout=240)
-    log = res.stdout[-4000:] + res.stderr[-4000:]
+    log = f"rc={res.returncode}\n" + res.stdout[-4000:] + res.stderr[-4000:]
     assert res.returncode == 0, log
     assert "STOP_RC=0" in res.stdout, log
-    assert "Connecting to existing Ray cluster" in res.stderr + res.stdout, log  # it joined, it did not start one
+    assert "joined the Ray cluster at 127.0.0.1:" in res.stdout, log  # it joined, it did not start one
+    assert "Started a local Ray instance" not in res.stdout + res.stderr, log
     rows = _rows(out)
     status = {json.loads(r["config"])["learning_rate"]: r for r in rows}
     assert sorted(r["status"] for r in rows) == ["completed"] * 3 + ["failed"], rows
@@ -121,9 +122,10 @@ def test_an_interrupted_sweep_resumes_without_rerunning_finished_trials(ray_env,
     """SIGINT to a local-default sweep once its first trial ended and the next started; --resume finishes the
     others. From the trials' own log: a trial that ended before the interruption never started again."""
     tmp, env = ray_env
-    out = tmp_path / "out"
-    args = [sys.executable, "-m", "training.tune", *TINY, "--trials", "3", "--max-concurrent", "1",
-            "--num-cpus", "1", "--out", str(out), "--scheduler", "none"]
+    out, space = tmp_path / "out", tmp_path / "space.yml"
+    space.write_text("default:\n  learning_rate: {type: loguniform, low: 1.0e-4, high: 3.0e-3}\n")
+    args = [sys.executable, "-m", "training.tune", *TINY, "--trials", "2", "--max-concurrent", "1",
+            "--num-cpus", "1", "--out", str(out), "--space", str(space), "--scheduler", "none"]
     log = out / "trials.log"
 
     def events() -> list[dict]:
@@ -150,7 +152,7 @@ def test_an_interrupted_sweep_resumes_without_rerunning_finished_trials(ray_env,
     assert proc.returncode == 130, first_out[-3000:]  # training.tune's exit status for an interrupted sweep
     before = events()
     ended = {e["trial_id"] for e in before if e["event"] == "end"}
-    assert 1 <= len(ended) < 3, first_out[-3000:]
+    assert len(ended) == 1, first_out[-3000:]
     res = subprocess.run(_netns(shlex.join([*args, "--resume"])), cwd=ROOT, env=env, capture_output=True, text=True,
                          timeout=240)
     assert res.returncode == 0, res.stdout[-3000:] + res.stderr[-3000:]
@@ -158,7 +160,7 @@ def test_an_interrupted_sweep_resumes_without_rerunning_finished_trials(ray_env,
     assert not {e["trial_id"] for e in after if e["event"] == "start"} & ended  # finished trials not re-run
     assert {e["trial_id"] for e in after if e["event"] == "end"}  # and the rest did run
     rows = _rows(out)
-    assert len(rows) == 3 and all(r["status"] == "completed" for r in rows), rows
+    assert len(rows) == 2 and all(r["status"] == "completed" for r in rows), rows
     assert {e["trial_id"] for e in events() if e["event"] == "end"} == {r["trial"] for r in rows}
 
 

@@ -38,7 +38,7 @@ Output in ``--out`` (default ``runs/tune``): ``best_<algo>_<env>.yml``, a ready 
 (``python -m training.train --conf-file`` or ``rl_zoo3.train --conf-file``); ``trials_<algo>_<env>.md``
 and ``.csv``, every trial's configuration, score, steps, wall-clock, status and error;
 ``search_<algo>_<env>.png``, the score of every trial against time and Optuna's parameter
-importances (fANOVA) over the trials that reached the budget. Details: docs/tuning.md.
+importances (PED-ANOVA) over the trials that reached the budget. Details: docs/tuning.md.
 """
 
 from __future__ import annotations
@@ -275,6 +275,7 @@ def _ray_init(address: str | None, num_cpus: int | None) -> None:
     address = address or os.environ.get("RAY_ADDRESS") or None
     if address:
         ray.init(address=address, log_to_driver=False)
+        print(f"joined the Ray cluster at {address}: {ray.cluster_resources().get('CPU', 0):g} CPUs", flush=True)
     else:
         from .train import _cpu_count
 
@@ -288,14 +289,27 @@ def _error_line(err: Any) -> str:
     return (named or lines or [type(err).__name__])[-1][:300]
 
 
-def trial_rows(results: Any, budget: int) -> list[dict[str, Any]]:
+def saved_statuses(experiment: Path) -> dict[str, str]:
+    """Trial id -> status (TERMINATED, ERROR, RUNNING, PENDING, ...) in Tune's newest saved experiment state,
+    the record ``Tuner.restore`` resumes from (empty when there is none)."""
+    states = sorted(Path(experiment).glob("experiment_state-*.json"))
+    if not states:
+        return {}
+    out = {}
+    for entry in json.loads(states[-1].read_text()).get("trial_data", []):
+        meta = json.loads(entry[0]) if isinstance(entry[0], str) else entry[0]
+        out[str(meta.get("trial_id"))] = str(meta.get("status"))
+    return out
+
+
+def trial_rows(results: Any, budget: int, tune_status: dict[str, str] | None = None) -> list[dict[str, Any]]:
     """One row per trial of a Tune ResultGrid: id, status, score, steps, wall-clock, error, config, history.
 
-    Status: failed (it raised), completed (it reached the budget), interrupted (Tune had not finished it:
-    the sweep was stopped, ``--resume`` continues it), else pruned (stopped by the scheduler).
+    Status: failed (it raised), completed (it reached the budget), interrupted (Tune's saved state, in
+    ``tune_status``, has it unfinished: the sweep was stopped and ``--resume`` continues it), else pruned
+    (stopped by the scheduler).
     """
-    analysis = getattr(results, "_experiment_analysis", None)  # Tune's own trial states, where available
-    tune_status = {tr.trial_id: tr.status for tr in getattr(analysis, "trials", None) or []}
+    tune_status = tune_status or {}
     rows = []
     for r in results:
         m = r.metrics or {}
@@ -316,7 +330,7 @@ def trial_rows(results: Any, budget: int) -> list[dict[str, Any]]:
 
 
 def _importances(rows: list[dict[str, Any]], space: dict[str, dict[str, Any]]) -> dict[str, float]:
-    """Optuna's fANOVA importances of the parameters over the completed trials (empty when too few)."""
+    """Optuna's PED-ANOVA importances of the parameters over the completed trials (empty when too few)."""
     done = [r for r in rows if r["status"] == "completed" and math.isfinite(r["score"])]
     if len(done) < 3:
         return {}
@@ -330,8 +344,11 @@ def _importances(rows: list[dict[str, Any]], space: dict[str, dict[str, Any]]) -
         study.add_trial(optuna.trial.create_trial(params=params, distributions={k: dists[k] for k in params},
                                                   value=r["score"]))
     try:
-        return {k: float(v) for k, v in optuna.importance.get_param_importances(study, seed=0).items()}
-    except (RuntimeError, ValueError):  # e.g. every completed trial with the same score
+        # PED-ANOVA (Watanabe et al. 2023): numpy only, where fANOVA would need scikit-learn; "good" trials are
+        # the best quarter.
+        ev = optuna.importance.PedAnovaImportanceEvaluator(target_quantile=0.25)
+        return {k: float(v) for k, v in optuna.importance.get_param_importances(study, evaluator=ev).items()}
+    except (RuntimeError, ValueError, ZeroDivisionError):  # e.g. every completed trial with the same score
         return {}
 
 
@@ -363,7 +380,7 @@ def write_outputs(out: Path, algo: str, env_id: str, rows: list[dict[str, Any]],
         lines.append(f"| {r['trial']} | {r['status']} | {s} | {r['timesteps']} | {r['wall_clock_s']} | {cfg} "
                      f"| {r['error']} |")
     if imp:
-        lines += ["", "Parameter importances (Optuna fANOVA over the completed trials): "
+        lines += ["", "Parameter importances (Optuna PED-ANOVA over the completed trials, the best quarter as good): "
                   + ", ".join(f"{k} {v:.2f}" for k, v in imp.items())]
     best = next((r for r in ranked if r["status"] == "completed" and math.isfinite(r["score"])), None)
     if best is not None:
@@ -407,7 +424,7 @@ def _plot(path: Path, algo: str, env_id: str, rows: list[dict[str, Any]], imp: d
     if imp:
         names = list(imp)[::-1]
         axes[1].barh(names, [imp[n] for n in names])
-        axes[1].set_title("parameter importance (Optuna fANOVA)")
+        axes[1].set_title("parameter importance (Optuna PED-ANOVA)")
     else:
         axes[1].text(0.5, 0.5, "too few completed trials\nfor importances", ha="center", va="center")
         axes[1].set_axis_off()
@@ -479,11 +496,12 @@ def search(algo: str, env_id: str = "FracVarOrderOscillator-v0", *, trials: int 
         tuner = tune.Tuner(
             trainable, param_space=domains,
             tune_config=tune.TuneConfig(metric="score", mode="max", search_alg=searcher, scheduler=sched,
-                                        num_samples=int(trials), max_concurrent_trials=max_concurrent),
+                                        num_samples=int(trials), max_concurrent_trials=max_concurrent,
+                                        reuse_actors=True),
             run_config=tune.RunConfig(name=name, storage_path=str(out), verbose=1,
                                       failure_config=tune.FailureConfig(max_failures=0, fail_fast=False)))
     results = tuner.fit()
-    rows = trial_rows(results, budget)
+    rows = trial_rows(results, budget, saved_statuses(out / name))
     paths = write_outputs(out, algo, env_id, rows, base, sp, budget, command)
     counts = {s: sum(r["status"] == s for r in rows) for s in STATUSES}
     print(paths["md"].read_text())
