@@ -298,11 +298,11 @@ def _plot_iqm(out: Path, env_id: str, iqm: dict[str, tuple[float, float, float]]
     algos = list(iqm)
     point = {a: np.array([iqm[a][0]]) for a in algos}
     interval = {a: np.array([[iqm[a][1]], [iqm[a][2]]]) for a in algos}
-    fig, axes = plot_utils.plot_interval_estimates(point, interval, metric_names=["IQM of S"], algorithms=algos,
-                                                   xlabel=f"S ({n_seeds} seeds x {episodes} episodes)",
-                                                   subfigure_width=5.0, row_height=0.5)
-    fig.suptitle(env_id, fontsize=10)
-    fig.savefig(out / f"{env_id}_iqm.png", dpi=110, bbox_inches="tight")
+    fig, _ = plot_utils.plot_interval_estimates(point, interval, metric_names=[f"IQM of S, {env_id}"],
+                                                algorithms=algos, xlabel=f"S ({n_seeds} seeds × {episodes} episodes)",
+                                                subfigure_width=7.0, row_height=0.9, xlabel_y_coordinate=-0.25,
+                                                max_ticks=4)
+    fig.savefig(out / f"{env_id}_iqm.png", dpi=90, bbox_inches="tight")
     plt.close(fig)
 
 
