@@ -38,7 +38,8 @@ Output in ``--out`` (default ``runs/tune``): ``best_<algo>_<env>.yml``, a ready 
 (``python -m training.train --conf-file`` or ``rl_zoo3.train --conf-file``); ``trials_<algo>_<env>.md``
 and ``.csv``, every trial's configuration, score, steps, wall-clock, status and error;
 ``search_<algo>_<env>.png``, the score of every trial against time and Optuna's parameter
-importances (PED-ANOVA) over the trials that reached the budget. Details: docs/tuning.md.
+importances (PED-ANOVA) for the score at the first report, which every trial that did not fail
+reached. Details: docs/tuning.md.
 """
 
 from __future__ import annotations
@@ -330,8 +331,10 @@ def trial_rows(results: Any, budget: int, tune_status: dict[str, str] | None = N
 
 
 def _importances(rows: list[dict[str, Any]], space: dict[str, dict[str, Any]]) -> dict[str, float]:
-    """Optuna's PED-ANOVA importances of the parameters over the completed trials (empty when too few)."""
-    done = [r for r in rows if r["status"] == "completed" and math.isfinite(r["score"])]
+    """Optuna's PED-ANOVA importances of the parameters, on the score at the first report (the first rung,
+    which every trial that did not fail reached, pruned or not: one budget for all). Empty when too few."""
+    done = [{**r, "score": r["history"][0][1]} for r in rows
+            if r["status"] != "failed" and r["history"] and math.isfinite(r["history"][0][1])]
     if len(done) < 3:
         return {}
     import optuna
@@ -353,7 +356,7 @@ def _importances(rows: list[dict[str, Any]], space: dict[str, dict[str, Any]]) -
 
 
 def write_outputs(out: Path, algo: str, env_id: str, rows: list[dict[str, Any]], base: dict[str, Any],
-                  space: dict[str, dict[str, Any]], budget: int, command: str) -> dict[str, Path]:
+                  space: dict[str, dict[str, Any]], budget: int, command: str, reports: int) -> dict[str, Path]:
     """The best entry as RL-Zoo yml, the trials table (md, csv) and the search figure; returns the paths."""
     stem = f"{algo}_{env_id}"
     paths = {"csv": out / f"trials_{stem}.csv", "md": out / f"trials_{stem}.md", "png": out / f"search_{stem}.png"}
@@ -380,7 +383,8 @@ def write_outputs(out: Path, algo: str, env_id: str, rows: list[dict[str, Any]],
         lines.append(f"| {r['trial']} | {r['status']} | {s} | {r['timesteps']} | {r['wall_clock_s']} | {cfg} "
                      f"| {r['error']} |")
     if imp:
-        lines += ["", "Parameter importances (Optuna PED-ANOVA over the completed trials, the best quarter as good): "
+        lines += ["", f"Parameter importances (Optuna PED-ANOVA on S at the first report, {budget // reports} steps, "
+                  "of every trial that did not fail; the best quarter as good): "
                   + ", ".join(f"{k} {v:.2f}" for k, v in imp.items())]
     best = next((r for r in ranked if r["status"] == "completed" and math.isfinite(r["score"])), None)
     if best is not None:
@@ -424,9 +428,9 @@ def _plot(path: Path, algo: str, env_id: str, rows: list[dict[str, Any]], imp: d
     if imp:
         names = list(imp)[::-1]
         axes[1].barh(names, [imp[n] for n in names])
-        axes[1].set_title("parameter importance (Optuna PED-ANOVA)")
+        axes[1].set_title("importance for S at the first report (PED-ANOVA)", fontsize=9)
     else:
-        axes[1].text(0.5, 0.5, "too few completed trials\nfor importances", ha="center", va="center")
+        axes[1].text(0.5, 0.5, "too few trials\nfor importances", ha="center", va="center")
         axes[1].set_axis_off()
     fig.tight_layout()
     fig.savefig(path)
@@ -502,7 +506,7 @@ def search(algo: str, env_id: str = "FracVarOrderOscillator-v0", *, trials: int 
                                       failure_config=tune.FailureConfig(max_failures=0, fail_fast=False)))
     results = tuner.fit()
     rows = trial_rows(results, budget, saved_statuses(out / name))
-    paths = write_outputs(out, algo, env_id, rows, base, sp, budget, command)
+    paths = write_outputs(out, algo, env_id, rows, base, sp, budget, command, int(reports))
     counts = {s: sum(r["status"] == s for r in rows) for s in STATUSES}
     print(paths["md"].read_text())
     return {"rows": rows, "paths": paths, "counts": counts}
