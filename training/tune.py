@@ -45,8 +45,6 @@ reached. Details: docs/tuning.md.
 from __future__ import annotations
 
 import argparse
-import copy
-import csv
 import json
 import math
 import os
@@ -57,133 +55,20 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-import yaml
 
-from .config import HYPERPARAMS_DIR, SEARCH_SEED, hyperparams_file, read_zoo_entry
-
-SPACES_DIR = HYPERPARAMS_DIR / "spaces"
-SPACE_TYPES = ("loguniform", "uniform", "int", "categorical")
-STATUSES = ("completed", "pruned", "failed", "interrupted")
-
-
-# ----------------------------------------------------------------------------- search spaces (pure data)
-
-def load_space(algo: str, env_id: str, path: str | Path | None = None) -> dict[str, dict[str, Any]]:
-    """The search space of ``algo`` on ``env_id``: the file's ``env_id`` entry, else its ``default`` one.
-
-    Every parameter is checked (:func:`check_space`); ValueError naming the file or the parameter.
-    """
-    path = Path(path) if path is not None else SPACES_DIR / f"{algo}.yml"
-    if not path.is_file():
-        raise ValueError(f"'space' = {str(path)!r} is not a file")
-    table = yaml.safe_load(path.read_text()) or {}
-    if not isinstance(table, dict):
-        raise ValueError(f"'space' = {str(path)!r} must map env ids (or 'default') to parameters")
-    space = table.get(env_id, table.get("default"))
-    if not space:
-        raise ValueError(f"'space' = {str(path)!r} has neither an entry {env_id!r} nor 'default'")
-    return check_space(space)
-
-
-def check_space(space: dict[str, Any]) -> dict[str, dict[str, Any]]:
-    """Validate a space mapping (name -> {type, low/high or choices}); returns a deep copy."""
-    if not isinstance(space, dict) or not space:
-        raise ValueError(f"'space' must be a non-empty mapping of parameters, got {space!r}")
-    out = copy.deepcopy(space)
-    for name, spec in out.items():
-        if not isinstance(spec, dict) or spec.get("type") not in SPACE_TYPES:
-            raise ValueError(f"space parameter {name!r} must be a mapping with 'type' in {SPACE_TYPES}, got {spec!r}")
-        if spec["type"] == "categorical":
-            ch = spec.get("choices")
-            if not isinstance(ch, (list, dict)) or not ch:
-                raise ValueError(f"space parameter {name!r}: 'choices' must be a non-empty list or mapping, got {ch!r}")
-            values = ch if isinstance(ch, list) else list(ch)
-            bad = [v for v in values if not (v is None or isinstance(v, (bool, int, float, str)))]
-            if bad:
-                raise ValueError(f"space parameter {name!r}: choices must be scalars (use a mapping of names for "
-                                 f"lists), got {bad!r}")
-        else:
-            lo, hi = spec.get("low"), spec.get("high")
-            if not all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in (lo, hi)) or not lo < hi:
-                raise ValueError(f"space parameter {name!r}: needs numbers low < high, got low={lo!r} high={hi!r}")
-            if spec["type"] == "loguniform" and lo <= 0:
-                raise ValueError(f"space parameter {name!r}: a loguniform range needs low > 0, got {lo!r}")
-            if spec["type"] == "int" and not (float(lo).is_integer() and float(hi).is_integer()):
-                raise ValueError(f"space parameter {name!r}: an int range needs integer bounds, got {lo!r}, {hi!r}")
-    return out
-
-
-def tune_domains(space: dict[str, dict[str, Any]]) -> dict[str, Any]:
-    """Ray Tune domains of the space (the names of a mapping of choices for a categorical)."""
-    from ray import tune
-
-    out: dict[str, Any] = {}
-    for name, s in space.items():
-        if s["type"] == "loguniform":
-            out[name] = tune.loguniform(float(s["low"]), float(s["high"]))
-        elif s["type"] == "uniform":
-            out[name] = tune.uniform(float(s["low"]), float(s["high"]))
-        elif s["type"] == "int":
-            out[name] = tune.randint(int(s["low"]), int(s["high"]) + 1)
-        else:
-            out[name] = tune.choice(list(s["choices"]))
-    return out
-
-
-def optuna_distributions(space: dict[str, dict[str, Any]]) -> dict[str, Any]:
-    """Optuna distributions of the space (for the parameter importances)."""
-    import optuna.distributions as od
-
-    out: dict[str, Any] = {}
-    for name, s in space.items():
-        if s["type"] == "loguniform":
-            out[name] = od.FloatDistribution(float(s["low"]), float(s["high"]), log=True)
-        elif s["type"] == "uniform":
-            out[name] = od.FloatDistribution(float(s["low"]), float(s["high"]))
-        elif s["type"] == "int":
-            out[name] = od.IntDistribution(int(s["low"]), int(s["high"]))
-        else:
-            out[name] = od.CategoricalDistribution(list(s["choices"]))
-    return out
-
-
-def decode(point: dict[str, Any], space: dict[str, dict[str, Any]]) -> dict[str, Any]:
-    """The sampled point in hyperparameter values (choice names of a mapping replaced by their values)."""
-    out = {}
-    for name, value in point.items():
-        ch = space.get(name, {}).get("choices")
-        out[name] = copy.deepcopy(ch[value]) if isinstance(ch, dict) else value
-    return out
-
-
-def baseline_point(entry: dict[str, Any], space: dict[str, dict[str, Any]]) -> dict[str, Any] | None:
-    """The hand-tuned entry as a point of the space, or None when the space does not hold one of its values."""
-    point: dict[str, Any] = {}
-    for name, s in space.items():
-        node: Any = entry
-        for part in name.split("."):
-            if not isinstance(node, dict) or part not in node:
-                return None
-            node = node[part]
-        if s["type"] == "categorical":
-            ch = s["choices"]
-            names = [k for k, v in ch.items() if v == node] if isinstance(ch, dict) else [v for v in ch if v == node]
-            if not names:
-                return None
-            point[name] = names[0]
-        elif isinstance(node, (int, float)) and not isinstance(node, bool) and s["low"] <= node <= s["high"]:
-            point[name] = int(node) if s["type"] == "int" else float(node)
-        else:
-            return None
-    return point
-
-
-def apply_point(entry: dict[str, Any], values: dict[str, Any]) -> dict[str, Any]:
-    """A copy of the yml entry with the (dotted) keys set (:func:`training.search.apply_point`)."""
-    from .search import apply_point as _apply
-
-    return _apply(entry, values)
-
+from .config import SEARCH_SEED, hyperparams_file, read_zoo_entry
+from .spaces import (  # noqa: F401  (re-exported: the search spaces are part of this tool's API)
+    SPACE_TYPES,
+    SPACES_DIR,
+    apply_point,
+    baseline_point,
+    check_space,
+    decode,
+    load_space,
+    optuna_distributions,
+    tune_domains,
+)
+from .tune_outputs import STATUSES, write_outputs
 
 # ----------------------------------------------------------------------------- one trial (runs on a Ray worker)
 
@@ -328,113 +213,6 @@ def trial_rows(results: Any, budget: int, tune_status: dict[str, str] | None = N
                      "error": "" if r.error is None else _error_line(r.error),
                      "config": dict(r.config or {}), "history": history})
     return rows
-
-
-def _importances(rows: list[dict[str, Any]], space: dict[str, dict[str, Any]]) -> dict[str, float]:
-    """Optuna's PED-ANOVA importances of the parameters, on the score at the first report (the first rung,
-    which every trial that did not fail reached, pruned or not: one budget for all). Empty when too few."""
-    done = [{**r, "score": r["history"][0][1]} for r in rows
-            if r["status"] != "failed" and r["history"] and math.isfinite(r["history"][0][1])]
-    if len(done) < 3:
-        return {}
-    import optuna
-
-    optuna.logging.set_verbosity(optuna.logging.WARNING)
-    dists = optuna_distributions(space)
-    study = optuna.create_study(direction="maximize")
-    for r in done:
-        params = {k: v for k, v in r["config"].items() if k in dists}
-        study.add_trial(optuna.trial.create_trial(params=params, distributions={k: dists[k] for k in params},
-                                                  value=r["score"]))
-    try:
-        # PED-ANOVA (Watanabe et al. 2023): numpy only, where fANOVA would need scikit-learn; "good" trials are
-        # the best quarter.
-        ev = optuna.importance.PedAnovaImportanceEvaluator(target_quantile=0.25)
-        return {k: float(v) for k, v in optuna.importance.get_param_importances(study, evaluator=ev).items()}
-    except (RuntimeError, ValueError, ZeroDivisionError):  # e.g. every completed trial with the same score
-        return {}
-
-
-def write_outputs(out: Path, algo: str, env_id: str, rows: list[dict[str, Any]], base: dict[str, Any],
-                  space: dict[str, dict[str, Any]], budget: int, command: str, reports: int) -> dict[str, Path]:
-    """The best entry as RL-Zoo yml, the trials table (md, csv) and the search figure; returns the paths."""
-    stem = f"{algo}_{env_id}"
-    paths = {"csv": out / f"trials_{stem}.csv", "md": out / f"trials_{stem}.md", "png": out / f"search_{stem}.png"}
-    ranked = sorted(rows, key=lambda r: (STATUSES.index(r["status"]), -(r["score"] if math.isfinite(r["score"])
-                                                                         else -math.inf)))
-    with paths["csv"].open("w", newline="") as fh:
-        w = csv.DictWriter(fh, fieldnames=["trial", "status", "score", "timesteps", "wall_clock_s", "error", "config"])
-        w.writeheader()
-        for r in ranked:
-            w.writerow({**{k: r[k] for k in ("trial", "status", "timesteps", "wall_clock_s", "error")},
-                        "score": round(r["score"], 5), "config": json.dumps(r["config"], sort_keys=True)})
-    counts = {s: sum(r["status"] == s for r in rows) for s in STATUSES}
-    imp = _importances(rows, space)
-    lines = [f"**Search: {algo} on {env_id}**, {len(rows)} trials ({counts['completed']} completed, "
-             f"{counts['pruned']} pruned, {counts['failed']} failed, {counts['interrupted']} interrupted), budget "
-             f"{budget} steps. Score: S on the search "
-             f"episodes (seeds {SEARCH_SEED}...), disjoint from the evaluation seeds 0..19; completed first, best "
-             "first.",
-             "", "| trial | status | S | timesteps | wall-clock [s] | configuration | error |",
-             "|---|---|---|---|---|---|---|"]
-    for r in ranked:
-        cfg = ", ".join(f"{k}={v}" for k, v in sorted(r["config"].items()))
-        s = f"{r['score']:.4f}" if math.isfinite(r["score"]) else ""
-        lines.append(f"| {r['trial']} | {r['status']} | {s} | {r['timesteps']} | {r['wall_clock_s']} | {cfg} "
-                     f"| {r['error']} |")
-    if imp:
-        lines += ["", f"Parameter importances (Optuna PED-ANOVA on S at the first report, {budget // reports} steps, "
-                  "of every trial that did not fail; the best quarter as good): "
-                  + ", ".join(f"{k} {v:.2f}" for k, v in imp.items())]
-    best = next((r for r in ranked if r["status"] == "completed" and math.isfinite(r["score"])), None)
-    if best is not None:
-        entry = apply_point(base, decode(best["config"], space))
-        entry["n_timesteps"] = int(budget)
-        paths["yml"] = out / f"best_{stem}.yml"
-        head = (f"# Best of {len(rows)} trials of `{command}`: S = {best['score']:.4f} on the search episodes "
-                f"{SEARCH_SEED}.. at {budget} steps (trial {best['trial']}).\n# An RL-Zoo entry: python -m "
-                f"training.train --algo {algo} --env {env_id} --conf-file {paths['yml'].name}\n")
-        paths["yml"].write_text(head + yaml.safe_dump({env_id: entry}, sort_keys=False))
-        lines += ["", f"Best: trial {best['trial']}, S = {best['score']:.4f}; entry in `{paths['yml'].name}`."]
-    lines += ["", "Command:", "", f"    {command}"]
-    paths["md"].write_text("\n".join(lines) + "\n")
-    _plot(paths["png"], algo, env_id, rows, imp)
-    return paths
-
-
-def _plot(path: Path, algo: str, env_id: str, rows: list[dict[str, Any]], imp: dict[str, float]) -> None:
-    """Left: every report's score against the time since the first report, one line per trial; right: importances."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    fig, axes = plt.subplots(1, 2, figsize=(11, 4), dpi=90, gridspec_kw={"width_ratios": [3, 2]})
-    firsts = [r["history"][0][0] for r in rows if r["history"]]
-    t0 = min(firsts) if firsts else 0.0
-    colors = {"completed": "tab:blue", "pruned": "tab:gray", "failed": "tab:red", "interrupted": "tab:orange"}
-    for r in rows:
-        if r["history"]:
-            t, s = zip(*r["history"], strict=True)
-            axes[0].plot((np.array(t) - t0) / 60, np.clip(s, -1, None), "-o", ms=3, color=colors[r["status"]],
-                         alpha=0.8)
-    for status, c in colors.items():
-        axes[0].plot([], [], color=c, label=f"{status} ({sum(r['status'] == status for r in rows)})")
-    axes[0].set_xlabel("time since the first report of the search [min]")
-    axes[0].set_ylabel("S on the search episodes (clipped at -1)")
-    axes[0].set_title(f"{algo} on {env_id}: every trial's reports")
-    axes[0].legend(fontsize=8, loc="lower right")
-    axes[0].grid(alpha=0.3)
-    if imp:
-        names = list(imp)[::-1]
-        axes[1].barh(names, [imp[n] for n in names])
-        axes[1].set_title("importance for S at the first report (PED-ANOVA)", fontsize=9)
-    else:
-        axes[1].text(0.5, 0.5, "too few trials\nfor importances", ha="center", va="center")
-        axes[1].set_axis_off()
-    fig.tight_layout()
-    fig.savefig(path)
-    plt.close(fig)
 
 
 def search(algo: str, env_id: str = "FracVarOrderOscillator-v0", *, trials: int = 16, budget: int | None = None,
