@@ -124,7 +124,9 @@ def test_an_interrupted_sweep_resumes_without_rerunning_finished_trials(ray_env,
     tmp, env = ray_env
     out, space = tmp_path / "out", tmp_path / "space.yml"
     space.write_text("default:\n  learning_rate: {type: loguniform, low: 1.0e-4, high: 3.0e-3}\n")
-    args = [sys.executable, "-m", "training.tune", *TINY, "--trials", "2", "--max-concurrent", "1",
+    # 1200 steps a trial (the last --budget wins): long enough that the second trial cannot also finish in the
+    # second or so Tune takes to act on the SIGINT (at 200 steps it sometimes did, and both trials had ended)
+    args = [sys.executable, "-m", "training.tune", *TINY, "--budget", "1200", "--trials", "2", "--max-concurrent", "1",
             "--num-cpus", "1", "--out", str(out), "--space", str(space), "--scheduler", "none"]
     log = out / "trials.log"
 
