@@ -1,10 +1,12 @@
 """Test-session hooks: the longest tests are run first.
 
 Tests marked ``@pytest.mark.heavy(seconds)`` (their cold-run duration on the 2-core machines) are moved to
-the front of the collection, longest first; the order of the others is unchanged. Under xdist the
-longest tests then start at once on different workers, and the short ones fill in behind them, instead
-of two Ray tests arriving last on one worker while the other waits (measured on 2026-12-17: 48 s of
-idle worker at the end of a 264-s run). The order changes nothing else: every test is independent.
+the front of the collection, longest first; the order of the others is unchanged. With the README's
+``-n 2 --maxschedchunk 1`` xdist hands out one test at a time, so the longest tests start at once on
+different workers and the short ones fill in behind them (longest-processing-time-first scheduling),
+instead of two Ray tests arriving last on one worker while the other waits (measured on 2026-12-17:
+48 s of idle worker at the end of a 264-s run). The order changes nothing else: every test is
+independent.
 """
 
 from __future__ import annotations

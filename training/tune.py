@@ -168,6 +168,23 @@ def _ray_init(address: str | None, num_cpus: int | None) -> None:
         ray.init(num_cpus=int(num_cpus or _cpu_count()), include_dashboard=False, log_to_driver=False)
 
 
+def warm_numba_cache(env_id: str, env_kwargs: dict[str, Any] | None = None) -> None:
+    """Compile the kernels an episode of ``env_id`` runs, in this process, before any trial starts.
+
+    numba caches compiled code on disk beside the package; on a cold cache every trial process that
+    starts before the first one has written it compiles the same kernels again (about 12 s of CPU each
+    on the 2-core machines). One reset and one step here compile them once, and the trials load them.
+    """
+    import gymnasium as gym
+
+    env = gym.make(env_id, **(env_kwargs or {}))
+    try:
+        env.reset(seed=0)
+        env.step(np.zeros(env.action_space.shape, dtype=env.action_space.dtype))
+    finally:
+        env.close()
+
+
 def _error_line(err: Any) -> str:
     """The last line of an error's text that names an exception (the error itself, not Ray's wrapping)."""
     lines = [ln.strip() for ln in str(err).splitlines() if ln.strip()]
@@ -256,6 +273,7 @@ def search(algo: str, env_id: str = "FracVarOrderOscillator-v0", *, trials: int 
     from ray.tune.schedulers import ASHAScheduler, FIFOScheduler, MedianStoppingRule
     from ray.tune.search.optuna import OptunaSearch
 
+    warm_numba_cache(env_id, base.get("env_kwargs", {}))
     _ray_init(address, num_cpus)
     name = f"tune_{algo}_{env_id}"
     trainable = tune.with_resources(tune.with_parameters(run_trial, ctx=ctx), {"cpu": 1})
