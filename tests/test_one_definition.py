@@ -72,7 +72,6 @@ print(json.dumps({"rows": rows, "config": [cfg.position_weight, cfg.velocity_wei
 """
 
 
-@pytest.mark.heavy(14)
 def test_changing_a_reward_weight_is_one_edit(tmp_path):
     """The default w_x lives in envs/reward.py alone: changing it there changes the env's reward, the
     config, and the plant every model-based controller designs on (PD, LQR and the optimal control
@@ -125,7 +124,6 @@ def _law(v: float) -> float:
     return 0.6 + 0.3 * (v * v) / (1.0 + v * v)
 
 
-@pytest.mark.heavy(15)
 def test_adding_an_order_law_is_one_edit(tmp_path):
     """A new named law written into kernel/orders.py alone (a code, its name, a branch in order_at,
     order_grad and law_rows) is known by name to make_law and gym.make, steps the env and the solver,

@@ -38,7 +38,6 @@ def test_there_are_pretrained_groups():
 
 @pytest.mark.parametrize("key", list(_GROUPS), ids=lambda k: f"{k[0]}-{k[1]}ep-seed{k[2]}-"
                          + ",".join(f"{a}={b}" for a, b in sorted(yaml.safe_load(k[3]).items())))
-@pytest.mark.heavy(15)
 def test_pretrained_agents_reproduce_their_table_scores(key):
     """Every shipped agent, loaded fresh, scores within 1% of what its yml records (one shared evaluation
     per env id and configuration, so the groups spread over the test workers)."""
@@ -81,7 +80,6 @@ def test_every_registered_id_ships_sac_td3_and_ppo():
     assert not missing, missing
 
 
-@pytest.mark.heavy(18)
 def test_shipped_flagship_agents_score_the_same_on_held_out_episodes():
     """The flagship agents, chosen as the best of 3 seeds on the table episodes, score within 0.03 of S
     on 20 episodes no training, validation or selection saw (seeds 500_000...), and that score reproduces."""

@@ -8,7 +8,6 @@ import sys
 from pathlib import Path
 
 import numpy as np
-import pytest
 from _extras import need
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -22,7 +21,6 @@ def _run(args: list[str], cwd: Path) -> str:
     return res.stdout
 
 
-@pytest.mark.heavy(12)
 def test_rl_zoo3_trains_with_the_project_yml_and_the_result_loads_and_plays(tmp_path):
     logs = tmp_path / "logs"
     _run(["rl_zoo3.train", "--algo", "ppo", "--env", ENV, "--gym-packages", "fracdamp_env",
