@@ -5,8 +5,9 @@
 
 Each entry is the SHA-256 of the float64 bytes of one result, computed through the public API only
 (so the same script runs on both sides of a refactor): ``simulate`` for every order law, both
-schemes, two damping ratios and the direct method; ``BatchSolver`` batches of 5 rows (the row-by-row
-path) and 300 rows (the vectorised batch loops on several threads) under random forces; single and
+schemes, two damping ratios and the direct method; ``BatchSolver`` batches of 5 rows (the vectorised
+batch loops on one block; blocks of at most 3 rows, the single envs below, take the row path) and 300 rows
+(the batch loops on several threads) under random forces; single and
 vector envs of every registered id over 250 random steps with autoresets (observations, rewards,
 flags, info); the tuned PD gains, the LQR gain, the optimal plan of one episode; the exact solution
 and the paper's successive iteration. Hashes depend on the machine's floating-point libraries, so
