@@ -29,7 +29,6 @@ import math
 
 import numpy as np
 from numba import literally, njit
-from numba.core.cpu import CPUTargetOptions
 
 from ..layout import (
     NON_FINITE,
@@ -38,6 +37,7 @@ from ..layout import (
 from . import am3 as am3_scheme
 from . import trapezoid
 from .iteration import INTERP_DQ, Q_TOL, converged, law_value, measure_slope, next_order, secant_state, solve_order
+from .options import NO_REFCOUNT
 from .orders import law_rows
 from .solves import (
     _B_C,
@@ -108,16 +108,6 @@ from .solves import (
 )
 from .special import coefs_at, singular_at
 
-# The stages are compiled without numba's reference counting. They allocate nothing (a stage that
-# did would not compile), and their arguments are views of arrays that _step_block owns for the
-# whole call, so counting gains nothing there; but it cost an atomic increment and decrement of
-# each of the ~80 arrays in a stage's tuples (B, W, I, nodes) per call, about 0.25 us a stage, or
-# 7 us of a 4-row step of 4 sub-steps (docs/performance.md). ``_nrt`` is a numba option without a
-# public name; where a numba lacks it the stages are compiled with counting, slower but the same.
-_STAGE = dict(cache=True, nogil=True, error_model="numpy")
-if hasattr(CPUTargetOptions, "_nrt"):
-    _STAGE["_nrt"] = False
-
 
 @njit(cache=True)
 def soa_pad(n):
@@ -130,7 +120,7 @@ def soa_pad(n):
     return stride
 
 
-@njit(**_STAGE)
+@njit(**NO_REFCOUNT)
 def _predict(B, W, I, law, n, h, lh, first, qpar, am3):
     """Stage 1: the start of the step (:func:`.trapezoid.predict` or :func:`.am3.am3_singular` and
     :func:`.am3.am3_start`) and the law at the predicted state, the first trial order."""
@@ -166,7 +156,7 @@ def _predict(B, W, I, law, n, h, lh, first, qpar, am3):
         live[i] = 1 if stat[i] == OK else 0
 
 
-@njit(**_STAGE)
+@njit(**NO_REFCOUNT)
 def _iterate0(S, lo, B, W, I, law, n, h, lh, nodes, am3):
     """Stage 2: move the modes from t_n to t_{n+1} (add [t_{n-1}, t_n]) in the pass of the solve at the
     first trial order, then Newton's step. live: 0 failed (or failed before), 1 iterating, 2 converged."""
@@ -202,7 +192,7 @@ def _iterate0(S, lo, B, W, I, law, n, h, lh, nodes, am3):
         q1_[i] = next_order(0, q1, qn, 0.0, 0.0, math.inf, slope_[i]) if go else q1
 
 
-@njit(**_STAGE)
+@njit(**NO_REFCOUNT)
 def _iterate1(S, lo, B, W, I, law, n, h, lh, nodes, am3):
     """Stage 3: the solve at the corrected order, the slope, the secant step and its interpolated state; then
     the result of every row: iterate 0 (converged there), iterate 1 (converged), the interpolated state (the
@@ -264,7 +254,7 @@ def _straggler_am3(ctx, lctx, q1, qb, gb, prev, slope):
     return solve_order(am3_scheme.solve, ctx, law_value, lctx, 2, q1, qb, gb, abs(gb), prev, slope)
 
 
-@njit(**_STAGE)
+@njit(**NO_REFCOUNT)
 def _stragglers(S, P, lo, B, W, I, law, n, h, lh, nodes, am3):
     """Stage 4: the rows still iterating (a few per thousand), one at a time from iterate 2 with the scalar
     iteration, continuing from the solves at iterates 1 (xs_ ...) and 0."""
@@ -296,7 +286,7 @@ def _stragglers(S, P, lo, B, W, I, law, n, h, lh, nodes, am3):
         live[i] = 0
 
 
-@njit(**_STAGE)
+@njit(**NO_REFCOUNT)
 def _commit(B, W, I, n, h, am3):
     """Stage 5: accept the solved step: shift y, advance t and store the new state (with am3 also shift the
     previous-step columns, :func:`.am3.am3_commit`)."""
