@@ -5,6 +5,7 @@ Read in this order:
 * :mod:`fracdamp_env.layout` (outside this package, public): what each column of a state row
   and of a parameter row means, and the status codes;
 * :mod:`.vmath`: branch-free exp, log, sin(pi q), 1/Gamma(3 - q) that vectorise;
+* :mod:`.options`: the numba options of the functions compiled on their own and called from loops;
 * :mod:`.orders`: the order laws q(x, v) and their gradients;
 * :mod:`.special`: the functions of q and t a step needs (memory weights, the singular part);
 * :mod:`.trapezoid`: the trapezoidal step (the default scheme), with its derivatives;
