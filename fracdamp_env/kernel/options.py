@@ -1,7 +1,7 @@
 """numba options shared by the kernel's functions that are compiled on their own and called from loops.
 
 :data:`NO_REFCOUNT` compiles a function without numba's reference counting. It is given to the
-block's compiled stages (:mod:`.block`) and to :func:`.orders.law_rows`: they allocate nothing
+block's compiled stages (:mod:`.block`): they allocate nothing
 (a function that did would not compile), and their arguments are views of arrays that the
 caller owns for the whole call, so counting gains nothing there; but it cost an atomic increment
 and decrement of each of the ~80 arrays in a stage's bundles (B, W, I, nodes) per call, about

@@ -16,7 +16,6 @@ import math
 from numba import njit
 
 from ..layout import LEFT_GUIDE, OK, ORDER_RANGE, QC, L
-from .options import NO_REFCOUNT
 from .vmath import vexp
 
 CONSTANT = 0
@@ -94,7 +93,7 @@ def order_grad(law, p, x, v):
     return 0.0, 0.0
 
 
-@njit(**NO_REFCOUNT)
+@njit(inline="always", error_model="numpy")
 def law_rows(law, gl_, qc_, x_, v_, q_, st_, n):
     """q_[i], st_[i] = :func:`order_at` at (x_[i], v_[i]) for i < n: one loop per law, so each vectorises."""
     if law == CONSTANT:

@@ -16,11 +16,6 @@ Accuracy (tests/test_vmath.py, against numpy or mpmath over their domains): ``ve
 Estrin's form (short dependency chains). No fused multiply-adds are requested, so the
 vector body and the scalar remainder of a loop give bit-identical results: a row's
 result does not depend on where it sits in a batch.
-
-Each is compiled on its own (cached) and inlined by LLVM into the loops that call it, which
-then vectorise as before. numba's own inlining (``inline="always"``), used until 2026-12-17,
-copied the numba IR of every one of their ~50 call sites into its caller before typing it: about
-15 s of the 36 s that the batch loops of one scheme took to compile (docs/performance.md).
 """
 
 from __future__ import annotations
@@ -62,7 +57,7 @@ _EXP_BIAS = 4503599627371519.0  # 2^52 + 1023
 _SQRT2 = 1.4142135623730951
 
 
-@njit(cache=True, error_model="numpy")
+@njit(inline="always", error_model="numpy")
 def vexp(x):
     """exp(x), within 2 ulp for |x| < 708 (the argument is clamped to that range).
 
@@ -88,7 +83,7 @@ def vexp(x):
     return p * _i2f((kb + 1023) << 52)
 
 
-@njit(cache=True, error_model="numpy")
+@njit(inline="always", error_model="numpy")
 def vexpm1(x):
     """expm1(x) = exp(x) - 1, within 6 ulp for |x| <= 1.4 (the only range the kernel needs).
 
@@ -113,7 +108,7 @@ def vexpm1(x):
     return e * (e + 2.0)
 
 
-@njit(cache=True, error_model="numpy")
+@njit(inline="always", error_model="numpy")
 def vlog(x):
     """log(x), within 2 ulp for normal x > 0 (meaningless elsewhere: callers select it away).
 
@@ -140,7 +135,7 @@ def vlog(x):
     return (ef * _LN2_HI + lm) + ef * _LN2_LO
 
 
-@njit(cache=True, error_model="numpy")
+@njit(inline="always", error_model="numpy")
 def vlog1p(y):
     """log1p(y) = log(1 + y), within 2 ulp for y > -1 (Goldberg's correction of log(1 + y))."""
     u = 1.0 + y
@@ -162,7 +157,7 @@ _G = RGAMMA3_COEFS
 _S = tuple((-1) ** k / math.factorial(2 * k + 1) for k in range(12))
 
 
-@njit(cache=True, error_model="numpy")
+@njit(inline="always", error_model="numpy")
 def vrgamma3(q):
     """1/Gamma(3 - q) for 0 <= q <= 1 (the last-interval weight of the product rule), within 4 ulp.
 
@@ -177,7 +172,7 @@ def vrgamma3(q):
     return lo + w8 * hi
 
 
-@njit(cache=True, error_model="numpy")
+@njit(inline="always", error_model="numpy")
 def vsinpi(q):
     """sin(pi q) for 0 <= q <= 1, within 3 ulp (relative, also near q = 0 and q = 1).
 
