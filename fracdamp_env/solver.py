@@ -34,8 +34,9 @@ import numpy as np
 
 from ._threads import compiled_threads_usable, compiled_threads_used, default_threads, thread_pool
 from ._validation import as_array, env_int, finite, finite_array, index_array, positive, positive_int
-from .kernel.block import soa_pad, step_block_am3, step_block_trapezoid
+from .kernel.block import step_block_am3, step_block_trapezoid
 from .kernel.rows import SMALL_BATCH, derivative, reset_rows, step_columns_am3, step_columns_trapezoid
+from .kernel.solves import soa_pad
 from .kernel.threads import step_blocks_am3, step_blocks_trapezoid
 from .laws import CALLABLE, LeftGuideError, OrderRangeError, make_law
 from .layout import LEFT_GUIDE, N_PARAMS, N_SCALARS, OK, ORDER_RANGE, PHI0, VI, XI, Q, T, V, X

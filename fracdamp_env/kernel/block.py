@@ -105,21 +105,11 @@ from .solves import (
     _W_Y3,
     _W_YN,
     select_rows,
+    soa_pad,
     solve_rows,
     views,
 )
 from .special import coefs_at, singular_at
-
-
-@njit(cache=True)
-def soa_pad(n):
-    """Row stride (in rows) of a column-major state of n rows: at least n, a multiple of 8 and not
-    within 16 rows of a multiple of 512, so that the columns of one row do not fall into the same
-    L1 cache sets (4 KiB aliasing made the batch loops 3x slower)."""
-    stride = n + 8 - n % 8
-    while stride % 512 < 16 or stride % 512 > 496:
-        stride += 8
-    return stride
 
 
 @njit(cache=True, nogil=True, error_model="numpy")

@@ -4,7 +4,8 @@ A block keeps one work array per quantity (``W``, indexed by the ``_W_*`` consta
 its state and parameter columns (``B``, the ``_B_*`` constants, :func:`views`) and its integer
 iteration state (``I``, the ``_I_*`` constants): separate 1-D arrays, which LLVM can tell apart, so
 the loops that write several of them vectorise. :func:`solve_rows` is the step at a trial order
-for all rows, :func:`select_rows` picks each row's result.
+for all rows, :func:`select_rows` picks each row's result; :func:`soa_pad` is the row stride of the
+column-major storage and of the work arrays.
 """
 
 from __future__ import annotations
@@ -27,6 +28,16 @@ from .special import coefs_at
 # Integer work rows: the iteration state of a row, its status, the law's, the interpolated state's.
 _I_LIVE, _I_STAT, _I_LSTAT, _I_CSTAT, _I_CONV, _I_PICK = range(6)
 
+
+@njit(cache=True)
+def soa_pad(n):
+    """Row stride (in rows) of a column-major state of n rows: at least n, a multiple of 8 and not
+    within 16 rows of a multiple of 512, so that the columns of one row do not fall into the same
+    L1 cache sets (4 KiB aliasing made the batch loops 3x slower)."""
+    stride = n + 8 - n % 8
+    while stride % 512 < 16 or stride % 512 > 496:
+        stride += 8
+    return stride
 
 
 @njit(inline="always", error_model="numpy")
