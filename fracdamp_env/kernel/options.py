@@ -1,9 +1,9 @@
 """numba options shared by the kernel's functions that are compiled on their own and called from loops.
 
 :data:`NO_REFCOUNT` compiles a function without numba's reference counting. It is given to the
-block's compiled stages (:mod:`.block`): they allocate nothing
-(a function that did would not compile), and their arguments are views of arrays that the
-caller owns for the whole call, so counting gains nothing there; but it cost an atomic increment
+block's compiled stages (:mod:`.block`): they allocate nothing (a function that did would not
+compile), and their arguments are views of arrays that the caller owns for the whole call, so
+counting gains nothing there; but it cost an atomic increment
 and decrement of each of the ~80 arrays in a stage's bundles (B, W, I, nodes) per call, about
 0.25 us a stage, or 7 us of a 4-row step of 4 sub-steps (docs/performance.md). ``_nrt`` is a
 numba option without a public name; where a numba lacks it these functions are compiled with
