@@ -1,4 +1,4 @@
-"""Controllers of the fractional oscillator: passive, tuned PD, LQR, the optimal-control bound (and RL agents).
+"""Controllers of the fractional oscillator: passive, tuned PD, FOPID, LQR, MPC, the optimal-control bound, RL agents.
 
 Every controller has Stable-Baselines3's ``predict(observation, state=None,
 episode_start=None, deterministic=True) -> (action, state)``; build one with
@@ -8,7 +8,9 @@ episode_start=None, deterministic=True) -> (action, state)``; build one with
 from .base import Controller, ControllerError, Plant, plant_from_env, plant_from_solver
 from .classical import PassiveController, PDController
 from .factory import CONTROLLERS, available_controllers, make_controller, register_controller
+from .fopid import FOPIDController
 from .lqr import LQRController, continuous_lqr_gain, linear_model
+from .mpc import MPCController
 from .optimal import OptimalControl, OptimalPlan, solve_episode
 from .pretrained import PretrainedAgent, load_pretrained
 
@@ -20,9 +22,9 @@ def _guard_caches() -> None:
     import fracdamp_env
     from fracdamp_env import _cache
 
-    from . import classical, optimal
+    from . import classical, fopid, optimal
 
-    _cache.guard("agents", [classical, optimal], [Path(fracdamp_env.__file__).parent, Path(__file__).parent])
+    _cache.guard("agents", [classical, fopid, optimal], [Path(fracdamp_env.__file__).parent, Path(__file__).parent])
 
 
 _guard_caches()
@@ -31,7 +33,9 @@ __all__ = [
     "CONTROLLERS",
     "Controller",
     "ControllerError",
+    "FOPIDController",
     "LQRController",
+    "MPCController",
     "OptimalControl",
     "OptimalPlan",
     "PDController",

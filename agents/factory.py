@@ -1,6 +1,6 @@
 """The shipped controllers, registered by name in :mod:`agents.registry`: ``make_controller(name, env)``.
 
-``"passive"``, ``"pd"``, ``"lqr"``, ``"optimal"``, and the pretrained RL agents of
+``"passive"``, ``"pd"``, ``"lqr"``, ``"optimal"``, ``"fopid"``, ``"mpc"``, and the pretrained RL agents of
 ``agents/pretrained/`` (``"sac"``, ``"td3"``, ``"ppo"``, ... and the residual ones shipped there,
 ``"sac+lqr"``). Adding a controller is one entry::
 
@@ -12,7 +12,9 @@ from __future__ import annotations
 from typing import Any
 
 from .classical import PassiveController, PDController
+from .fopid import FOPIDController
 from .lqr import LQRController
+from .mpc import MPCController
 from .optimal import OptimalControl
 from .pretrained import available, load_pretrained
 from .registry import CONTROLLERS, Builder, available_controllers, make_controller, register_controller
@@ -49,6 +51,8 @@ _SHIPPED: dict[str, Builder] = {
     "pd": PDController,
     "lqr": LQRController,
     "optimal": OptimalControl,
+    "fopid": FOPIDController,
+    "mpc": MPCController,
     # RL agents: the pretrained models of agents/pretrained/ (needs the ``train`` extra).
     **{algo: _pretrained(algo) for algo in ("sac", "td3", "ppo", "a2c", "ddpg", "tqc")},
 }

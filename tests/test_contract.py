@@ -301,8 +301,8 @@ def _controller_cases():
                                   vectorization_mode="vector_entry_point")
     cases = [("name=None", lambda: make_controller(None, single()), "name"),
              ("name=3", lambda: make_controller(3, single()), "name"),
-             ("name=mpc", lambda: make_controller("mpc", single()), "mpc")]
-    for name in ("passive", "pd", "lqr", "optimal", "sac"):
+             ("name=unknown", lambda: make_controller("no-such-controller", single()), "no-such-controller")]
+    for name in ("passive", "pd", "fopid", "lqr", "mpc", "optimal", "sac"):
         cases += [(f"{name}-vector", lambda name=name: make_controller(name, vector()), name),
                   (f"{name}-object", lambda name=name: make_controller(name, object()), "env"),
                   (f"{name}-None", lambda name=name: make_controller(name, None), "env")]

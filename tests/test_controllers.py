@@ -214,8 +214,8 @@ def test_factory_names_and_registry():
     assert {"passive", "pd", "lqr", "optimal"} <= set(CONTROLLERS)
     assert isinstance(make_controller("passive", env), PassiveController)
     assert isinstance(make_controller("pd", env, kp=1.0, kd=1.0), PDController)
-    with pytest.raises(ValueError, match="unknown controller 'mpc'"):
-        make_controller("mpc", env)
+    with pytest.raises(ValueError, match="unknown controller 'no-such-controller'"):
+        make_controller("no-such-controller", env)
     with pytest.raises(TypeError, match="'name'"):
         make_controller(3, env)
     register_controller("test-zero", lambda env, **kw: PassiveController(env))

@@ -93,7 +93,7 @@ class _Bad(PassiveController):
         ({"n_episodes": 2.5}, TypeError, "'n_episodes' must be an integer"),
         ({"controllers": [("nan", _Bad([math.nan]))]}, ControllerError, "controller 'nan' returned a non-finite"),
         ({"controllers": [("wide", _Bad([0.1, 0.2]))]}, ControllerError, r"controller 'wide' .* shape \(2,\)"),
-        ({"controllers": ["mpc"]}, ValueError, "unknown controller 'mpc'"),
+        ({"controllers": ["no-such-controller"]}, ValueError, "unknown controller 'no-such-controller'"),
         ({"controllers": [("x", object())]}, TypeError, "controller 'x' has no predict"),
     ],
 )

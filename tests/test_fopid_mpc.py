@@ -1,0 +1,205 @@
+"""The FOPID (PI^lambda D^mu) and the MPC controllers: operators against exact references, the closed
+loops against the env, the limits that must reproduce known controllers, bad input."""
+
+from __future__ import annotations
+
+import math
+
+import gymnasium as gym
+import mpmath as mp
+import numpy as np
+import pytest
+
+import fracdamp_env  # noqa: F401
+from agents import CONTROLLERS, FOPIDController, MPCController, OptimalControl, PDController, make_controller
+from agents.base import plant_from_env
+from agents.classical import training_set
+from agents.fopid import MEM_HEAD, fo_apply, operator_nodes
+
+FLAG = "FracVarOrderOscillator-v0"
+
+
+def _operator(signal, q: float, dt: float, horizon: float) -> tuple[np.ndarray, np.ndarray]:
+    """fo_apply over the samples of ``signal`` at t_n = n dt, n <= horizon/dt."""
+    du, u0, lh, dec, cnew, cold = operator_nodes(dt, horizon)
+    mem = np.zeros(MEM_HEAD + dec.size)
+    t = dt * np.arange(int(round(horizon / dt)) + 1)
+    return t, np.array([fo_apply(mem, signal(ti), q, du, u0, lh, dec, cnew, cold, dt) for ti in t])
+
+
+@pytest.mark.parametrize("order", [0.05, 0.3, 0.5, 0.7, 0.95])
+def test_operators_exact_on_step_and_ramp(order):
+    """I^lam 1 = t^lam/Gamma(1+lam); D^mu t = t^(1-mu)/Gamma(2-mu): only the kernel sum's error remains
+    (measured <= 9.4e-8 relative at dt = 0.05 s over 10 s)."""
+    t, y = _operator(lambda s: 1.0, 1.0 - order, 0.05, 10.0)
+    exact = t[1:] ** order / math.gamma(1.0 + order)
+    assert np.max(np.abs(y[1:] - exact) / exact) < 2e-7
+    assert y[0] == 0.0
+    t, y = _operator(lambda s: 1.0, order, 0.05, 10.0)  # v = 1: the Caputo derivative of x = t
+    exact = t[1:] ** (1.0 - order) / math.gamma(2.0 - order)
+    assert np.max(np.abs(y[1:] - exact) / exact) < 2e-7
+
+
+def _quad(kernel_order: float, f, t: float) -> float:
+    """Int_0^t (t-s)^(-q)/Gamma(1-q) f(s) ds by mpmath (tanh-sinh on subintervals of about 1/3 s)."""
+    q = kernel_order
+    val = mp.quad(lambda s: (t - s) ** (-q) * f(s), mp.linspace(0, t, int(3 * t) + 2))
+    return float(val) / math.gamma(1.0 - q)
+
+
+def test_operators_on_a_sine_against_mpmath():
+    """I^0.5 sin 3t and D^0.5 sin 3t against quadrature: second order in dt (linear interpolation of the
+    samples); measured max errors 1.16e-3 and 2.16e-3 at dt = 0.05 s, 4.8e-5 and 9.3e-5 at dt = 0.01 s."""
+    mp.mp.dps = 15
+    w = 3.0
+    pts = np.array([0.5, 2.0, 4.5, 7.0, 10.0])
+    ref_i = np.array([_quad(0.5, lambda s: mp.sin(w * s), t) for t in pts])
+    ref_d = np.array([_quad(0.5, lambda s: w * mp.cos(w * s), t) for t in pts])
+    errs = {}
+    for dt in (0.05, 0.01):
+        t, yi = _operator(lambda s: math.sin(w * s), 0.5, dt, 10.0)
+        _, yd = _operator(lambda s: w * math.cos(w * s), 0.5, dt, 10.0)
+        k = np.rint(pts / dt).astype(int)
+        errs[dt] = (np.max(np.abs(yi[k] - ref_i)), np.max(np.abs(yd[k] - ref_d)))
+    assert errs[0.05][0] < 2e-3 and errs[0.05][1] < 4e-3
+    assert errs[0.01][0] < 1e-4 and errs[0.01][1] < 2e-4
+    for a, b in zip(errs[0.05], errs[0.01], strict=True):
+        assert a / b > 15.0  # (0.05/0.01)^2 = 25 for second order
+
+
+def _episode(env, ctrl, seed: int) -> tuple[float, list[float]]:
+    obs, _ = env.reset(seed=seed)
+    ctrl.reset()
+    cost, acts, done = 0.0, [], False
+    while not done:
+        a, _ = ctrl.predict(obs)
+        acts.append(float(a[0]))
+        obs, _, term, trunc, info = env.step(a)
+        cost += info["cost"]
+        done = term or trunc
+    return cost, acts
+
+
+def test_fopid_integer_limit_is_the_pd():
+    """k_i = 0, mu = 1: D^1 x = v exactly, so the FOPID is the PD law action for action."""
+    env = gym.make("FracVarOrderHarmonic-v0")
+    f = make_controller("fopid", env, gains=(1.2, 0.0, 1.5, 0.5, 1.0))
+    pd = PDController(env, kp=1.2, kd=1.5)
+    jf, af = _episode(env, f, 3)
+    jp, ap = _episode(env, pd, 3)
+    assert af == ap and jf == jp
+
+
+def test_fopid_tuning_simulation_is_the_env():
+    """The compiled closed loop the tuning minimises agrees with the env's episodes to float32 noise."""
+    env = gym.make("FracVarOrderHarmonic-v0")
+    g = (1.0, 0.4, 1.3, 0.6, 0.7)
+    f = FOPIDController(env, gains=g)
+    states, params, seeds = training_set(env, 2)
+    sim = f.costs(plant_from_env(env), states, params, np.array(g))
+    for i, s in enumerate(seeds):
+        j, _ = _episode(env, f, s)
+        assert abs(j - sim[i]) / j < 1e-6
+    pd_j, _ = _episode(env, PDController(env, kp=1.0, kd=1.3), seeds[0])
+    assert abs(pd_j - sim[0]) / pd_j > 1e-3  # the fractional terms act
+
+
+def test_fopid_tuning_never_worse_than_its_pd_start():
+    env = gym.make(FLAG)
+    f = FOPIDController(env, n_train=2, max_iter=40)
+    tun = f.tuning
+    assert tun["train_cost"] <= tun["pd_train_cost"] < tun["passive_train_cost"]
+    assert f.train_seeds == [1_000_000, 1_000_001]
+    assert set(f.gains()) == {"kp", "ki", "kd", "lam", "mu"}
+    assert 0.05 <= tun["lam"] <= 0.95 and 0.05 <= tun["mu"] <= 1.0
+
+
+@pytest.mark.parametrize(("gains", "err", "match"), [
+    ((1.0, 0.0, 1.0, 0.5), ValueError, r"'gains' .* shape \(4,\)"),
+    ((1.0, math.nan, 1.0, 0.5, 1.0), ValueError, "'gains' must be finite"),
+    ((1.0, 0.0, 1.0, 1.0, 1.0), ValueError, "'lam' must lie in .* got 1.0"),
+    ((1.0, 0.0, 1.0, 0.5, 0.0), ValueError, "'mu' must lie in .* got 0.0"),
+    ("abc", TypeError, "'gains'"),
+])
+def test_fopid_bad_gains(gains, err, match):
+    with pytest.raises(err, match=match):
+        make_controller("fopid", gym.make(FLAG), gains=gains)
+
+
+def test_fopid_bad_calls_leave_state():
+    env = gym.make(FLAG)
+    f = make_controller("fopid", env, gains=(1.0, 0.5, 1.0, 0.5, 0.5))
+    obs, _ = env.reset(seed=0)
+    f.predict(obs)
+    mem = (f._mx.copy(), f._mv.copy())
+    for bad, err in ((np.stack([obs, obs]), ValueError), (np.array([np.nan, 0.0, 0.5]), ValueError),
+                     (np.array([0.1]), ValueError), ("x", TypeError)):
+        with pytest.raises(err, match="observation|FOPIDController"):
+            f.predict(bad)
+        assert np.array_equal(f._mx, mem[0]) and np.array_equal(f._mv, mem[1])
+    for kw, match in (({"n_train": 0}, "'n_train'"), ({"max_iter": 0}, "'max_iter'"), ({"nope": 1}, "nope")):
+        with pytest.raises((ValueError, TypeError), match=match):
+            make_controller("fopid", env, **kw)
+    vec = gym.make_vec(FLAG, num_envs=2, vectorization_mode="vector_entry_point")
+    with pytest.raises(TypeError, match="single environment"):
+        make_controller("fopid", vec)
+    assert "fopid" in CONTROLLERS and "mpc" in CONTROLLERS
+
+
+# ---------------------------------------------------------------- MPC
+def test_mpc_full_horizon_is_the_optimal_control():
+    """H = the episode and a full solve: the first plan is OptimalControl's (same start, same solver), and
+    re-planning the rest at every step keeps the optimum (Bellman): J within 1e-7 of J_optimal."""
+    env = gym.make("FracVarOrderHarmonic-v0", max_episode_steps=30)
+    opt = OptimalControl(env, starts=("zero",))
+    mpc = MPCController(env, horizon=30, max_iter=3000, pgtol=1e-10)
+    j_opt, a_opt = _episode(env, opt, 5)
+    j_mpc, a_mpc = _episode(env, mpc, 5)
+    assert a_mpc[0] == a_opt[0]
+    assert abs(j_mpc - j_opt) / j_opt < 1e-7
+    assert len(mpc.decision_times) == 30 and mpc.settings()["H"] == 30.0
+
+
+def test_mpc_short_horizon_and_warm_start():
+    env = gym.make(FLAG)
+    mpc = make_controller("mpc", env, horizon=5, max_iter=3)
+    obs, _ = env.reset(seed=10_000)
+    mpc.reset()
+    a, _ = mpc.predict(obs)
+    plan = mpc._plan.copy()
+    assert plan.size == 5 and a[0] == np.float32(plan[0])
+    assert np.array_equal(mpc._warm_start(1, 5), np.r_[plan[1:], plan[-1]])
+    assert np.array_equal(mpc._warm_start(7, 5), np.zeros(5))  # not the next step: no warm start
+    assert max(mpc.n_iters) <= 3
+    j_mpc, _ = _episode(env, mpc, 10_000)
+    j_pas, _ = _episode(env, make_controller("passive", env), 10_000)
+    assert j_mpc < 0.5 * j_pas
+
+
+@pytest.mark.parametrize(("make", "kw", "err", "match"), [
+    (lambda: gym.make(FLAG, scheme="am3"), {}, ValueError, "scheme='am3'"),
+    (lambda: gym.make(FLAG, order_law=lambda x, v: 0.6), {}, TypeError, "order law"),
+    (lambda: gym.make(FLAG), {"horizon": 0}, ValueError, "'horizon' must be >= 1, got 0"),
+    (lambda: gym.make(FLAG), {"horizon": 2.5}, TypeError, "'horizon' must be an integer"),
+    (lambda: gym.make(FLAG), {"max_iter": -1}, ValueError, "'max_iter'"),
+    (lambda: gym.make(FLAG), {"pgtol": 0.0}, ValueError, "'pgtol'"),
+    (lambda: gym.make(FLAG), {"budget": 3}, TypeError, "budget"),
+    (lambda: gym.make_vec(FLAG, num_envs=2, vectorization_mode="vector_entry_point"), {}, TypeError,
+     "single environment"),
+])
+def test_mpc_bad_input(make, kw, err, match):
+    with pytest.raises(err, match=match):
+        make_controller("mpc", make(), **kw)
+
+
+def test_mpc_batch_refused_state_kept():
+    env = gym.make(FLAG)
+    mpc = make_controller("mpc", env, horizon=4, max_iter=2)
+    obs, _ = env.reset(seed=10_001)
+    mpc.predict(obs)
+    plan = mpc._plan.copy()
+    with pytest.raises(ValueError, match="one observation"):
+        mpc.predict(np.stack([obs, obs]))
+    with pytest.raises(ValueError, match="scheme"):
+        mpc.bind(gym.make(FLAG, scheme="am3"))
+    assert np.array_equal(mpc._plan, plan) and mpc.env is env
