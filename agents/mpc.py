@@ -22,8 +22,13 @@ It models the trapezoidal scheme with a named or constant order law; an env with
 
 from __future__ import annotations
 
+import ctypes
+import functools
 import numbers
 import time
+from collections.abc import Iterator
+from contextlib import contextmanager
+from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -33,8 +38,52 @@ from fracdamp_env.layout import T
 from .base import Controller, ControllerError, episode_horizon, plant_from_env
 from .optimal import solve_episode
 
-DEFAULT_HORIZON = 20  # control steps (1 s at dt = 0.05 s); chosen in docs/controllers.md
-DEFAULT_MAX_ITER = 10  # L-BFGS-B iterations per decision
+# Chosen per id on validation episodes (benchmarks/mpc_horizon.py, docs/controllers.md): the cheapest
+# (H, k) of the grid whose S is within 0.001 of the grid's best. H in seconds (H / dt steps).
+TUNED: dict[str, tuple[float, int]] = {
+    "FracVarOrderOscillator-v0": (2.0, 3),
+    "FracVarOrderHarmonic-v0": (3.0, 3),
+    "FracVarOrderImpulse-v0": (2.0, 3),
+    "FracVarOrderPrecision-v0": (1.5, 3),
+}
+DEFAULT_HORIZON_S = 2.0  # other ids
+DEFAULT_MAX_ITER = 3  # L-BFGS-B iterations per decision
+
+
+@functools.cache
+def _scipy_openblas() -> Any:
+    """The OpenBLAS that scipy's L-BFGS-B calls (the wheel's ``scipy.libs/libscipy_openblas*``), or None."""
+    import scipy
+
+    for path in sorted((Path(scipy.__file__).parent.parent / "scipy.libs").glob("libscipy_openblas*.so*")):
+        try:
+            lib = ctypes.CDLL(str(path))
+            lib.scipy_openblas_get_num_threads.restype = ctypes.c_int
+            lib.scipy_openblas_set_num_threads.argtypes = [ctypes.c_int]
+            return lib
+        except (OSError, AttributeError):
+            continue
+    return None
+
+
+@contextmanager
+def single_blas_thread() -> Iterator[None]:
+    """Run the block with scipy's OpenBLAS on one thread, restoring its thread count after.
+
+    L-BFGS-B's small dense algebra (n <= a few hundred, 2 maxcor = 60) is slowed ~10x by OpenBLAS's
+    thread hand-offs on a loaded 2-core machine (15.6 ms against 1.7 ms for a 5-iteration solve at
+    H = 10, 2026-12-20). A no-op where the library is not found (another scipy build).
+    """
+    lib = _scipy_openblas()
+    if lib is None:
+        yield
+        return
+    n = lib.scipy_openblas_get_num_threads()
+    lib.scipy_openblas_set_num_threads(1)
+    try:
+        yield
+    finally:
+        lib.scipy_openblas_set_num_threads(n)
 
 
 def _positive_int(name: str, value: object) -> int:
@@ -50,8 +99,9 @@ class MPCController(Controller):
 
     Args:
         env: the made env (single, trapezoidal scheme, named or constant order law).
-        horizon: H, control steps planned at every decision (>= 1).
-        max_iter: k, L-BFGS-B iterations per decision (>= 1).
+        horizon: H, control steps planned at every decision (>= 1); None: the id's measured choice
+            (:data:`TUNED`, H seconds / dt), 2 s / dt for other ids.
+        max_iter: k, L-BFGS-B iterations per decision (>= 1); None: the id's choice, else 3.
         pgtol: stop a decision's solve early when the projected-gradient max-norm is below it (> 0).
 
     Attributes:
@@ -62,10 +112,13 @@ class MPCController(Controller):
     name = "mpc"
     needs_env = True
 
-    def __init__(self, env: Any, *, horizon: int = DEFAULT_HORIZON, max_iter: int = DEFAULT_MAX_ITER,
+    def __init__(self, env: Any, *, horizon: int | None = None, max_iter: int | None = None,
                  pgtol: float = 1e-8) -> None:
-        self.horizon = _positive_int("horizon", horizon)
-        self.max_iter = _positive_int("max_iter", max_iter)
+        spec = getattr(env, "spec", None)
+        h_s, k = TUNED.get(getattr(spec, "id", None), (DEFAULT_HORIZON_S, DEFAULT_MAX_ITER))
+        dt = float(env.unwrapped.config.dt)
+        self.horizon = max(1, round(h_s / dt)) if horizon is None else _positive_int("horizon", horizon)
+        self.max_iter = k if max_iter is None else _positive_int("max_iter", max_iter)
         if isinstance(pgtol, bool) or not isinstance(pgtol, numbers.Real) or not pgtol > 0.0:
             raise ValueError(f"'pgtol' must be a positive number, got {pgtol!r}")
         self.pgtol = float(pgtol)
@@ -113,7 +166,9 @@ class MPCController(Controller):
         if n <= 0:
             return np.zeros(1)
         plant = plant_from_env(self.env, horizon=n)
-        res = solve_episode(plant, state0, self._warm_start(n_now, n), max_iter=self.max_iter, pgtol=self.pgtol)
+        with single_blas_thread():
+            res = solve_episode(plant, state0, self._warm_start(n_now, n), max_iter=self.max_iter,
+                                pgtol=self.pgtol)
         if not np.all(np.isfinite(res.actions)):
             raise ControllerError(f"MPC plan at step {n_now} is not finite")
         self._plan = res.actions
