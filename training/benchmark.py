@@ -6,7 +6,7 @@
 
 For every env id: trains every algorithm with every seed (:func:`training.train.train`, yml
 budgets unless ``--timesteps``; models under ``<runs-dir>/models``), then evaluates all agents
-and the passive / PD / LQR / optimal controllers on the same evaluation episodes, reset with
+and the passive / PD / FOPID / LQR / MPC / optimal controllers on the same evaluation episodes, reset with
 seeds 0..19 (:mod:`training.evaluate`), and writes
 
 * ``<out>/<env_id>.md`` and ``.csv``: algo | mean ± std return | S | per-seed S | timesteps |
@@ -56,7 +56,8 @@ from .config import EVAL_SEED, HELDOUT_SEED, validation_seeds
 from .iqm import IQM_REPS, iqm_intervals, plot_iqm  # noqa: F401  (IQM_REPS, iqm_intervals: public here too)
 from .train import DEFAULT_ENV, train
 
-CLASSICAL = ("passive", "pd", "lqr", "optimal")
+CLASSICAL = ("passive", "pd", "fopid", "lqr", "mpc", "optimal")
+REFERENCES = ("passive", "pd", "lqr", "optimal")  # the learning curves' lines (validation_references)
 
 
 def _row(summary: list[dict[str, Any]], label: str) -> dict[str, Any]:
@@ -255,9 +256,9 @@ def validation_references(env_id: str, env_kwargs: dict, n: int) -> dict[str, np
     from .evaluate import evaluate
 
     seeds = validation_seeds(n)
-    res = evaluate(env_id, list(CLASSICAL), n_episodes=n, seed=seeds[0], env_kwargs=env_kwargs, out_dir=None,
+    res = evaluate(env_id, list(REFERENCES), n_episodes=n, seed=seeds[0], env_kwargs=env_kwargs, out_dir=None,
                    plot=False, verbose=False, progress=False)
-    return {c: res.costs(c) for c in CLASSICAL}
+    return {c: res.costs(c) for c in REFERENCES}
 
 
 def _plot_curves(out: Path, env_id: str, runs: dict[str, list[dict[str, Any]]]) -> None:
