@@ -46,7 +46,7 @@ def main(argv: list[str] | None = None) -> None:
     for env_id in (list(ENV_IDS) if a.env == ["all"] else a.env):
         r = tuning_scores(env_id)
         print(f"| {env_id} | {r['kp']:.4g} | {r['ki']:.4g} | {r['kd']:.4g} | {r['lam']:.4g} | {r['mu']:.4g} | "
-              f"{r['J_pd']:.5g} → {r['J_fopid']:.5g} | {r['S_pd']:.4f} → {r['S_fopid']:.4f} | {r['n_iter']} |",
+              f"{r['J_pd']:.5g} → {r['J_fopid']:.5g} | {r['S_pd']:.5f} → {r['S_fopid']:.5f} | {r['n_iter']} |",
               flush=True)
 
 
