@@ -3,6 +3,7 @@ loops against the env, the limits that must reproduce known controllers, bad inp
 
 from __future__ import annotations
 
+import csv
 import math
 
 import gymnasium as gym
@@ -203,3 +204,48 @@ def test_mpc_batch_refused_state_kept():
     with pytest.raises(ValueError, match="scheme"):
         mpc.bind(gym.make(FLAG, scheme="am3"))
     assert np.array_equal(mpc._plan, plan) and mpc.env is env
+
+
+# ---------------------------------------------------------------- harness and tables
+def test_evaluate_takes_fopid_and_mpc():
+    from training.evaluate import evaluate
+
+    env = gym.make(FLAG)
+    res = evaluate(FLAG, [("fopid", FOPIDController(env, gains=(0.8, 0.1, 1.9, 0.6, 1.0))), "mpc"], n_episodes=1,
+                   out_dir=None, plot=False, progress=False, verbose=False)
+    s = {r["controller"]: r["S_mean"] for r in res.summary}
+    assert 0.9 < s["fopid"] <= 1.0 + 1e-9 and 0.9 < s["mpc"] <= 1.0 + 1e-9
+
+
+def test_add_controllers_only_inserts_lines(tmp_path):
+    """The table update keeps every existing byte (CRLF CSV included) and adds one line per new row."""
+    import shutil
+    from pathlib import Path
+    from types import SimpleNamespace
+
+    from training.add_controllers import update_tables
+
+    src = Path(__file__).resolve().parents[1] / "docs" / "benchmark"
+    env_id = "FracVarOrderImpulse-v0"
+    for ext in (".csv", ".md"):
+        shutil.copy(src / f"{env_id}{ext}", tmp_path / f"{env_id}{ext}")
+    old = {ext: (tmp_path / f"{env_id}{ext}").read_bytes() for ext in (".csv", ".md")}
+    rows = list(csv.DictReader((tmp_path / f"{env_id}.csv").read_text().splitlines()))
+    summary = [{"controller": r["algo"], **{k: float(r[k]) for k in ("return_mean", "return_std", "S_mean", "S_std")}}
+               for r in rows if r["algo"] in ("passive", "pd", "lqr", "optimal")]
+    summary += [{"controller": "fopid", "return_mean": -0.5, "return_std": 0.1, "S_mean": 0.25, "S_std": 0.0},
+                {"controller": "mpc", "return_mean": -0.4, "return_std": 0.1, "S_mean": 0.5, "S_std": 0.0}]
+    for _ in range(2):  # a second run replaces its own rows, nothing else
+        assert update_tables(tmp_path, env_id, SimpleNamespace(summary=summary), ("fopid", "mpc")) == 0.0
+    for ext in (".csv", ".md"):
+        new = (tmp_path / f"{env_id}{ext}").read_bytes()
+        sep = b"\r\n" if ext == ".csv" else b"\n"
+        old_lines = [ln for ln in old[ext].split(sep) if b"fopid" not in ln and not ln.startswith((b"mpc", b"| mpc"))]
+        new_lines = new.split(sep)
+        assert [ln for ln in new_lines if ln in old_lines] == old_lines
+        added = [ln for ln in new_lines if ln not in old_lines]
+        assert len(added) == 2 and all(b"fopid" in ln or b"mpc" in ln for ln in added)
+    pd_summary = next(s for s in summary if s["controller"] == "pd")
+    pd_summary["S_mean"] += 1e-6
+    with pytest.raises(RuntimeError, match="pd S_mean"):
+        update_tables(tmp_path, env_id, SimpleNamespace(summary=summary), ("fopid", "mpc"))
