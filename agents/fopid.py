@@ -46,7 +46,7 @@ from fracdamp_env.kernel.special import coefs_at
 from fracdamp_env.layout import OK, V, X
 from fracdamp_env.memory import MemoryNodes, make_nodes
 
-from .base import Controller, Plant, check_observation, episode_horizon, plant_from_env
+from .base import Controller, Plant, check_env, check_observation, episode_horizon, plant_from_env
 from .classical import FAIL_PENALTY, TRAIN_SEED_BASE, PDController, training_set
 
 ORDER_RANGE = (0.05, 0.95)  # lambda; mu in (0.05, 1]: q in [0.05, 0.95] or 1, where the kernel sum is accurate
@@ -169,6 +169,7 @@ class FOPIDController(Controller):
 
     def __init__(self, env: Any, gains: object = None, *, n_train: int = 16, seed_base: int = TRAIN_SEED_BASE,
                  max_iter: int = 1000) -> None:
+        check_env(env, "FOPIDController")
         super().__init__(env)
         if isinstance(n_train, bool) or not isinstance(n_train, int) or n_train < 1:
             raise ValueError(f"'n_train' must be an integer >= 1, got {n_train!r}")
@@ -217,7 +218,7 @@ class FOPIDController(Controller):
         res = minimize(mean_cost, start, method="Nelder-Mead", bounds=[(None, None)] * 3 + [(lo, hi), (lo, 1.0)],
                        options={"initial_simplex": simplex, "xatol": 1e-4, "fatol": 1e-10, "maxiter": max_iter})
         g = np.clip(res.x, [-np.inf] * 3 + [lo, lo], [np.inf] * 3 + [hi, 1.0])
-        self.tuning = {"kp": g[0], "ki": g[1], "kd": g[2], "lam": g[3], "mu": g[4],
+        self.tuning = {**dict(zip(("kp", "ki", "kd", "lam", "mu"), (float(v) for v in g), strict=True)),
                        "train_cost": mean_cost(g), "pd_train_cost": mean_cost(start),
                        "passive_train_cost": mean_cost(np.array([0.0, 0.0, 0.0, 0.5, 1.0])), "n_train": n_train,
                        "seeds": (seeds[0], seeds[-1]), "n_iter": int(res.nit), "success": bool(res.success)}

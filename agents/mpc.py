@@ -35,7 +35,7 @@ import numpy as np
 
 from fracdamp_env.layout import T
 
-from .base import Controller, ControllerError, episode_horizon, plant_from_env
+from .base import Controller, ControllerError, check_env, episode_horizon, plant_from_env
 from .optimal import solve_episode
 
 # Chosen per id on validation episodes (benchmarks/mpc_horizon.py, docs/controllers.md): the cheapest
@@ -114,6 +114,7 @@ class MPCController(Controller):
 
     def __init__(self, env: Any, *, horizon: int | None = None, max_iter: int | None = None,
                  pgtol: float = 1e-8) -> None:
+        check_env(env, "MPCController")
         spec = getattr(env, "spec", None)
         h_s, k = TUNED.get(getattr(spec, "id", None), (DEFAULT_HORIZON_S, DEFAULT_MAX_ITER))
         dt = float(env.unwrapped.config.dt)
@@ -139,7 +140,7 @@ class MPCController(Controller):
 
     def bind(self, env: Any) -> MPCController:
         """Plan on ``env`` (same kind of configuration) from now on; refused like the constructor."""
-        self._check_plant(env)
+        self._check_plant(check_env(env, "MPCController"))
         self.env = env
         self.reset()
         return self

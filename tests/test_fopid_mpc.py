@@ -144,6 +144,11 @@ def test_fopid_bad_calls_leave_state():
     vec = gym.make_vec(FLAG, num_envs=2, vectorization_mode="vector_entry_point")
     with pytest.raises(TypeError, match="single environment"):
         make_controller("fopid", vec)
+    for bad in (None, object()):
+        with pytest.raises(TypeError, match="'env'"):
+            FOPIDController(bad, gains=(1.0, 0.5, 1.0, 0.5, 0.5))
+        with pytest.raises(TypeError, match="'env'"):
+            MPCController(bad)
     assert "fopid" in CONTROLLERS and "mpc" in CONTROLLERS
 
 
@@ -249,3 +254,11 @@ def test_add_controllers_only_inserts_lines(tmp_path):
     pd_summary["S_mean"] += 1e-6
     with pytest.raises(RuntimeError, match="pd S_mean"):
         update_tables(tmp_path, env_id, SimpleNamespace(summary=summary), ("fopid", "mpc"))
+
+
+def test_mpc_horizon_measurement_runs_on_validation_seeds():
+    from benchmarks.mpc_horizon import measure
+
+    rows = measure("FracVarOrderImpulse-v0", [(4, 1), (8, 2)], 1)
+    assert [(r["H"], r["k"]) for r in rows] == [(4, 1), (8, 2)]
+    assert all(r["ms_mean"] > 0 and 0 < r["iters"] <= r["k"] and r["S_mean"] <= 1 + 1e-9 for r in rows)
