@@ -34,6 +34,7 @@ The controller is stateful: it must see every decision of an episode in order, f
 from __future__ import annotations
 
 import math
+import numbers
 from typing import Any
 
 import numpy as np
@@ -171,10 +172,12 @@ class FOPIDController(Controller):
                  max_iter: int = 1000) -> None:
         check_env(env, "FOPIDController")
         super().__init__(env)
-        if isinstance(n_train, bool) or not isinstance(n_train, int) or n_train < 1:
-            raise ValueError(f"'n_train' must be an integer >= 1, got {n_train!r}")
-        if isinstance(max_iter, bool) or not isinstance(max_iter, int) or max_iter < 1:
-            raise ValueError(f"'max_iter' must be an integer >= 1, got {max_iter!r}")
+        for nm, val in (("n_train", n_train), ("max_iter", max_iter)):
+            if isinstance(val, bool) or not isinstance(val, (numbers.Integral, np.integer)):
+                raise TypeError(f"'{nm}' must be an integer, got {val!r} ({type(val).__name__})")
+            if int(val) < 1:
+                raise ValueError(f"'{nm}' must be >= 1, got {int(val)!r}")
+        n_train, max_iter = int(n_train), int(max_iter)
         g = None if gains is None else check_gains(gains)
         cfg = env.unwrapped.config
         self.max_force = float(cfg.max_force)

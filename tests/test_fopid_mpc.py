@@ -138,7 +138,8 @@ def test_fopid_bad_calls_leave_state():
         with pytest.raises(err, match="observation|FOPIDController"):
             f.predict(bad)
         assert np.array_equal(f._mx, mem[0]) and np.array_equal(f._mv, mem[1])
-    for kw, match in (({"n_train": 0}, "'n_train'"), ({"max_iter": 0}, "'max_iter'"), ({"nope": 1}, "nope")):
+    for kw, match in (({"n_train": 0}, "'n_train' must be >= 1, got 0"), ({"max_iter": 0}, "'max_iter'"),
+                      ({"n_train": 2.5}, "'n_train' must be an integer"), ({"nope": 1}, "nope")):
         with pytest.raises((ValueError, TypeError), match=match):
             make_controller("fopid", env, **kw)
     vec = gym.make_vec(FLAG, num_envs=2, vectorization_mode="vector_entry_point")
