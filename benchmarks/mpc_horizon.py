@@ -45,11 +45,13 @@ def main(argv: list[str] | None = None) -> None:
     ap.add_argument("--episodes", type=int, default=3)
     ap.add_argument("--grid", nargs="+", required=True, help="HxK settings, e.g. 20x5")
     a = ap.parse_args(argv)
+    if a.episodes < 1:
+        ap.error(f"argument --episodes: must be an integer >= 1, got {a.episodes!r}")
     grid = []
     for g in a.grid:
         h, _, k = g.partition("x")
-        if not (h.isdigit() and k.isdigit()):
-            raise ValueError(f"'--grid' entries must be HxK with integers, got {g!r}")
+        if not (h.isdigit() and k.isdigit() and int(h) >= 1 and int(k) >= 1):
+            ap.error(f"argument --grid: entries must be HxK with integers >= 1, got {g!r}")
         grid.append((int(h), int(k)))
     for env_id in a.env:
         print(f"**{env_id}**, {a.episodes} validation episodes (seeds {validation_seeds(a.episodes)[0]}...)\n")

@@ -263,3 +263,14 @@ def test_mpc_horizon_measurement_runs_on_validation_seeds():
     rows = measure("FracVarOrderImpulse-v0", [(4, 1), (8, 2)], 1)
     assert [(r["H"], r["k"]) for r in rows] == [(4, 1), (8, 2)]
     assert all(r["ms_mean"] > 0 and 0 < r["iters"] <= r["k"] and r["S_mean"] <= 1 + 1e-9 for r in rows)
+
+
+@pytest.mark.parametrize(("argv", "flag"), [(["--grid", "0x3"], "--grid"), (["--grid", "20"], "--grid"),
+                                            (["--grid", "20x3", "--episodes", "0"], "--episodes")])
+def test_mpc_horizon_refuses_bad_flags_before_any_work(argv, flag, capsys):
+    from benchmarks.mpc_horizon import main
+
+    with pytest.raises(SystemExit) as exc:
+        main(["--env", FLAG, *argv])
+    assert exc.value.code == 2
+    assert f"argument {flag}:" in capsys.readouterr().err
