@@ -68,12 +68,34 @@ def seed_value(name: str, value: object) -> int | None:
     return int(value)
 
 
-def finite_array(name: str, value: object, shape: tuple[int, ...] | None = None) -> np.ndarray:
-    """Return ``value`` as a float64 array, raising if non-finite or of the wrong shape."""
+def real_array(name: str, value: object) -> np.ndarray:
+    """``value`` as a float64 array of real numbers, or TypeError naming ``name``.
+
+    Only real numbers are numbers here: integer and floating arrays (and sequences of Python
+    ints and floats) convert; strings (``"0.3"``, which ``np.asarray(..., dtype=float)`` would
+    parse), booleans, complex numbers (whose imaginary part numpy would drop), None, dicts and
+    ragged sequences are refused. No copy is made of a float64 array. The one conversion of the
+    package's array arguments: :func:`finite_array`, the envs' actions and reset options.
+    """
     try:
-        arr = np.asarray(value, dtype=np.float64)
-    except (TypeError, ValueError) as exc:
-        raise TypeError(f"'{name}' must be an array of real numbers, got {value!r}") from exc
+        arr = value if isinstance(value, np.ndarray) else np.asarray(value)
+    except (TypeError, ValueError):  # ragged nested sequences
+        raise TypeError(f"'{name}' must be an array of real numbers, got {value!r}") from None
+    kind = arr.dtype.kind
+    if kind == "O" and all(isinstance(v, (numbers.Real, np.floating, np.integer)) and not isinstance(v, bool)
+                           for v in arr.ravel()):
+        kind = "f"  # e.g. Fractions or mixed Python numbers: convert below
+    if kind not in "fiu":
+        raise TypeError(f"'{name}' must be an array of real numbers, got {value!r} (dtype {arr.dtype})")
+    try:
+        return arr.astype(np.float64, copy=False)
+    except (TypeError, ValueError, OverflowError):
+        raise TypeError(f"'{name}' must be an array of real numbers, got {value!r}") from None
+
+
+def finite_array(name: str, value: object, shape: tuple[int, ...] | None = None) -> np.ndarray:
+    """Return ``value`` as a float64 array (:func:`real_array`), raising if non-finite or of the wrong shape."""
+    arr = real_array(name, value)
     if shape is not None and arr.shape != shape:
         raise ValueError(f"'{name}' must have shape {shape}, got shape {arr.shape}")
     if not np.all(np.isfinite(arr)):

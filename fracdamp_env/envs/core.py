@@ -30,6 +30,7 @@ import math
 import numpy as np
 from numba import njit, prange
 
+from .._validation import real_array
 from ..kernel.special import coefs_at, singular_at
 from ..kernel.vmath import vlog
 from ..layout import EP, FP, FPP, NON_FINITE, PHI, PHI0, RP, SP, VI, XP, YP, YPP, K, M, Q, R, T, V, X
@@ -224,11 +225,9 @@ def evaluate(state, params, status, a, const, omega, qpar, noise, bounds, obs, o
 
 
 def _numeric(name: str, value: object) -> np.ndarray:
-    """``value`` as a float64 array, or TypeError naming ``name`` (strings, dicts, None, ...)."""
-    try:
-        return np.asarray(value, dtype=np.float64)
-    except (TypeError, ValueError):
-        raise TypeError(f"'{name}' must be numbers, got {value!r} ({type(value).__name__})") from None
+    """``value`` as a float64 array, or TypeError naming ``name`` (strings, bools, complex, dicts, None, ...;
+    :func:`fracdamp_env._validation.real_array`)."""
+    return real_array(name, value)
 
 
 def clip_action(action: object) -> float:
