@@ -5,7 +5,7 @@ The damping force is ``c * D^q x`` with an order ``q`` that follows the state:
 * ``"viscoelastic"``: q = 0.5 + 0.5 tanh|v|, eq. (4.1.8); q in [0.5, 1).
 * ``"viscous-viscoelastic"``: q = (1 + (x/L)^2) / 2, eq. (4.2.1); q in [0.5, 1] on the guide.
 * ``"viscoelastic-viscous"``: q = (1 - (x/L)^2) / 2, eq. (4.2.1); q in (0, 0.5] inside the guide.
-* a constant order in (0, 1];
+* a constant order in [1e-6, 1] (:data:`MIN_ORDER`);
 * any callable ``q(x, v)`` returning a float in (0, 1].
 
 The position laws are defined only on the guide |x| <= L (the paper: "no information
@@ -28,8 +28,13 @@ from dataclasses import dataclass, field
 from ._validation import finite, positive
 
 # The laws' codes and names, and the compiled laws themselves (the one definition).
-from .kernel.orders import CALLABLE, CONSTANT, GUIDED, NAMED, order_at
+from .kernel.orders import CALLABLE, CONSTANT, GUIDED, NAMED, RANGES, order_at
 from .layout import LEFT_GUIDE
+
+MIN_ORDER = 1e-6
+"""The smallest constant order accepted (:func:`make_law`). The solver is checked against the exact
+solution down to q = 1e-6 (``tests/test_accuracy_guard.py``); the denormal orders below 2.2e-308 break the
+memory weights, and between the two D^q x differs from its q -> 0 limit x - x0 by O(q) only."""
 
 LAW_NAMES = tuple(NAMED)
 """The paper's names of the named laws (:data:`fracdamp_env.kernel.orders.NAMED`)."""
@@ -105,6 +110,14 @@ class OrderLaw:
             )
         return q
 
+    @property
+    def q_range(self) -> tuple[float, float]:
+        """The orders (low, high) this law can take: the constant itself, a named law's range on its guide
+        (:data:`fracdamp_env.kernel.orders.RANGES`), or (:data:`MIN_ORDER`, 1) for a callable."""
+        if self.code == CONSTANT:
+            return (self.value, self.value)
+        return RANGES.get(self.code, (MIN_ORDER, 1.0))
+
     def start_error(self, x0: float, v0: float) -> OrderRangeError:
         """The error that explains why a start (x0, v0) was refused: the law's own, naming it and the q it gave."""
         try:
@@ -134,6 +147,9 @@ def make_law(law: object, guide_length: float = 1.0) -> OrderLaw:
         q = finite("law", law)
     except TypeError as exc:
         raise TypeError(f"'law' must be a name, a number or a callable, got {law!r}") from exc
-    if not (0.0 < q <= 1.0):
-        raise ValueError(f"'law' as a constant order must lie in (0, 1], got {q!r}")
+    if not (MIN_ORDER <= q <= 1.0):
+        raise ValueError(f"'law' as a constant order must lie in [{MIN_ORDER!r}, 1], got {q!r}: below {MIN_ORDER!r} "
+                         "the memory's weights sin(pi q) e^(q u) / expm1(q du) lose their digits (at q = 5e-324 "
+                         "they are 0/0), and D^q x is x - x0 to within q anyway: pass a constant order of at least "
+                         f"{MIN_ORDER!r}")
     return OrderLaw(CONSTANT, "constant", value=q, guide_length=guide_length)

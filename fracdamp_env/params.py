@@ -8,6 +8,7 @@ and refuse am3 steps the scheme does not resolve (:func:`check_am3_step`).
 from __future__ import annotations
 
 import math
+import warnings
 from dataclasses import dataclass
 
 from ._validation import non_negative, positive
@@ -46,9 +47,26 @@ def default_substeps(scheme: str, dt: float = 0.01) -> int:
     return max(1, math.ceil(n))
 
 
-AM3_GROWTH_TOL = 1e-3
+ACCURACY = 2e-4
+"""The documented accuracy of the default steps, both schemes and both memory presets: max |x - x_exact| <=
+ACCURACY * max |x_exact| over the horizon, for every configuration that :func:`fracdamp_env.simulate` and
+``gym.make`` accept (``tests/test_accuracy_guard.py``, ``python -m benchmarks.accuracy_guard``); at the paper's
+settings the error is far below it (<= 1e-5 m absolute, ``python -m benchmarks.accuracy``)."""
+PHASE_TOL = 1.5e-4
+"""The phase error over the horizon that the default steps allow, below :data:`ACCURACY`: the trapezoid's
+T omega^3 h^2 / 12 (:func:`resolved_substeps`), the am3 scheme's T omega (omega h)^3 / 24 (:func:`check_am3_step`)."""
+STIFF_TOL = 2.0
+"""The largest h lambda the trapezoid's default step takes for the damper's fast real mode, lambda = (c/m)^(1/(2-q))
+(the root of m s^2 + c s^q = 0): the trapezoid is A-stable but rings at (1 - h lambda/2) / (1 + h lambda/2) -> -1."""
+MEMORY_LIMIT = {"default": 1e3, "fine": 2e4}
+"""The strongest fractional damping c/m (1/s^(2-q)) each memory preset computes to :data:`ACCURACY`: the relative
+kernel error of the preset (about 1e-6 and 5e-8) is amplified by the damping (measured over the guard's grid, e.g.
+q = 0.5, omega_n = 100, eta = 5: 2.1e-4 with "default", 6.6e-6 with "fine"). A stronger fractional damper is
+refused, naming the remedy (``accuracy="fine"``); at q = 1 the damper has no memory and no limit."""
+
+AM3_GROWTH_TOL = PHASE_TOL
 """Largest growth T omega_n (omega_n h)^3 / 24 of an undamped oscillation over the horizon T that the am3
-scheme accepts (:func:`check_am3_step`)."""
+scheme accepts (:func:`check_am3_step`); it was 1e-3 before the accuracy guard, which let errors of ~1e-3 through."""
 AM3_DAMPING_TOL = 0.5
 """Largest h c / m that the am3 scheme accepts (:func:`check_am3_step`)."""
 
@@ -122,3 +140,93 @@ class OscillatorParams:
     def damping(self) -> float:
         """Damping coefficient c = 2 eta m omega_n^(3/2) in N s^q / m (paper, section 6)."""
         return 2.0 * self.eta * self.mass * self.omega_n**1.5
+
+
+def effective_rates(omega_n: float, damping_per_mass: float, q_range: tuple[float, float]) -> tuple[float, float]:
+    """(omega_eff, lambda_fast) in 1/s: the stiffest oscillation and decay rates of m x'' + c D^q x + k x over the
+    orders q in ``q_range``.
+
+    * omega_eff^2 = omega_n^2 + (c/m) omega_eff^q cos(pi q / 2): the frequency of the oscillation with the
+      elastic part of the damper, c (i omega)^q = c omega^q (cos(pi q/2) + i sin(pi q/2)), as extra stiffness (at
+      small q the damper is nearly a spring of stiffness c); a fixed point, iterated from omega_n;
+    * lambda_fast = (c/m)^(1/(2-q)): the fast real root of m s^2 + c s^q = 0, the damper's own time scale.
+    """
+    lo, hi = q_range
+    qs = [lo + (hi - lo) * i / 20.0 for i in range(21)]
+    w_eff = lam = 0.0
+    for q in qs:
+        q = min(max(q, 0.0), 1.0)
+        w = omega_n
+        for _ in range(200):
+            w_new = math.sqrt(omega_n * omega_n + damping_per_mass * w**q * math.cos(0.5 * math.pi * q))
+            if abs(w_new - w) <= 1e-12 * w_new:
+                break
+            w = w_new
+        w_eff = max(w_eff, w)
+        lam = max(lam, damping_per_mass ** (1.0 / (2.0 - q)))
+    return w_eff, lam
+
+
+def resolved_step(horizon: float, omega_n: float, damping_per_mass: float, q_range: tuple[float, float]) -> float:
+    """The longest trapezoidal step h (s) that keeps the default accuracy (:data:`ACCURACY`) over ``horizon`` (s).
+
+    h = min(:data:`MAX_STEP`, sqrt(12 PHASE_TOL / (T omega_eff^3)), STIFF_TOL / lambda_fast) with the rates of
+    :func:`effective_rates`: the trapezoid's phase error over T is T omega^3 h^2 / 12 for an oscillation of
+    frequency omega. At the paper's plant (omega_n = 2 rad/s, eta <= 0.7, T <= 10 s) this is the 2.5 ms of
+    :data:`MAX_STEP`, so the registered tasks keep their steps.
+    """
+    w_eff, lam = effective_rates(omega_n, damping_per_mass, q_range)
+    h = MAX_STEP["trapezoid"]
+    if w_eff > 0.0:
+        h = min(h, math.sqrt(12.0 * PHASE_TOL / (horizon * w_eff**3)))
+    if lam > 0.0:
+        h = min(h, STIFF_TOL / lam)
+    return h
+
+
+def resolved_substeps(scheme: str, dt: float, horizon: float, corners: list[OscillatorParams],
+                      q_range: tuple[float, float], accuracy: str = "default",
+                      names: tuple[str, str] = ("eta", "omega_n")) -> int:
+    """The default steps per control interval ``dt`` (s) that compute every plant of ``corners`` (the extreme
+    parameters of a configuration) to :data:`ACCURACY` over ``horizon`` (s), for orders in ``q_range``.
+
+    The trapezoid takes the fewest steps of at most :func:`resolved_step` (4 per 0.01 s, i.e. 2.5 ms, on the
+    paper's plant); am3 keeps its :func:`default_substeps` and is checked by :func:`check_am3_step`. A fractional
+    damper stronger than :data:`MEMORY_LIMIT` for the memory preset, or a plant that needs more than
+    :data:`MAX_SUBSTEPS` steps per interval, is refused with ValueError naming the argument and the remedy
+    (``names``: the arguments that set eta and omega_n, e.g. ``("eta_range", "omega_n")`` for an env).
+    """
+    eta_name, omega_name = names
+    fractional = q_range[0] < 1.0
+    worst = max(corners, key=lambda p: p.damping / p.mass)
+    cm = worst.damping / worst.mass
+    if fractional and cm > MEMORY_LIMIT[accuracy]:
+        better = [a for a, lim in MEMORY_LIMIT.items() if lim >= cm]
+        remedy = f"accuracy={better[0]!r}" if better else f"a smaller '{eta_name}' or '{omega_name}'"
+        raise ValueError(f"'{eta_name}' (eta = {worst.eta!r}) with '{omega_name}' (omega_n = {worst.omega_n!r} "
+                         f"rad/s) gives a fractional damping c/m = 2 eta omega_n^1.5 = {cm:.4g}, beyond the "
+                         f"{MEMORY_LIMIT[accuracy]:g} that the "
+                         f"{accuracy!r} memory computes to the documented accuracy {ACCURACY:g}: use {remedy}")
+    if scheme != "trapezoid":
+        return default_substeps(scheme, dt)
+    h = min(resolved_step(horizon, p.omega_n, p.damping / p.mass, q_range) for p in corners)
+    n = dt / h * (1.0 - 1e-9)
+    if not n <= MAX_SUBSTEPS and h >= MAX_STEP["trapezoid"]:  # not the plant: the interval itself is too long
+        raise ValueError(f"'dt' = {dt!r} s needs {n:.3g} solver steps of at most {h} s at the documented accuracy; "
+                         f"at most {MAX_SUBSTEPS} are taken per interval: pass a shorter dt or 'substeps'")
+    if not n <= MAX_SUBSTEPS:
+        w = max(corners, key=lambda p: p.omega_n)
+        raise ValueError(f"'{omega_name}' (omega_n = {w.omega_n!r} rad/s) with '{eta_name}' (eta = {worst.eta!r}) "
+                         f"over the horizon {horizon!r} s needs "
+                         f"steps of {h:.3g} s for the documented accuracy {ACCURACY:g}: {n:.3g} per dt = {dt!r} s, "
+                         f"beyond {MAX_SUBSTEPS}: pass a shorter 'dt' or 'horizon'")
+    return max(1, math.ceil(n))
+
+
+def warn_coarse_substeps(substeps: int, resolved: int, scheme: str, dt: float) -> None:
+    """Warn (UserWarning) that an explicit ``substeps`` is coarser than the :func:`resolved_substeps` that keep the
+    documented accuracy: the caller chose it (a convergence study, a quick run), so it is not refused."""
+    if scheme == "trapezoid" and substeps < resolved:
+        warnings.warn(f"'substeps' = {substeps} is coarser than the {resolved} steps per dt = {dt!r} s that keep the "
+                      f"documented accuracy {ACCURACY:g} for this plant; leave 'substeps' at None for them",
+                      UserWarning, stacklevel=3)

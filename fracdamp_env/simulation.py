@@ -10,7 +10,14 @@ from ._validation import finite, finite_array, positive_int, step_grid
 from .direct import simulate_direct
 from .laws import make_law
 from .memory import PRESETS
-from .params import MAX_DIRECT_STEPS, MAX_SUBSTEPS, OscillatorParams, check_scheme
+from .params import (
+    MAX_DIRECT_STEPS,
+    MAX_SUBSTEPS,
+    OscillatorParams,
+    check_scheme,
+    resolved_substeps,
+    warn_coarse_substeps,
+)
 from .solver import Solver
 from .trajectory import Trajectory
 
@@ -58,7 +65,7 @@ def simulate(
 
     Args:
         law: ``"viscoelastic"`` (eq. 4.1.8), ``"viscous-viscoelastic"`` or
-            ``"viscoelastic-viscous"`` (eq. 4.2.1), a constant order in (0, 1], or a
+            ``"viscoelastic-viscous"`` (eq. 4.2.1), a constant order in [1e-6, 1], or a
             callable q(x, v).
         eta, omega_n, mass, guide_length: physical parameters (:class:`OscillatorParams`).
         x0, v0: initial position (m) and velocity (m/s).
@@ -67,9 +74,10 @@ def simulate(
             f(t, x, v, q) giving the total external force on [t, t + dt).
         method: ``"fast"`` (fixed-node memory, O(1) per step) or ``"direct"``
             (product integration over the whole history, O(n) per step).
-        substeps: internal steps per dt (default 1 for "direct"; for "fast" the fewest that
-            keep h = dt / substeps <= 2.5 ms with the trapezoidal scheme, 5 ms with am3: 4 and 2
-            at dt = 0.01 s, :func:`default_substeps`).
+        substeps: internal steps per dt (default 1 for "direct"; for "fast" the fewest that keep the
+            documented accuracy, :func:`fracdamp_env.params.resolved_substeps`: steps of at most 2.5 ms
+            with the trapezoidal scheme, fewer at high omega_n or strong damping, 5 ms with am3; 4 and 2
+            at dt = 0.01 s on the paper's plant). A coarser explicit value warns.
         accuracy: memory preset of the fast method, ``"default"`` or ``"fine"``.
         scheme: time-stepping scheme of the fast method, ``"trapezoid"`` or ``"am3"``
             (:class:`BatchSolver`); the direct method is trapezoidal.
@@ -78,6 +86,11 @@ def simulate(
         ValueError / TypeError naming the argument for bad input;
         LeftGuideError / OrderRangeError if the order law is evaluated where q is not
         in (0, 1] (e.g. a position law beyond its guide).
+
+    Accuracy: with the default ``substeps``, max |x - x_exact| <= 2e-4 max |x_exact| over [0, t_final]
+    (:data:`fracdamp_env.params.ACCURACY`) for every plant this accepts; a plant the memory preset cannot
+    compute to it is refused with the remedy (``python -m benchmarks.accuracy_guard`` checks a grid of
+    omega_n, eta and q against the exact solution).
     """
     params, x0, v0, dt, t_final, n = _check_common(eta, omega_n, mass, guide_length, x0, v0, t_final, dt)
     if method not in ("fast", "direct"):
@@ -98,6 +111,11 @@ def simulate(
     force = _control_fn(control, n)
     if method == "direct":
         return simulate_direct(law_obj, params, x0, v0, n, dt, force, 1 if substeps is None else substeps)
+    resolved = resolved_substeps(scheme, dt, t_final, [params], law_obj.q_range, accuracy)
+    if substeps is None:
+        substeps = resolved
+    else:
+        warn_coarse_substeps(substeps, resolved, scheme, dt)
     solver = Solver(law_obj, params, dt=dt, substeps=substeps, horizon=t_final, accuracy=accuracy, scheme=scheme)
     solver.reset(x0, v0)
     out = {k: np.empty(n + 1) for k in ("x", "v", "q", "u", "d")}

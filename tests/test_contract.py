@@ -98,6 +98,82 @@ def test_make_vec_kwargs(name, value):
                                  **kw), name)
 
 
+# Second round (issue 29): ranges whose corners leave the floating-point range, a velocity limit whose cost
+# overflows, denormal orders, and plants the memory cannot compute to the documented accuracy, refused at make.
+MAKE_ROUND2 = [("omega_n_range", (1.0, 1e300)), ("eta_range", (0.0, 1e300)), ("omega_n_range", (1.0, 1e160)),
+               ("velocity_limit", 1e200), ("velocity_limit", 1e150), ("order_law", 5e-324), ("order_law", 1e-7)]
+
+
+@pytest.mark.parametrize(("name", "value"), MAKE_ROUND2, ids=_ids(MAKE_ROUND2))
+@pytest.mark.parametrize("vector", [False, True])
+def test_make_refuses_what_reset_or_step_could_not_do(name, value, vector):
+    kw = {name: value, "amplitude_range": None}
+    if vector:
+        _expect(lambda: gym.make_vec("FracVarOrderOscillator-v0", num_envs=2,
+                                     vectorization_mode="vector_entry_point", **kw), name)
+    else:
+        _expect(lambda: gym.make("FracVarOrderOscillator-v0", **kw), name)
+
+
+def test_a_vector_step_whose_autoreset_raises_changes_nothing():
+    """A callable law undefined at a drawn start: the autoreset's draws come before the step, and a refused
+    draw puts the generators back, so the step raises with the env exactly as it was."""
+    def law(x, v):
+        return 2.0 if (v == 0.0 and x > 0.3) else 0.5  # invalid only at a resting start beyond 0.3 m
+
+    venv = gym.make_vec("FracVarOrderOscillator-v0", num_envs=2, vectorization_mode="vector_entry_point",
+                        order_law=law, amplitude_range=None, x0_range=(0.35, 0.45), v0_range=0.0,
+                        max_episode_steps=1)
+    venv.reset(seed=0, options={"x0": 0.0})
+    venv.step(np.zeros((2, 1), np.float32))  # both episodes truncate: the next step autoresets them
+    before = _vector_state(venv)
+    with pytest.raises(fe.OrderRangeError, match="'law'"):
+        venv.step(np.zeros((2, 1), np.float32))
+    assert _vector_state(venv) == before
+
+
+NOT_NUMBERS = [["0.3"], np.array(["0.3"]), np.array([0.3 + 5j]), np.array([True]), [True], [0.3 + 0j]]
+
+
+@pytest.mark.parametrize("value", NOT_NUMBERS, ids=[_r(v) for v in NOT_NUMBERS])
+def test_strings_complex_and_bools_are_not_numbers(value):
+    env = gym.make("FracVarOrderOscillator-v0")
+    env.reset(seed=1)
+    before = _single_state(env)
+    with pytest.raises(TypeError, match="'action'"):
+        env.step(value)
+    assert _single_state(env) == before
+    venv = _venv()
+    before = _vector_state(venv)
+    with pytest.raises(TypeError, match="'actions'"):
+        venv.step(np.repeat(np.asarray(value)[None, :], 3, axis=0))
+    assert _vector_state(venv) == before
+    bs = _batch()
+    saved = pickle.dumps(bs.get_state())
+    with pytest.raises(TypeError, match="'force'"):
+        bs.step(np.repeat(np.asarray(value), 4))
+    assert pickle.dumps(bs.get_state()) == saved
+
+
+@pytest.mark.parametrize("value", [["0.1", "0.2", "0.3"], [True, False, True], np.array([0.1j] * 3)])
+def test_vector_reset_options_must_be_numbers(value):
+    venv = _venv()
+    before = _vector_state(venv)
+    with pytest.raises(TypeError, match=r"'options\['x0'\]'"):
+        venv.reset(options={"x0": value})
+    assert _vector_state(venv) == before
+
+
+def test_vector_info_masks_cannot_be_changed_by_a_caller():
+    venv = _venv()
+    _, _, _, _, info = venv.step(np.zeros((3, 1), np.float32))
+    for key in ("_t", "_q", "_penalty", "_cost"):
+        with pytest.raises(ValueError, match="read-only"):
+            info[key][0] = False
+    _, _, _, _, info = venv.step(np.zeros((3, 1), np.float32))
+    assert all(info[k].all() for k in ("_t", "_q", "_penalty", "_cost"))
+
+
 # ---------------------------------------------------------------- env state snapshots
 def _single_state(env):
     u = env.unwrapped

@@ -18,7 +18,14 @@ import numpy as np
 from .._validation import finite, non_negative, positive, positive_int
 from ..laws import make_law
 from ..layout import STATUS_MESSAGES
-from ..params import MAX_SUBSTEPS, OscillatorParams, check_am3_step, check_scheme, default_substeps
+from ..params import (
+    MAX_SUBSTEPS,
+    OscillatorParams,
+    check_am3_step,
+    check_scheme,
+    resolved_substeps,
+    warn_coarse_substeps,
+)
 from .reward import ACTION_COST, POSITION_WEIGHT, VELOCITY_WEIGHT, worst_cost_rate
 
 MAX_EPISODE_STEPS = 600
@@ -65,6 +72,10 @@ class Forcing:
     func: Callable[[float], float] | None = field(default=None, compare=False)
     limit: float = math.inf
 
+
+VELOCITY_LIMIT_FACTOR = 1e6
+"""``velocity_limit`` is refused beyond VELOCITY_LIMIT_FACTOR omega_n L (m/s), as forces are beyond
+:data:`FORCE_LIMIT` k L."""
 
 FORCE_LIMIT = 1e6
 """Forces (N) are refused beyond FORCE_LIMIT k L, the spring's force at the end of the guide times a million
@@ -158,8 +169,10 @@ class EnvConfig:
         velocity_limit: velocity bound v_lim (m/s) of the observation and of the episode.
         horizon: episode horizon (s) used for the memory nodes of the solver and for the
             termination penalty; defaults to 600 dt.
-        substeps: solver sub-steps per control interval (4 for the trapezoidal
-            scheme, 2 for am3 unless given).
+        substeps: solver sub-steps per control interval: unless given, the fewest that keep the
+            documented accuracy for the stiffest plant the ranges allow
+            (:func:`fracdamp_env.params.resolved_substeps`; 4 per 0.01 s for the trapezoidal scheme and 2
+            for am3 on the paper's plant).
         accuracy: solver memory preset (``"default"`` or ``"fine"``).
         scheme: solver time-stepping scheme, ``"trapezoid"`` (default) or ``"am3"``
             (third order, ~1.4x faster at the same accuracy; the ``"optimal"``
@@ -214,6 +227,28 @@ def _forcing(forcing: object, amplitude: object, frequency: object, phase: objec
         return Forcing(forcing, amplitude=finite("forcing_amplitude", amplitude), frequency=freq,
                        phase=finite("forcing_phase", phase), impulse=finite("impulse", impulse))
     raise ValueError(f"'forcing' must be None, one of {FORCINGS} or a callable F0(t), got {forcing!r}")
+
+
+def _range_corners(params: OscillatorParams, eta_r: tuple[float, float] | None,
+                   omega_r: tuple[float, float] | None) -> list[OscillatorParams]:
+    """The parameters of every corner of the ``eta_range`` x ``omega_n_range`` box (the nominal ones without
+    ranges), each checked as :class:`OscillatorParams` checks the nominal ones, so that a range whose episodes
+    :func:`fracdamp_env.envs.starts.sample_params` could not build (k = m omega_n^2 or c = 2 eta m omega_n^1.5
+    beyond the floating-point range) is refused here, naming the range, and never at a ``reset`` or inside the
+    vector env's autoreset. k and c grow with eta and omega_n, so the corners bound every draw."""
+    etas = (params.eta,) if eta_r is None else eta_r
+    omegas = (params.omega_n,) if omega_r is None else omega_r
+    out = []
+    for e in etas:
+        for w in omegas:
+            try:
+                out.append(OscillatorParams(params.mass, w, e, params.guide_length))
+            except ValueError as exc:
+                names = [n for n, r in (("eta_range", eta_r), ("omega_n_range", omega_r)) if r is not None]
+                raise ValueError(f"{' and '.join(repr(n) for n in names)} = "
+                                 f"{', '.join(repr(r) for r in (eta_r, omega_r) if r is not None)} reach "
+                                 f"eta = {e!r}, omega_n = {w!r}: {exc}") from None
+    return out
 
 
 def _starts(x0_range: object, v0_range: object, amplitude_range: object, omega_r: tuple[float, float] | None,
@@ -295,6 +330,11 @@ def make_config(
     if horizon is None and not math.isfinite(MAX_EPISODE_STEPS * dt):
         raise ValueError(f"'dt' = {dt!r} s is too long: the default horizon {MAX_EPISODE_STEPS} dt overflows")
     velocity_limit = positive("velocity_limit", velocity_limit)
+    if velocity_limit > VELOCITY_LIMIT_FACTOR * params.omega_n * params.guide_length:
+        raise ValueError(f"'velocity_limit' = {velocity_limit!r} m/s is beyond {VELOCITY_LIMIT_FACTOR:g} omega_n L = "
+                         f"{VELOCITY_LIMIT_FACTOR * params.omega_n * params.guide_length:.3g} m/s, a million times the "
+                         "speed of the undamped oscillation that reaches the end of the guide: the observation bounds "
+                         "and the worst cost rate would leave the floating-point range")
     frc = _forcing(forcing, forcing_amplitude, forcing_frequency, forcing_phase, impulse, params)
     if observation not in OBSERVATIONS:
         raise ValueError(f"'observation' must be one of {OBSERVATIONS}, got {observation!r}")
@@ -302,12 +342,20 @@ def make_config(
     omega_r = _range("omega_n_range", omega_n_range, lower=0.0, strict_lower=True)
     x0r, v0r, ampr = _starts(x0_range, v0_range, amplitude_range, omega_r, velocity_limit, params, frc, law)
     horizon = positive("horizon", MAX_EPISODE_STEPS * dt if horizon is None else horizon)
-    substeps = default_substeps(check_scheme(scheme), dt) if substeps is None else positive_int("substeps", substeps)
-    if substeps > MAX_SUBSTEPS:
+    check_scheme(scheme)
+    substeps = None if substeps is None else positive_int("substeps", substeps)
+    if substeps is not None and substeps > MAX_SUBSTEPS:
         raise ValueError(f"'substeps' must be at most {MAX_SUBSTEPS}, got {substeps!r}")
     if accuracy not in ("default", "fine"):
         raise ValueError(f"'accuracy' must be 'default' or 'fine', got {accuracy!r}")
     eta_r = _range("eta_range", eta_range, lower=0.0)
+    corners = _range_corners(params, eta_r, omega_r)
+    names = ("eta" if eta_r is None else "eta_range", "omega_n" if omega_r is None else "omega_n_range")
+    resolved = resolved_substeps(scheme, dt, horizon, corners, law.q_range, accuracy, names)
+    if substeps is None:
+        substeps = resolved
+    else:
+        warn_coarse_substeps(substeps, resolved, scheme, dt)
     if scheme == "am3":  # the stiffest episode the ranges allow must be resolved by the step
         w_max = params.omega_n if omega_r is None else omega_r[1]
         eta_max = params.eta if eta_r is None else eta_r[1]

@@ -165,7 +165,7 @@ class FracVarOrderOscillatorEnv(gym.Env[np.ndarray, np.ndarray]):
     Defaults below are those of the class; the registered ids set some of them (table above).
 
     * `order_law`: ``"viscoelastic"`` (default), ``"viscous-viscoelastic"``,
-      ``"viscoelastic-viscous"``, a constant order in (0, 1] or a callable q(x, v).
+      ``"viscoelastic-viscous"``, a constant order in [1e-6, 1] or a callable q(x, v).
     * `eta`: damping ratio, c = 2 eta m omega_n^1.5 (default 0.5; the flagship 0.05).
     * `omega_n`: natural angular frequency in rad/s (default 2.0), also the velocity
       scale of the cost.
@@ -189,9 +189,12 @@ class FracVarOrderOscillatorEnv(gym.Env[np.ndarray, np.ndarray]):
     * `velocity_limit`: vlim in m/s (default 5.0).
     * `horizon`: T in s (default 600 dt; registered: the episode's duration): memory span of
       the solver and the termination penalty's horizon.
-    * `substeps`: solver sub-steps per dt (default: the fewest that keep the solver step at
-      2.5 ms or less, 5 ms with am3: 4 at dt = 0.01 s, 20 at dt = 0.05 s); `accuracy`:
-      ``"default"`` or ``"fine"``.
+    * `substeps`: solver sub-steps per dt (default: the fewest that keep the documented accuracy,
+      max |x - x_exact| <= 2e-4 max |x_exact| over the horizon, for the stiffest plant the ranges allow:
+      steps of 2.5 ms on the paper's plant, 4 at dt = 0.01 s and 20 at dt = 0.05 s, shorter at high
+      omega_n or strong damping, 5 ms with am3; a coarser explicit value warns); `accuracy`:
+      ``"default"`` or ``"fine"`` (memory presets; a fractional damper beyond c/m = 1e3, resp. 2e4,
+      is refused, see :data:`fracdamp_env.params.MEMORY_LIMIT`).
     * `scheme`: ``"trapezoid"`` (default) or ``"am3"``, the solver's time stepping (third
       order, about 1.4x faster at the same accuracy; see :class:`fracdamp_env.BatchSolver`).
       The ``"optimal"`` controller of ``agents`` refuses am3 envs: its gradients are those

@@ -37,6 +37,14 @@ NAMED = {
 """The paper's name of each named law -> its code (``fracdamp_env.LAW_NAMES`` are the keys)."""
 GUIDED = frozenset({VISCOUS_VISCOELASTIC, VISCOELASTIC_VISCOUS})
 """Codes of the laws defined only on the guide (:func:`order_at` reports ``LEFT_GUIDE`` off it)."""
+RANGES = {
+    VISCOELASTIC: (0.5, 1.0),
+    VISCOUS_VISCOELASTIC: (0.5, 1.0),
+    VISCOELASTIC_VISCOUS: (0.0, 0.5),
+}
+"""The orders each named law can take (on its guide): the solver's default step is chosen for the stiffest of
+them (:func:`fracdamp_env.params.resolved_substeps`); a law without an entry (a callable) may take any order in
+(0, 1]."""
 
 
 @njit(inline="always", error_model="numpy")
