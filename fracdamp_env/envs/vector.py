@@ -87,6 +87,7 @@ class FracVarOrderOscillatorVectorEnv(VectorEnv):
         self._scal = np.array([cfg.dt, cfg.horizon, cfg.worst_cost_rate, -1.0])  # for core.evaluate_step
         self._no_noise = np.zeros((0, low.size))
         self._ones = np.ones(n, dtype=bool)
+        self._ones.setflags(write=False)  # the info masks of every step: read-only, so no caller can change them
         self._no_term = np.full(n, "", dtype=object)
         # info["termination"] by code: one fancy index instead of a loop over the terminated envs
         self._reasons = np.array([config.TERMINATION_REASONS.get(c, "") if c else ""
@@ -123,8 +124,12 @@ class FracVarOrderOscillatorVectorEnv(VectorEnv):
         self._np_random, self._np_random_seed = seeding.np_random(seeds[0])
 
     # ------------------------------------------------------------------ reset / step
-    def _start_rows(self, rows: np.ndarray, options: dict | None = None) -> None:
-        """Draw parameters and initial states of ``rows`` from their own generators and reset them."""
+    def _draw_starts(self, rows: np.ndarray, options: dict | None = None) -> tuple[list, np.ndarray, np.ndarray]:
+        """Draw the parameters and initial states of ``rows`` from their own generators, changing nothing else.
+
+        Returns (params, x0, v0). If a draw raises (a callable law undefined at the drawn start), the
+        generators of ``rows`` are put back as they were, so a refused reset or step has changed nothing.
+        """
         cfg = self.config
         x0 = np.empty(rows.size)
         v0 = np.empty(rows.size)
@@ -132,13 +137,27 @@ class FracVarOrderOscillatorVectorEnv(VectorEnv):
         if options:  # validated by starts.check_options: arrays of shape (num_envs,)
             opts = [{k: float(a[i]) for k, a in options.items()} for i in rows]  # type: ignore[index]
         rngs = self.np_randoms
+        saved = [rngs[i].bit_generator.state for i in rows]
         plist = []
         nominal = cfg.nominal_params
+        law = self.solver.law
+        try:
+            for k, i in enumerate(rows):
+                p = starts.sample_params(cfg, rngs[i]) if self._randomised else nominal  # (no draws without ranges)
+                x0[k], v0[k] = starts.initial_state(cfg, rngs[i], p, opts[k])
+                if law.func is not None:  # a callable law must be defined at the start (named laws: make_config)
+                    law.checked(x0[k], v0[k])
+                plist.append(p)
+        except Exception:
+            for i, st in zip(rows, saved, strict=True):
+                rngs[i].bit_generator.state = st
+            raise
+        return plist, x0, v0
+
+    def _apply_starts(self, rows: np.ndarray, plist: list, x0: np.ndarray, v0: np.ndarray) -> None:
+        """Reset ``rows`` to the starts of :meth:`_draw_starts`."""
         for k, i in enumerate(rows):
-            p = starts.sample_params(cfg, rngs[i]) if self._randomised else nominal  # (no draws without ranges)
-            x0[k], v0[k] = starts.initial_state(cfg, rngs[i], p, opts[k])
-            self.params[i] = p
-            plist.append(p)
+            self.params[i] = plist[k]
         self.solver.set_params(plist, rows)
         bad = np.flatnonzero(self.solver.reset(x0, v0, rows))
         if bad.size:
@@ -146,6 +165,10 @@ class FracVarOrderOscillatorVectorEnv(VectorEnv):
         self._steps[rows] = 0
         self._u[rows] = 0.0
         self._force[rows] = 0.0
+
+    def _start_rows(self, rows: np.ndarray, options: dict | None = None) -> None:
+        """Draw parameters and initial states of ``rows`` from their own generators and reset them."""
+        self._apply_starts(rows, *self._draw_starts(rows, options))
 
     def _noise(self, rows: np.ndarray) -> np.ndarray:
         std = self.config.obs_noise_std
@@ -207,6 +230,9 @@ class FracVarOrderOscillatorVectorEnv(VectorEnv):
         done_before = self._prev_done
         any_done = done_before.any()
         active = np.flatnonzero(~done_before) if any_done else self._rows
+        if any_done:  # the autoreset's draws first: if one raises, nothing has been stepped yet
+            rows = np.flatnonzero(done_before)
+            drawn = self._draw_starts(rows)
         noise = self._noise(active)
         obs = np.empty((n, self._bounds.shape[1]), np.float32)
         res = np.empty((9, n))
@@ -227,8 +253,7 @@ class FracVarOrderOscillatorVectorEnv(VectorEnv):
             s.step_unchecked(self._force)
             core.evaluate_blocks(*args, edges)
         if any_done:
-            rows = np.flatnonzero(done_before)
-            self._start_rows(rows)
+            self._apply_starts(rows, *drawn)
             self._observe_rows(rows, obs)
             self._reset_info(res, rows)
         terminated = flags[core.FLAG_TERM]
