@@ -28,11 +28,12 @@ modes) keep max |x - x_exact| <= 1e-5 over the paper's horizon (``python -m benc
 from __future__ import annotations
 
 import copy as _copy
+import os
 from collections.abc import Callable
 
 import numpy as np
 
-from ._threads import compiled_threads_usable, compiled_threads_used, default_threads, thread_pool
+from ._threads import ThreadChooser, compiled_threads_usable, default_threads, run_compiled, submit_all
 from ._validation import as_array, env_int, finite, finite_array, index_array, positive, positive_int
 from .kernel.block import step_block_am3, step_block_trapezoid
 from .kernel.rows import SMALL_BATCH, derivative, reset_rows, step_columns_am3, step_columns_trapezoid
@@ -64,7 +65,9 @@ class BatchSolver:
         dt: control interval in s; forces are held constant over it.
         substeps: internal steps per control interval (default: the fewest that keep
             h = dt / substeps <= 2.5 ms for ``"trapezoid"``, 5 ms for ``"am3"``, i.e. 4 and 2 at
-            dt = 0.01 s; :func:`default_substeps`).
+            dt = 0.01 s; :func:`default_substeps`). That is the documented accuracy on the paper's
+            plant; :func:`fracdamp_env.simulate` and the envs take more for a stiffer plant
+            (:func:`fracdamp_env.params.resolved_substeps`), which a direct caller passes here.
         horizon: time span in s over which the memory kernel is resolved to its
             accuracy (longer runs keep working, with the far memory lumped).
         accuracy: memory-node preset, ``"default"`` or ``"fine"``.
@@ -261,8 +264,29 @@ class BatchSolver:
         """
         return self.step_unchecked(as_array("force", force, (self.num,)))
 
+    adaptive_threads: bool = not os.environ.get("FRACDAMP_THREADS", "").strip()
+    """Whether a batch stepped on several threads measures, step by step, whether one thread is faster now
+    (:class:`fracdamp_env._threads.ThreadChooser`: under load from another process two threads measured
+    0.06-0.6x one). True unless FRACDAMP_THREADS is set; setting :attr:`threads` on a solver fixes its count."""
+
     def _n_threads(self) -> int:
-        return min(self.threads, self.num) if self.num >= self.parallel_min_rows else 1
+        n = min(self.threads, self.num) if self.num >= self.parallel_min_rows else 1
+        if n > 1 and self.adaptive_threads and "threads" not in self.__dict__ and not self._chooser().threaded():
+            return 1
+        return n
+
+    def _chooser(self) -> ThreadChooser:
+        chooser = self.__dict__.get("_thread_chooser")
+        if chooser is None:
+            chooser = self._thread_chooser = ThreadChooser()
+        return chooser
+
+    def _timed(self) -> ThreadChooser | None:
+        """The chooser that times this step, if the step's thread count is measured (see :attr:`adaptive_threads`)."""
+        if (self.adaptive_threads and "threads" not in self.__dict__ and self.threads > 1
+                and self.num >= self.parallel_min_rows and self.law.code != CALLABLE):
+            return self._chooser()
+        return None
 
     def compiled_blocks(self) -> np.ndarray | None:
         """Block edges (int64, blocks edges[b]:edges[b+1]) if :meth:`step_unchecked` steps this batch on
@@ -298,17 +322,25 @@ class BatchSolver:
                 after(0, self.num)
             return self._status
         n_threads = self._n_threads()
+        timer = self._timed()
         if n_threads <= 1:
+            if timer is not None:
+                timer.begin()
             self._step_range(force, 0, self.num)
+            if timer is not None:
+                timer.end()
             if after is not None:
                 after(0, self.num)
             return self._status
         bounds = [(self.num * i // n_threads, self.num * (i + 1) // n_threads) for i in range(n_threads)]
-        if compiled_threads_usable():
-            blocks_fn = _KERNELS[self.scheme][2]
-            blocks_fn(self._soa, self._psoa, force, self.law.code, self.substeps, self.h, self.nodes.arrays,
-                      self._status, self.compiled_blocks())
-            compiled_threads_used()
+        blocks_fn = _KERNELS[self.scheme][2]
+        edges = np.array([a for a, _ in bounds] + [self.num], dtype=np.int64)
+        if timer is not None:
+            timer.begin()
+        if run_compiled(lambda: blocks_fn(self._soa, self._psoa, force, self.law.code, self.substeps, self.h,
+                                          self.nodes.arrays, self._status, edges)):
+            if timer is not None:
+                timer.end()
             if after is not None:
                 for a, b in bounds:
                     after(a, b)
@@ -320,13 +352,14 @@ class BatchSolver:
                 after(a, b)
 
         # The calling thread steps the first block itself while the pool steps the others.
-        pool = thread_pool(n_threads - 1)
-        jobs = [pool.submit(block, a, b) for a, b in bounds[1:]]
+        jobs = submit_all(n_threads - 1, block, bounds[1:])
         try:
             block(*bounds[0])
         finally:
             for job in jobs:
                 job.result()
+        if timer is not None:
+            timer.end()
         return self._status
 
 

@@ -238,3 +238,113 @@ def test_step_hook_sees_each_block_once_after_it_was_stepped():
         assert all(blocks[i][1] == blocks[i + 1][0] for i in range(len(blocks) - 1))
         for _, _, t in seen:
             np.testing.assert_allclose(t, s.dt, rtol=0, atol=1e-15)
+
+
+_TWO_THREADS_AT_FIRST_USE = r"""
+import threading, numpy as np, gymnasium as gym, fracdamp_env
+envs = [gym.make_vec("FracVarOrderOscillator-v0", num_envs=512, vectorization_mode="vector_entry_point")
+        for _ in range(2)]
+for e in envs:
+    e.reset(seed=0)
+errors = []
+def run(e):
+    try:
+        for _ in range(20):
+            e.step(np.zeros((512, 1), np.float32))
+    except Exception as exc:  # reported by the parent
+        errors.append(repr(exc))
+threads = [threading.Thread(target=run, args=(e,)) for e in envs]
+for t in threads: t.start()
+for t in threads: t.join()
+print("errors", errors)
+"""
+
+
+@pytest.mark.parametrize("layer", ["workqueue", "omp"])
+def test_two_threads_stepping_large_envs_at_first_use_do_not_abort(layer):
+    """numba's "workqueue" layer aborts the process when two threads enter it at once (rc 134 at first use,
+    2 of 2 runs before the fix): the first use is now made under a lock, and workqueue is refused after it."""
+    import subprocess
+    import sys
+
+    env = {**os.environ, "NUMBA_THREADING_LAYER": layer}
+    env.pop("FRACDAMP_THREADING", None)
+    out = subprocess.run([sys.executable, "-c", _TWO_THREADS_AT_FIRST_USE], env=env, capture_output=True, text=True,
+                         timeout=600)
+    assert out.returncode == 0, (out.returncode, out.stderr[-2000:])
+    assert "errors []" in out.stdout, out.stdout
+
+
+def test_changing_threads_while_another_thread_steps_on_the_python_pool(monkeypatch):
+    """With the Python pool, growing it from one thread shut it down under another thread's submissions
+    (RuntimeError: cannot schedule new futures after shutdown, 3 of 3 runs); now both go on."""
+    import threading
+
+    from fracdamp_env import BatchSolver, _threads
+
+    monkeypatch.setitem(_threads._COMPILED, "usable", False)
+    big = BatchSolver("viscoelastic", 300)
+    big.threads = 2
+    big.reset(0.1, 0.0)
+    other = BatchSolver("viscoelastic", 300)
+    other.reset(0.1, 0.0)
+    errors, stop = [], threading.Event()
+
+    def step_big():
+        try:
+            while not stop.is_set():
+                big.step(np.zeros(300))
+        except Exception as exc:
+            errors.append(exc)
+
+    t = threading.Thread(target=step_big)
+    t.start()
+    try:
+        for n in range(2, 10):
+            other.threads = n  # each larger count rebuilds the process-wide pool
+            other.step(np.zeros(300))
+    finally:
+        stop.set()
+        t.join(timeout=120)
+    assert not errors, errors
+
+
+def test_the_default_thread_count_follows_the_measured_step_times():
+    """The chooser (the default of BatchSolver.threads) takes whichever of "the threads" and "one thread"
+    its measurements say is faster, and keeps trying the other: a fake clock stands for a loaded machine
+    (threads 3x slower) and then a quiet one (threads 2x faster)."""
+    from fracdamp_env._threads import ThreadChooser
+
+    now = [0.0]
+    cost = {True: 3.0, False: 1.0}  # loaded: the threads wait at their barrier
+    chooser = ThreadChooser(clock=lambda: now[0])
+    used = []
+    for step in range(200):
+        if step == 100:
+            cost = {True: 0.5, False: 1.0}  # the load went away
+        threaded = chooser.threaded()
+        used.append(threaded)
+        chooser.begin()
+        now[0] += cost[threaded]
+        chooser.end()
+    probes = 100 // ThreadChooser.probe_every + 1
+    assert sum(used[4:100]) <= probes  # loaded: one thread, but for the tries of the other choice
+    back = 100 + ThreadChooser.probe_every + 1  # the first try after the load went away switches back
+    assert sum(not u for u in used[back:]) <= probes  # quiet: the threads, but for the tries of one thread
+
+
+def test_measured_thread_choice_gives_the_same_numbers():
+    """Whatever the chooser picks, a large batch gives the one-thread result bit for bit."""
+    from fracdamp_env import BatchSolver
+
+    rng = np.random.default_rng(4)
+    forces = rng.uniform(-1.0, 1.0, (40, 300))
+    fixed = BatchSolver("viscoelastic", 300)
+    fixed.threads = 1
+    auto = BatchSolver("viscoelastic", 300)
+    assert "threads" not in auto.__dict__ and auto.adaptive_threads == (not os.environ.get("FRACDAMP_THREADS"))
+    for s in (fixed, auto):
+        s.reset(0.2, 0.1)
+        for f in forces:
+            s.step(f)
+    np.testing.assert_array_equal(fixed.state, auto.state)
