@@ -210,6 +210,11 @@ class Controller:
         """The normalised action in [-1, 1], shape (1,), for one observation."""
         raise NotImplementedError
 
+    @property
+    def observation_shape(self) -> tuple[int, ...] | None:
+        """The shape of one observation: the bound env's (its single env's for a vector env); None unbound."""
+        return observation_shape(self.env)
+
     def predict(
         self,
         observation: np.ndarray,
@@ -219,9 +224,10 @@ class Controller:
     ) -> tuple[np.ndarray, Any]:
         """SB3-compatible: action(s) of shape (1,) or (n, 1) as float32, and ``state`` unchanged.
 
-        ValueError / TypeError naming 'observation' for a non-numeric or non-finite one.
+        ValueError / TypeError naming 'observation' for a non-numeric or non-finite one, or one whose
+        shape is neither :attr:`observation_shape` nor a batch (n, *observation_shape).
         """
-        obs = check_observation(observation)
+        obs = check_observation(observation, self.observation_shape)
         if episode_start is not None and np.any(episode_start):
             self.reset()
         if obs.ndim == 2:
@@ -234,18 +240,36 @@ class Controller:
         return np.clip(out, -1.0, 1.0).astype(np.float32), state
 
 
-def check_observation(observation: object) -> np.ndarray:
+def observation_shape(source: Any) -> tuple[int, ...] | None:
+    """The shape of one observation of ``source``: an env (a vector env's single env), an SB3 model, or a
+    gymnasium space; None when it has none (then only the rank of an observation can be checked)."""
+    space = getattr(source, "single_observation_space", None)
+    if space is None:
+        space = getattr(source, "observation_space", source)
+    shape = getattr(space, "shape", None)
+    return tuple(int(d) for d in shape) if shape is not None else None
+
+
+def check_observation(observation: object, shape: tuple[int, ...] | None = None, *,
+                      batch: bool = True) -> np.ndarray:
     """``observation`` as a float64 array, or TypeError / ValueError naming 'observation'.
 
-    Every controller's ``predict`` checks its input so that a NaN observation gives an error,
-    not a NaN action.
+    Every controller's ``predict`` checks its input here, so that a NaN observation gives an error,
+    not a NaN action, and one of another shape an error, not a broadcast or a reshape. With
+    ``shape`` (one observation's shape, :func:`observation_shape`) the observation must have that
+    shape or, if ``batch``, (n, *shape) with n >= 1; without it, one or two dimensions.
     """
     try:
         obs = np.asarray(observation, dtype=np.float64)
     except (TypeError, ValueError):
         raise TypeError(f"'observation' must be an array of numbers, got {observation!r}") from None
-    if obs.ndim not in (1, 2) or obs.size == 0:
-        raise ValueError(f"'observation' must have shape (obs_dim,) or (n, obs_dim), got shape {obs.shape}")
+    if shape is None:
+        if obs.ndim not in (1, 2) or obs.size == 0:
+            raise ValueError(f"'observation' must have shape (obs_dim,) or (n, obs_dim), got shape {obs.shape}")
+    elif obs.shape != shape and not (batch and obs.ndim == len(shape) + 1 and obs.shape[1:] == shape
+                                     and obs.shape[0] >= 1):
+        want = f"{shape} or (n, {', '.join(map(str, shape))})" if batch else f"{shape}"
+        raise ValueError(f"'observation' must have shape {want}, got shape {obs.shape}")
     if not np.all(np.isfinite(obs)):
         raise ValueError(f"'observation' must be finite, got {obs.tolist()!r}")
     return obs

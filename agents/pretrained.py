@@ -71,11 +71,12 @@ class PretrainedAgent:
     def predict(self, observation, state=None, episode_start=None, deterministic: bool = True):
         """Action in [-1, 1] for ``observation``; same signature and return as SB3's predict.
 
-        ValueError / TypeError naming 'observation' for a non-numeric or non-finite one.
+        ValueError / TypeError naming 'observation' for a non-numeric or non-finite one, or one whose
+        shape is neither the model's observation shape nor a batch of them.
         """
-        from .base import check_observation
+        from .base import check_observation, observation_shape
 
-        obs = self.normalize(check_observation(observation))
+        obs = self.normalize(check_observation(observation, observation_shape(self.model)))
         return self.model.predict(obs, state=state, episode_start=episode_start,
                                   deterministic=deterministic)
 

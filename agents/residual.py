@@ -26,7 +26,7 @@ import numpy as np
 
 from fracdamp_env._validation import positive, positive_int
 
-from .base import check_action
+from .base import check_action, check_observation, observation_shape
 from .registry import make_controller
 
 
@@ -105,10 +105,12 @@ class ResidualAgent:
         """clip(a_base + scale * a_rl, -1, 1) for one observation; returns (action, state).
 
         a_rl is recomputed at control steps that are multiples of ``repeat`` (read from
-        the bound env's solver time) and held in between, as in training.
+        the bound env's solver time) and held in between, as in training. ValueError / TypeError naming
+        'observation' for one that is not a single finite observation of the bound env's shape.
         """
         if self.base is None:
             raise ValueError("ResidualAgent is not bound to an env: call bind(env) first")
+        check_observation(observation, observation_shape(self.env), batch=False)
         solver = self.env.unwrapped.solver
         step = int(round(float(solver.t[0]) / solver.dt))
         if step % self.repeat == 0:
