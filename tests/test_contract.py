@@ -341,3 +341,93 @@ def test_residual_agents_are_made_by_name():
     obs, _ = env.reset(seed=0)
     action, _ = agent.predict(obs)
     assert action.shape == (1,) and np.all(np.isfinite(action))
+
+
+SHAPES = [np.zeros(4), np.zeros(48), np.zeros(2), np.zeros((3, 1)), np.zeros((2, 4)), np.zeros((0, 3)),
+          np.zeros((1, 1, 3)), np.float64(0.0)]
+
+
+@pytest.mark.parametrize("obs", SHAPES, ids=[f"shape{np.shape(o)}" for o in SHAPES])
+@pytest.mark.parametrize("name", ["passive", "pd", "lqr", "optimal", "ppo"])
+def test_controllers_refuse_wrong_observation_shapes(name, obs):
+    """Every controller checks the observation's shape against its env's (the model's for an SB3 agent):
+    a (4,) or (48,) observation of a 3-entry env is refused, not broadcast, and (3, 1) is not three
+    observations."""
+    env = gym.make("FracVarOrderOscillator-v0")
+    good, _ = env.reset(seed=0)
+    ctrl = make_controller(name, env, **({"kp": 1.0, "kd": 1.0} if name == "pd" else {}))
+    _expect(lambda: ctrl.predict(obs), "observation")
+    if name != "optimal":  # (the optimal control would plan a whole episode here)
+        assert ctrl.predict(good)[0].shape == (1,)
+        assert ctrl.predict(good[None])[0].shape == (1, 1)
+
+
+@pytest.mark.parametrize("obs", [np.zeros(3), np.zeros((1, 48)), np.zeros((48, 1))], ids=["(3,)", "(1,48)", "(48,1)"])
+def test_residual_agent_refuses_wrong_observation_shapes(obs):
+    env = gym.make("FracVarOrderPrecision-v0", observation="full")
+    good, _ = env.reset(seed=0)
+    agent = make_controller("sac+lqr", env)
+    _expect(lambda: agent.predict(obs), "observation")
+    assert agent.predict(good)[0].shape == (1,)
+
+
+def test_pretrained_agent_refuses_wrong_observation_shapes():
+    agent = load_pretrained("ppo", "FracVarOrderOscillator-v0")
+    for obs in (np.zeros(4), np.zeros((3, 1)), np.zeros((2, 2))):
+        _expect(lambda obs=obs: agent.predict(obs), "observation")
+    assert agent.predict(np.zeros(3))[0].shape == (1,)
+    assert agent.predict(np.zeros((2, 3)))[0].shape == (2, 1)
+
+
+# ---------------------------------------------------------------- the SB3 adapter
+def _sb3_env(n=3):
+    pytest.importorskip("stable_baselines3")
+    from fracdamp_env.envs.sb3 import make_sb3_vec_env
+
+    env = make_sb3_vec_env("FracVarOrderOscillator-v0", num_envs=n, seed=5)
+    env.reset()
+    env.step(np.full((n, 1), 0.3, np.float32))
+    return env
+
+
+SB3_ACTIONS = [np.zeros((1, 3)), np.zeros((3, 2)), np.zeros(4), np.zeros((1, 1, 3)), np.zeros(1), "abc", None, {},
+               [[0.1], [0.2, 0.3], [0.0]], np.full((3, 1), NAN), np.array([0.1, INF, 0.0])]
+
+
+@pytest.mark.parametrize("value", SB3_ACTIONS, ids=[f"{i}-{_r(v)[:20]}" for i, v in enumerate(SB3_ACTIONS)])
+def test_sb3_vec_env_refuses_bad_actions(value):
+    """SB3VecEnv takes actions of shape (N, 1) or (N,) only (it reshaped (1, 3) into three actions)."""
+    env = _sb3_env()
+    before = _vector_state(env.venv)
+    _expect(lambda: env.step(value), "actions")
+    assert _vector_state(env.venv) == before
+    env.step(np.zeros(3))  # both shapes it accepts still step
+    env.step(np.zeros((3, 1)))
+
+
+SB3_OPTIONS = [("options", [{"x0": 0.1}, {}, {"x0": 0.3}]), ("options", [{"x0": 0.1}, None, None]),
+               ("options", [{"x0": 0.1}]), ("options", [3, 4, 5]), ("options", "x0"), ("options", [{"w": 0.0}] * 3),
+               ("options['x0']", [{"x0": "a"}] * 3), ("options['x0']", [{"x0": 9.0}] * 3),
+               ("options['v0']", [{"v0": NAN}] * 3)]
+
+
+@pytest.mark.parametrize(("name", "value"), SB3_OPTIONS, ids=[f"{i}-{n}" for i, (n, _) in enumerate(SB3_OPTIONS)])
+def test_sb3_vec_env_refuses_bad_options_and_keeps_the_set_ones(name, value):
+    env = _sb3_env()
+    env.set_options([{"x0": 0.1}, {"x0": 0.2}, {"x0": 0.3}])
+    before = _vector_state(env.venv)
+    _expect(lambda: env.set_options(value), name)
+    assert _vector_state(env.venv) == before
+    np.testing.assert_array_equal(env.reset()[:, 0], np.array([0.1, 0.2, 0.3], np.float32))
+
+
+def test_sb3_vec_env_passes_each_env_its_own_options():
+    """set_options([{x0: .1}, {x0: .2}, {x0: .3}]) started all three envs at 0.1 (only env 0's were read)."""
+    env = _sb3_env()
+    env.set_options([{"x0": 0.1, "v0": 0.0}, {"x0": 0.2, "v0": -0.1}, {"x0": 0.3, "v0": 0.2}])
+    obs = env.reset()
+    np.testing.assert_array_equal(obs[:, 0], np.array([0.1, 0.2, 0.3], np.float32))
+    np.testing.assert_array_equal(obs[:, 1], np.array([0.0, -0.1, 0.2], np.float32))
+    env.set_options({"x0": -0.25})  # one dict: the same for every env
+    np.testing.assert_array_equal(env.reset()[:, 0], np.full(3, -0.25, np.float32))
+    assert not np.allclose(env.reset()[:, 0], -0.25)  # options hold for one reset, as in SB3

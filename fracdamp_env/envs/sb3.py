@@ -12,10 +12,12 @@ by resetting the finished rows at once and clearing their pending autoreset.
 
 from __future__ import annotations
 
+from collections.abc import Mapping
 from typing import Any
 
 import numpy as np
 
+from . import starts
 from .vector import FracVarOrderOscillatorVectorEnv
 
 
@@ -57,8 +59,12 @@ def _make_class():
             venv: the Gymnasium vector env (``gym.make_vec(..., vectorization_mode="vector_entry_point")``).
 
         ``seed(s)`` makes the next ``reset()`` seed env i with s + i, as the vector env does;
-        attribute access (``get_attr``/``set_attr``/``env_method``) reaches the one vector env
-        object, which holds all N plants.
+        ``set_options([{"x0": a0}, {"x0": a1}, ...])`` starts env i of the next ``reset()`` from its own
+        options (one dict: the same for every env). The N envs are reset in one call of the vector
+        env, so every env must set the same keys; a list that does not is refused by ``set_options``.
+        ``step_async`` takes actions of shape (N, 1) or (N,). Attribute access
+        (``get_attr``/``set_attr``/``env_method``) reaches the one vector env object, which holds all
+        N plants.
         """
 
         def __init__(self, venv: Any) -> None:
@@ -70,9 +76,44 @@ def _make_class():
             self.render_mode = base.render_mode
             self._actions: np.ndarray | None = None
 
+        def _batched_options(self, options: object) -> dict[str, Any] | None:
+            """Per-env option dicts as the vector env's ``reset`` options, {key: (N,) values} (None: none set).
+
+            TypeError / ValueError naming 'options' for a list of the wrong length, an entry that is
+            not a dict, envs that set different keys, or values the vector env refuses.
+            """
+            n = self.num_envs
+            if not isinstance(options, (list, tuple)) or len(options) != n:
+                raise ValueError(f"'options' must be a dict or a list of {n} dicts (one per env), got {options!r}")
+            per_env = [{} if o is None else o for o in options]
+            for i, o in enumerate(per_env):
+                if not isinstance(o, Mapping):
+                    raise TypeError(f"'options' entry {i} must be a dict or None, got {o!r}")
+            keys = [set(o) for o in per_env]
+            if any(k != keys[0] for k in keys):
+                raise ValueError(f"'options': the {n} envs are reset in one call and must set the same keys, got "
+                                 f"{[sorted(k, key=str) for k in keys]!r}")
+            if not keys[0]:
+                return None
+            batched = {k: [o[k] for o in per_env] for k in per_env[0]}
+            return starts.check_options(self.venv.config, batched, n)
+
+        def set_options(self, options: list[dict] | dict | None = None) -> None:
+            """Options of the next ``reset()``: one dict for every env, or a list of one dict per env.
+
+            Checked here (see :meth:`_batched_options`); a refused call keeps the options set before.
+            """
+            before = self._options
+            super().set_options(options)
+            try:
+                self._batched_options(self._options)
+            except (TypeError, ValueError):
+                self._options = before
+                raise
+
         def reset(self) -> np.ndarray:
             seed = self._seeds[0] if self._seeds and self._seeds[0] is not None else None
-            options = self._options[0] if self._options and self._options[0] else None
+            options = self._batched_options(self._options) if self._options else None
             obs, self.reset_infos_dict = self.venv.reset(seed=seed, options=options)
             self.reset_infos = [{} for _ in range(self.num_envs)]
             self._reset_seeds()
@@ -80,7 +121,17 @@ def _make_class():
             return obs
 
         def step_async(self, actions: np.ndarray) -> None:
-            self._actions = np.asarray(actions, dtype=np.float32).reshape(self.num_envs, 1)
+            """Keep ``actions`` (shape (N, 1) or (N,)) for :meth:`step_wait`; TypeError / ValueError naming
+            'actions' otherwise (no reshape of another shape of N numbers)."""
+            n = self.num_envs
+            try:
+                shape = np.shape(actions)
+                arr = np.asarray(actions, dtype=np.float32)
+            except (TypeError, ValueError):  # ragged nested sequences, strings
+                raise TypeError(f"'actions' must be an array of numbers of shape ({n}, 1), got {actions!r}") from None
+            if shape not in ((n, 1), (n,)):
+                raise ValueError(f"'actions' must have shape ({n}, 1) or ({n},), got shape {shape}")
+            self._actions = arr.reshape(n, 1)
 
         def step_wait(self):
             obs, rewards, terminated, truncated, info = self.venv.step(self._actions)
