@@ -20,6 +20,7 @@ episodes, see :func:`training.train.train`). :func:`load_hyperparams` returns bo
 from __future__ import annotations
 
 import copy
+import numbers
 from pathlib import Path
 from typing import Any
 
@@ -81,19 +82,108 @@ def project_hyperparams(stem: str, env_id: str) -> dict[str, Any]:
     return copy.deepcopy(out)
 
 
-def read_zoo_entry(path: str | Path, env_id: str) -> dict[str, Any]:
-    """The entry of ``env_id`` in the RL-Zoo file ``path`` (a deep copy; ValueError naming 'env' or the file)."""
+def _file(name: str, path: Path) -> str:
+    return f"{name} = {str(path)!r}" if name else repr(str(path))
+
+
+def read_yaml(path: str | Path, name: str = "'conf_file'") -> Any:
+    """The YAML document in ``path`` (``yaml.safe_load``); ValueError naming ``name`` and the file when it is
+    missing, unreadable, not UTF-8 text (a binary file) or not valid YAML (with the line and column)."""
     path = Path(path)
     if not path.is_file():
-        raise ValueError(f"'conf_file' = {str(path)!r} is not a file")
-    table = yaml.safe_load(path.read_text())
-    if not isinstance(table, dict) or env_id not in table:
-        known = sorted(table) if isinstance(table, dict) else []
-        raise ValueError(f"'env' = {env_id!r} has no entry in {path.name}; known: {known}")
-    entry = table[env_id]
-    if not isinstance(entry, dict):
-        raise TypeError(f"the entry of {env_id!r} in {path.name} must be a mapping, got {entry!r}")
-    return copy.deepcopy(entry)
+        raise ValueError(f"{_file(name, path)} is not a file")
+    try:
+        text = path.read_text(encoding="utf-8")
+    except UnicodeDecodeError as exc:
+        raise ValueError(f"{_file(name, path)} is not a UTF-8 text file ({exc.reason} at byte {exc.start})") from None
+    except OSError as exc:
+        raise ValueError(f"{_file(name, path)} cannot be read ({exc.strerror})") from None
+    try:
+        return yaml.safe_load(text)
+    except yaml.YAMLError as exc:
+        mark = getattr(exc, "problem_mark", None)
+        at = f" at line {mark.line + 1}, column {mark.column + 1}" if mark is not None else ""
+        what = getattr(exc, "problem", None) or str(exc).splitlines()[0]
+        raise ValueError(f"{_file(name, path)} is not valid YAML{at}: {what}") from None
+
+
+def read_zoo_table(path: str | Path, name: str = "'conf_file'") -> dict[str, dict[str, Any]]:
+    """An RL-Zoo file as {env id: entry} (:func:`read_yaml`); TypeError naming ``name`` unless the file maps
+    string ids to mappings whose keys are strings (keyword arguments)."""
+    path = Path(path)
+    table = read_yaml(path, name)
+    if not isinstance(table, dict):
+        raise TypeError(f"{_file(name, path)} must map env ids to entries, got {type(table).__name__} {table!r:.60}")
+    for key, entry in table.items():
+        if not isinstance(key, str):
+            raise TypeError(f"{_file(name, path)}: the env ids must be strings, got {key!r} ({type(key).__name__})")
+        if not isinstance(entry, dict):
+            raise TypeError(f"{_file(name, path)}: the entry of {key!r} must be a mapping, got {entry!r:.60}")
+        bad = [k for k in entry if not isinstance(k, str)]
+        if bad:
+            raise TypeError(f"{_file(name, path)}: the keys of {key!r} must be strings, got {bad[0]!r} "
+                            f"({type(bad[0]).__name__})")
+    return table
+
+
+def read_zoo_entry(path: str | Path, env_id: str, name: str = "'conf_file'") -> dict[str, Any]:
+    """The entry of ``env_id`` in the RL-Zoo file ``path`` (a deep copy; ValueError / TypeError naming 'env'
+    or ``name`` and the file, :func:`read_zoo_table`)."""
+    path = Path(path)
+    table = read_zoo_table(path, name)
+    if env_id not in table:
+        raise ValueError(f"'env' = {env_id!r} has no entry in {path.name}; known: {sorted(table)}")
+    return copy.deepcopy(table[env_id])
+
+
+def count(name: str, value: object) -> int:
+    """``value`` as an int >= 1 (a whole float such as YAML's ``!!float 2e4`` too), else TypeError / ValueError
+    naming ``name``."""
+    if isinstance(value, float) and value.is_integer():
+        value = int(value)
+    if isinstance(value, bool) or not isinstance(value, numbers.Integral):
+        raise TypeError(f"'{name}' must be an integer >= 1, got {value!r} ({type(value).__name__})")
+    if value < 1:
+        raise ValueError(f"'{name}' must be an integer >= 1, got {value!r}")
+    return int(value)
+
+
+MAX_SEED = 2**32 - 1
+"""The largest training seed: numpy's legacy ``np.random.seed``, which SB3's ``set_random_seed`` calls, takes
+0..2**32 - 1."""
+
+
+def seed_arg(name: str, value: object) -> int:
+    """``value`` as an int in [0, :data:`MAX_SEED`], else TypeError / ValueError naming ``name``."""
+    if isinstance(value, bool) or not isinstance(value, numbers.Integral):
+        raise TypeError(f"'{name}' must be an integer in [0, {MAX_SEED}], got {value!r} ({type(value).__name__})")
+    if not 0 <= value <= MAX_SEED:
+        raise ValueError(f"'{name}' must be an integer in [0, {MAX_SEED}] (2**32 - 1), got {value!r}")
+    return int(value)
+
+
+def check_meta(meta: dict[str, Any]) -> dict[str, Any]:
+    """The non-SB3 keys of an entry (:data:`_META_KEYS`), type-checked; TypeError / ValueError naming the key.
+
+    Counts (``n_timesteps``, ``n_envs``, ``eval_freq``, ``eval_episodes``, ``residual_repeat``) are
+    integers >= 1, ``residual_scale`` and ``noise_std`` finite numbers > 0, ``select_best`` a bool
+    and ``env_kwargs`` a mapping with string keys.
+    """
+    from fracdamp_env._validation import positive
+
+    out = dict(meta)
+    for key in ("n_timesteps", "n_envs", "eval_freq", "eval_episodes", "residual_repeat"):
+        if key in out:
+            out[key] = count(key, out[key])
+    for key in ("residual_scale", "noise_std"):
+        if key in out:
+            out[key] = positive(key, out[key])
+    if "select_best" in out and not isinstance(out["select_best"], bool):
+        raise TypeError(f"'select_best' must be true or false, got {out['select_best']!r}")
+    kw = out.get("env_kwargs", {})
+    if not isinstance(kw, dict) or not all(isinstance(k, str) for k in kw):
+        raise TypeError(f"'env_kwargs' must be a mapping of keyword arguments, got {kw!r}")
+    return out
 
 
 def load_hyperparams(algo: str, env_id: str, residual: str | None = None,
@@ -116,12 +206,13 @@ def load_hyperparams(algo: str, env_id: str, residual: str | None = None,
 
 
 def split_hyperparams(hp: dict[str, Any]) -> tuple[dict[str, Any], dict[str, Any]]:
-    """Split into (meta, SB3 kwargs), resolving activation names and action noise."""
+    """Split into (meta, SB3 kwargs), resolving activation names and action noise; the meta keys are checked
+    (:func:`check_meta`)."""
     import numpy as np
     import torch.nn as nn
 
     hp = copy.deepcopy(hp)
-    meta = {k: hp.pop(k) for k in _META_KEYS if k in hp}
+    meta = check_meta({k: hp.pop(k) for k in _META_KEYS if k in hp})
     pk = hp.get("policy_kwargs")
     if pk is not None:
         if not isinstance(pk, dict):

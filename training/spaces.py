@@ -7,9 +7,7 @@ import copy
 from pathlib import Path
 from typing import Any
 
-import yaml
-
-from .config import HYPERPARAMS_DIR
+from .config import HYPERPARAMS_DIR, read_yaml
 
 SPACES_DIR = HYPERPARAMS_DIR / "spaces"
 SPACE_TYPES = ("loguniform", "uniform", "int", "categorical")
@@ -23,9 +21,7 @@ def load_space(algo: str, env_id: str, path: str | Path | None = None) -> dict[s
     Every parameter is checked (:func:`check_space`); ValueError naming the file or the parameter.
     """
     path = Path(path) if path is not None else SPACES_DIR / f"{algo}.yml"
-    if not path.is_file():
-        raise ValueError(f"'space' = {str(path)!r} is not a file")
-    table = yaml.safe_load(path.read_text()) or {}
+    table = read_yaml(path, "'space'") or {}  # (ValueError naming 'space' for a missing, binary or bad YAML file)
     if not isinstance(table, dict):
         raise ValueError(f"'space' = {str(path)!r} must map env ids (or 'default') to parameters")
     space = table.get(env_id, table.get("default"))
