@@ -107,14 +107,56 @@ def load_obs_norm(path: Path) -> dict | None:
     return {"mean": np.asarray(d["mean"]), "var": np.asarray(d["var"]), "epsilon": d["epsilon"], "clip": d["clip"]}
 
 
+_POLICY_FAMILY = {"sac": "sac", "td3": "td3", "ddpg": "td3", "ppo": "common", "a2c": "common", "tqc": "tqc"}
+"""Algorithm -> the package of its policy class in a saved zip (``stable_baselines3.<family>.policies``):
+DDPG saves TD3's policy, PPO and A2C the common ActorCriticPolicy, so those pairs are told apart only by SB3."""
+
+
+def check_model_zip(zip_path: str | Path, algo: str | None = None, name: str = "'zip_path'") -> Path:
+    """``zip_path`` as a Path if it is a model zip saved by Stable-Baselines3 (of ``algo`` when given), else
+    ValueError naming ``name`` (and 'algo').
+
+    The path is used as given (SB3's ``load`` would also try ``<path>.zip``); the zip must hold SB3's
+    ``data`` record with a policy class, whose package must be that of ``algo``'s policies
+    (a SAC zip is refused for ``algo = "ppo"``, not half-loaded).
+    """
+    import zipfile
+
+    path = Path(zip_path)
+    label = f"{name} = {str(path)!r}" if name else repr(str(path))
+    if not path.is_file():
+        raise ValueError(f"{label} is not a file")
+    if not zipfile.is_zipfile(path):
+        raise ValueError(f"{label} is not a zip file (a model saved by Stable-Baselines3 is one)")
+    try:
+        with zipfile.ZipFile(path) as zf:
+            data = json.loads(zf.read("data")) if "data" in zf.namelist() else None
+    except (zipfile.BadZipFile, OSError, UnicodeDecodeError, json.JSONDecodeError) as exc:
+        raise ValueError(f"{label} cannot be read as a Stable-Baselines3 model ({exc})") from None
+    module = data.get("policy_class", {}).get("__module__") if isinstance(data, dict) else None
+    if not isinstance(module, str):
+        raise ValueError(f"{label} is not a model saved by Stable-Baselines3 (no 'data' record with a policy class)")
+    if algo is not None:
+        if algo not in ALGOS:
+            raise ValueError(f"'algo' must be one of {ALGOS}, got {algo!r}")
+        family = module.split(".")[1] if module.count(".") >= 1 else module
+        if family != _POLICY_FAMILY[algo]:
+            saved = [a for a, f in _POLICY_FAMILY.items() if f == family]
+            raise ValueError(f"{label} holds a {module} policy ({' or '.join(saved) or 'unknown algorithm'}), "
+                             f"not one of 'algo' = {algo!r}")
+    return path
+
+
 def load_model(algo: str, zip_path: Path, obs_norm_path: Path | None = None, residual: dict | None = None):
     """Load an SB3 model zip (CPU) and its optional observation normalisation (``obs_norm.json``, or the
     ``vecnormalize.pkl`` of an SB3 or RL-Zoo run).
 
+    The zip is checked first (:func:`check_model_zip`: it exists as given, is SB3's, of ``algo``).
     With ``residual = {"base": name, "scale": s}`` the policy is wrapped in
     :class:`agents.residual.ResidualAgent` (bind it to an env before use).
     """
-    model = algo_class(algo).load(str(zip_path), device="cpu")
+    cls = algo_class(algo)
+    model = cls.load(str(check_model_zip(zip_path, algo)), device="cpu")
     agent = PretrainedAgent(model, load_obs_norm(obs_norm_path) if obs_norm_path else None)
     if residual:
         from .residual import ResidualAgent
