@@ -12,6 +12,13 @@ info value is checked to be finite. RSS (resident memory, from /proc/self/status
 a warm-up round (compilation, first allocations) and at the end; the steps are split evenly over
 the ids, 80 % vector, 20 % single env. Prints one line per id and a summary; exits 1 if a
 non-finite value or an unexpected exception was seen.
+
+On top of those steps (another 5 % per id), the SB3 adapter (``SB3VecEnv``, when
+stable-baselines3 is installed) is stepped with now and then per-env reset options, each env of
+which must start from its own ``x0``, and wrongly shaped actions ((1, N), (N + 1,)), which must be
+refused with the state unchanged; and every id's passive, PD and LQR controllers are offered
+observations of the wrong shape, which they must refuse. Bad flags (``--steps 0``) are refused by
+argparse before any work (exit status 2).
 """
 
 from __future__ import annotations
@@ -134,18 +141,87 @@ def soak_vector(env_id: str, steps: int, num_envs: int, rng: np.random.Generator
     venv.close()
 
 
+def soak_sb3(env_id: str, steps: int, num_envs: int, rng: np.random.Generator, tally: Tally) -> None:
+    """About ``steps`` env-steps of ``SB3VecEnv``: per-env reset options and wrongly shaped actions now and then."""
+    try:
+        from fracdamp_env.envs.sb3 import make_sb3_vec_env
+
+        env = make_sb3_vec_env(env_id, num_envs=num_envs, seed=int(rng.integers(2**31)))
+    except ImportError:  # no stable-baselines3: nothing to soak
+        return
+    solver = env.venv.solver
+    cfg = env.venv.config
+    obs = env.reset()
+    tally.check(obs, 0.0, {})
+    bad_shapes = [(1, num_envs), (num_envs + 1,), (num_envs, 2)]
+    for _ in range(max(1, steps // num_envs)):
+        r = rng.random()
+        if r < 0.05:
+            x0 = rng.uniform(-0.5, 0.5, num_envs) * cfg.guide_length
+            env.set_options([{"x0": float(v)} for v in x0])
+            obs = env.reset()
+            tally.episodes += num_envs
+            if not np.array_equal(solver.x, x0):
+                tally.unexpected.append(f"{env_id} (SB3): the per-env reset options were not each env's own")
+        elif r < 0.1:
+            before = solver.get_state()
+            shape = bad_shapes[int(rng.integers(len(bad_shapes)))]
+            if shape != (num_envs,):
+                try:
+                    env.step(np.zeros(shape, np.float32))
+                    tally.unexpected.append(f"{env_id} (SB3): actions of shape {shape} were accepted")
+                except (ValueError, TypeError):
+                    tally.rejected += 1
+                if not np.array_equal(before, solver.get_state()):
+                    tally.unexpected.append(f"{env_id} (SB3): refused actions changed the state")
+        try:
+            obs, rew, dones, _ = env.step(rng.uniform(-1.5, 1.5, (num_envs, 1)).astype(np.float32))
+        except Exception as exc:  # noqa: BLE001
+            tally.unexpected.append(f"{env_id} (SB3): {type(exc).__name__}: {exc}")
+            obs = env.reset()
+            continue
+        tally.check(obs, rew, {})
+        tally.steps += num_envs
+        tally.episodes += int(np.sum(dones))
+    env.close()
+
+
+def soak_controllers(env_id: str, rng: np.random.Generator, tally: Tally) -> None:
+    """The passive, PD and LQR controllers of ``env_id`` act on its observations and refuse other shapes."""
+    from agents import make_controller
+
+    env = gym.make(env_id)
+    obs, _ = env.reset(seed=int(rng.integers(2**31)))
+    d = obs.shape[0]
+    for name, kw in (("passive", {}), ("pd", {"kp": 1.0, "kd": 1.0}), ("lqr", {})):
+        ctrl = make_controller(name, env, **kw)
+        a, _ = ctrl.predict(obs)
+        tally.check(a, 0.0, {})
+        for bad in (np.zeros(d + 1), np.zeros((d, 1)), np.zeros(max(d - 1, 1)), np.zeros((1, 1, d))):
+            try:
+                ctrl.predict(bad)
+                tally.unexpected.append(f"{env_id}: {name} accepted an observation of shape {bad.shape}")
+            except (ValueError, TypeError):
+                tally.rejected += 1
+    env.close()
+
+
 def main(argv: list[str] | None = None) -> int:
     """Command-line entry point (see the module docstring); returns the exit status."""
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--steps", type=int, default=1_000_000)
-    ap.add_argument("--num-envs", type=int, default=64)
-    ap.add_argument("--seed", type=int, default=0)
+    from training.cli import positive_int, seed_int
+
+    ap = argparse.ArgumentParser(prog="python -m benchmarks.soak", description=__doc__.splitlines()[0])
+    ap.add_argument("--steps", type=positive_int, default=1_000_000)
+    ap.add_argument("--num-envs", type=positive_int, default=64)
+    ap.add_argument("--seed", type=seed_int, default=0)
     a = ap.parse_args(argv)
     rng = np.random.default_rng(a.seed)
     warm = Tally()
     for env_id in ENV_IDS:  # compile every path and make the first allocations before measuring
         soak_vector(env_id, 4 * a.num_envs, a.num_envs, rng, warm)
         soak_single(env_id, 300, rng, warm)
+        soak_sb3(env_id, 4 * a.num_envs, a.num_envs, rng, warm)
+        soak_controllers(env_id, rng, warm)
     rss0 = rss_mib()
     total = Tally()
     t0 = time.perf_counter()
@@ -155,6 +231,7 @@ def main(argv: list[str] | None = None) -> int:
         t1 = time.perf_counter()
         soak_vector(env_id, int(0.8 * per_id), a.num_envs, rng, t)
         soak_single(env_id, per_id - int(0.8 * per_id), rng, t)
+        soak_sb3(env_id, max(per_id // 20, 1), a.num_envs, rng, t)
         print(f"{env_id}: {t.steps} steps, {t.episodes} episodes, {t.rejected} bad actions refused, "
               f"{t.non_finite} non-finite, {len(t.unexpected)} unexpected exceptions, "
               f"{time.perf_counter() - t1:.1f} s, RSS {rss_mib():.1f} MiB", flush=True)

@@ -91,6 +91,37 @@ def _train_on_ray(jobs: list[tuple[str, int]], env_id: str, env_kwargs: dict | N
     return ray.get(refs)
 
 
+def check_benchmark_args(env_id: str, algos: tuple[str, ...], seeds: tuple[int, ...], timesteps: int | None,
+                         episodes: int, address: str | None = None) -> None:
+    """TypeError / ValueError naming the argument, before anything is trained: an unknown id, algorithm or
+    residual base, no algorithm or seed (or a repeated one), a seed outside [0, 2**32 - 1], a count < 1,
+    or an ``address`` where no Ray cluster answers (:func:`training.cli.check_ray_address`)."""
+    import gymnasium as gym
+
+    from agents import available_controllers
+    from agents.pretrained import ALGOS
+
+    from .cli import check_ray_address
+    from .config import count, seed_arg
+
+    if not isinstance(env_id, str) or env_id not in gym.envs.registry:
+        raise ValueError(f"'env_id' must be a registered id, got {env_id!r}")
+    for name, values in (("algos", algos), ("seeds", seeds)):
+        if isinstance(values, (str, bytes)) or not values or len(set(values)) != len(values):
+            raise ValueError(f"'{name}' must be a non-empty sequence without repeats, got {values!r}")
+    for label in algos:
+        algo, plus, base = str(label).partition("+")
+        if algo not in ALGOS or (plus and base not in available_controllers()):
+            raise ValueError(f"'algos' entries must be one of {ALGOS} or <algo>+<controller>, got {label!r}")
+    for s in seeds:
+        seed_arg("seeds", s)
+    if timesteps is not None:
+        count("timesteps", timesteps)
+    count("episodes", episodes)
+    if address:
+        check_ray_address(address)
+
+
 def benchmark(env_id: str = DEFAULT_ENV, algos: tuple[str, ...] = ("sac", "td3", "ppo"),
               seeds: tuple[int, ...] = (0, 1, 2), *, timesteps: int | None = None, episodes: int = 20,
               out: str | Path = "docs/benchmark", runs_dir: str | Path = "runs/benchmark",
@@ -107,6 +138,7 @@ def benchmark(env_id: str = DEFAULT_ENV, algos: tuple[str, ...] = ("sac", "td3",
 
     from .evaluate import evaluate
 
+    check_benchmark_args(env_id, algos, seeds, timesteps, episodes, address)
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     models = Path(runs_dir) / "models"
@@ -324,19 +356,27 @@ def main(argv: list[str] | None = None) -> None:
     """Command-line entry point (see module docstring)."""
     from fracdamp_env.envs import ENV_IDS
 
-    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    ap.add_argument("--env", nargs="+", default=[DEFAULT_ENV], help="env ids, or 'all'")
-    ap.add_argument("--algos", nargs="+", default=["sac", "td3", "ppo"])
-    ap.add_argument("--seeds", nargs="+", type=int, default=[0, 1, 2])
-    ap.add_argument("--timesteps", type=int, default=None)
-    ap.add_argument("--episodes", type=int, default=20)
-    ap.add_argument("--out", default="docs/benchmark")
-    ap.add_argument("--runs-dir", default="runs/benchmark")
+    from .cli import agent_label, env_id_or_all, existing_dir_or_new, positive_int, preflight, ray_address, seed_int
+
+    ap = argparse.ArgumentParser(prog="python -m training.benchmark", description=__doc__,
+                                 formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--env", nargs="+", default=[DEFAULT_ENV], type=env_id_or_all, help="env ids, or 'all'")
+    ap.add_argument("--algos", nargs="+", default=["sac", "td3", "ppo"], type=agent_label)
+    ap.add_argument("--seeds", nargs="+", type=seed_int, default=[0, 1, 2])
+    ap.add_argument("--timesteps", type=positive_int, default=None)
+    ap.add_argument("--episodes", type=positive_int, default=20)
+    ap.add_argument("--out", default="docs/benchmark", type=existing_dir_or_new)
+    ap.add_argument("--runs-dir", default="runs/benchmark", type=existing_dir_or_new)
     ap.add_argument("--update-pretrained", action="store_true")
     ap.add_argument("--reuse", action="store_true", help="evaluate runs already trained under RUNS_DIR/models")
     ap.add_argument("--ray", action="store_true", help="train the runs as Ray tasks on a local Ray instance")
-    ap.add_argument("--address", default=None, help="train the runs as Ray tasks on this running Ray cluster")
+    ap.add_argument("--address", default=None, type=ray_address,
+                    help="train the runs as Ray tasks on this running Ray cluster")
     a = ap.parse_args(argv)
+    for flag, values in (("--algos", a.algos), ("--seeds", a.seeds)):
+        if len(set(values)) != len(values):
+            ap.error(f"argument {flag}: repeated entries: {values}")
+    preflight(ap, None, check_benchmark_args, DEFAULT_ENV, tuple(a.algos), tuple(a.seeds), a.timesteps, a.episodes)
     for env_id in (list(ENV_IDS) if a.env == ["all"] else a.env):
         benchmark(env_id, tuple(a.algos), tuple(a.seeds), timesteps=a.timesteps, episodes=a.episodes, out=a.out,
                   runs_dir=a.runs_dir, update_pretrained=a.update_pretrained, reuse=a.reuse, use_ray=a.ray,

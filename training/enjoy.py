@@ -16,14 +16,25 @@ from pathlib import Path
 
 def run(algo: str, env_id: str, *, episodes: int = 1, seed: int = 0, video_dir: str | None = None,
         model_path: str | None = None) -> list[float]:
-    """Roll out the agent for ``episodes`` episodes; returns the episode returns."""
+    """Roll out the agent for ``episodes`` episodes; returns the episode returns.
+
+    ValueError / TypeError naming the argument, before a window opens, for a count < 1, a seed
+    outside [0, 2**32 - 1], an unknown algorithm, or a ``model_path`` that is not an SB3 zip of
+    ``algo`` (:func:`agents.pretrained.check_model_zip`).
+    """
     import gymnasium as gym
 
     import fracdamp_env  # noqa: F401
-    from agents.pretrained import load_model, load_pretrained
+    from agents.pretrained import ALGOS, check_model_zip, load_model, load_pretrained
 
-    if episodes < 1:
-        raise ValueError(f"'episodes' must be >= 1, got {episodes!r}")
+    from .config import count, seed_arg
+
+    episodes = count("episodes", episodes)
+    seed = seed_arg("seed", seed)
+    if algo not in ALGOS:
+        raise ValueError(f"'algo' must be one of {ALGOS}, got {algo!r}")
+    if model_path is not None:
+        check_model_zip(model_path, algo, "'model_path'")
     agent = load_pretrained(algo, env_id) if model_path is None else load_model(
         algo, Path(model_path), Path(model_path).with_name("obs_norm.json"))
     env = gym.make(env_id, render_mode="rgb_array" if video_dir else "human")
@@ -46,14 +57,24 @@ def run(algo: str, env_id: str, *, episodes: int = 1, seed: int = 0, video_dir: 
 
 def main(argv: list[str] | None = None) -> None:
     """Command-line entry point."""
-    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    ap.add_argument("--algo", default="sac")
-    ap.add_argument("--env", default="FracVarOrderOscillator-v0")
-    ap.add_argument("--episodes", type=int, default=1)
-    ap.add_argument("--seed", type=int, default=0)
+    from agents.pretrained import ALGOS, check_model_zip, pretrained_path
+
+    from .cli import env_id, model_zip, positive_int, preflight, seed_int
+
+    ap = argparse.ArgumentParser(prog="python -m training.enjoy", description=__doc__,
+                                 formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--algo", default="sac", choices=ALGOS)
+    ap.add_argument("--env", default="FracVarOrderOscillator-v0", type=env_id)
+    ap.add_argument("--episodes", type=positive_int, default=1)
+    ap.add_argument("--seed", type=seed_int, default=0)
     ap.add_argument("--video-dir", default=None)
-    ap.add_argument("--model", default=None, help="a model.zip from training.train instead of the shipped one")
+    ap.add_argument("--model", default=None, type=model_zip,
+                    help="a model.zip from training.train instead of the shipped one")
     a = ap.parse_args(argv)
+    if a.model is not None:
+        preflight(ap, "--model", check_model_zip, a.model, a.algo, "")
+    elif not pretrained_path(a.algo, a.env).exists():
+        ap.error(f"argument --algo: no shipped {a.algo} model for --env {a.env}; give one with --model")
     run(a.algo, a.env, episodes=a.episodes, seed=a.seed, video_dir=a.video_dir, model_path=a.model)
 
 

@@ -33,7 +33,6 @@ episode) and ``trajectories.png`` (x(t), q(t), u(t) of episode 0 for every contr
 from __future__ import annotations
 
 import argparse
-import json
 import math
 import numbers
 import time
@@ -48,6 +47,7 @@ import numpy as np
 import fracdamp_env  # noqa: F401  (registers the ids)
 from agents import make_controller
 from agents.base import check_action
+from fracdamp_env._validation import seed_value
 from training.report import report_markdown, summarise, write_outputs
 
 DEFAULT_CONTROLLERS = ("passive", "pd", "lqr", "optimal")
@@ -125,6 +125,17 @@ def _check_n_episodes(n: object) -> int:
     if int(n) < 1:
         raise ValueError(f"'n_episodes' must be >= 1, got {int(n)!r}")
     return int(n)
+
+
+def _check_controller_names(controllers: object) -> None:
+    """ValueError / TypeError for an unregistered name among ``controllers`` (before any is built or tuned)."""
+    from agents import available_controllers
+
+    items = [controllers] if isinstance(controllers, str) else (
+        list(controllers) if not isinstance(controllers, Mapping) else [])
+    for item in items:
+        if isinstance(item, str) and item.lower() not in available_controllers():
+            raise ValueError(f"unknown controller {item!r}; registered: {', '.join(available_controllers())}")
 
 
 def _build_controllers(controllers: object, env: Any) -> dict[str, Any]:
@@ -268,9 +279,11 @@ def evaluate(
     """
     env_id = _check_env_id(env_id)
     n_episodes = _check_n_episodes(n_episodes)
-    if isinstance(seed, bool) or not isinstance(seed, (numbers.Integral, np.integer)):
-        raise TypeError(f"'seed' must be an integer, got {seed!r}")
-    seeds = [int(seed) + i for i in range(n_episodes)]
+    if seed is None:
+        raise TypeError("'seed' must be an integer >= 0, got None")
+    seed = int(seed_value("seed", seed))  # (>= 0, as env.reset takes: refused here, not after the PD tuning)
+    seeds = [seed + i for i in range(n_episodes)]
+    _check_controller_names(controllers)
     t_start = time.perf_counter()
     env = gym.make(env_id, **(env_kwargs or {}))
     try:
@@ -311,19 +324,22 @@ def evaluate(
 
 def main(argv: Sequence[str] | None = None) -> list[EvaluationResult]:
     """Command line entry point (see the module docstring)."""
+    from .cli import controller_name, env_id_or_all, existing_dir_or_new, json_object, positive_int, preflight, seed_int
+
     ap = argparse.ArgumentParser(prog="python -m training.evaluate", description=__doc__.splitlines()[0])
-    ap.add_argument("--env", nargs="+", default=["all"], help="env ids, or 'all' (every registered FracVarOrder id)")
-    ap.add_argument("--controllers", nargs="+", default=list(DEFAULT_CONTROLLERS))
-    ap.add_argument("--episodes", type=int, default=20)
-    ap.add_argument("--seed", type=int, default=0)
-    ap.add_argument("--env-kwargs", default=None, help="JSON object of gym.make keyword arguments")
-    ap.add_argument("--out", default="results/evaluation")
+    ap.add_argument("--env", nargs="+", default=["all"], type=env_id_or_all,
+                    help="env ids, or 'all' (every registered FracVarOrder id)")
+    ap.add_argument("--controllers", nargs="+", default=list(DEFAULT_CONTROLLERS), type=controller_name)
+    ap.add_argument("--episodes", type=positive_int, default=20)
+    ap.add_argument("--seed", type=seed_int, default=0)
+    ap.add_argument("--env-kwargs", default=None, type=json_object, help="JSON object of gym.make keyword arguments")
+    ap.add_argument("--out", default="results/evaluation", type=existing_dir_or_new)
     ap.add_argument("--no-plot", action="store_true")
     args = ap.parse_args(argv)
-    ids = list(registered_ids()) if args.env == ["all"] else args.env
-    kwargs = json.loads(args.env_kwargs) if args.env_kwargs else None
-    if kwargs is not None and not isinstance(kwargs, dict):
-        raise ValueError(f"'--env-kwargs' must be a JSON object, got {args.env_kwargs!r}")
+    ids = list(registered_ids()) if "all" in args.env else args.env
+    kwargs = args.env_kwargs
+    for e in ids:  # every env the run will make, before any controller is tuned
+        preflight(ap, "--env-kwargs" if kwargs else "--env", lambda e=e: gym.make(e, **(kwargs or {})).close())
     t0 = time.perf_counter()
     out = [evaluate(e, args.controllers, args.episodes, args.seed, kwargs, args.out, plot=not args.no_plot)
            for e in ids]

@@ -27,6 +27,7 @@ from __future__ import annotations
 
 import argparse
 import ast
+import contextlib
 import functools
 import json
 import platform
@@ -38,11 +39,14 @@ import numpy as np
 import yaml
 
 from agents.pretrained import ALGOS, algo_class
+from fracdamp_env._validation import positive
 
 from .config import (
     ON_POLICY,
     VALIDATION_SEED_BASE,
+    count,
     load_hyperparams,
+    seed_arg,
     split_hyperparams,
     train_env_seed,
     validation_seeds,
@@ -63,6 +67,15 @@ def parse_env_kwargs(items: list[str] | None) -> dict[str, Any]:
         except (ValueError, SyntaxError):
             out[key] = raw
     return out
+
+
+def check_env_kwargs(env_id: str, env_kwargs: dict[str, Any]) -> None:
+    """Make (and close) one ``gym.make(env_id, **env_kwargs)``: its TypeError / ValueError names the bad kwarg."""
+    import gymnasium as gym
+
+    import fracdamp_env  # noqa: F401  (registers the ids)
+
+    gym.make(env_id, **env_kwargs).close()
 
 
 def make_vec_env(algo: str, env_id: str, env_kwargs: dict, n_envs: int, seed: int, normalize: bool,
@@ -139,66 +152,138 @@ def train(
     ``callbacks`` are further SB3 callbacks run after the validation one (e.g. the reports of
     :mod:`training.tune`).
     """
+    plan = resolve_run(algo, env_id, env_kwargs=env_kwargs, seed=seed, timesteps=timesteps, n_envs=n_envs,
+                       eval_freq=eval_freq, eval_episodes=eval_episodes, hyperparams=hyperparams, residual=residual,
+                       residual_scale=residual_scale, residual_repeat=residual_repeat, conf_file=conf_file)
+    raw, kwargs, env_kwargs, res = plan["raw"], plan["kwargs"], plan["env_kwargs"], plan["residual"]
+    seed, total, n, normalize = plan["seed"], plan["timesteps"], plan["n_envs"], plan["normalize"]
+    gamma = float(kwargs.get("gamma", 0.99))
+    label = algo if res is None else f"{algo}+{residual}"
+    run_dir = Path(save_dir) / f"{label}_{env_id}_s{seed}"
+
+    venv = make_vec_env(algo, env_id, env_kwargs, n, train_env_seed(seed), normalize, gamma, residual=res)
+    eval_env = None
+    try:
+        eval_env = make_vec_env(algo, env_id, env_kwargs, 1, VALIDATION_SEED_BASE, normalize, gamma, training=False,
+                                residual=res)
+        tb = None
+        if log_dir is not None:
+            try:
+                import tensorboard  # noqa: F401
+
+                tb = str(log_dir)
+            except ImportError:
+                tb = None
+        # the folders are made once the envs are (a bad env kwarg leaves none), and removed if the run fails
+        with _removed_on_failure(run_dir, None if tb is None else Path(tb), f"{label}_{env_id}_s{seed}_"):
+            run_dir.mkdir(parents=True, exist_ok=True)
+            callback = _validation_callback_class()(
+                eval_env, validation_seeds(plan["eval_episodes"]), eval_freq=max(plan["eval_freq"] // n, 1),
+                log_path=run_dir, best_dir=run_dir / "best" if plan["select_best"] else None)
+            if torch_threads is not None:
+                import torch
+
+                torch.set_num_threads(int(torch_threads))
+            cls = algo_class(algo)
+            model = cls(kwargs.pop("policy", "MlpPolicy"), venv, seed=seed, verbose=verbose, tensorboard_log=tb,
+                        device="cpu", **kwargs)
+            # SB3 seeds the env with the model's seed (set_random_seed), which would make the first training
+            # episode evaluation episode `seed`; the training envs start from their own seeds instead.
+            venv.seed(train_env_seed(seed))
+            t0 = time.perf_counter()
+            model.learn(total_timesteps=total, callback=[callback, *callbacks] if callbacks else callback,
+                        progress_bar=progress_bar,
+                        tb_log_name=f"{label}_{env_id}_s{seed}")
+            wall = time.perf_counter() - t0
+            selected = _save_run(model, venv, callback, run_dir, normalize)
+            info = _run_info(algo, res, env_id, env_kwargs, seed, total, n, normalize, raw, wall, selected)
+            info = json.loads(json.dumps(info, default=str))  # plain data (torch's version is a str subclass)
+            (run_dir / "config.yml").write_text(yaml.safe_dump(info, sort_keys=False))
+    finally:
+        venv.close()
+        if eval_env is not None:
+            eval_env.close()
+    return model, run_dir, info
+
+
+def resolve_run(
+    algo: str,
+    env_id: str,
+    *,
+    env_kwargs: dict | None = None,
+    seed: int = 0,
+    timesteps: int | None = None,
+    n_envs: int | None = None,
+    eval_freq: int | None = None,
+    eval_episodes: int | None = None,
+    hyperparams: dict | None = None,
+    residual: str | None = None,
+    residual_scale: float | None = None,
+    residual_repeat: int | None = None,
+    conf_file: str | Path | None = None,
+) -> dict[str, Any]:
+    """The checked settings of a :func:`train` run, before any work: the hyperparameters (``raw``, the SB3
+    ``kwargs``), ``env_kwargs``, ``seed``, ``timesteps``, ``n_envs``, ``eval_freq``, ``eval_episodes``,
+    ``select_best``, ``normalize`` and ``residual``.
+
+    Arguments override the yml entry. TypeError / ValueError naming the argument (or the yml key) for
+    an unknown algorithm, a seed outside [0, 2**32 - 1], a count < 1 (a negative ``eval_freq``
+    validated at every step), a bad ``residual_scale``, or a bad entry (:func:`training.config.check_meta`).
+    """
     if algo not in ALGOS:
         raise ValueError(f"'algo' must be one of {ALGOS}, got {algo!r}")
+    seed = seed_arg("seed", seed)
+    given = {"timesteps": timesteps, "n_envs": n_envs, "eval_freq": eval_freq, "eval_episodes": eval_episodes,
+             "residual_repeat": residual_repeat}
+    given = {k: count(k, v) for k, v in given.items() if v is not None}  # checked before the files are read
+    if residual_scale is not None:
+        residual_scale = positive("residual_scale", residual_scale)
+    if env_kwargs is not None and not isinstance(env_kwargs, dict):
+        raise TypeError(f"'env_kwargs' must be a dict, got {env_kwargs!r}")
     raw = load_hyperparams(algo, env_id, residual, conf_file=conf_file)
     raw.update(hyperparams or {})
     meta, kwargs = split_hyperparams(raw)
-    env_kwargs = {**meta.get("env_kwargs", {}), **(env_kwargs or {})}
-    total = int(timesteps if timesteps is not None else meta.get("n_timesteps", 20000))
-    if total < 1:
-        raise ValueError(f"'timesteps' must be >= 1, got {total!r}")
-    n = int(n_envs if n_envs is not None else meta.get("n_envs", 1))
-    normalize = bool(meta.get("normalize", False))
-    eval_freq = int(eval_freq if eval_freq is not None else meta.get("eval_freq", 5000))
-    eval_episodes = int(eval_episodes if eval_episodes is not None else meta.get("eval_episodes", 5))
-    select_best = bool(meta.get("select_best", False))
-    gamma = float(kwargs.get("gamma", 0.99))
     res = None
     if residual is not None:
         scale = residual_scale if residual_scale is not None else meta.get("residual_scale", 0.3)
-        repeat = residual_repeat if residual_repeat is not None else meta.get("residual_repeat", 1)
+        repeat = given.get("residual_repeat", meta.get("residual_repeat", 1))
         res = {"base": str(residual), "scale": float(scale), "repeat": int(repeat)}
-    label = algo if res is None else f"{algo}+{residual}"
-    run_dir = Path(save_dir) / f"{label}_{env_id}_s{seed}"
-    run_dir.mkdir(parents=True, exist_ok=True)
+    return {
+        "raw": raw, "kwargs": kwargs, "env_kwargs": {**meta.get("env_kwargs", {}), **(env_kwargs or {})},
+        "seed": seed, "timesteps": given.get("timesteps", meta.get("n_timesteps", 20000)),
+        "n_envs": given.get("n_envs", meta.get("n_envs", 1)), "normalize": bool(meta.get("normalize", False)),
+        "eval_freq": given.get("eval_freq", meta.get("eval_freq", 5000)),
+        "eval_episodes": given.get("eval_episodes", meta.get("eval_episodes", 5)),
+        "select_best": bool(meta.get("select_best", False)), "residual": res,
+    }
 
-    venv = make_vec_env(algo, env_id, env_kwargs, n, train_env_seed(seed), normalize, gamma, residual=res)
-    eval_env = make_vec_env(algo, env_id, env_kwargs, 1, VALIDATION_SEED_BASE, normalize, gamma, training=False,
-                            residual=res)
-    callback = _validation_callback_class()(
-        eval_env, validation_seeds(eval_episodes), eval_freq=max(eval_freq // n, 1), log_path=run_dir,
-        best_dir=run_dir / "best" if select_best else None)
-    tb = None
-    if log_dir is not None:
-        try:
-            import tensorboard  # noqa: F401
 
-            tb = str(log_dir)
-        except ImportError:
-            tb = None
-    if torch_threads is not None:
-        import torch
+@contextlib.contextmanager
+def _removed_on_failure(run_dir: Path, log_dir: Path | None, tb_prefix: str):
+    """Remove, if the body raises, the folders it made: ``run_dir`` (and the parents it needed), and the new
+    TensorBoard run folders ``log_dir/<tb_prefix>N`` (and ``log_dir`` itself if it was made)."""
+    def first_missing(path: Path) -> Path | None:
+        top = None
+        while not path.exists():
+            top, path = path, path.parent
+        return top
 
-        torch.set_num_threads(int(torch_threads))
-    cls = algo_class(algo)
-    model = cls(kwargs.pop("policy", "MlpPolicy"), venv, seed=seed, verbose=verbose, tensorboard_log=tb,
-                device="cpu", **kwargs)
-    # SB3 seeds the env with the model's seed (set_random_seed), which would make the first training
-    # episode evaluation episode `seed`; the training envs start from their own seeds instead.
-    venv.seed(train_env_seed(seed))
-    t0 = time.perf_counter()
-    model.learn(total_timesteps=total, callback=[callback, *callbacks] if callbacks else callback,
-                progress_bar=progress_bar,
-                tb_log_name=f"{label}_{env_id}_s{seed}")
-    wall = time.perf_counter() - t0
-    selected = _save_run(model, venv, callback, run_dir, normalize)
-    info = _run_info(algo, res, env_id, env_kwargs, seed, total, n, normalize, raw, wall, selected)
-    info = json.loads(json.dumps(info, default=str))  # plain data (torch's version is a str subclass)
-    (run_dir / "config.yml").write_text(yaml.safe_dump(info, sort_keys=False))
-    venv.close()
-    eval_env.close()
-    return model, run_dir, info
+    run_top = first_missing(run_dir)
+    log_top = first_missing(log_dir) if log_dir is not None else None
+    tb_before = set(log_dir.glob(f"{tb_prefix}*")) if log_dir is not None and log_top is None else set()
+    try:
+        yield
+    except Exception:
+        import shutil
+
+        if run_top is not None:
+            shutil.rmtree(run_top, ignore_errors=True)
+        if log_top is not None:
+            shutil.rmtree(log_top, ignore_errors=True)
+        elif log_dir is not None:
+            for d in set(log_dir.glob(f"{tb_prefix}*")) - tb_before:
+                shutil.rmtree(d, ignore_errors=True)
+        raise
 
 
 def _save_run(model: Any, venv: Any, callback: Any, run_dir: Path, normalize: bool) -> int | None:
@@ -325,25 +410,48 @@ def _cpu_count() -> int:
 
 def main(argv: list[str] | None = None) -> None:
     """Command-line entry point (see module docstring)."""
-    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    from .cli import (
+        conf_file,
+        controller_name,
+        env_id,
+        existing_dir_or_new,
+        key_value,
+        positive_float,
+        positive_int,
+        preflight,
+        seed_int,
+    )
+
+    ap = argparse.ArgumentParser(prog="python -m training.train", description=__doc__,
+                                 formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--algo", default="sac", choices=ALGOS)
-    ap.add_argument("--env", default=DEFAULT_ENV)
-    ap.add_argument("--env-kwargs", nargs="*", default=None, metavar="KEY=VALUE")
-    ap.add_argument("--seed", type=int, default=0)
-    ap.add_argument("--timesteps", type=int, default=None, help="override the yml budget n_timesteps")
-    ap.add_argument("--n-envs", type=int, default=None)
-    ap.add_argument("--save-dir", default="runs/models")
-    ap.add_argument("--log-dir", default="runs/tb")
-    ap.add_argument("--eval-freq", type=int, default=None, help="EvalCallback period (yml eval_freq, else 5000)")
-    ap.add_argument("--eval-episodes", type=int, default=20, help="episodes of the final comparison table")
+    ap.add_argument("--env", default=DEFAULT_ENV, type=env_id)
+    ap.add_argument("--env-kwargs", nargs="*", default=None, metavar="KEY=VALUE", type=key_value)
+    ap.add_argument("--seed", type=seed_int, default=0)
+    ap.add_argument("--timesteps", type=positive_int, default=None, help="override the yml budget n_timesteps")
+    ap.add_argument("--n-envs", type=positive_int, default=None)
+    ap.add_argument("--save-dir", default="runs/models", type=existing_dir_or_new)
+    ap.add_argument("--log-dir", default="runs/tb", type=existing_dir_or_new)
+    ap.add_argument("--eval-freq", type=positive_int, default=None,
+                    help="EvalCallback period (yml eval_freq, else 5000)")
+    ap.add_argument("--eval-episodes", type=positive_int, default=20, help="episodes of the final comparison table")
     ap.add_argument("--no-compare", action="store_true", help="skip the comparison with classical controllers")
-    ap.add_argument("--residual", default=None, help="learn a correction on top of this controller (e.g. lqr)")
-    ap.add_argument("--residual-scale", type=float, default=None)
-    ap.add_argument("--residual-repeat", type=int, default=None)
-    ap.add_argument("--conf-file", default=None, help="RL-Zoo hyperparameter file instead of training/hyperparams/"
-                    "<algo>.yml (e.g. the best_<algo>_<env>.yml of training.tune)")
+    ap.add_argument("--residual", default=None, type=controller_name,
+                    help="learn a correction on top of this controller (e.g. lqr)")
+    ap.add_argument("--residual-scale", type=positive_float, default=None)
+    ap.add_argument("--residual-repeat", type=positive_int, default=None)
+    ap.add_argument("--conf-file", default=None, type=conf_file,
+                    help="RL-Zoo hyperparameter file instead of training/hyperparams/<algo>.yml (e.g. the "
+                    "best_<algo>_<env>.yml of training.tune)")
     args = ap.parse_args(argv)
-    env_kwargs = parse_env_kwargs(args.env_kwargs)
+    env_kwargs = preflight(ap, "--env-kwargs", parse_env_kwargs, args.env_kwargs)
+    # the flags together, before anything is made: the entry of --env in the file, and the env it configures
+    plan = preflight(ap, "--conf-file" if args.conf_file else None, resolve_run, args.algo, args.env,
+                     env_kwargs=env_kwargs, seed=args.seed, timesteps=args.timesteps, n_envs=args.n_envs,
+                     eval_freq=args.eval_freq, residual=args.residual, residual_scale=args.residual_scale,
+                     residual_repeat=args.residual_repeat, conf_file=args.conf_file)
+    preflight(ap, "--env-kwargs" if args.env_kwargs else ("--conf-file" if args.conf_file else None), check_env_kwargs,
+              args.env, plan["env_kwargs"])
     model, run_dir, info = train(args.algo, args.env, env_kwargs=env_kwargs, seed=args.seed,
                                  timesteps=args.timesteps, n_envs=args.n_envs, save_dir=args.save_dir,
                                  log_dir=args.log_dir, eval_freq=args.eval_freq, residual=args.residual,

@@ -154,11 +154,23 @@ def run_trial(config: dict[str, Any], ctx: dict[str, Any]) -> None:
 
 # ----------------------------------------------------------------------------- the search (driver)
 
+def _address(address: str | None) -> str | None:
+    """``address``, else RAY_ADDRESS, else None; probed (:func:`training.cli.check_ray_address`: ValueError
+    naming 'address' or RAY_ADDRESS in seconds where Ray would retry for 90 s)."""
+    from .cli import check_ray_address
+
+    if address:
+        return check_ray_address(address, "'address'")
+    env = os.environ.get("RAY_ADDRESS") or None
+    return check_ray_address(env, "the environment variable RAY_ADDRESS") if env else None
+
+
 def _ray_init(address: str | None, num_cpus: int | None) -> None:
     """Join ``address`` (or RAY_ADDRESS), else start a local instance sized to ``num_cpus`` or this machine."""
     import ray
 
-    address = address or os.environ.get("RAY_ADDRESS") or None
+
+    address = _address(address)
     if address:
         ray.init(address=address, log_to_driver=False)
         print(f"joined the Ray cluster at {address}: {ray.cluster_resources().get('CPU', 0):g} CPUs", flush=True)
@@ -252,6 +264,10 @@ def search(algo: str, env_id: str = "FracVarOrderOscillator-v0", *, trials: int 
             raise ValueError(f"'{name}' must be >= {0 if name == 'seed' else 1}, got {value!r}")
     if scheduler not in ("asha", "median", "none"):
         raise ValueError(f"'scheduler' must be 'asha', 'median' or 'none', got {scheduler!r}")
+    from .config import seed_arg
+
+    seed_arg("seed", seed)
+    _address(address)  # a dead cluster address fails here, before the references and the compilation
     base = {**read_zoo_entry(hyperparams_file(algo), env_id), **(hyperparams or {})}
     budget = int(budget if budget is not None else base.get("n_timesteps", 20000))
     sp = load_space(algo, env_id, space)
@@ -315,29 +331,41 @@ def main(argv: list[str] | None = None) -> dict[str, Any]:
 
     from agents.pretrained import ALGOS
 
+    from .cli import env_id, json_list, key_value, positive_int, preflight, ray_address, seed_int
     from .train import DEFAULT_ENV, parse_env_kwargs
 
-    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap = argparse.ArgumentParser(prog="python -m training.tune", description=__doc__,
+                                 formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--algo", required=True, choices=[a for a in ALGOS if (SPACES_DIR / f"{a}.yml").exists()])
-    ap.add_argument("--env", default=DEFAULT_ENV)
-    ap.add_argument("--trials", type=int, default=16)
-    ap.add_argument("--budget", type=int, default=None, help="steps per trial (default: the entry's n_timesteps)")
-    ap.add_argument("--address", default=None, help="a running Ray cluster (default: RAY_ADDRESS, else local)")
+    ap.add_argument("--env", default=DEFAULT_ENV, type=env_id)
+    ap.add_argument("--trials", type=positive_int, default=16)
+    ap.add_argument("--budget", type=positive_int, default=None,
+                    help="steps per trial (default: the entry's n_timesteps)")
+    ap.add_argument("--address", default=None, type=ray_address,
+                    help="a running Ray cluster, host:port (default: RAY_ADDRESS, else local)")
     ap.add_argument("--out", default="runs/tune")
     ap.add_argument("--space", default=None, help="search-space yml (default training/hyperparams/spaces/ALGO.yml)")
-    ap.add_argument("--hyperparams", nargs="*", default=None, metavar="KEY=VALUE", help="fixed overrides of the entry")
-    ap.add_argument("--enqueue", default=None, help="JSON list of points to try first (default: the hand-tuned entry)")
-    ap.add_argument("--episodes", type=int, default=10, help="search episodes per report (seeds 20_000...)")
-    ap.add_argument("--reports", type=int, default=5, help="reports (scheduler rungs) per trial")
+    ap.add_argument("--hyperparams", nargs="*", default=None, metavar="KEY=VALUE", type=key_value,
+                    help="fixed overrides of the entry")
+    ap.add_argument("--enqueue", default=None, type=json_list,
+                    help="JSON list of points to try first (default: the hand-tuned entry)")
+    ap.add_argument("--episodes", type=positive_int, default=10, help="search episodes per report (seeds 20_000...)")
+    ap.add_argument("--reports", type=positive_int, default=5, help="reports (scheduler rungs) per trial")
     ap.add_argument("--scheduler", default="asha", choices=["asha", "median", "none"])
-    ap.add_argument("--seed", type=int, default=0, help="training seed of every trial and Optuna's sampler seed")
-    ap.add_argument("--max-concurrent", type=int, default=None)
-    ap.add_argument("--num-cpus", type=int, default=None, help="CPUs of the local instance (default: this machine's)")
+    ap.add_argument("--seed", type=seed_int, default=0,
+                    help="training seed of every trial and Optuna's sampler seed")
+    ap.add_argument("--max-concurrent", type=positive_int, default=None)
+    ap.add_argument("--num-cpus", type=positive_int, default=None,
+                    help="CPUs of the local instance (default: this machine's)")
     ap.add_argument("--resume", action="store_true", help="continue the interrupted search in --out")
     a = ap.parse_args(argv)
+    if a.address is None:
+        preflight(ap, None, _address, None)  # RAY_ADDRESS
+    if a.space is not None:
+        preflight(ap, "--space", load_space, a.algo, a.env, a.space)
     cmd = "python -m training.tune " + " ".join(shlex.quote(x) for x in (argv if argv is not None else sys.argv[1:]))
     res = search(a.algo, a.env, trials=a.trials, budget=a.budget, address=a.address, out=a.out, space=a.space,
-                 hyperparams=parse_env_kwargs(a.hyperparams), enqueue=json.loads(a.enqueue) if a.enqueue else None,
+                 hyperparams=parse_env_kwargs(a.hyperparams), enqueue=a.enqueue,
                  episodes=a.episodes, reports=a.reports, scheduler=a.scheduler, seed=a.seed,
                  max_concurrent=a.max_concurrent, num_cpus=a.num_cpus, resume=a.resume, command=cmd)
     if res["counts"]["interrupted"]:
