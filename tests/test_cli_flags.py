@@ -203,3 +203,22 @@ def test_good_flags_still_train(tmp_path, monkeypatch):
                     "--save-dir", "models", "--log-dir", "tb", "--env-kwargs", "eta=0.3"])
     run = tmp_path / "models" / f"sac_{ENV}_s3"
     assert (run / "model.zip").exists() and (run / "config.yml").exists()
+
+
+CLIS = ["training/train.py", "training/evaluate.py", "training/benchmark.py", "training/enjoy.py", "training/tune.py",
+        "benchmarks/soak.py"]
+
+
+@pytest.mark.parametrize("path", CLIS)
+def test_every_flag_goes_through_the_shared_types(path):
+    """A flag typed int/float (or parsed with json.loads after argparse) accepts 0, -1 or '{bad' unchecked: the
+    command lines use the types of training/cli.py instead, so a new flag gets the same checks."""
+    import ast
+
+    tree = ast.parse((ROOT / path).read_text())
+    calls = [n for n in ast.walk(tree) if isinstance(n, ast.Call) and getattr(n.func, "attr", "") == "add_argument"]
+    assert calls, path
+    raw = [ast.unparse(c) for c in calls for kw in c.keywords
+           if kw.arg == "type" and isinstance(kw.value, ast.Name) and kw.value.id in ("int", "float", "str")]
+    assert not raw, raw
+    assert "json.loads(a" not in (ROOT / path).read_text()

@@ -376,8 +376,10 @@ def main(argv: list[str] | None = None) -> None:
     for flag, values in (("--algos", a.algos), ("--seeds", a.seeds)):
         if len(set(values)) != len(values):
             ap.error(f"argument {flag}: repeated entries: {values}")
-    preflight(ap, None, check_benchmark_args, DEFAULT_ENV, tuple(a.algos), tuple(a.seeds), a.timesteps, a.episodes)
-    for env_id in (list(ENV_IDS) if a.env == ["all"] else a.env):
+    ids = list(ENV_IDS) if a.env == ["all"] else a.env
+    for env_id in ids:
+        preflight(ap, None, check_benchmark_args, env_id, tuple(a.algos), tuple(a.seeds), a.timesteps, a.episodes)
+    for env_id in ids:
         benchmark(env_id, tuple(a.algos), tuple(a.seeds), timesteps=a.timesteps, episodes=a.episodes, out=a.out,
                   runs_dir=a.runs_dir, update_pretrained=a.update_pretrained, reuse=a.reuse, use_ray=a.ray,
                   address=a.address)
