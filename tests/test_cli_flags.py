@@ -222,3 +222,17 @@ def test_every_flag_goes_through_the_shared_types(path):
            if kw.arg == "type" and isinstance(kw.value, ast.Name) and kw.value.id in ("int", "float", "str")]
     assert not raw, raw
     assert "json.loads(a" not in (ROOT / path).read_text()
+
+
+def test_a_short_soak_is_clean_and_refuses_what_it_offers(capsys):
+    """The soak's own rounds (SB3 adapter options and actions, controller observation shapes) run clean."""
+    import numpy as np
+
+    from benchmarks import soak
+
+    assert soak.main(["--steps", "4000", "--num-envs", "4", "--seed", "1"]) == 0
+    assert "0 unexpected exceptions" in capsys.readouterr().out
+    tally = soak.Tally()
+    soak.soak_sb3(ENV, 400, 4, np.random.default_rng(0), tally)
+    soak.soak_controllers(ENV, np.random.default_rng(0), tally)
+    assert not tally.unexpected and tally.rejected >= 12 and tally.steps >= 400
