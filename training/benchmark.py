@@ -140,7 +140,6 @@ def benchmark(env_id: str = DEFAULT_ENV, algos: tuple[str, ...] = ("sac", "td3",
 
     check_benchmark_args(env_id, algos, seeds, timesteps, episodes, address)
     out = Path(out)
-    out.mkdir(parents=True, exist_ok=True)
     models = Path(runs_dir) / "models"
     done: dict[tuple[str, int], tuple[Path, dict[str, Any]]] = {}
     jobs = []
@@ -214,6 +213,7 @@ def benchmark(env_id: str = DEFAULT_ENV, algos: tuple[str, ...] = ("sac", "td3",
                      "wall_clock_s": float(np.mean([r["info"]["wall_clock_s"] for r in rs])), "seeds": len(rs),
                      "S_IQM": iqm[algo][0], "S_IQM_low": iqm[algo][1], "S_IQM_high": iqm[algo][2]})
     heldout = _heldout(env_id, best, runs, episodes, agent)
+    out.mkdir(parents=True, exist_ok=True)  # (made once there is something to write: a failed run leaves none)
     _write_table(out, env_id, rows, best, heldout, episodes, check)
     _plot_curves(out, env_id, runs)
     plot_iqm(out, env_id, iqm, len(seeds), episodes)
