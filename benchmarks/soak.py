@@ -6,9 +6,10 @@ random resets and occasional bad actions; counts non-finite values, unexpected e
 For every id it runs a vector env of ``--num-envs`` envs (autoresets) and a single env through
 ``gym.make`` (resets with random seeds and, now and then, random ``options``), with actions drawn
 uniformly from [-1.5, 1.5] (so some are clipped). About one step in 500 is offered a bad action
-(NaN, inf, a string or a wrong shape), which must be refused with ValueError/TypeError and change
-nothing; the next step then goes on as if it had not been offered. Every observation, reward and
-info value is checked to be finite. RSS (resident memory, from /proc/self/status) is printed after
+(NaN, inf, a string, a complex number, a bool or a wrong shape), which must be refused with
+ValueError/TypeError and change nothing; the next step then goes on as if it had not been offered.
+Every observation, reward and info value is checked to be finite, and the vector env's info masks
+to be read-only. RSS (resident memory, from /proc/self/status) is printed after
 a warm-up round (compilation, first allocations) and at the end; the steps are split evenly over
 the ids, 80 % vector, 20 % single env. Prints one line per id and a summary; exits 1 if a
 non-finite value or an unexpected exception was seen.
@@ -34,7 +35,11 @@ import numpy as np
 import fracdamp_env  # noqa: F401  (registers the ids)
 from fracdamp_env.envs import ENV_IDS
 
-BAD_ACTIONS = [np.array([np.nan], np.float32), np.array([np.inf]), "a", np.zeros(3, np.float32)]
+BAD_ACTIONS = [np.array([np.nan], np.float32), np.array([np.inf]), "a", np.zeros(3, np.float32),
+               # strings, complex numbers and bools are not numbers (issue 29, item 10)
+               ["0.3"], np.array(["0.3"]), np.array([0.3 + 5j]), np.array([True])]
+VECTOR_BAD = ["nan", "0.3", "complex", "bool"]
+"""The kinds of bad vector actions offered now and then: a NaN entry, strings, complex numbers, bools."""
 
 
 def rss_mib() -> float:
@@ -122,11 +127,15 @@ def soak_vector(env_id: str, steps: int, num_envs: int, rng: np.random.Generator
     tally.check(obs, 0.0, info)
     for _ in range(max(1, steps // num_envs)):
         if rng.random() < 0.002:
+            kind = VECTOR_BAD[int(rng.integers(len(VECTOR_BAD)))]
             a = rng.uniform(-1, 1, (num_envs, 1)).astype(np.float32)
-            a[int(rng.integers(num_envs)), 0] = np.nan
+            if kind == "nan":
+                a[int(rng.integers(num_envs)), 0] = np.nan
+            else:
+                a = {"0.3": a.astype(str), "complex": a + 1j, "bool": a > 0}[kind]
             try:
                 venv.step(a)
-                tally.unexpected.append(f"{env_id} (vector): a NaN action was accepted")
+                tally.unexpected.append(f"{env_id} (vector): a {kind} action was accepted")
             except (ValueError, TypeError):
                 tally.rejected += 1
         try:
@@ -136,6 +145,8 @@ def soak_vector(env_id: str, steps: int, num_envs: int, rng: np.random.Generator
             obs, info = venv.reset()
             continue
         tally.check(obs, r, info)
+        if info["_t"].flags.writeable:  # the masks are read-only: a caller cannot change later steps' (item 5)
+            tally.unexpected.append(f"{env_id} (vector): the info masks are writable")
         tally.steps += num_envs
         tally.episodes += int(np.sum(term | trunc))
     venv.close()
