@@ -38,7 +38,9 @@ def _cache_dirs(modules: Iterable[ModuleType]) -> dict[Path, set[str]]:
     out: dict[Path, set[str]] = {}
     for mod in modules:
         for obj in vars(mod).values():
-            cache = getattr(obj, "_cache", None) if isinstance(obj, Dispatcher) else None
+            # the module's own compiled functions: one it imported (from the kernel, say) caches elsewhere
+            own = isinstance(obj, Dispatcher) and getattr(obj.py_func, "__module__", None) == mod.__name__
+            cache = getattr(obj, "_cache", None) if own else None
             path = getattr(cache, "_cache_path", None)
             if path is not None:
                 out.setdefault(Path(path), set()).add(Path(mod.__file__).stem)  # type: ignore[arg-type]
