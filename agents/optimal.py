@@ -6,49 +6,16 @@ minimises the episode cost
 
     J(a) = sum_n dt * (w_x x_{n+1}^2 + w_v (v_{n+1}/omega_n)^2 + c_a a_n^2)
 
-is found by L-BFGS-B with the exact gradient of the discrete solver, computed by the
-discrete adjoint (reverse mode) written below in numba. Because the plant is
+is found by L-BFGS-B with the exact gradient of the discrete solver: the plant's own reverse mode
+(:mod:`fracdamp_env.kernel.adjoint`, derived there; the public batched form is
+:func:`fracdamp_env.gradients.step_vjp`), pulled back from the stage cost's gradient. Because the plant is
 deterministic and the plan knows everything a controller could know (and more: the
 whole future), no controller can reach a lower J on that episode than the global
 minimum. L-BFGS-B finds a local minimum; for a constant order the problem is a convex
 quadratic program, for the state-dependent orders it is mildly non-convex, and the
-tests and the evaluation check that two different starting points agree.
-
-The adjoint (notation of :mod:`fracdamp_env.layout`, one solver sub-step of size h)
-----------------------------------------------------------------------------------
-The differentiable state is s = (X, V, YP, R, Q, PHI0, PHI_1..J); T, XI, VI (= v0) are
-constants of the episode. A sub-step with force F is
-
-1. advance:  Phi'_j = d_j Phi_j + a_j y_n + b_j YP,  Phi0' = Phi0 + h/2 (y_n + YP),
-   y_n = V - v0 (d, a, b: ``decay``, ``coef_new``, ``coef_old``);
-2. the implicit step for a trial order q (Horner weights r = e^{q du}):
-       H(q)  = S(q) (sum_j r^j Phi'_j + Phi0' / expm1(q du)),  S(q) = sin(pi q)/pi du e^{q u0}
-       beta  = h^{1-q} / Gamma(3-q),   rg = H + beta (1-q) y_n
-       I(q)  = v0 ((t+h)^{2-q} - t^{2-q}) / Gamma(3-q)
-       A     = m + h^2 k/4 + c h beta/2
-       v1    = [m V + h F - h k X - h^2 k V/4 - c h/2 (R + rg - beta v0) - c/2 (I(q0) + I(q))] / A
-       x1    = X + h/2 (V + v1),   r1 = rg + beta (v1 - v0)
-   and the order is the fixed point q1 = qlaw(x1(q1), v1(q1)) (the kernel's iteration
-   converges to it to 1e-13);
-3. commit: (X, V, YP, R, Q) <- (x1, v1, V - v0, r1, q1).
-
-Implicit function theorem: with G(q, z) = q - qlaw(x1(q, z), v1(q, z)) = 0,
-dq1/dz = (q_x dx1/dz + q_v dv1/dz) / D,  D = 1 - q_x dx1/dq - q_v dv1/dq.
-So in reverse mode, with incoming adjoints (lx, lv, lr, lq) of (x1, v1, r1, q1),
-
-    mu = lq + lx dx1/dq + lv dv1/dq + lr dr1/dq,     kappa = mu / D,
-    lx <- lx + kappa q_x,   lv <- lv + kappa q_v,
-
-and then the explicit formulas above are differentiated at fixed q = q1 (the partial
-derivatives in q use d beta/dq = beta (psi(3-q) - ln h), dI/dq likewise with the
-digamma function psi, and dH/dq from S'(q), the Horner sum with j du r^j, and
-d/dq [1/expm1(q du)]). The order laws give (q_x, q_v) = (0, sech^2(v) sign(v)/2) for
-``viscoelastic`` (q = 1/2 + tanh|v|/2; at v = 0, where |v| has no derivative, the
-convention sign(0) = 0 is used: the mid-point of the one-sided derivatives, and
-v = 0 exactly has measure zero along a trajectory), (+-x/L^2, 0) for the position laws
-and (0, 0) for a constant order. The adjoint of the force F accumulates h lrhs over
-the sub-steps of a control step; the action gradient is max_force * dJ/dF + 2 dt c_a a.
-The gradient is checked against central finite differences in ``tests/test_controllers.py``.
+tests and the evaluation check that two different starting points agree. The action
+gradient is max_force * dJ/dF + 2 dt c_a a (F = F0 + max_force a); it is checked against
+central finite differences in ``tests/test_controllers.py``.
 """
 
 from __future__ import annotations
@@ -62,11 +29,8 @@ from numba import njit
 from scipy.optimize import minimize
 
 from fracdamp_env.envs.reward import stage_cost_grad
-from fracdamp_env.kernel.orders import order_grad
-from fracdamp_env.kernel.rows import step_batch
-from fracdamp_env.kernel.special import last_interval_dq, memory_vjp, memory_weights_dq, singular_integral_dq
-from fracdamp_env.kernel.trapezoid import advance_modes_vjp, update_given_order_dq, update_given_order_vjp
-from fracdamp_env.layout import OK, VI, YP, C, K, M, Q, R, T, V, X
+from fracdamp_env.kernel.adjoint import N_PARAM_GRADS, interval_vjp, rollout
+from fracdamp_env.layout import OK, T, V, X
 
 from .base import Controller, ControllerError, Plant, plant_from_env
 
@@ -74,106 +38,19 @@ FAIL_PENALTY = 1e3  # cost (per unit of episode fraction left) of a trial plan w
 
 
 @njit(cache=True)
-def _forward(state0, params, law, a, f0, umax, nsub, h, nodes, traj):
-    """Roll the solver out under actions ``a``; stores every sub-step state in ``traj``.
-
-    Returns (status, n): status 0 and n = N on success, else the kernel status and the
-    control step that failed. Steps with the kernel's own ``step_batch`` (one sub-step a call),
-    so the rollout is the environment's solver.
-    """
-    n_steps = a.shape[0]
-    traj[0, :] = state0
-    buf = np.empty((1, state0.shape[0]))
-    p2 = params.reshape(1, params.shape[0])
-    force = np.empty(1)
-    st = np.zeros(1, dtype=np.int64)
-    for n in range(n_steps):
-        force[0] = f0[n] + umax * a[n]
-        for s in range(nsub):
-            k = n * nsub + s
-            buf[0, :] = traj[k]
-            step_batch(buf, p2, force, law, 1, h, nodes, st)
-            if st[0] != OK:
-                return st[0], n
-            traj[k + 1, :] = buf[0]
-    return 0, n_steps
-
-
-@njit(cache=True)
-def _substep_vjp(pre, post, p, law, h, u0, du, nodes, lam):
-    """Reverse-mode sub-step: overwrite ``lam`` (adjoint of ``post``) by the adjoint of ``pre``; return dJ/dF.
-
-    Composed of the derivatives that stand next to the step itself: the q-derivatives of the
-    memory part and of the last interval (:mod:`fracdamp_env.kernel.special`), of the step
-    (:func:`fracdamp_env.kernel.trapezoid.update_given_order_dq`), the order law's gradient
-    (:func:`fracdamp_env.kernel.orders.order_grad`, for the implicit function theorem), the step's
-    reverse mode at a fixed order (``update_given_order_vjp``), the memory's (``memory_vjp``) and the
-    mode advance's (``advance_modes_vjp``).
-    """
-    decay, cnew, cold = nodes[0], nodes[1], nodes[2]
-    m = p[M]
-    k = p[K]
-    c = p[C]
-    v = pre[V]
-    v0 = pre[VI]
-    t = pre[T]
-    q0 = pre[Q]
-    v1 = post[V]
-    x1 = post[X]
-    q1 = post[Q]
-    lx1 = lam[X]
-    lv1 = lam[V]
-    lr1 = lam[R]
-    lq1 = lam[Q]
-    lyp_out = lam[YP]
-    # q-dependent coefficients and their q-derivatives at q1.
-    if q1 >= 1.0:
-        beta = 1.0
-        dbeta = 0.0
-        S = 0.0
-        E = 0.0
-        r = 1.0
-        dhist = 0.0
-    else:
-        beta, dbeta = last_interval_dq(q1, h)
-        S, r, E, dhist = memory_weights_dq(post, q1, du, u0)
-    A, dx1, dv1, dr1 = update_given_order_dq(m, k, c, h, v, v0, v1, q1, beta, dbeta, dhist,
-                                             singular_integral_dq(t, h, q1, v0))
-    # Implicit function theorem for q1 = qlaw(x1, v1).
-    qx, qv = order_grad(law, p, x1, v1)
-    if qx != 0.0 or qv != 0.0:
-        D = 1.0 - qx * dx1 - qv * dv1
-        kap = (lq1 + lx1 * dx1 + lv1 * dv1 + lr1 * dr1) / D
-        lx1 += kap * qx
-        lv1 += kap * qv
-    # The step at fixed q1, the memory part, the mode advance.
-    lX, lV, lF, lR, lrg, li0 = update_given_order_vjp(m, k, c, h, q1, beta, A, lx1, lv1, lr1, lyp_out)
-    lQ = li0 * singular_integral_dq(t, h, q0, v0)
-    if q1 < 1.0:
-        memory_vjp(lam, lrg, S, r, E)
-    lV, lYP = advance_modes_vjp(lam, h, decay, cnew, cold, lV)
-    lam[X] = lX
-    lam[V] = lV
-    lam[YP] = lYP
-    lam[R] = lR
-    lam[Q] = lQ
-    return lF
-
-
-@njit(cache=True)
 def _backward(traj, params, law, a, umax, nsub, h, u0, du, nodes, dt, wx, wv, ca, wn, grad):
-    """Gradient dJ/da of the episode cost (exact for the discrete solver) into ``grad``."""
+    """Gradient dJ/da of the episode cost (exact for the discrete solver) into ``grad``: the stage cost's
+    gradient (:func:`fracdamp_env.envs.reward.stage_cost_grad`) pulled back through the plant's reverse mode
+    of each control interval (:func:`fracdamp_env.kernel.adjoint.interval_vjp`)."""
     n_steps = a.shape[0]
     lam = np.zeros(traj.shape[1])
+    lpar = np.zeros(N_PARAM_GRADS)  # the parameters' cotangents: not needed here
     for n in range(n_steps - 1, -1, -1):
         post = traj[(n + 1) * nsub]
         gx, gv, ga = stage_cost_grad(post[X], post[V], a[n], wx, wv, ca, dt, wn)
         lam[X] += gx
         lam[V] += gv
-        gf = 0.0
-        for s in range(nsub - 1, -1, -1):
-            k = n * nsub + s
-            gf += _substep_vjp(traj[k], traj[k + 1], params, law, h, u0, du, nodes, lam)
+        gf = interval_vjp(traj, n, params, law, nsub, h, u0, du, nodes, lam, lpar)
         grad[n] = umax * gf + ga
 
 
@@ -196,8 +73,8 @@ class EpisodeProblem:
         """Simulate under ``a`` (N,); returns (status, steps done) and fills ``self.traj``."""
         pl = self.plant
         nd = pl.nodes
-        return _forward(self.state0, pl.params, pl.law_code, np.ascontiguousarray(a, dtype=np.float64),
-                        pl.forcing, pl.max_force, pl.substeps, pl.h, nd.arrays, self.traj)
+        forces = pl.forcing + pl.max_force * np.ascontiguousarray(a, dtype=np.float64)
+        return rollout(self.state0, pl.params, pl.law_code, forces, pl.substeps, pl.h, nd.arrays, self.traj)
 
     def states(self) -> np.ndarray:
         """Solver rows at the control instants t_0..t_N of the last rollout, shape (N+1, ncols)."""

@@ -13,11 +13,11 @@ def _guard_caches() -> None:
     """Drop numba's cached machine code of this package if any of its sources changed (:mod:`._cache`)."""
     from pathlib import Path
 
-    from . import _cache
+    from . import _cache, gradients
     from .envs import core, reward
-    from .kernel import am3, block, iteration, orders, rows, special, threads, trapezoid
+    from .kernel import adjoint, am3, block, iteration, orders, rows, special, threads, trapezoid
 
-    modules = [am3, block, iteration, orders, rows, special, threads, trapezoid, core, reward]
+    modules = [adjoint, am3, block, iteration, orders, rows, special, threads, trapezoid, core, reward, gradients]
     _cache.guard("fracdamp_env", modules, [Path(__file__).parent])
 
 

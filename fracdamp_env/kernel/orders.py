@@ -101,6 +101,17 @@ def order_grad(law, p, x, v):
     return 0.0, 0.0
 
 
+@njit(cache=True)
+def order_grad_guide(law, p, x, v):
+    """dq/dL of the order law at (x, v) for the guide half-length L: -+x^2/L^3 for the position laws
+    q = (1 +- (x/L)^2)/2, 0 for the others (the plant's gradient in L, :mod:`fracdamp_env.gradients`)."""
+    if law == VISCOUS_VISCOELASTIC:
+        return -x * x / (p[L] * p[L] * p[L])
+    if law == VISCOELASTIC_VISCOUS:
+        return x * x / (p[L] * p[L] * p[L])
+    return 0.0
+
+
 @njit(inline="always", error_model="numpy")
 def law_rows(law, gl_, qc_, x_, v_, q_, st_, n):
     """q_[i], st_[i] = :func:`order_at` at (x_[i], v_[i]) for i < n: one loop per law, so each vectorises."""

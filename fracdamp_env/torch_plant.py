@@ -1,0 +1,119 @@
+"""torch interface of the plant's gradients: a control interval as a ``torch.autograd.Function`` (needs torch).
+
+:func:`plant_step` advances a batch of solver rows by one control interval of a
+:class:`fracdamp_env.BatchSolver` (its law, memory nodes, dt and sub-steps) and is differentiable in the
+rows' differentiable columns, the forces and the parameter columns, with the exact reverse mode of
+:func:`fracdamp_env.gradients.step_vjp` (float64 throughout, on the CPU: the tensors are moved to numpy for
+the compiled kernel). The rows are split as in :mod:`fracdamp_env.layout`: ``z`` holds the differentiable
+columns :data:`DIFF_COLUMNS` (x, v, the last y, the regular part, the order and every memory mode), ``consts``
+the others (:func:`const_columns`: the clock, x0, v0, ...), which are constants of an episode and come back
+updated but not differentiated. Importing this module needs torch; the
+core package does not import it.
+
+The design leaves room for another backend: the Function only calls :func:`fracdamp_env.gradients._vjp` on
+numpy arrays.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+import torch
+
+from .gradients import DIFFERENTIABLE, _check, _vjp
+from .layout import PHI0
+
+
+def diff_columns(ncols: int) -> list[int]:
+    """The differentiable state columns of a solver with ``ncols`` columns (:data:`fracdamp_env.gradients.
+    DIFFERENTIABLE` and the memory modes after PHI0): ``z`` of :func:`plant_step`."""
+    return [*DIFFERENTIABLE, *range(PHI0 + 1, ncols)]
+
+
+def const_columns(ncols: int) -> list[int]:
+    """The other columns (the clock, x0, v0, the iteration's slope, the am3 columns): ``consts``, not differentiated."""
+    diff = set(diff_columns(ncols))
+    return [c for c in range(ncols) if c not in diff]
+
+
+def _rows(z: np.ndarray, consts: np.ndarray, ncols: int) -> np.ndarray:
+    rows = np.empty((z.shape[0], ncols))
+    rows[:, diff_columns(ncols)] = z
+    rows[:, const_columns(ncols)] = consts
+    return rows
+
+
+class PlantStep(torch.autograd.Function):
+    """One control interval: (z, force, params) -> (z, consts) after it, with the plant's exact vector-Jacobian
+    product for z (consts are not differentiable)."""
+
+    @staticmethod
+    def forward(ctx: Any, z: torch.Tensor, force: torch.Tensor, params: torch.Tensor, consts: torch.Tensor,
+                solver: Any) -> torch.Tensor:
+        """z, force (N,), params (N, 5), consts float64 (:func:`plant_step`); ``solver`` a
+        :class:`fracdamp_env.BatchSolver` of N rows whose law, nodes, dt and sub-steps are used (not changed)."""
+        ncols = solver.state.shape[1]
+        rows = _rows(z.detach().cpu().numpy(), consts.detach().cpu().numpy(), ncols)
+        out, after = _vjp(solver, rows, force.detach().cpu().numpy(), np.zeros_like(rows),
+                          params.detach().cpu().numpy())
+        if np.any(out.status != 0):
+            raise ValueError(f"the plant failed in rows {np.flatnonzero(out.status).tolist()} (status "
+                             f"{out.status[out.status != 0].tolist()}): the order law left its domain")
+        ctx.solver = solver
+        ctx.save_for_backward(z, force, params, consts)
+        c1 = torch.from_numpy(after[:, const_columns(ncols)].copy())
+        ctx.mark_non_differentiable(c1)
+        return torch.from_numpy(after[:, diff_columns(ncols)].copy()), c1
+
+    @staticmethod
+    def backward(ctx: Any, grad_z: torch.Tensor, grad_consts: torch.Tensor) -> tuple:
+        """The cotangents of (z, force, params) from that of the output z."""
+        z, force, params, consts = ctx.saved_tensors
+        solver = ctx.solver
+        ncols = solver.state.shape[1]
+        rows = _rows(z.detach().cpu().numpy(), consts.detach().cpu().numpy(), ncols)
+        cot = np.zeros_like(rows)
+        cot[:, diff_columns(ncols)] = grad_z.detach().cpu().numpy()
+        out, _ = _vjp(solver, rows, force.detach().cpu().numpy(), cot, params.detach().cpu().numpy())
+        gz = torch.from_numpy(out.state[:, diff_columns(ncols)].copy())
+        return gz, torch.from_numpy(out.force.copy()), torch.from_numpy(out.params.copy()), None, None
+
+
+def plant_step(solver: Any, z: torch.Tensor, force: torch.Tensor, params: torch.Tensor | None = None,
+               consts: torch.Tensor | None = None) -> tuple[torch.Tensor, torch.Tensor]:
+    """(z, consts) after one control interval of ``solver`` under ``force`` (N,) N; z is differentiable in z,
+    force and params.
+
+    Args:
+        solver: a :class:`fracdamp_env.BatchSolver` (trapezoidal scheme, a named law or a constant order).
+        z: float64, the differentiable columns (:func:`diff_columns`) of the rows before it.
+        force: (N,) float64 forces.
+        params: (N, 5) float64 parameter columns (default: the solver's, as a constant).
+        consts: float64, the other columns (:func:`const_columns`; default: the solver's current ones); a
+            rollout passes the returned ones to the next call.
+    """
+    _check(solver)
+    if params is None:
+        params = torch.from_numpy(solver.params.copy())
+    ncols = solver.state.shape[1]
+    if consts is None:
+        consts = torch.from_numpy(solver.state[:, const_columns(ncols)].copy())
+    for name, t in (("z", z), ("force", force), ("params", params), ("consts", consts)):
+        if not isinstance(t, torch.Tensor) or t.dtype != torch.float64:
+            raise TypeError(f"'{name}' must be a float64 torch.Tensor, got {type(t).__name__}"
+                            f"{'' if not isinstance(t, torch.Tensor) else ' of dtype ' + str(t.dtype)}")
+    n = solver.num
+    want = {"z": (n, len(diff_columns(ncols))), "force": (n,), "params": (n, 5),
+            "consts": (n, len(const_columns(ncols)))}
+    for name, t in (("z", z), ("force", force), ("params", params), ("consts", consts)):
+        if tuple(t.shape) != want[name]:
+            raise ValueError(f"'{name}' must have shape {want[name]}, got {tuple(t.shape)}")
+    return PlantStep.apply(z, force, params, consts, solver)
+
+
+def split_state(solver: Any) -> tuple[torch.Tensor, torch.Tensor]:
+    """(z, consts) of the solver's current rows, as float64 tensors (:func:`plant_step`'s inputs)."""
+    rows = solver.get_state()
+    return (torch.from_numpy(rows[:, diff_columns(rows.shape[1])].copy()),
+            torch.from_numpy(rows[:, const_columns(rows.shape[1])].copy()))

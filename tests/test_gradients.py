@@ -1,0 +1,166 @@
+"""The plant's gradients (fracdamp_env.gradients, fracdamp_env.torch_plant) against central finite differences.
+
+Every check is a directional derivative: for a random direction d of the inputs and a random cotangent w of
+the outputs, <w, (f(s + eps d) - f(s - eps d)) / (2 eps)> must equal <VJP(w), d> to a relative 1e-6, at
+random admissible states (reached by stepping random starts under random forces, so the memory is not empty),
+for every named law and a constant order, in the state, the force and each parameter column.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+import fracdamp_env as fe
+from fracdamp_env.gradients import DIFFERENTIABLE, step_rows, step_vjp
+from fracdamp_env.layout import PHI0, QC, C, K, L, M, Q
+
+LAWS = ["viscoelastic", "viscous-viscoelastic", "viscoelastic-viscous", 0.3, 1.0]
+EPS = 1e-6
+EPS_P = 1e-5
+TOL = 1e-6
+
+
+def _solver(law, n=3, dt=0.05, seed=0):
+    rng = np.random.default_rng(seed)
+    params = [fe.OscillatorParams(eta=e, omega_n=w) for e, w in zip(rng.uniform(0.05, 0.8, n),
+                                                                    rng.uniform(1.5, 2.5, n), strict=True)]
+    s = fe.BatchSolver(law, n, params, dt=dt)
+    s.reset(rng.uniform(-0.3, 0.3, n), rng.uniform(-0.8, 0.8, n))
+    for f in rng.uniform(-1.0, 1.0, (7, n)):
+        assert not s.step(f).any()
+    return s, rng
+
+
+def _diff_cols(ncols):
+    return [*DIFFERENTIABLE, *range(PHI0 + 1, ncols)]
+
+
+def _rel(a, b):
+    return abs(a - b) / max(abs(a), abs(b), 1e-300)
+
+
+@pytest.mark.parametrize("law", LAWS, ids=[str(x) for x in LAWS])
+def test_state_force_and_parameter_gradients_match_finite_differences(law):
+    s, rng = _solver(law)
+    n, ncols = s.state.shape
+    cols = _diff_cols(ncols)
+    state = s.get_state()
+    force = rng.uniform(-1.0, 1.0, n)
+    w = np.zeros((n, ncols))
+    w[:, cols] = rng.normal(size=(n, len(cols)))
+    vjp = step_vjp(s, force, w)
+    assert not vjp.status.any()
+
+    def out(st=state, f=force, params=None):
+        if params is not None:
+            saved = s.params.copy()
+            s.params[:] = params
+        try:
+            rows, status = step_rows(s, f, st)
+        finally:
+            if params is not None:
+                s.params[:] = saved
+        assert not status.any()
+        return np.sum(w * np.nan_to_num(rows), axis=1)
+
+    # the state: a direction in every differentiable column at once, scaled to the entries
+    d = np.zeros((n, ncols))
+    d[:, cols] = rng.normal(size=(n, len(cols))) * (np.abs(state[:, cols]) + 1e-3)
+    if law == 1.0:  # q = 1 is the top of the admissible orders: a two-sided difference in Q would leave them
+        d[:, Q] = 0.0
+    fd = (out(st=state + EPS * d) - out(st=state - EPS * d)) / (2 * EPS)
+    an = np.sum(vjp.state[:, cols] * d[:, cols], axis=1)
+    for i in range(n):
+        assert _rel(fd[i], an[i]) <= TOL, ("state", law, i, fd[i], an[i])
+    # the force
+    df = rng.normal(size=n)
+    fd = (out(f=force + EPS * df) - out(f=force - EPS * df)) / (2 * EPS)
+    for i in range(n):
+        assert _rel(fd[i], vjp.force[i] * df[i]) <= TOL, ("force", law, i)
+    # each parameter column the law depends on (L: the position laws; QC: a constant order)
+    cols_p = [M, K, C] + ([L] if law in ("viscous-viscoelastic", "viscoelastic-viscous") else []) + (
+        [QC] if isinstance(law, float) and law < 1.0 else [])
+    for c in cols_p:
+        dp = np.zeros_like(s.params)
+        dp[:, c] = s.params[:, c]  # a relative step: the plant's order iteration is converged to 1e-13 in q,
+        p0 = s.params.copy()        # so the differences use eps = 1e-5 (noise ~1e-8, truncation ~1e-10)
+        fd = (out(params=p0 + EPS_P * dp) - out(params=p0 - EPS_P * dp)) / (2 * EPS_P)
+        for i in range(n):
+            assert _rel(fd[i], vjp.params[i, c] * dp[i, c]) <= TOL, ("param", c, law, i, fd[i], vjp.params[i, c])
+    for c in {L, QC} - set(cols_p):  # the columns the law does not read have no gradient ...
+        if c == QC and law == 1.0:  # ... but q_c = 1 is read: the top of the orders, one-sided, so NaN
+            assert np.isnan(vjp.params[:, c]).all()
+        else:
+            assert np.all(vjp.params[:, c] == 0.0), c
+    assert np.isnan(vjp.state[:, [0, 3, 4]]).all()  # T, XI, VI: not differentiated, said so
+
+
+def test_physical_parameter_gradients_follow_the_chain_rule():
+    """d/d(eta, omega_n) through k = m omega^2, c = 2 eta m omega^1.5, against finite differences of the plant
+    rebuilt from the perturbed OscillatorParams."""
+    s, rng = _solver("viscoelastic", n=1)
+    state = s.get_state()
+    force = np.array([0.4])
+    w = np.zeros_like(state)
+    w[:, _diff_cols(state.shape[1])] = rng.normal(size=(1, len(_diff_cols(state.shape[1]))))
+    phys = step_vjp(s, force, w).physical(s.params)
+    p = s.params[0]
+    m, wn = p[M], np.sqrt(p[K] / p[M])
+    eta = p[C] / (2 * m * wn**1.5)
+    for name, base in (("eta", eta), ("omega_n", wn), ("mass", m)):
+        vals = []
+        for sign in (1, -1):
+            kw = {"eta": eta, "omega_n": wn, "mass": m}
+            kw[name] = base * (1 + sign * EPS)
+            s.set_params([fe.OscillatorParams(**kw)])
+            vals.append(np.sum(w * np.nan_to_num(step_rows(s, force, state)[0])))
+        fd = (vals[0] - vals[1]) / (2 * EPS * base)
+        assert _rel(fd, phys[name][0]) <= TOL, (name, fd, phys[name][0])
+
+
+def test_refusals_name_the_argument():
+    am3 = fe.BatchSolver("viscoelastic", 2, scheme="am3")
+    am3.reset(0.1, 0.0)
+    with pytest.raises(ValueError, match="'scheme'"):
+        step_vjp(am3, np.zeros(2), np.zeros_like(am3.state))
+    cal = fe.BatchSolver(lambda x, v: 0.6, 2)
+    cal.reset(0.1, 0.0)
+    with pytest.raises(ValueError, match="'law'"):
+        step_vjp(cal, np.zeros(2), np.zeros_like(cal.state))
+    s, _ = _solver("viscoelastic", n=2)
+    before = s.get_state()
+    with pytest.raises(ValueError, match="'cotangent'"):
+        step_vjp(s, np.zeros(2), np.zeros((2, 3)))
+    with pytest.raises(ValueError, match="'force'"):
+        step_vjp(s, np.full(2, np.nan), np.zeros_like(s.state))
+    with pytest.raises(TypeError, match="'state'"):
+        step_vjp(s, np.zeros(2), np.zeros_like(s.state), state="abc")
+    np.testing.assert_array_equal(s.get_state(), before)  # nothing was stepped
+
+
+def test_torch_step_passes_gradcheck_and_trains_a_force_by_backpropagation():
+    torch = pytest.importorskip("torch")
+    from fracdamp_env.torch_plant import plant_step, split_state
+
+    s, _ = _solver("viscoelastic", n=2, dt=0.02)
+    z, consts = split_state(s)
+    z = z.clone().requires_grad_(True)
+    f = torch.tensor([0.3, -0.2], dtype=torch.float64, requires_grad=True)
+    p = torch.from_numpy(s.params.copy()).requires_grad_(True)
+    assert torch.autograd.gradcheck(lambda z_, f_, p_: plant_step(s, z_, f_, p_, consts)[0], (z, f, p),
+                                    eps=1e-6, atol=1e-7, rtol=1e-5)
+    # a rollout of 10 intervals through the plant: gradient descent on a constant force lowers sum x^2
+    u = torch.zeros(2, dtype=torch.float64, requires_grad=True)
+    z0, c0 = split_state(s)
+    losses = []
+    for _ in range(15):
+        zz, cc, loss = z0, c0, 0.0
+        for _ in range(10):
+            zz, cc = plant_step(s, zz, u, None, cc)
+            loss = loss + (zz[:, 0] ** 2).sum()
+        losses.append(float(loss))
+        (g,) = torch.autograd.grad(loss, u)
+        with torch.no_grad():
+            u -= 0.5 * g / (g.abs().max() + 1e-12)
+    assert losses[-1] < 0.8 * losses[0], losses
