@@ -2,6 +2,7 @@
 
 from .envs import registration as _registration  # noqa: F401  (registers the Gymnasium ids on import)
 from .exact import exact_constant_order
+from .identify import Identification, identify
 from .laws import LAW_NAMES, LeftGuideError, OrderLaw, OrderRangeError, make_law
 from .params import OscillatorParams
 from .simulation import simulate
@@ -13,11 +14,12 @@ def _guard_caches() -> None:
     """Drop numba's cached machine code of this package if any of its sources changed (:mod:`._cache`)."""
     from pathlib import Path
 
-    from . import _cache, gradients
+    from . import _cache, gradients, identify
     from .envs import core, reward
     from .kernel import adjoint, am3, block, iteration, orders, rows, special, threads, trapezoid
 
-    modules = [adjoint, am3, block, iteration, orders, rows, special, threads, trapezoid, core, reward, gradients]
+    modules = [adjoint, am3, block, iteration, orders, rows, special, threads, trapezoid, core, reward, gradients,
+               identify]
     _cache.guard("fracdamp_env", modules, [Path(__file__).parent])
 
 
@@ -26,6 +28,7 @@ _guard_caches()
 __all__ = [
     "LAW_NAMES",
     "BatchSolver",
+    "Identification",
     "LeftGuideError",
     "OrderLaw",
     "OrderRangeError",
@@ -33,6 +36,7 @@ __all__ = [
     "Solver",
     "Trajectory",
     "exact_constant_order",
+    "identify",
     "make_law",
     "simulate",
 ]

@@ -164,3 +164,31 @@ def test_torch_step_passes_gradcheck_and_trains_a_force_by_backpropagation():
         with torch.no_grad():
             u -= 0.5 * g / (g.abs().max() + 1e-12)
     assert losses[-1] < 0.8 * losses[0], losses
+
+
+def test_identify_recovers_the_flagship_plant_from_a_noisy_record():
+    """The flagship's plant (viscoelastic, eta = 0.05, omega_n = 2) driven by a random force (a new value in
+    [-1, 1] N every 0.05 s), x sampled every 0.01 s for 10 s with 1 mm Gaussian noise, 5 draws: eta within 2 %,
+    omega_n within 0.5 % and the viscoelastic law chosen every time."""
+    import time
+
+    t0 = time.perf_counter()
+    for seed in range(5):
+        rng = np.random.default_rng(seed)
+        f = np.repeat(rng.uniform(-1.0, 1.0, 200), 5)
+        tr = fe.simulate("viscoelastic", eta=0.05, omega_n=2.0, x0=0.0, v0=0.0, t_final=10.0, dt=0.01, control=f)
+        r = fe.identify(tr.x + rng.normal(0.0, 1e-3, tr.x.size), f, dt=0.01)
+        assert r.law == "viscoelastic", (seed, r.candidates)
+        assert abs(r.eta / 0.05 - 1.0) <= 0.02, (seed, r.eta)
+        assert abs(r.omega_n / 2.0 - 1.0) <= 0.005, (seed, r.omega_n)
+        assert 0.8e-3 <= r.rms <= 1.2e-3, r.rms  # the fit leaves the noise, not more
+    print(f"identify: 5 draws in {time.perf_counter() - t0:.1f} s (compile included)")
+
+
+def test_identify_refuses_bad_records():
+    with pytest.raises(ValueError, match="'force'"):
+        fe.identify(np.zeros(11), np.zeros(5))
+    with pytest.raises(ValueError, match="'laws'"):
+        fe.identify(np.zeros(11), np.zeros(10), laws=("elastic",))
+    with pytest.raises(ValueError, match="'x'"):
+        fe.identify(np.full(11, np.nan), np.zeros(10))
