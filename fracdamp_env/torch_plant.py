@@ -117,3 +117,53 @@ def split_state(solver: Any) -> tuple[torch.Tensor, torch.Tensor]:
     rows = solver.get_state()
     return (torch.from_numpy(rows[:, diff_columns(rows.shape[1])].copy()),
             torch.from_numpy(rows[:, const_columns(rows.shape[1])].copy()))
+
+
+def env_rollout(venv: Any, policy: Any, steps: int, *, seed: int | None = None,
+                options: dict | None = None) -> tuple[torch.Tensor, dict[str, torch.Tensor]]:
+    """A differentiable rollout of the native vector env ``venv`` under a torch ``policy``: the env's own step
+    and reward, with gradients through the plant.
+
+    ``venv.reset(seed=seed, options=options)`` draws the N starts (and parameters) as the env does; then for
+    ``steps`` decisions the policy maps the observation (x, v, q) (N, 3) to actions (N, 1), clipped to
+    [-1, 1] as the env clips them (``torch.clamp``: zero gradient where clipped), the force is the env's
+    F_n = F0(t_n + dt/2) + max_force a_n (:func:`fracdamp_env.envs.core.total_force`), the plant steps
+    (:func:`plant_step`) and the reward is the env's -c_n = -(w_x x^2 + w_v (v/omega_n)^2 + rho a^2) dt
+    (:func:`fracdamp_env.envs.reward.stage_cost`). Returns (the return of each env, shape (N,), and the
+    per-step tensors ``x``, ``v``, ``q``, ``a``, ``reward``, each (steps, N)).
+
+    Differences from stepping the env: no observation noise, no termination (an episode that would leave
+    the bounds goes on; its penalty is not differentiable), no autoreset; the env itself is not stepped.
+    """
+    from ._validation import positive_int
+    from .envs.config import external_force
+    from .layout import Q, V, X
+
+    steps = positive_int("steps", steps)
+    env = getattr(venv, "unwrapped", venv)
+    solver, cfg = getattr(env, "solver", None), getattr(env, "config", None)
+    if solver is None or cfg is None or not hasattr(solver, "num"):
+        raise TypeError(f"'venv' must be a fracdamp_env vector env (gym.make_vec(..., "
+                        f"vectorization_mode='vector_entry_point')), got {type(venv).__name__}")
+    if cfg.observation != "default":
+        raise ValueError(f"'venv' has observation={cfg.observation!r}: env_rollout observes (x, v, q), the "
+                         "default observation")
+    venv.reset(seed=seed, options=options)
+    cols = diff_columns(solver.state.shape[1])
+    ix, iv, iq = cols.index(X), cols.index(V), cols.index(Q)
+    z, consts = split_state(solver)
+    wx, wv, rho, dt, om = (cfg.position_weight, cfg.velocity_weight, cfg.action_cost, cfg.dt, cfg.omega_n)
+    record: dict[str, list[torch.Tensor]] = {k: [] for k in ("x", "v", "q", "a", "reward")}
+    total = torch.zeros(solver.num, dtype=torch.float64)
+    for n in range(steps):
+        obs = torch.stack([z[:, ix], z[:, iv], z[:, iq]], dim=1)
+        a = torch.clamp(policy(obs).reshape(solver.num).to(torch.float64), -1.0, 1.0)
+        f0 = torch.from_numpy(np.asarray(external_force(cfg.forcing, np.full(solver.num, (n + 0.5) * dt)),
+                                         dtype=np.float64))
+        z, consts = plant_step(solver, z, f0 + cfg.max_force * a, None, consts)
+        x1, v1 = z[:, ix], z[:, iv]
+        reward = -(wx * x1 * x1 + wv * (v1 / om) ** 2 + rho * a * a) * dt
+        total = total + reward
+        for k, val in (("x", x1), ("v", v1), ("q", z[:, iq]), ("a", a), ("reward", reward)):
+            record[k].append(val)
+    return total, {k: torch.stack(v) for k, v in record.items()}

@@ -192,3 +192,40 @@ def test_identify_refuses_bad_records():
         fe.identify(np.zeros(11), np.zeros(10), laws=("elastic",))
     with pytest.raises(ValueError, match="'x'"):
         fe.identify(np.full(11, np.nan), np.zeros(10))
+
+
+def test_env_rollout_is_the_envs_step_and_its_gradient_is_exact():
+    """The torch rollout reproduces the env's own rewards for the same actions, and the gradient of its return
+    in a linear policy's gains matches central differences."""
+    torch = pytest.importorskip("torch")
+    import gymnasium as gym
+
+    from fracdamp_env.torch_plant import env_rollout
+
+    venv = gym.make_vec("FracVarOrderHarmonic-v0", num_envs=3, vectorization_mode="vector_entry_point")
+    gains = torch.tensor([-0.8, -0.6], dtype=torch.float64, requires_grad=True)
+
+    def policy(obs):
+        return (obs[:, :2] @ gains).unsqueeze(1)
+
+    ret, rec = env_rollout(venv, policy, 40, seed=7)
+    # the env itself under the same actions gives the same rewards
+    venv.reset(seed=7)
+    for n in range(40):
+        _, r, term, trunc, _ = venv.step(rec["a"][n].detach().numpy().astype(np.float32)[:, None])
+        assert not (term.any() or trunc.any())
+        np.testing.assert_allclose(r, rec["reward"][n].detach().numpy(), rtol=1e-6, atol=1e-9)
+    (g,) = torch.autograd.grad(ret.sum(), gains)
+    for i in range(2):
+        vals = []
+        for sign in (1, -1):
+            with torch.no_grad():
+                gk = gains.detach().clone()
+                gk[i] += sign * 1e-5
+
+                def pol(obs, gk=gk):
+                    return (obs[:, :2] @ gk).unsqueeze(1)
+
+                vals.append(float(env_rollout(venv, pol, 40, seed=7)[0].sum()))
+        fd = (vals[0] - vals[1]) / 2e-5
+        assert abs(fd - float(g[i])) <= 1e-6 * max(abs(fd), 1e-12), (i, fd, float(g[i]))
