@@ -200,6 +200,9 @@ def resolved_substeps(scheme: str, dt: float, horizon: float, corners: list[Osci
     fractional = q_range[0] < 1.0
     worst = max(corners, key=lambda p: p.damping / p.mass)
     cm = worst.damping / worst.mass
+    if scheme != "trapezoid":  # am3 keeps its steps; the ones it does not resolve are refused first, naming them
+        n = default_substeps(scheme, dt)
+        check_am3_step(dt / n, horizon, max(p.omega_n for p in corners), cm, dt)
     if fractional and cm > MEMORY_LIMIT[accuracy]:
         better = [a for a, lim in MEMORY_LIMIT.items() if lim >= cm]
         remedy = f"accuracy={better[0]!r}" if better else f"a smaller '{eta_name}' or '{omega_name}'"
@@ -208,7 +211,7 @@ def resolved_substeps(scheme: str, dt: float, horizon: float, corners: list[Osci
                          f"{MEMORY_LIMIT[accuracy]:g} that the "
                          f"{accuracy!r} memory computes to the documented accuracy {ACCURACY:g}: use {remedy}")
     if scheme != "trapezoid":
-        return default_substeps(scheme, dt)
+        return n
     h = min(resolved_step(horizon, p.omega_n, p.damping / p.mass, q_range) for p in corners)
     n = dt / h * (1.0 - 1e-9)
     if not n <= MAX_SUBSTEPS and h >= MAX_STEP["trapezoid"]:  # not the plant: the interval itself is too long
