@@ -98,6 +98,82 @@ def test_make_vec_kwargs(name, value):
                                  **kw), name)
 
 
+# Second round (issue 29): ranges whose corners leave the floating-point range, a velocity limit whose cost
+# overflows, denormal orders, and plants the memory cannot compute to the documented accuracy, refused at make.
+MAKE_ROUND2 = [("omega_n_range", (1.0, 1e300)), ("eta_range", (0.0, 1e300)), ("omega_n_range", (1.0, 1e160)),
+               ("velocity_limit", 1e200), ("velocity_limit", 1e150), ("order_law", 5e-324), ("order_law", 1e-7)]
+
+
+@pytest.mark.parametrize(("name", "value"), MAKE_ROUND2, ids=_ids(MAKE_ROUND2))
+@pytest.mark.parametrize("vector", [False, True])
+def test_make_refuses_what_reset_or_step_could_not_do(name, value, vector):
+    kw = {name: value, "amplitude_range": None}
+    if vector:
+        _expect(lambda: gym.make_vec("FracVarOrderOscillator-v0", num_envs=2,
+                                     vectorization_mode="vector_entry_point", **kw), name)
+    else:
+        _expect(lambda: gym.make("FracVarOrderOscillator-v0", **kw), name)
+
+
+def test_a_vector_step_whose_autoreset_raises_changes_nothing():
+    """A callable law undefined at a drawn start: the autoreset's draws come before the step, and a refused
+    draw puts the generators back, so the step raises with the env exactly as it was."""
+    def law(x, v):
+        return 2.0 if (v == 0.0 and x > 0.3) else 0.5  # invalid only at a resting start beyond 0.3 m
+
+    venv = gym.make_vec("FracVarOrderOscillator-v0", num_envs=2, vectorization_mode="vector_entry_point",
+                        order_law=law, amplitude_range=None, x0_range=(0.35, 0.45), v0_range=0.0,
+                        max_episode_steps=1)
+    venv.reset(seed=0, options={"x0": 0.0})
+    venv.step(np.zeros((2, 1), np.float32))  # both episodes truncate: the next step autoresets them
+    before = _vector_state(venv)
+    with pytest.raises(fe.OrderRangeError, match="'law'"):
+        venv.step(np.zeros((2, 1), np.float32))
+    assert _vector_state(venv) == before
+
+
+NOT_NUMBERS = [["0.3"], np.array(["0.3"]), np.array([0.3 + 5j]), np.array([True]), [True], [0.3 + 0j]]
+
+
+@pytest.mark.parametrize("value", NOT_NUMBERS, ids=[_r(v) for v in NOT_NUMBERS])
+def test_strings_complex_and_bools_are_not_numbers(value):
+    env = gym.make("FracVarOrderOscillator-v0")
+    env.reset(seed=1)
+    before = _single_state(env)
+    with pytest.raises(TypeError, match="'action'"):
+        env.step(value)
+    assert _single_state(env) == before
+    venv = _venv()
+    before = _vector_state(venv)
+    with pytest.raises(TypeError, match="'actions'"):
+        venv.step(np.repeat(np.asarray(value)[None, :], 3, axis=0))
+    assert _vector_state(venv) == before
+    bs = _batch()
+    saved = pickle.dumps(bs.get_state())
+    with pytest.raises(TypeError, match="'force'"):
+        bs.step(np.repeat(np.asarray(value), 4))
+    assert pickle.dumps(bs.get_state()) == saved
+
+
+@pytest.mark.parametrize("value", [["0.1", "0.2", "0.3"], [True, False, True], np.array([0.1j] * 3)])
+def test_vector_reset_options_must_be_numbers(value):
+    venv = _venv()
+    before = _vector_state(venv)
+    with pytest.raises(TypeError, match=r"'options\['x0'\]'"):
+        venv.reset(options={"x0": value})
+    assert _vector_state(venv) == before
+
+
+def test_vector_info_masks_cannot_be_changed_by_a_caller():
+    venv = _venv()
+    _, _, _, _, info = venv.step(np.zeros((3, 1), np.float32))
+    for key in ("_t", "_q", "_penalty", "_cost"):
+        with pytest.raises(ValueError, match="read-only"):
+            info[key][0] = False
+    _, _, _, _, info = venv.step(np.zeros((3, 1), np.float32))
+    assert all(info[k].all() for k in ("_t", "_q", "_penalty", "_cost"))
+
+
 # ---------------------------------------------------------------- env state snapshots
 def _single_state(env):
     u = env.unwrapped
@@ -341,3 +417,93 @@ def test_residual_agents_are_made_by_name():
     obs, _ = env.reset(seed=0)
     action, _ = agent.predict(obs)
     assert action.shape == (1,) and np.all(np.isfinite(action))
+
+
+SHAPES = [np.zeros(4), np.zeros(48), np.zeros(2), np.zeros((3, 1)), np.zeros((2, 4)), np.zeros((0, 3)),
+          np.zeros((1, 1, 3)), np.float64(0.0)]
+
+
+@pytest.mark.parametrize("obs", SHAPES, ids=[f"shape{np.shape(o)}" for o in SHAPES])
+@pytest.mark.parametrize("name", ["passive", "pd", "lqr", "optimal", "ppo"])
+def test_controllers_refuse_wrong_observation_shapes(name, obs):
+    """Every controller checks the observation's shape against its env's (the model's for an SB3 agent):
+    a (4,) or (48,) observation of a 3-entry env is refused, not broadcast, and (3, 1) is not three
+    observations."""
+    env = gym.make("FracVarOrderOscillator-v0")
+    good, _ = env.reset(seed=0)
+    ctrl = make_controller(name, env, **({"kp": 1.0, "kd": 1.0} if name == "pd" else {}))
+    _expect(lambda: ctrl.predict(obs), "observation")
+    if name != "optimal":  # (the optimal control would plan a whole episode here)
+        assert ctrl.predict(good)[0].shape == (1,)
+        assert ctrl.predict(good[None])[0].shape == (1, 1)
+
+
+@pytest.mark.parametrize("obs", [np.zeros(3), np.zeros((1, 48)), np.zeros((48, 1))], ids=["(3,)", "(1,48)", "(48,1)"])
+def test_residual_agent_refuses_wrong_observation_shapes(obs):
+    env = gym.make("FracVarOrderPrecision-v0", observation="full")
+    good, _ = env.reset(seed=0)
+    agent = make_controller("sac+lqr", env)
+    _expect(lambda: agent.predict(obs), "observation")
+    assert agent.predict(good)[0].shape == (1,)
+
+
+def test_pretrained_agent_refuses_wrong_observation_shapes():
+    agent = load_pretrained("ppo", "FracVarOrderOscillator-v0")
+    for obs in (np.zeros(4), np.zeros((3, 1)), np.zeros((2, 2))):
+        _expect(lambda obs=obs: agent.predict(obs), "observation")
+    assert agent.predict(np.zeros(3))[0].shape == (1,)
+    assert agent.predict(np.zeros((2, 3)))[0].shape == (2, 1)
+
+
+# ---------------------------------------------------------------- the SB3 adapter
+def _sb3_env(n=3):
+    pytest.importorskip("stable_baselines3")
+    from fracdamp_env.envs.sb3 import make_sb3_vec_env
+
+    env = make_sb3_vec_env("FracVarOrderOscillator-v0", num_envs=n, seed=5)
+    env.reset()
+    env.step(np.full((n, 1), 0.3, np.float32))
+    return env
+
+
+SB3_ACTIONS = [np.zeros((1, 3)), np.zeros((3, 2)), np.zeros(4), np.zeros((1, 1, 3)), np.zeros(1), "abc", None, {},
+               [[0.1], [0.2, 0.3], [0.0]], np.full((3, 1), NAN), np.array([0.1, INF, 0.0])]
+
+
+@pytest.mark.parametrize("value", SB3_ACTIONS, ids=[f"{i}-{_r(v)[:20]}" for i, v in enumerate(SB3_ACTIONS)])
+def test_sb3_vec_env_refuses_bad_actions(value):
+    """SB3VecEnv takes actions of shape (N, 1) or (N,) only (it reshaped (1, 3) into three actions)."""
+    env = _sb3_env()
+    before = _vector_state(env.venv)
+    _expect(lambda: env.step(value), "actions")
+    assert _vector_state(env.venv) == before
+    env.step(np.zeros(3))  # both shapes it accepts still step
+    env.step(np.zeros((3, 1)))
+
+
+SB3_OPTIONS = [("options", [{"x0": 0.1}, {}, {"x0": 0.3}]), ("options", [{"x0": 0.1}, None, None]),
+               ("options", [{"x0": 0.1}]), ("options", [3, 4, 5]), ("options", "x0"), ("options", [{"w": 0.0}] * 3),
+               ("options['x0']", [{"x0": "a"}] * 3), ("options['x0']", [{"x0": 9.0}] * 3),
+               ("options['v0']", [{"v0": NAN}] * 3)]
+
+
+@pytest.mark.parametrize(("name", "value"), SB3_OPTIONS, ids=[f"{i}-{n}" for i, (n, _) in enumerate(SB3_OPTIONS)])
+def test_sb3_vec_env_refuses_bad_options_and_keeps_the_set_ones(name, value):
+    env = _sb3_env()
+    env.set_options([{"x0": 0.1}, {"x0": 0.2}, {"x0": 0.3}])
+    before = _vector_state(env.venv)
+    _expect(lambda: env.set_options(value), name)
+    assert _vector_state(env.venv) == before
+    np.testing.assert_array_equal(env.reset()[:, 0], np.array([0.1, 0.2, 0.3], np.float32))
+
+
+def test_sb3_vec_env_passes_each_env_its_own_options():
+    """set_options([{x0: .1}, {x0: .2}, {x0: .3}]) started all three envs at 0.1 (only env 0's were read)."""
+    env = _sb3_env()
+    env.set_options([{"x0": 0.1, "v0": 0.0}, {"x0": 0.2, "v0": -0.1}, {"x0": 0.3, "v0": 0.2}])
+    obs = env.reset()
+    np.testing.assert_array_equal(obs[:, 0], np.array([0.1, 0.2, 0.3], np.float32))
+    np.testing.assert_array_equal(obs[:, 1], np.array([0.0, -0.1, 0.2], np.float32))
+    env.set_options({"x0": -0.25})  # one dict: the same for every env
+    np.testing.assert_array_equal(env.reset()[:, 0], np.full(3, -0.25, np.float32))
+    assert not np.allclose(env.reset()[:, 0], -0.25)  # options hold for one reset, as in SB3
