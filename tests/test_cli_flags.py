@@ -43,7 +43,9 @@ def _inputs(d: Path) -> None:
     (d / "text.zip").write_text("not a zip")
 
 
-PORT = _dead_port()
+DEAD = "127.0.0.1:DEADPORT"
+"""Replaced by a free port at run time: a port in the test ids would differ between xdist workers, which then
+refuse the whole session ("Different tests were collected")."""
 CASES = [
     # (module, argv, flag the error must name)
     ("training.train", ["--n-envs", "0"], "--n-envs"),
@@ -85,12 +87,12 @@ CASES = [
     ("training.benchmark", ["--timesteps", "0"], "--timesteps"),
     ("training.benchmark", ["--algos", "dqn"], "--algos"),
     ("training.benchmark", ["--algos", "sac+mpc9"], "--algos"),
-    ("training.benchmark", ["--address", f"127.0.0.1:{PORT}"], "--address"),
+    ("training.benchmark", ["--address", DEAD], "--address"),
     ("training.tune", ["--algo", "ppo", "--trials", "0"], "--trials"),
     ("training.tune", ["--algo", "ppo", "--budget", "-5"], "--budget"),
     ("training.tune", ["--algo", "ppo", "--seed", "-1"], "--seed"),
     ("training.tune", ["--algo", "ppo", "--num-cpus", "0"], "--num-cpus"),
-    ("training.tune", ["--algo", "ppo", "--address", f"127.0.0.1:{PORT}"], "--address"),
+    ("training.tune", ["--algo", "ppo", "--address", DEAD], "--address"),
     ("training.tune", ["--algo", "ppo", "--address", "127.0.0.1"], "--address"),
     ("training.tune", ["--algo", "ppo", "--enqueue", "[bad"], "--enqueue"),
     ("training.tune", ["--algo", "ppo", "--space", "@corrupt.yml"], "--space"),
@@ -107,6 +109,7 @@ CASES = [
 def test_a_bad_flag_is_refused_by_name_before_any_work(module, argv, flag, tmp_path, monkeypatch, capsys):
     _inputs(tmp_path)
     argv = [str(tmp_path / a[1:]) if a.startswith("@") else a for a in argv]  # @name: a file of _inputs
+    argv = [a.replace("DEADPORT", str(_dead_port())) for a in argv]
     before = sorted(p.name for p in tmp_path.rglob("*"))
     monkeypatch.chdir(tmp_path)  # the default run, log and result folders would appear here
     monkeypatch.delenv("RAY_ADDRESS", raising=False)
