@@ -10,7 +10,6 @@ numba's "workqueue" layer. Results are bit-identical to one thread.
 
 from __future__ import annotations
 
-import math
 import os
 import threading
 from collections.abc import Callable, Sequence
@@ -117,69 +116,89 @@ def submit_all(n: int, fn: Callable[..., None], args: Sequence[tuple]) -> list[F
 
 
 
+def machine_busy_seconds() -> float | None:
+    """CPU seconds the whole machine has spent busy (user, nice, system, irq, softirq and steal, over all CPUs)
+    since boot, from /proc/stat; None where it cannot be read (not Linux)."""
+    try:
+        with open("/proc/stat", "rb") as f:
+            fields = f.readline().split()
+    except OSError:
+        return None
+    if not fields or fields[0] != b"cpu" or len(fields) < 9:
+        return None
+    user, nice, system, _idle, _iowait, irq, softirq, steal = (int(x) for x in fields[1:9])
+    return (user + nice + system + irq + softirq + steal) / os.sysconf("SC_CLK_TCK")
+
+
+def process_cpu_seconds() -> float:
+    """CPU seconds this process has used (all its threads)."""
+    t = os.times()
+    return t.user + t.system
+
+
 class ThreadChooser:
-    """Chooses, step by step, whether a large batch is stepped on its threads or on one, by measuring both.
+    """Chooses, step by step, whether a large batch is stepped on its threads or on one, from the machine's load.
 
     On a quiet machine a second thread nearly halves a large batch step; beside another process that
     keeps the cores busy (an RL learner's matrix products, a compiler) a parallel region waits at its
     barrier for a thread the scheduler has set aside, and two threads measured 0.06-0.6x the speed of
-    one. So the batch solver's default (:attr:`fracdamp_env.BatchSolver.threads` not set by the user or
-    FRACDAMP_THREADS) is measured rather than fixed: the solver times each step's stepping (the wall
-    clock of the compiled call), keeps an exponential average of the choice in use, steps with the faster
-    one, and every :attr:`probe_every` steps tries the other once (its time replaces its stale average), so it
-    follows the load within about ``probe_every`` steps as it changes. The
-    choice never changes a result (rows are independent: bit-identical for any number of threads).
+    one (0.31x at N = 1024 beside torch on 2 threads). So the batch solver's default
+    (:attr:`fracdamp_env.BatchSolver.threads` not set by the user or FRACDAMP_THREADS) follows the load:
+    every :attr:`interval` seconds of stepping it measures how many cores the rest of the machine kept
+    busy meanwhile (the machine's busy CPU time from /proc/stat, steal time included, less this process's
+    own), and steps on one thread while that is above :attr:`busy_above` cores, on the threads again once it
+    is below :attr:`quiet_below`. Timing the two choices against each other was tried first and rejected:
+    on these virtual machines a short try on the threads after a stretch on one thread ran at the one-thread
+    speed or slower (the idle vCPU has to be woken), so the measured choice stayed on one thread on a quiet
+    machine (1.25x one thread where two fixed threads gave 1.83x). Where /proc/stat cannot be read, the
+    threads are used, as before. The choice never changes a result (rows are independent: bit-identical for
+    any number of threads).
 
     Args:
-        clock: the timer (``time.perf_counter``; tests pass a fake one).
+        clock, busy, own: the wall clock, the machine's busy CPU seconds and this process's CPU seconds
+            (:func:`machine_busy_seconds`, :func:`process_cpu_seconds`; tests pass fake ones).
     """
 
-    probe_every = 32
-    """Steps between two tries of the choice not in use."""
-    smoothing = 0.25
-    """Weight of the newest time in each choice's exponential average."""
-    margin = 0.95
-    """The other choice is taken when its average is below ``margin`` times the current one's."""
+    interval = 0.05
+    """Seconds of wall time between two readings of the load."""
+    busy_above = 0.6
+    """Cores kept busy by the rest of the machine above which one thread is used."""
+    quiet_below = 0.3
+    """... and below which the threads are used again."""
 
-    def __init__(self, clock: Callable[[], float] | None = None) -> None:
+    def __init__(self, clock: Callable[[], float] | None = None, busy: Callable[[], float | None] | None = None,
+                 own: Callable[[], float] | None = None) -> None:
         import time
 
         self._clock = clock or time.perf_counter
-        self._avg = {True: math.inf, False: math.inf}  # True: the batch's threads, False: one thread
+        self._busy = busy or machine_busy_seconds
+        self._own = own or process_cpu_seconds
         self._use_threads = True
-        self._trying: bool | None = None
-        self._steps = 0
-        self._t0 = 0.0
-        self._plan()
+        self._last: tuple[float, float, float] | None = None
+        self.others = 0.0
+        """The cores the rest of the machine kept busy over the last reading's interval."""
 
     def threaded(self) -> bool:
-        """Whether the coming step uses the threads (decided at the end of the step before, fixed until
-        :meth:`end`, so every caller that asks in between gets the same answer)."""
-        return self._use_threads if self._trying is None else self._trying
-
-    def _plan(self) -> None:
-        """Decide the coming step: the first steps try both choices, then every ``probe_every``-th the other."""
-        n = self._steps
-        if n < 4:  # two steps with the threads (the first may start them), then two on one thread
-            self._trying = n < 2
-        elif n % self.probe_every == 0:
-            self._trying = not self._use_threads
-        else:
-            self._trying = None
+        """Whether the coming step uses the threads (changed only in :meth:`end`)."""
+        return self._use_threads
 
     def begin(self) -> None:
-        """Start timing the coming step's stepping."""
-        self._t0 = self._clock()
+        """Called before a step (the reading is taken at the end)."""
 
     def end(self) -> None:
-        """Record the step's time and choose for the next steps."""
-        dt = self._clock() - self._t0
-        used = self.threaded()
-        avg = self._avg[used]
-        probe = used != self._use_threads  # a try of the other choice: its old average is stale, take the new time
-        self._avg[used] = dt if probe or not math.isfinite(avg) else (1.0 - self.smoothing) * avg + self.smoothing * dt
-        self._steps += 1
-        cur, other = self._avg[self._use_threads], self._avg[not self._use_threads]
-        if other < self.margin * cur:
-            self._use_threads = not self._use_threads
-        self._plan()
+        """Read the load when :attr:`interval` has passed since the last reading, and choose."""
+        now = self._clock()
+        if self._last is not None and now - self._last[0] < self.interval:
+            return
+        busy = self._busy()
+        if busy is None:
+            return
+        own = self._own()
+        if self._last is not None:
+            t0, b0, o0 = self._last
+            self.others = max(0.0, (busy - b0) - (own - o0)) / (now - t0)
+            if self._use_threads and self.others > self.busy_above:
+                self._use_threads = False
+            elif not self._use_threads and self.others < self.quiet_below:
+                self._use_threads = True
+        self._last = (now, busy, own)

@@ -265,9 +265,9 @@ class BatchSolver:
         return self.step_unchecked(as_array("force", force, (self.num,)))
 
     adaptive_threads: bool = not os.environ.get("FRACDAMP_THREADS", "").strip()
-    """Whether a batch stepped on several threads measures, step by step, whether one thread is faster now
-    (:class:`fracdamp_env._threads.ThreadChooser`: under load from another process two threads measured
-    0.06-0.6x one). True unless FRACDAMP_THREADS is set; setting :attr:`threads` on a solver fixes its count."""
+    """Whether a batch stepped on several threads steps on one while other processes keep the machine's cores
+    busy (:class:`fracdamp_env._threads.ThreadChooser`: beside a learner two threads measured 0.06-0.6x one).
+    True unless FRACDAMP_THREADS is set; setting :attr:`threads` on a solver fixes its count."""
 
     def _n_threads(self) -> int:
         n = min(self.threads, self.num) if self.num >= self.parallel_min_rows else 1
@@ -282,7 +282,7 @@ class BatchSolver:
         return chooser
 
     def _timed(self) -> ThreadChooser | None:
-        """The chooser that times this step, if the step's thread count is measured (see :attr:`adaptive_threads`)."""
+        """The chooser of this step's thread count, if it follows the load (see :attr:`adaptive_threads`)."""
         if (self.adaptive_threads and "threads" not in self.__dict__ and self.threads > 1
                 and self.num >= self.parallel_min_rows and self.law.code != CALLABLE):
             return self._chooser()
@@ -303,7 +303,8 @@ class BatchSolver:
         fn = rows_fn if b - a <= SMALL_BATCH else block_fn
         fn(self._soa, self._psoa, force, self.law.code, self.substeps, self.h, self.nodes.arrays, self._status, a, b)
 
-    def step_unchecked(self, force: np.ndarray, after: Callable[[int, int], None] | None = None) -> np.ndarray:
+    def step_unchecked(self, force: np.ndarray, after: Callable[[int, int], None] | None = None,
+                       after_blocks: Callable[[np.ndarray], None] | None = None) -> np.ndarray:
         """:meth:`step` without the input checks, for callers that validated ``force``.
 
         ``force`` must be a finite, C-contiguous float64 array of shape (N,). The returned
@@ -312,9 +313,12 @@ class BatchSolver:
         (the vector env computes its observations there); blocks are disjoint and cover
         all rows. A batch of at least :attr:`parallel_min_rows` rows is split into
         :attr:`threads` blocks, stepped on numba's thread pool in one compiled call
-        (:mod:`fracdamp_env.kernel.threads`; ``after`` then runs in the calling thread, block
-        by block) or, where that pool cannot be used, on a Python thread pool (``after`` in
-        the thread that stepped the block); see :mod:`fracdamp_env._threads`.
+        (:mod:`fracdamp_env.kernel.threads`; then ``after_blocks(edges)``, if given, is called
+        once with the block edges instead of ``after`` block by block, for callers with compiled
+        per-block work of their own on the same pool) or, where that pool cannot be used, on a
+        Python thread pool (``after`` in the thread that stepped the block); see
+        :mod:`fracdamp_env._threads`. Where the thread count follows the load (:attr:`adaptive_threads`),
+        the load is read after the step (:class:`fracdamp_env._threads.ThreadChooser`).
         """
         if self.law.code == CALLABLE:
             step_python_law(self, force)
@@ -323,27 +327,27 @@ class BatchSolver:
             return self._status
         n_threads = self._n_threads()
         timer = self._timed()
+        if timer is not None:
+            timer.begin()
         if n_threads <= 1:
-            if timer is not None:
-                timer.begin()
             self._step_range(force, 0, self.num)
-            if timer is not None:
-                timer.end()
             if after is not None:
                 after(0, self.num)
+            if timer is not None:
+                timer.end()
             return self._status
         bounds = [(self.num * i // n_threads, self.num * (i + 1) // n_threads) for i in range(n_threads)]
         blocks_fn = _KERNELS[self.scheme][2]
         edges = np.array([a for a, _ in bounds] + [self.num], dtype=np.int64)
-        if timer is not None:
-            timer.begin()
         if run_compiled(lambda: blocks_fn(self._soa, self._psoa, force, self.law.code, self.substeps, self.h,
                                           self.nodes.arrays, self._status, edges)):
-            if timer is not None:
-                timer.end()
-            if after is not None:
+            if after_blocks is not None:
+                after_blocks(edges)
+            elif after is not None:
                 for a, b in bounds:
                     after(a, b)
+            if timer is not None:
+                timer.end()
             return self._status
 
         def block(a: int, b: int) -> None:

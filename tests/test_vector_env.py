@@ -309,28 +309,41 @@ def test_changing_threads_while_another_thread_steps_on_the_python_pool(monkeypa
     assert not errors, errors
 
 
-def test_the_default_thread_count_follows_the_measured_step_times():
-    """The chooser (the default of BatchSolver.threads) takes whichever of "the threads" and "one thread"
-    its measurements say is faster, and keeps trying the other: a fake clock stands for a loaded machine
-    (threads 3x slower) and then a quiet one (threads 2x faster)."""
+def test_the_default_thread_count_follows_the_machines_load():
+    """The chooser (the default of BatchSolver.threads) steps on one thread while the rest of the machine keeps
+    more than 0.6 cores busy and on the threads once it is below 0.3: fake readings stand for a torch learner
+    on 2 cores for 2 s, then a quiet machine; this process's own CPU time is not counted as load."""
     from fracdamp_env._threads import ThreadChooser
 
-    now = [0.0]
-    cost = {True: 3.0, False: 1.0}  # loaded: the threads wait at their barrier
-    chooser = ThreadChooser(clock=lambda: now[0])
+    clock, busy, own = [0.0], [0.0], [0.0]
+    chooser = ThreadChooser(clock=lambda: clock[0], busy=lambda: busy[0], own=lambda: own[0])
     used = []
-    for step in range(200):
-        if step == 100:
-            cost = {True: 0.5, False: 1.0}  # the load went away
+    for step in range(400):
+        loaded = step < 200
         threaded = chooser.threaded()
         used.append(threaded)
         chooser.begin()
-        now[0] += cost[threaded]
+        dt = 0.01
+        clock[0] += dt
+        mine = (2.0 if threaded else 1.0) * dt * (0.5 if loaded else 1.0)  # our cores, shared when loaded
+        own[0] += mine
+        busy[0] += mine + (1.5 * dt if loaded else 0.05 * dt)  # the learner's cores, or the machine's noise
         chooser.end()
-    probes = 100 // ThreadChooser.probe_every + 1
-    assert sum(used[4:100]) <= probes  # loaded: one thread, but for the tries of the other choice
-    back = 100 + ThreadChooser.probe_every + 1  # the first try after the load went away switches back
-    assert sum(not u for u in used[back:]) <= probes  # quiet: the threads, but for the tries of one thread
+    assert not any(used[20:200])  # loaded: one thread (after the first reading)
+    assert all(used[220:])  # quiet again: the threads
+    assert 0.0 <= chooser.others < 0.3
+
+
+def test_without_proc_stat_the_threads_are_used():
+    from fracdamp_env._threads import ThreadChooser
+
+    clock = [0.0]
+    chooser = ThreadChooser(clock=lambda: clock[0], busy=lambda: None, own=lambda: 0.0)
+    for _ in range(50):
+        clock[0] += 0.02
+        chooser.begin()
+        chooser.end()
+        assert chooser.threaded()
 
 
 def test_measured_thread_choice_gives_the_same_numbers():

@@ -303,7 +303,7 @@ def evaluate_step(S, P, status, a, const, omega, qpar, noise, bounds, obs, out, 
 def evaluate_blocks(S, P, status, a, const, omega, qpar, noise, bounds, obs, out, steps, done_before, scal, res,
                     codes, flags, force, u, edges):
     """:func:`evaluate_step` on the row blocks edges[b]:edges[b+1], on numba's thread pool (the blocks
-    that :meth:`fracdamp_env.BatchSolver.compiled_blocks` gives; same results as one block)."""
+    that :meth:`fracdamp_env.BatchSolver.step_unchecked` passes to ``after_blocks``; same results as one block)."""
     for b in prange(edges.shape[0] - 1):
         evaluate_step(S, P, status, a, const, omega, qpar, noise, bounds, obs, out, steps, done_before, scal, res,
                       codes, flags, force, u, edges[b], edges[b + 1])

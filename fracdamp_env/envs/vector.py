@@ -246,12 +246,10 @@ class FracVarOrderOscillatorVectorEnv(VectorEnv):
 
         args = (S, P, status, a, self._const, self._omega, qpar, noise, self._bounds, obs, self._out, self._steps,
                 done_before, scal, res, codes, flags, self._force, self._u)
-        edges = s.compiled_blocks()
-        if edges is None:
-            s.step_unchecked(self._force, after=lambda i, j: core.evaluate_step(*args, i, j))
-        else:  # on numba's thread pool, block by block as the solver stepped them
-            s.step_unchecked(self._force)
-            core.evaluate_blocks(*args, edges)
+        # observations, rewards and flags block by block: on numba's thread pool when the solver stepped the
+        # blocks there (after_blocks), else in the thread that stepped each block (after)
+        s.step_unchecked(self._force, after=lambda i, j: core.evaluate_step(*args, i, j),
+                         after_blocks=lambda edges: core.evaluate_blocks(*args, edges))
         if any_done:
             self._apply_starts(rows, *drawn)
             self._observe_rows(rows, obs)
