@@ -179,20 +179,18 @@ class ThreadChooser:
         """The cores the rest of the machine kept busy over the last reading's interval."""
 
     def threaded(self) -> bool:
-        """Whether the coming step uses the threads (changed only in :meth:`end`)."""
+        """Whether the threads are in use (as decided by the last :meth:`update`)."""
         return self._use_threads
 
-    def begin(self) -> None:
-        """Called before a step (the reading is taken at the end)."""
-
-    def end(self) -> None:
-        """Read the load when :attr:`interval` has passed since the last reading, and choose."""
+    def update(self) -> bool:
+        """Read the load when :attr:`interval` has passed since the last reading, choose, and return
+        :meth:`threaded`."""
         now = self._clock()
         if self._last is not None and now - self._last[0] < self.interval:
-            return
+            return self._use_threads
         busy = self._busy()
         if busy is None:
-            return
+            return self._use_threads
         own = self._own()
         if self._last is not None:
             t0, b0, o0 = self._last
@@ -202,3 +200,4 @@ class ThreadChooser:
             elif not self._use_threads and self.others < self.quiet_below:
                 self._use_threads = True
         self._last = (now, busy, own)
+        return self._use_threads

@@ -33,7 +33,7 @@ from collections.abc import Callable
 
 import numpy as np
 
-from ._threads import ThreadChooser, compiled_threads_usable, default_threads, run_compiled, submit_all
+from ._threads import ThreadChooser, default_threads, run_compiled, submit_all
 from ._validation import as_array, env_int, finite, finite_array, index_array, positive, positive_int
 from .kernel.block import step_block_am3, step_block_trapezoid
 from .kernel.rows import SMALL_BATCH, derivative, reset_rows, step_columns_am3, step_columns_trapezoid
@@ -270,32 +270,16 @@ class BatchSolver:
     True unless FRACDAMP_THREADS is set; setting :attr:`threads` on a solver fixes its count."""
 
     def _n_threads(self) -> int:
+        """The threads of the coming step: :attr:`threads` for a large batch, or one while the machine is busy
+        (:attr:`adaptive_threads`; the load is read here, at most every 50 ms)."""
         n = min(self.threads, self.num) if self.num >= self.parallel_min_rows else 1
-        if n > 1 and self.adaptive_threads and "threads" not in self.__dict__ and not self._chooser().threaded():
-            return 1
+        if n > 1 and self.adaptive_threads and "threads" not in self.__dict__:
+            chooser = self.__dict__.get("_thread_chooser")
+            if chooser is None:
+                chooser = self._thread_chooser = ThreadChooser()
+            if not chooser.update():
+                return 1
         return n
-
-    def _chooser(self) -> ThreadChooser:
-        chooser = self.__dict__.get("_thread_chooser")
-        if chooser is None:
-            chooser = self._thread_chooser = ThreadChooser()
-        return chooser
-
-    def _timed(self) -> ThreadChooser | None:
-        """The chooser of this step's thread count, if it follows the load (see :attr:`adaptive_threads`)."""
-        if (self.adaptive_threads and "threads" not in self.__dict__ and self.threads > 1
-                and self.num >= self.parallel_min_rows and self.law.code != CALLABLE):
-            return self._chooser()
-        return None
-
-    def compiled_blocks(self) -> np.ndarray | None:
-        """Block edges (int64, blocks edges[b]:edges[b+1]) if :meth:`step_unchecked` steps this batch on
-        numba's thread pool, else None (one block, or the Python thread pool). Callers with compiled
-        per-block work of their own (the vector env's observations) can run it on the same blocks."""
-        n_threads = self._n_threads()
-        if self.law.code == CALLABLE or n_threads <= 1 or not compiled_threads_usable():
-            return None
-        return np.array([self.num * i // n_threads for i in range(n_threads)] + [self.num], dtype=np.int64)
 
     def _step_range(self, force: np.ndarray, a: int, b: int) -> None:
         """Rows a:b through the compiled kernel: row by row for a few rows, else the vectorised loops."""
@@ -317,8 +301,7 @@ class BatchSolver:
         once with the block edges instead of ``after`` block by block, for callers with compiled
         per-block work of their own on the same pool) or, where that pool cannot be used, on a
         Python thread pool (``after`` in the thread that stepped the block); see
-        :mod:`fracdamp_env._threads`. Where the thread count follows the load (:attr:`adaptive_threads`),
-        the load is read after the step (:class:`fracdamp_env._threads.ThreadChooser`).
+        :mod:`fracdamp_env._threads`; the thread count follows the load (:attr:`adaptive_threads`).
         """
         if self.law.code == CALLABLE:
             step_python_law(self, force)
@@ -326,15 +309,10 @@ class BatchSolver:
                 after(0, self.num)
             return self._status
         n_threads = self._n_threads()
-        timer = self._timed()
-        if timer is not None:
-            timer.begin()
         if n_threads <= 1:
             self._step_range(force, 0, self.num)
             if after is not None:
                 after(0, self.num)
-            if timer is not None:
-                timer.end()
             return self._status
         bounds = [(self.num * i // n_threads, self.num * (i + 1) // n_threads) for i in range(n_threads)]
         blocks_fn = _KERNELS[self.scheme][2]
@@ -346,8 +324,6 @@ class BatchSolver:
             elif after is not None:
                 for a, b in bounds:
                     after(a, b)
-            if timer is not None:
-                timer.end()
             return self._status
 
         def block(a: int, b: int) -> None:
@@ -362,8 +338,6 @@ class BatchSolver:
         finally:
             for job in jobs:
                 job.result()
-        if timer is not None:
-            timer.end()
         return self._status
 
 

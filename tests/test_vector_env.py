@@ -320,15 +320,13 @@ def test_the_default_thread_count_follows_the_machines_load():
     used = []
     for step in range(400):
         loaded = step < 200
-        threaded = chooser.threaded()
+        threaded = chooser.update()  # as BatchSolver does before each large step
         used.append(threaded)
-        chooser.begin()
         dt = 0.01
         clock[0] += dt
         mine = (2.0 if threaded else 1.0) * dt * (0.5 if loaded else 1.0)  # our cores, shared when loaded
         own[0] += mine
         busy[0] += mine + (1.5 * dt if loaded else 0.05 * dt)  # the learner's cores, or the machine's noise
-        chooser.end()
     assert not any(used[20:200])  # loaded: one thread (after the first reading)
     assert all(used[220:])  # quiet again: the threads
     assert 0.0 <= chooser.others < 0.3
@@ -341,9 +339,7 @@ def test_without_proc_stat_the_threads_are_used():
     chooser = ThreadChooser(clock=lambda: clock[0], busy=lambda: None, own=lambda: 0.0)
     for _ in range(50):
         clock[0] += 0.02
-        chooser.begin()
-        chooser.end()
-        assert chooser.threaded()
+        assert chooser.update()
 
 
 def test_measured_thread_choice_gives_the_same_numbers():
