@@ -34,6 +34,21 @@ TRAIN_SEED_BASE = 1_000_000
 FAIL_PENALTY = 1e3  # cost added to a training episode whose closed loop leaves the order law's domain
 
 
+@njit(cache=True)
+def add_stage_costs(st, status, act, alive, cost, wx, wv, ca, dt, wn):
+    """After a closed-loop step of a batch of training episodes: add each live row's stage cost
+    (:func:`fracdamp_env.envs.reward.stage_cost`), or :data:`FAIL_PENALTY` once to a row whose step failed
+    (it is then dead). Shared by the PD's and the FOPID's tuning rollouts."""
+    for i in range(st.shape[0]):
+        if not alive[i]:
+            continue
+        if status[i] != OK:
+            alive[i] = False
+            cost[i] += FAIL_PENALTY
+            continue
+        cost[i] += stage_cost(st[i, X], st[i, V], act[i], wx, wv, ca, dt, wn)
+
+
 class PassiveController(Controller):
     """u = 0: the uncontrolled oscillator (observation ignored)."""
 
@@ -61,14 +76,7 @@ def _pd_costs(states, params, law, f0, kp, kd, umax, nsub, h, nodes, dt, wx, wv,
             act[i] = a
             force[i] = f0[n] + umax * a
         step_batch(st, params, force, law, nsub, h, nodes, status)
-        for i in range(nrow):
-            if not alive[i]:
-                continue
-            if status[i] != OK:
-                alive[i] = False
-                cost[i] += FAIL_PENALTY
-                continue
-            cost[i] += stage_cost(st[i, X], st[i, V], act[i], wx, wv, ca, dt, wn)
+        add_stage_costs(st, status, act, alive, cost, wx, wv, ca, dt, wn)
     return cost
 
 

@@ -41,14 +41,13 @@ import numpy as np
 from numba import njit
 from scipy.optimize import minimize
 
-from fracdamp_env.envs.reward import stage_cost
 from fracdamp_env.kernel.rows import step_batch
 from fracdamp_env.kernel.special import coefs_at
-from fracdamp_env.layout import OK, V, X
+from fracdamp_env.layout import V, X
 from fracdamp_env.memory import MemoryNodes, make_nodes
 
 from .base import Controller, Plant, check_env, check_observation, episode_horizon, plant_from_env
-from .classical import FAIL_PENALTY, TRAIN_SEED_BASE, PDController, training_set
+from .classical import TRAIN_SEED_BASE, PDController, add_stage_costs, training_set
 
 ORDER_RANGE = (0.05, 0.95)  # lambda; mu in (0.05, 1]: q in [0.05, 0.95] or 1, where the kernel sum is accurate
 MEM_HEAD = 4  # memory row: (n, e_{n-1}, e_{n-2}, Phi_0, Phi_1..Phi_J)
@@ -112,14 +111,7 @@ def _fopid_costs(states, params, law, f0, g, umax, nsub, h, nodes, dt, fo, wx, w
             act[i] = a
             force[i] = f0[n] + umax * a
         step_batch(st, params, force, law, nsub, h, nodes, status)
-        for i in range(nrow):
-            if not alive[i]:
-                continue
-            if status[i] != OK:
-                alive[i] = False
-                cost[i] += FAIL_PENALTY
-                continue
-            cost[i] += stage_cost(st[i, X], st[i, V], act[i], wx, wv, ca, dt, wn)
+        add_stage_costs(st, status, act, alive, cost, wx, wv, ca, dt, wn)
     return cost
 
 

@@ -102,7 +102,8 @@ def _rows_vjp(states, params, law, forces, nsub, h, u0, du, nodes, cot, out_stat
         out_par[i, :] = lpar
 
 
-def _check(solver: object) -> None:
+def check_differentiable(solver: object) -> None:
+    """ValueError naming 'scheme' or 'law' if the plant's gradients do not cover ``solver``."""
     if getattr(solver, "scheme", None) != "trapezoid":
         raise ValueError(f"'scheme' = {getattr(solver, 'scheme', None)!r}: the plant's gradients are written for the "
                          "trapezoidal step only (the am3 adjoint is not written yet); make the solver or env with "
@@ -125,17 +126,17 @@ def step_vjp(solver: object, force: object, cotangent: object, state: object = N
     Returns:
         :class:`StepVJP` with the cotangents of the state, the forces and the parameters.
     """
-    _check(solver)
+    check_differentiable(solver)
     n = solver.num  # type: ignore[attr-defined]
     ncols = solver.state.shape[1]  # type: ignore[attr-defined]
     states = solver.get_state() if state is None else finite_array("state", state, (n, ncols))  # type: ignore
     forces = as_array("force", force, (n,))
     cot = finite_array("cotangent", cotangent, (n, ncols))
-    out = _vjp(solver, states, forces, cot)
+    out = vjp_arrays(solver, states, forces, cot)
     return out[0]
 
 
-def _vjp(solver: object, states: np.ndarray, forces: np.ndarray, cot: np.ndarray,
+def vjp_arrays(solver: object, states: np.ndarray, forces: np.ndarray, cot: np.ndarray,
          params: np.ndarray | None = None) -> tuple[StepVJP, np.ndarray]:
     """(:class:`StepVJP`, the rows after the interval) for validated arrays; ``params`` (N, 5) replaces the
     solver's parameter rows (the solver is never changed)."""
@@ -158,7 +159,7 @@ def _vjp(solver: object, states: np.ndarray, forces: np.ndarray, cot: np.ndarray
 def step_rows(solver: object, force: object, state: object = None) -> tuple[np.ndarray, np.ndarray]:
     """(rows after one control interval, status) from ``state`` (default: the solver's) under ``force``, without
     changing the solver: the forward pass of :func:`step_vjp`, through the same kernel functions."""
-    _check(solver)
+    check_differentiable(solver)
     n = solver.num  # type: ignore[attr-defined]
     ncols = solver.state.shape[1]  # type: ignore[attr-defined]
     states = solver.get_state() if state is None else finite_array("state", state, (n, ncols))  # type: ignore

@@ -10,7 +10,7 @@ the others (:func:`const_columns`: the clock, x0, v0, ...), which are constants 
 updated but not differentiated. Importing this module needs torch; the
 core package does not import it.
 
-The design leaves room for another backend: the Function only calls :func:`fracdamp_env.gradients._vjp` on
+The design leaves room for another backend: the Function only calls :func:`fracdamp_env.gradients.vjp_arrays` on
 numpy arrays.
 """
 
@@ -21,7 +21,7 @@ from typing import Any
 import numpy as np
 import torch
 
-from .gradients import DIFFERENTIABLE, _check, _vjp
+from .gradients import DIFFERENTIABLE, check_differentiable, vjp_arrays
 from .layout import PHI0
 
 
@@ -55,7 +55,7 @@ class PlantStep(torch.autograd.Function):
         :class:`fracdamp_env.BatchSolver` of N rows whose law, nodes, dt and sub-steps are used (not changed)."""
         ncols = solver.state.shape[1]
         rows = _rows(z.detach().cpu().numpy(), consts.detach().cpu().numpy(), ncols)
-        out, after = _vjp(solver, rows, force.detach().cpu().numpy(), np.zeros_like(rows),
+        out, after = vjp_arrays(solver, rows, force.detach().cpu().numpy(), np.zeros_like(rows),
                           params.detach().cpu().numpy())
         if np.any(out.status != 0):
             raise ValueError(f"the plant failed in rows {np.flatnonzero(out.status).tolist()} (status "
@@ -75,7 +75,7 @@ class PlantStep(torch.autograd.Function):
         rows = _rows(z.detach().cpu().numpy(), consts.detach().cpu().numpy(), ncols)
         cot = np.zeros_like(rows)
         cot[:, diff_columns(ncols)] = grad_z.detach().cpu().numpy()
-        out, _ = _vjp(solver, rows, force.detach().cpu().numpy(), cot, params.detach().cpu().numpy())
+        out, _ = vjp_arrays(solver, rows, force.detach().cpu().numpy(), cot, params.detach().cpu().numpy())
         gz = torch.from_numpy(out.state[:, diff_columns(ncols)].copy())
         return gz, torch.from_numpy(out.force.copy()), torch.from_numpy(out.params.copy()), None, None
 
@@ -93,7 +93,7 @@ def plant_step(solver: Any, z: torch.Tensor, force: torch.Tensor, params: torch.
         consts: float64, the other columns (:func:`const_columns`; default: the solver's current ones); a
             rollout passes the returned ones to the next call.
     """
-    _check(solver)
+    check_differentiable(solver)
     if params is None:
         params = torch.from_numpy(solver.params.copy())
     ncols = solver.state.shape[1]
