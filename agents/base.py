@@ -42,8 +42,8 @@ class Plant:
     """What a model-based controller knows about one episode of the oscillator, as data.
 
     The plant is m x'' + c D^{q(x, v)} x + k x = F0(t) + u(t) stepped by the solver of
-    :mod:`fracdamp_env.solver` (``substeps`` trapezoidal steps of size h per control
-    interval dt, force held over the interval), with episode cost
+    :mod:`fracdamp_env.solver` (``substeps`` steps of size h per control interval dt, force held over the
+    interval), with episode cost
 
         J = sum_n dt * (position_weight x_{n+1}^2 + velocity_weight (v_{n+1}/omega_n)^2
                         + action_cost a_n^2),   u_n = a_n * max_force,  |a_n| <= 1.
@@ -58,6 +58,8 @@ class Plant:
         position_weight, velocity_weight, action_cost: reward weights (dimensionless).
         omega_n: the velocity scale of the reward (rad/s).
         forcing: known external force F0(t_n + dt/2) (N) on each of the ``horizon`` steps.
+        scheme: the solver's scheme, ``"trapezoid"`` or ``"am3"``. The optimal control and the MPC step and
+            differentiate it; the PD's, FOPID's and LQR's tuning models step the trapezoid whatever it is.
     """
 
     law_code: int
@@ -71,6 +73,7 @@ class Plant:
     action_cost: float = ACTION_COST
     omega_n: float = 2.0
     forcing: np.ndarray = field(default_factory=lambda: np.zeros(DEFAULT_HORIZON))
+    scheme: str = "trapezoid"
 
     @property
     def h(self) -> float:
@@ -123,8 +126,8 @@ def plant_from_solver(
 ) -> Plant:
     """Build a :class:`Plant` from a :class:`BatchSolver` row and the reward weights.
 
-    The plant always steps with the trapezoidal scheme on the solver's memory nodes and
-    steps; for a ``scheme="am3"`` solver it is a model of the solver, not the solver.
+    The plant keeps the solver's scheme (:attr:`Plant.scheme`): the optimal control and the MPC step it; the
+    classical controllers' tuning steps the trapezoid on the same nodes and steps, a model of an am3 solver.
 
     ``forcing`` is None (no external force), a callable F0(t) evaluated at the
     mid-points t_n + dt/2 (the env's convention), or an array of ``horizon`` values (N).
@@ -147,7 +150,8 @@ def plant_from_solver(
     wn = math.sqrt(p[K] / p[M]) if omega_n is None else float(omega_n)
     return Plant(law_code=int(solver.law.code), params=p, nodes=solver.nodes, dt=solver.dt,
                  substeps=solver.substeps, max_force=float(max_force), position_weight=float(position_weight),
-                 velocity_weight=float(velocity_weight), action_cost=float(action_cost), omega_n=wn, forcing=f0)
+                 velocity_weight=float(velocity_weight), action_cost=float(action_cost), omega_n=wn, forcing=f0,
+                 scheme=str(solver.scheme))
 
 
 def episode_horizon(env: Any) -> int:

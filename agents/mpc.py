@@ -9,15 +9,15 @@ H control steps, and solves the truncated-horizon problem
     min over |a_k| <= 1 of  sum_{k<H} dt (w_x x_{n+k+1}^2 + w_v (v_{n+k+1}/omega_n)^2 + c_a a_k^2)
 
 with :func:`agents.optimal.solve_episode` (L-BFGS-B with the exact discrete adjoint gradient
-of the solver's trapezoidal step), at most ``max_iter`` iterations, warm-started from the
+of the solver's step, trapezoid or am3), at most ``max_iter`` iterations, warm-started from the
 previous decision's plan shifted by one step (its last action repeated). It applies a_0 and
 plans again at the next decision. There is no terminal cost: the horizon H is chosen long
 enough (docs/controllers.md, the measurement of S against the wall-clock per decision). The
 horizon shrinks to the steps left at the end of an episode. H = the whole episode and an
 unlimited budget at the first step reproduce the open-loop optimum of :class:`OptimalControl`.
 
-It models the trapezoidal scheme with a named or constant order law; an env with
-``scheme="am3"`` or a Python order law is refused at construction.
+It models the env's scheme (trapezoid or am3) with a named or constant order law; an env with a Python order
+law is refused at construction.
 """
 
 from __future__ import annotations
@@ -98,7 +98,7 @@ class MPCController(Controller):
     """Receding-horizon optimal control over H steps from the true solver state, warm-started.
 
     Args:
-        env: the made env (single, trapezoidal scheme, named or constant order law).
+        env: the made env (single, either scheme, named or constant order law).
         horizon: H, control steps planned at every decision (>= 1); None: the id's measured choice
             (:data:`TUNED`, H seconds / dt), 2 s / dt for other ids.
         max_iter: k, L-BFGS-B iterations per decision (>= 1); None: the id's choice, else 3.
@@ -131,11 +131,7 @@ class MPCController(Controller):
 
     @staticmethod
     def _check_plant(env: Any) -> None:
-        """ValueError for an am3 env, TypeError for a Python order law (the adjoint covers neither)."""
-        solver = env.unwrapped.solver
-        if solver.scheme != "trapezoid":
-            raise ValueError(f"'env' uses scheme={solver.scheme!r}; the MPC differentiates the trapezoidal step: "
-                             "make the env with scheme='trapezoid'")
+        """TypeError for a Python order law (the adjoint needs the law's derivatives)."""
         plant_from_env(env, horizon=1)  # TypeError for a callable order law
 
     def bind(self, env: Any) -> MPCController:

@@ -6,8 +6,9 @@ minimises the episode cost
 
     J(a) = sum_n dt * (w_x x_{n+1}^2 + w_v (v_{n+1}/omega_n)^2 + c_a a_n^2)
 
-is found by L-BFGS-B with the exact gradient of the discrete solver: the plant's own reverse mode
-(:mod:`fracdamp_env.kernel.adjoint`, derived there; the public batched form is
+is found by L-BFGS-B with the exact gradient of the discrete solver, of either scheme: the plant's own reverse
+mode (:mod:`fracdamp_env.kernel.adjoint` and :mod:`fracdamp_env.kernel.am3_adjoint`, derived there; the public
+batched form is
 :func:`fracdamp_env.gradients.step_vjp`), pulled back from the stage cost's gradient. Because the plant is
 deterministic and the plan knows everything a controller could know (and more: the
 whole future), no controller can reach a lower J on that episode than the global
@@ -32,13 +33,13 @@ from fracdamp_env.envs.reward import stage_cost_grad
 from fracdamp_env.kernel.adjoint import N_PARAM_GRADS, interval_vjp, rollout
 from fracdamp_env.layout import OK, T, V, X
 
-from .base import Controller, ControllerError, Plant, plant_from_env
+from .base import Controller, Plant, plant_from_env
 
 FAIL_PENALTY = 1e3  # cost (per unit of episode fraction left) of a trial plan whose rollout fails
 
 
 @njit(cache=True)
-def _backward(traj, params, law, a, umax, nsub, h, u0, du, nodes, dt, wx, wv, ca, wn, grad):
+def _backward(traj, params, law, a, umax, nsub, h, u0, du, nodes, dt, wx, wv, ca, wn, grad, am3):
     """Gradient dJ/da of the episode cost (exact for the discrete solver) into ``grad``: the stage cost's
     gradient (:func:`fracdamp_env.envs.reward.stage_cost_grad`) pulled back through the plant's reverse mode
     of each control interval (:func:`fracdamp_env.kernel.adjoint.interval_vjp`)."""
@@ -50,7 +51,7 @@ def _backward(traj, params, law, a, umax, nsub, h, u0, du, nodes, dt, wx, wv, ca
         gx, gv, ga = stage_cost_grad(post[X], post[V], a[n], wx, wv, ca, dt, wn)
         lam[X] += gx
         lam[V] += gv
-        gf = interval_vjp(traj, n, params, law, nsub, h, u0, du, nodes, lam, lpar)
+        gf = interval_vjp(traj, n, params, law, nsub, h, u0, du, nodes, lam, lpar, am3)
         grad[n] = umax * gf + ga
 
 
@@ -74,7 +75,8 @@ class EpisodeProblem:
         pl = self.plant
         nd = pl.nodes
         forces = pl.forcing + pl.max_force * np.ascontiguousarray(a, dtype=np.float64)
-        return rollout(self.state0, pl.params, pl.law_code, forces, pl.substeps, pl.h, nd.arrays, self.traj)
+        return rollout(self.state0, pl.params, pl.law_code, forces, pl.substeps, pl.h, nd.arrays, self.traj,
+                       pl.scheme == "am3")
 
     def states(self) -> np.ndarray:
         """Solver rows at the control instants t_0..t_N of the last rollout, shape (N+1, ncols)."""
@@ -101,7 +103,8 @@ class EpisodeProblem:
         J = float(np.sum(pl.stage_cost(s[1:, X], s[1:, V], a)))
         g = np.empty_like(a)
         _backward(self.traj, pl.params, pl.law_code, a, pl.max_force, pl.substeps, pl.h, nd.u0, nd.du,
-                  nd.arrays, pl.dt, pl.position_weight, pl.velocity_weight, pl.action_cost, pl.omega_n, g)
+                  nd.arrays, pl.dt, pl.position_weight, pl.velocity_weight, pl.action_cost, pl.omega_n, g,
+                  pl.scheme == "am3")
         return J, g
 
 
@@ -240,9 +243,6 @@ class OptimalControl(Controller):
     def plan(self) -> OptimalPlan:
         """Plan from the env's current state for the rest of its episode."""
         solver = self.env.unwrapped.solver
-        if solver.scheme != "trapezoid":
-            raise ControllerError(f"the optimal controller differentiates the trapezoidal step; the env uses "
-                                  f"scheme={solver.scheme!r}: make it with scheme='trapezoid'")
         state0 = solver.get_state()[0]
         plant = plant_from_env(self.env)
         result = solve_episode(plant, state0, list(self.starts), max_iter=self.max_iter, pgtol=self.pgtol)

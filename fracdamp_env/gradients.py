@@ -1,17 +1,18 @@
 """The plant's gradients: the exact reverse mode (vector-Jacobian product) of a control interval.
 
 :func:`step_vjp` takes a batch of solver rows, their forces and a cotangent of the rows after one
-control interval (``substeps`` trapezoidal sub-steps) and returns the cotangents of the rows before it
+control interval (``substeps`` sub-steps of either scheme) and returns the cotangents of the rows before it
 (every memory mode included), of the forces and of the physical parameters. It is exact for the discrete
-solver (the same steps the environments take; the derivation is in :mod:`fracdamp_env.kernel.adjoint`,
-with the order's fixed point differentiated by the implicit function theorem), for every named law and a
-constant order. The optimal controller (:mod:`agents.optimal`) and the MPC build their gradients on the
+solver (the same steps the environments take; the derivations are in :mod:`fracdamp_env.kernel.adjoint`
+for the trapezoid and :mod:`fracdamp_env.kernel.am3_adjoint` for am3, with the order's fixed point
+differentiated by the implicit function theorem), for every named law and a constant order. The optimal
+controller (:mod:`agents.optimal`) and the MPC build their gradients on the
 same kernel functions (:func:`fracdamp_env.kernel.adjoint.rollout` and ``interval_vjp``).
 
-Limits, refused with an error naming the argument: the am3 scheme (its adjoint is not written yet:
-``scheme``), and callable order laws (their derivatives are unknown: ``law``). Columns T, XI and VI
-(the clock, x0 and v0) are constants of an episode and are not differentiated: their cotangents come
-back as NaN (:data:`DIFFERENTIABLE` lists the columns that are). The env's stage cost and its gradient
+Limit, refused with an error naming the argument: callable order laws (their derivatives are unknown:
+``law``). Columns T, XI and VI (the clock, x0 and v0), and NS (am3's step count) are constants of an episode
+and are not differentiated: their cotangents come back as NaN (:data:`DIFFERENTIABLE` and
+:data:`DIFFERENTIABLE_AM3` list the columns that are). The env's stage cost and its gradient
 are :func:`fracdamp_env.envs.reward.stage_cost` and
 ``stage_cost_grad``; the action a enters the force as F = F0 + max_force a.
 
@@ -28,15 +29,18 @@ from numba import njit
 from ._validation import as_array, finite_array
 from .kernel.adjoint import N_PARAM_GRADS, interval_vjp, rollout
 from .kernel.orders import CALLABLE
-from .layout import PHI0, QC, QS, VI, XI, YP, C, K, L, M, Q, R, T, V, X
+from .layout import EP, FP, FPP, NS, PHI0, QC, QS, RP, SP, VI, XI, XP, YP, YPP, C, K, L, M, Q, R, T, V, X
 
 NOT_DIFFERENTIATED = (T, XI, VI)
 """State columns whose cotangent is not computed (NaN in :attr:`StepVJP.state`): the clock, x0 and v0, constants
-of an episode."""
+of an episode (and NS, the step count, for am3)."""
 DIFFERENTIABLE = (X, V, YP, R, Q, PHI0)
 """The state columns the trapezoidal step is differentiated in, with every memory mode after ``PHI0``. Of the
 others, QS (the order iteration's measured slope) changes no converged result (its cotangent is 0) and the am3
 columns are not touched by the trapezoid (their cotangents pass through)."""
+DIFFERENTIABLE_AM3 = (X, V, YP, R, Q, XP, RP, YPP, SP, EP, FP, FPP, PHI0)
+"""The state columns the am3 step is differentiated in, with every memory mode after ``PHI0``: the trapezoid's
+and the previous-step columns (SP's cotangent is 0: only the order iteration's predictor reads it)."""
 
 
 @dataclass(frozen=True)
@@ -45,8 +49,9 @@ class StepVJP:
 
     Attributes:
         state: (N, ncols): the cotangent of the rows before the interval in the columns of
-            :data:`DIFFERENTIABLE` and the memory modes (NaN in T, XI and VI, see :data:`NOT_DIFFERENTIATED`;
-            0 in QS; the am3 columns pass through).
+            :data:`DIFFERENTIABLE` (:data:`DIFFERENTIABLE_AM3` for am3) and the memory modes (NaN in T, XI and VI,
+            see :data:`NOT_DIFFERENTIATED`, and in NS for am3; 0 in QS; for the trapezoid the am3 columns pass
+            through).
         force: (N,): of the interval's force F in N.
         params: (N, 5): of the parameter columns (mass m, stiffness k, damping c, guide half-length L,
             constant order q_c) of :mod:`fracdamp_env.layout`, at fixed other columns.
@@ -77,7 +82,7 @@ class StepVJP:
 
 @njit(cache=True)
 def _rows_vjp(states, params, law, forces, nsub, h, u0, du, nodes, cot, out_state, out_force, out_par, status,
-              after):
+              after, am3):
     """Per row: the interval's rollout, then its reverse mode (``after`` receives the rows after the interval)."""
     n, ncols = states.shape
     traj = np.empty((nsub + 1, ncols))
@@ -86,7 +91,7 @@ def _rows_vjp(states, params, law, forces, nsub, h, u0, du, nodes, cot, out_stat
     lpar = np.empty(N_PARAM_GRADS)
     for i in range(n):
         f[0] = forces[i]
-        st, _ = rollout(states[i], params[i], law, f, nsub, h, nodes, traj)
+        st, _ = rollout(states[i], params[i], law, f, nsub, h, nodes, traj, am3)
         status[i] = st
         if st != 0:
             out_state[i, :] = np.nan
@@ -97,17 +102,16 @@ def _rows_vjp(states, params, law, forces, nsub, h, u0, du, nodes, cot, out_stat
         after[i, :] = traj[nsub]
         lam[:] = cot[i]
         lpar[:] = 0.0
-        out_force[i] = interval_vjp(traj, 0, params[i], law, nsub, h, u0, du, nodes, lam, lpar)
+        out_force[i] = interval_vjp(traj, 0, params[i], law, nsub, h, u0, du, nodes, lam, lpar, am3)
         out_state[i, :] = lam
         out_par[i, :] = lpar
 
 
 def check_differentiable(solver: object) -> None:
     """ValueError naming 'scheme' or 'law' if the plant's gradients do not cover ``solver``."""
-    if getattr(solver, "scheme", None) != "trapezoid":
+    if getattr(solver, "scheme", None) not in ("trapezoid", "am3"):
         raise ValueError(f"'scheme' = {getattr(solver, 'scheme', None)!r}: the plant's gradients are written for the "
-                         "trapezoidal step only (the am3 adjoint is not written yet); make the solver or env with "
-                         "scheme='trapezoid'")
+                         "'trapezoid' and 'am3' schemes")
     if solver.law.code == CALLABLE:  # type: ignore[attr-defined]
         raise ValueError("'law' is a callable, whose derivatives dq/dx, dq/dv are unknown: the plant's gradients "
                          "take a named law or a constant order")
@@ -117,7 +121,7 @@ def step_vjp(solver: object, force: object, cotangent: object, state: object = N
     """Cotangents of the inputs of one control interval of ``solver`` (a :class:`fracdamp_env.BatchSolver`).
 
     Args:
-        solver: the batch solver (its law, parameters, memory nodes, dt and sub-steps; trapezoidal scheme).
+        solver: the batch solver (its law, parameters, memory nodes, dt, sub-steps and scheme).
         force: (N,) forces in N held over the interval.
         cotangent: (N, ncols) cotangent of the rows after the interval (e.g. dJ/d(state_{n+1})).
         state: (N, ncols) rows before the interval; default the solver's current state. The solver itself
@@ -150,8 +154,11 @@ def vjp_arrays(solver: object, states: np.ndarray, forces: np.ndarray, cot: np.n
     after = np.empty((n, ncols))
     _rows_vjp(np.ascontiguousarray(states), np.ascontiguousarray(params, dtype=np.float64), solver.law.code,  # type: ignore
               np.ascontiguousarray(forces), solver.substeps, solver.h, nd.u0, nd.du, nd.arrays,  # type: ignore
-              np.ascontiguousarray(cot), out_state, out_force, out_par, status, after)
+              np.ascontiguousarray(cot), out_state, out_force, out_par, status, after,
+              solver.scheme == "am3")  # type: ignore[attr-defined]
     out_state[:, list(NOT_DIFFERENTIATED)] = np.nan
+    if solver.scheme == "am3":  # type: ignore[attr-defined]
+        out_state[:, NS] = np.nan
     out_state[:, QS] = 0.0
     return StepVJP(out_state, out_force, out_par, status), after
 
@@ -164,22 +171,32 @@ def step_rows(solver: object, force: object, state: object = None) -> tuple[np.n
     ncols = solver.state.shape[1]  # type: ignore[attr-defined]
     states = solver.get_state() if state is None else finite_array("state", state, (n, ncols))  # type: ignore
     forces = as_array("force", force, (n,))
-    after = np.empty((n, ncols))
-    status = np.zeros(n, dtype=np.int64)
-    _rows_forward(np.ascontiguousarray(states), np.ascontiguousarray(solver.params), solver.law.code,  # type: ignore
-                  forces, solver.substeps, solver.h, solver.nodes.arrays, after, status)  # type: ignore
+    return forward_arrays(solver, states, forces)
+
+
+def forward_arrays(solver: object, states: np.ndarray, forces: np.ndarray,
+                   params: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
+    """(rows after the interval, status) for validated arrays, as :func:`step_rows`; ``params`` (N, 5) replaces the
+    solver's parameter rows (the solver is never changed). The forward pass alone: :func:`vjp_arrays` without the
+    reverse sweep."""
+    params = solver.params if params is None else params  # type: ignore[attr-defined]
+    after = np.empty(states.shape)
+    status = np.zeros(states.shape[0], dtype=np.int64)
+    _rows_forward(np.ascontiguousarray(states), np.ascontiguousarray(params, dtype=np.float64),
+                  solver.law.code, np.ascontiguousarray(forces), solver.substeps, solver.h,  # type: ignore
+                  solver.nodes.arrays, after, status, solver.scheme == "am3")  # type: ignore[attr-defined]
     return after, status
 
 
 @njit(cache=True)
-def _rows_forward(states, params, law, forces, nsub, h, nodes, after, status):
+def _rows_forward(states, params, law, forces, nsub, h, nodes, after, status, am3):
     """Per row, the interval's rollout: the rows after it into ``after`` (NaN where it failed)."""
     n, ncols = states.shape
     traj = np.empty((nsub + 1, ncols))
     f = np.empty(1)
     for i in range(n):
         f[0] = forces[i]
-        st, _ = rollout(states[i], params[i], law, f, nsub, h, nodes, traj)
+        st, _ = rollout(states[i], params[i], law, f, nsub, h, nodes, traj, am3)
         status[i] = st
         if st == 0:
             after[i, :] = traj[nsub]

@@ -10,7 +10,8 @@ the others (:func:`const_columns`: the clock, x0, v0, ...), which are constants 
 updated but not differentiated. Importing this module needs torch; the
 core package does not import it.
 
-The design leaves room for another backend: the Function only calls :func:`fracdamp_env.gradients.vjp_arrays` on
+The design leaves room for another backend: the Function only calls :func:`fracdamp_env.gradients.forward_arrays` and
+``vjp_arrays`` on
 numpy arrays.
 """
 
@@ -21,26 +22,28 @@ from typing import Any
 import numpy as np
 import torch
 
-from .gradients import DIFFERENTIABLE, check_differentiable, vjp_arrays
+from .gradients import DIFFERENTIABLE, DIFFERENTIABLE_AM3, check_differentiable, forward_arrays, vjp_arrays
 from .layout import PHI0
 
 
-def diff_columns(ncols: int) -> list[int]:
-    """The differentiable state columns of a solver with ``ncols`` columns (:data:`fracdamp_env.gradients.
-    DIFFERENTIABLE` and the memory modes after PHI0): ``z`` of :func:`plant_step`."""
-    return [*DIFFERENTIABLE, *range(PHI0 + 1, ncols)]
+def diff_columns(ncols: int, scheme: str = "trapezoid") -> list[int]:
+    """The differentiable state columns of a solver with ``ncols`` columns and ``scheme`` (:data:`fracdamp_env.
+    gradients.DIFFERENTIABLE` or ``DIFFERENTIABLE_AM3``, and the memory modes after PHI0): ``z`` of
+    :func:`plant_step`."""
+    return [*(DIFFERENTIABLE_AM3 if scheme == "am3" else DIFFERENTIABLE), *range(PHI0 + 1, ncols)]
 
 
-def const_columns(ncols: int) -> list[int]:
-    """The other columns (the clock, x0, v0, the iteration's slope, the am3 columns): ``consts``, not differentiated."""
-    diff = set(diff_columns(ncols))
+def const_columns(ncols: int, scheme: str = "trapezoid") -> list[int]:
+    """The other columns (the clock, x0, v0, the iteration's slope; for the trapezoid the am3 columns, for am3 its
+    step count): ``consts``, not differentiated."""
+    diff = set(diff_columns(ncols, scheme))
     return [c for c in range(ncols) if c not in diff]
 
 
-def _rows(z: np.ndarray, consts: np.ndarray, ncols: int) -> np.ndarray:
+def _rows(z: np.ndarray, consts: np.ndarray, ncols: int, scheme: str) -> np.ndarray:
     rows = np.empty((z.shape[0], ncols))
-    rows[:, diff_columns(ncols)] = z
-    rows[:, const_columns(ncols)] = consts
+    rows[:, diff_columns(ncols, scheme)] = z
+    rows[:, const_columns(ncols, scheme)] = consts
     return rows
 
 
@@ -54,17 +57,16 @@ class PlantStep(torch.autograd.Function):
         """z, force (N,), params (N, 5), consts float64 (:func:`plant_step`); ``solver`` a
         :class:`fracdamp_env.BatchSolver` of N rows whose law, nodes, dt and sub-steps are used (not changed)."""
         ncols = solver.state.shape[1]
-        rows = _rows(z.detach().cpu().numpy(), consts.detach().cpu().numpy(), ncols)
-        out, after = vjp_arrays(solver, rows, force.detach().cpu().numpy(), np.zeros_like(rows),
-                          params.detach().cpu().numpy())
-        if np.any(out.status != 0):
-            raise ValueError(f"the plant failed in rows {np.flatnonzero(out.status).tolist()} (status "
-                             f"{out.status[out.status != 0].tolist()}): the order law left its domain")
+        rows = _rows(z.detach().cpu().numpy(), consts.detach().cpu().numpy(), ncols, solver.scheme)
+        after, status = forward_arrays(solver, rows, force.detach().cpu().numpy(), params.detach().cpu().numpy())
+        if np.any(status != 0):
+            raise ValueError(f"the plant failed in rows {np.flatnonzero(status).tolist()} (status "
+                             f"{status[status != 0].tolist()}): the order law left its domain")
         ctx.solver = solver
         ctx.save_for_backward(z, force, params, consts)
-        c1 = torch.from_numpy(after[:, const_columns(ncols)].copy())
+        c1 = torch.from_numpy(after[:, const_columns(ncols, solver.scheme)].copy())
         ctx.mark_non_differentiable(c1)
-        return torch.from_numpy(after[:, diff_columns(ncols)].copy()), c1
+        return torch.from_numpy(after[:, diff_columns(ncols, solver.scheme)].copy()), c1
 
     @staticmethod
     def backward(ctx: Any, grad_z: torch.Tensor, grad_consts: torch.Tensor) -> tuple:
@@ -72,11 +74,11 @@ class PlantStep(torch.autograd.Function):
         z, force, params, consts = ctx.saved_tensors
         solver = ctx.solver
         ncols = solver.state.shape[1]
-        rows = _rows(z.detach().cpu().numpy(), consts.detach().cpu().numpy(), ncols)
+        rows = _rows(z.detach().cpu().numpy(), consts.detach().cpu().numpy(), ncols, solver.scheme)
         cot = np.zeros_like(rows)
-        cot[:, diff_columns(ncols)] = grad_z.detach().cpu().numpy()
+        cot[:, diff_columns(ncols, solver.scheme)] = grad_z.detach().cpu().numpy()
         out, _ = vjp_arrays(solver, rows, force.detach().cpu().numpy(), cot, params.detach().cpu().numpy())
-        gz = torch.from_numpy(out.state[:, diff_columns(ncols)].copy())
+        gz = torch.from_numpy(out.state[:, diff_columns(ncols, solver.scheme)].copy())
         return gz, torch.from_numpy(out.force.copy()), torch.from_numpy(out.params.copy()), None, None
 
 
@@ -86,7 +88,7 @@ def plant_step(solver: Any, z: torch.Tensor, force: torch.Tensor, params: torch.
     force and params.
 
     Args:
-        solver: a :class:`fracdamp_env.BatchSolver` (trapezoidal scheme, a named law or a constant order).
+        solver: a :class:`fracdamp_env.BatchSolver` (either scheme, a named law or a constant order).
         z: float64, the differentiable columns (:func:`diff_columns`) of the rows before it.
         force: (N,) float64 forces.
         params: (N, 5) float64 parameter columns (default: the solver's, as a constant).
@@ -98,14 +100,14 @@ def plant_step(solver: Any, z: torch.Tensor, force: torch.Tensor, params: torch.
         params = torch.from_numpy(solver.params.copy())
     ncols = solver.state.shape[1]
     if consts is None:
-        consts = torch.from_numpy(solver.state[:, const_columns(ncols)].copy())
+        consts = torch.from_numpy(solver.state[:, const_columns(ncols, solver.scheme)].copy())
     for name, t in (("z", z), ("force", force), ("params", params), ("consts", consts)):
         if not isinstance(t, torch.Tensor) or t.dtype != torch.float64:
             raise TypeError(f"'{name}' must be a float64 torch.Tensor, got {type(t).__name__}"
                             f"{'' if not isinstance(t, torch.Tensor) else ' of dtype ' + str(t.dtype)}")
     n = solver.num
-    want = {"z": (n, len(diff_columns(ncols))), "force": (n,), "params": (n, 5),
-            "consts": (n, len(const_columns(ncols)))}
+    want = {"z": (n, len(diff_columns(ncols, solver.scheme))), "force": (n,), "params": (n, 5),
+            "consts": (n, len(const_columns(ncols, solver.scheme)))}
     for name, t in (("z", z), ("force", force), ("params", params), ("consts", consts)):
         if tuple(t.shape) != want[name]:
             raise ValueError(f"'{name}' must have shape {want[name]}, got {tuple(t.shape)}")
@@ -115,8 +117,8 @@ def plant_step(solver: Any, z: torch.Tensor, force: torch.Tensor, params: torch.
 def split_state(solver: Any) -> tuple[torch.Tensor, torch.Tensor]:
     """(z, consts) of the solver's current rows, as float64 tensors (:func:`plant_step`'s inputs)."""
     rows = solver.get_state()
-    return (torch.from_numpy(rows[:, diff_columns(rows.shape[1])].copy()),
-            torch.from_numpy(rows[:, const_columns(rows.shape[1])].copy()))
+    return (torch.from_numpy(rows[:, diff_columns(rows.shape[1], solver.scheme)].copy()),
+            torch.from_numpy(rows[:, const_columns(rows.shape[1], solver.scheme)].copy()))
 
 
 def env_rollout(venv: Any, policy: Any, steps: int, *, seed: int | None = None,
@@ -149,7 +151,7 @@ def env_rollout(venv: Any, policy: Any, steps: int, *, seed: int | None = None,
         raise ValueError(f"'venv' has observation={cfg.observation!r}: env_rollout observes (x, v, q), the "
                          "default observation")
     venv.reset(seed=seed, options=options)
-    cols = diff_columns(solver.state.shape[1])
+    cols = diff_columns(solver.state.shape[1], solver.scheme)
     ix, iv, iq = cols.index(X), cols.index(V), cols.index(Q)
     z, consts = split_state(solver)
     wx, wv, rho, dt, om = (cfg.position_weight, cfg.velocity_weight, cfg.action_cost, cfg.dt, cfg.omega_n)

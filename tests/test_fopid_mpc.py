@@ -184,7 +184,6 @@ def test_mpc_short_horizon_and_warm_start():
 
 
 @pytest.mark.parametrize(("make", "kw", "err", "match"), [
-    (lambda: gym.make(FLAG, scheme="am3"), {}, ValueError, "scheme='am3'"),
     (lambda: gym.make(FLAG, order_law=lambda x, v: 0.6), {}, TypeError, "order law"),
     (lambda: gym.make(FLAG), {"horizon": 0}, ValueError, "'horizon' must be >= 1, got 0"),
     (lambda: gym.make(FLAG), {"horizon": 2.5}, TypeError, "'horizon' must be an integer"),
@@ -207,9 +206,32 @@ def test_mpc_batch_refused_state_kept():
     plan = mpc._plan.copy()
     with pytest.raises(ValueError, match="one observation"):
         mpc.predict(np.stack([obs, obs]))
-    with pytest.raises(ValueError, match="scheme"):
-        mpc.bind(gym.make(FLAG, scheme="am3"))
+    with pytest.raises(TypeError, match="order law"):
+        mpc.bind(gym.make(FLAG, order_law=lambda x, v: 0.6))
     assert np.array_equal(mpc._plan, plan) and mpc.env is env
+
+
+def test_optimal_and_mpc_plan_on_an_am3_env():
+    """The am3 scheme is differentiated too: the optimal plan's gradient on an am3 env matches central finite
+    differences of its episode cost (the am3 rollout), the plan beats the PD there, and the MPC runs on it."""
+    from agents.optimal import EpisodeProblem
+
+    env = gym.make("FracVarOrderHarmonic-v0", scheme="am3", max_episode_steps=25)
+    env.reset(seed=4)
+    plant = plant_from_env(env)
+    assert plant.scheme == "am3"
+    prob = EpisodeProblem(plant, env.unwrapped.solver.get_state()[0])
+    a = np.random.default_rng(1).uniform(-0.5, 0.5, plant.horizon)
+    j, g = prob.value_and_grad(a)
+    for i in (0, 7, 24):
+        e = np.zeros_like(a)
+        e[i] = 1e-6
+        fd = (prob.cost(a + e) - prob.cost(a - e)) / 2e-6
+        assert abs(fd - g[i]) <= 1e-6 * max(abs(fd), 1e-3), (i, fd, g[i])
+    j_opt, _ = _episode(env, OptimalControl(env), 4)
+    j_pd, _ = _episode(env, PDController(env, kp=1.0, kd=1.5), 4)
+    j_mpc, _ = _episode(env, make_controller("mpc", env, horizon=20, max_iter=5), 4)
+    assert j_opt < j_mpc < j_pd
 
 
 # ---------------------------------------------------------------- harness and tables

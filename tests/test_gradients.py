@@ -12,8 +12,8 @@ import numpy as np
 import pytest
 
 import fracdamp_env as fe
-from fracdamp_env.gradients import DIFFERENTIABLE, step_rows, step_vjp
-from fracdamp_env.layout import PHI0, QC, C, K, L, M, Q
+from fracdamp_env.gradients import DIFFERENTIABLE, DIFFERENTIABLE_AM3, step_rows, step_vjp
+from fracdamp_env.layout import NS, PHI0, QC, SP, C, K, L, M, Q
 
 LAWS = ["viscoelastic", "viscous-viscoelastic", "viscoelastic-viscous", 0.3, 1.0]
 EPS = 1e-6
@@ -21,30 +21,34 @@ EPS_P = 1e-5
 TOL = 1e-6
 
 
-def _solver(law, n=3, dt=0.05, seed=0):
+def _solver(law, n=3, dt=0.05, seed=0, scheme="trapezoid", steps=7):
     rng = np.random.default_rng(seed)
     params = [fe.OscillatorParams(eta=e, omega_n=w) for e, w in zip(rng.uniform(0.05, 0.8, n),
                                                                     rng.uniform(1.5, 2.5, n), strict=True)]
-    s = fe.BatchSolver(law, n, params, dt=dt)
+    s = fe.BatchSolver(law, n, params, dt=dt, scheme=scheme)
     s.reset(rng.uniform(-0.3, 0.3, n), rng.uniform(-0.8, 0.8, n))
-    for f in rng.uniform(-1.0, 1.0, (7, n)):
+    for f in rng.uniform(-1.0, 1.0, (steps, n)):
         assert not s.step(f).any()
     return s, rng
 
 
-def _diff_cols(ncols):
-    return [*DIFFERENTIABLE, *range(PHI0 + 1, ncols)]
+def _diff_cols(ncols, scheme="trapezoid"):
+    return [*(DIFFERENTIABLE_AM3 if scheme == "am3" else DIFFERENTIABLE), *range(PHI0 + 1, ncols)]
 
 
 def _rel(a, b):
     return abs(a - b) / max(abs(a), abs(b), 1e-300)
 
 
+@pytest.mark.parametrize(("scheme", "steps"), [("trapezoid", 7), ("am3", 7), ("am3", 0)],
+                         ids=["trapezoid", "am3", "am3-from-reset"])
 @pytest.mark.parametrize("law", LAWS, ids=[str(x) for x in LAWS])
-def test_state_force_and_parameter_gradients_match_finite_differences(law):
-    s, rng = _solver(law)
+def test_state_force_and_parameter_gradients_match_finite_differences(law, scheme, steps):
+    """Both schemes; for am3 also the first interval after a reset (its first sub-step is trapezoidal, the
+    second has n = 1: the branches of the two-step rule)."""
+    s, rng = _solver(law, scheme=scheme, steps=steps)
     n, ncols = s.state.shape
-    cols = _diff_cols(ncols)
+    cols = _diff_cols(ncols, scheme)
     state = s.get_state()
     force = rng.uniform(-1.0, 1.0, n)
     w = np.zeros((n, ncols))
@@ -94,6 +98,32 @@ def test_state_force_and_parameter_gradients_match_finite_differences(law):
         else:
             assert np.all(vjp.params[:, c] == 0.0), c
     assert np.isnan(vjp.state[:, [0, 3, 4]]).all()  # T, XI, VI: not differentiated, said so
+    if scheme == "am3":
+        assert np.isnan(vjp.state[:, NS]).all() and np.all(vjp.state[:, SP] == 0.0)
+
+
+@pytest.mark.parametrize("law", ["viscoelastic", "viscoelastic-viscous", 0.3])
+def test_am3_history_columns_one_at_a_time(law):
+    """The columns only am3 reads (x_{n-1}, R_{n-1}, y_{n-2}, E_{n-1}, F_{n-1}, F_{n-2}) carry small gradients
+    that a random direction over all columns would hide below 1e-6 of the total: each on its own, with a unit
+    step of 1e-2 (the step is affine in them at a fixed order; measured differences <= 2.2e-8 relative)."""
+    from fracdamp_env.layout import EP, FP, FPP, RP, XP, YPP
+
+    s, rng = _solver(law, scheme="am3")
+    n, ncols = s.state.shape
+    state = s.get_state()
+    force = rng.uniform(-1.0, 1.0, n)
+    w = np.zeros((n, ncols))
+    w[:, _diff_cols(ncols, "am3")] = rng.normal(size=(n, len(_diff_cols(ncols, "am3"))))
+    vjp = step_vjp(s, force, w)
+    for c in (XP, RP, YPP, EP, FP, FPP):
+        d = np.zeros((n, ncols))
+        d[:, c] = 1e-2
+        fd = (np.sum(w * np.nan_to_num(step_rows(s, force, state + d)[0]), axis=1)
+              - np.sum(w * np.nan_to_num(step_rows(s, force, state - d)[0]), axis=1)) / 2e-2
+        assert np.all(vjp.state[:, c] != 0.0), c
+        for i in range(n):
+            assert _rel(fd[i], vjp.state[i, c]) <= TOL, (c, law, i, fd[i], vjp.state[i, c])
 
 
 def test_physical_parameter_gradients_follow_the_chain_rule():
@@ -120,10 +150,6 @@ def test_physical_parameter_gradients_follow_the_chain_rule():
 
 
 def test_refusals_name_the_argument():
-    am3 = fe.BatchSolver("viscoelastic", 2, scheme="am3")
-    am3.reset(0.1, 0.0)
-    with pytest.raises(ValueError, match="'scheme'"):
-        step_vjp(am3, np.zeros(2), np.zeros_like(am3.state))
     cal = fe.BatchSolver(lambda x, v: 0.6, 2)
     cal.reset(0.1, 0.0)
     with pytest.raises(ValueError, match="'law'"):
@@ -139,11 +165,12 @@ def test_refusals_name_the_argument():
     np.testing.assert_array_equal(s.get_state(), before)  # nothing was stepped
 
 
-def test_torch_step_passes_gradcheck_and_trains_a_force_by_backpropagation():
+@pytest.mark.parametrize("scheme", ["trapezoid", "am3"])
+def test_torch_step_passes_gradcheck_and_trains_a_force_by_backpropagation(scheme):
     torch = pytest.importorskip("torch")
     from fracdamp_env.torch_plant import plant_step, split_state
 
-    s, _ = _solver("viscoelastic", n=2, dt=0.02)
+    s, _ = _solver("viscoelastic", n=2, dt=0.02, scheme=scheme)
     z, consts = split_state(s)
     z = z.clone().requires_grad_(True)
     f = torch.tensor([0.3, -0.2], dtype=torch.float64, requires_grad=True)

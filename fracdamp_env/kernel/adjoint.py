@@ -48,8 +48,9 @@ import numpy as np
 from numba import njit
 
 from ..layout import OK, QC, VI, YP, C, K, L, M, Q, R, T, V, X
+from .am3_adjoint import substep_vjp_am3
 from .orders import CONSTANT, order_grad, order_grad_guide
-from .rows import step_batch
+from .rows import step_batch, step_batch_am3
 from .special import (
     last_interval_coefs,
     last_interval_dq,
@@ -145,12 +146,12 @@ def substep_vjp(pre, post, p, law, h, u0, du, nodes, lam, lpar):
 
 
 @njit(cache=True)
-def rollout(state0, params, law, forces, nsub, h, nodes, traj):
+def rollout(state0, params, law, forces, nsub, h, nodes, traj, am3=False):
     """Step one row under the interval forces ``forces`` (N,), storing every sub-step row in ``traj``.
 
     ``traj`` has shape (N nsub + 1, ncols). Returns (status, n): status 0 and n = N on success, else the
-    kernel status and the interval that failed. Steps with the kernel's own ``step_batch`` (one sub-step a
-    call), so the rollout is the solver's.
+    kernel status and the interval that failed. Steps with the kernel's own ``step_batch`` (``step_batch_am3``
+    with ``am3``; one sub-step a call), so the rollout is the solver's.
     """
     n_steps = forces.shape[0]
     traj[0, :] = state0
@@ -163,7 +164,10 @@ def rollout(state0, params, law, forces, nsub, h, nodes, traj):
         for s in range(nsub):
             kk = n * nsub + s
             buf[0, :] = traj[kk]
-            step_batch(buf, p2, force, law, 1, h, nodes, st)
+            if am3:
+                step_batch_am3(buf, p2, force, law, 1, h, nodes, st)
+            else:
+                step_batch(buf, p2, force, law, 1, h, nodes, st)
             if st[0] != OK:
                 return st[0], n
             traj[kk + 1, :] = buf[0]
@@ -171,11 +175,15 @@ def rollout(state0, params, law, forces, nsub, h, nodes, traj):
 
 
 @njit(cache=True)
-def interval_vjp(traj, n, params, law, nsub, h, u0, du, nodes, lam, lpar):
-    """Reverse mode of control interval ``n`` of a :func:`rollout` (its ``nsub`` sub-steps): ``lam`` from the
-    cotangent of the row after the interval to that of the row before it; returns dJ/dF of the interval."""
+def interval_vjp(traj, n, params, law, nsub, h, u0, du, nodes, lam, lpar, am3=False):
+    """Reverse mode of control interval ``n`` of a :func:`rollout` (its ``nsub`` sub-steps; the am3 scheme's with
+    ``am3``, :func:`.am3_adjoint.substep_vjp_am3`): ``lam`` from the cotangent of the row after the interval to
+    that of the row before it; returns dJ/dF of the interval."""
     gf = 0.0
     for s in range(nsub - 1, -1, -1):
         kk = n * nsub + s
-        gf += substep_vjp(traj[kk], traj[kk + 1], params, law, h, u0, du, nodes, lam, lpar)
+        if am3:
+            gf += substep_vjp_am3(traj[kk], traj[kk + 1], params, law, h, u0, du, nodes, lam, lpar)
+        else:
+            gf += substep_vjp(traj[kk], traj[kk + 1], params, law, h, u0, du, nodes, lam, lpar)
     return gf
