@@ -1,19 +1,28 @@
-"""Fractional-order PID (PI^lambda D^mu), tuned per env configuration on the PD's training episodes.
+"""Fractional-order PID (PI^lambda D^mu) with anti-windup, tuned per env configuration on the PD's training episodes.
 
-The law (Podlubny's PI^lambda D^mu, regulating x to 0) is
+The law (Podlubny's PI^lambda D^mu, regulating x to 0, error e = -x) is
 
     u(t) = sat(-(k_p x(t) + k_i I^lambda x(t) + k_d D^mu x(t))),   |u| <= max_force,
 
-with k_p in N/m, k_i in N/(m s^lambda), k_d in N s^mu/m, 0 < lambda < 1 and 0 < mu <= 1, the
-Riemann-Liouville integral and the Caputo derivative from the episode start t = 0,
+with k_p in N/m, k_i in N/(m s^lambda), k_d in N s^mu/m and both orders in (0, 2): the
+Riemann-Liouville integral from the episode start t = 0 and, with v = x' read from the observation,
 
-    I^lambda x(t) = Int_0^t (t-s)^(lambda-1)/Gamma(lambda) x(s) ds,
-    D^mu x(t)     = Int_0^t (t-s)^(-mu)/Gamma(1-mu) v(s) ds = I^(1-mu) v(t)   (D^1 x = v).
+    I^lambda x(t) = Int_0^t (t-s)^(lambda-1)/Gamma(lambda) x(s) ds,                  0 < lambda < 2,
+    D^mu x(t)     = I^(1-mu) v(t)                   (Caputo),                        0 < mu < 1,
+    D^1 x         = v,
+    D^mu x(t)     = d/dt I^(2-mu) v(t)              (Riemann-Liouville order mu-1 of v), 1 < mu < 2.
 
-Both are the kernel tau^(-q)/Gamma(1-q) of the damper applied to a sampled signal e: q = 1 - lambda
-on e = x, q = mu on e = v (v is read from the observation, like x). They reuse the solver's
-sum-of-exponentials memory (:mod:`fracdamp_env.memory`): on the nodes ``make_nodes(dt, T)`` of
-the control interval dt and the episode length T,
+Above 1 the derivative is the Caputo one, I^(2-mu) v', plus the initial-velocity term
+v(0) t^(1-mu)/Gamma(2-mu): so D^mu x -> v as mu -> 1 from either side and the tuning's search is
+continuous across mu = 1 (Caputo's own D^mu would jump there to v - v(0)).
+
+Every fractional operator is the damper's kernel tau^(-q)/Gamma(1-q) = I^(1-q) applied to a sampled
+signal, with q in (0, 1]: I^lambda is q = 1 - lambda on x (lambda < 1) or q = 2 - lambda on
+y = I^1 x (lambda > 1; y the trapezoidal integral of the samples); D^mu is q = mu on v (mu < 1) or,
+for mu > 1, the second-order backward difference (3 Y_n - 4 Y_{n-1} + Y_{n-2})/(2 dt) of
+Y = I^(2-mu) v (q = mu - 1 on v; (Y_1 - Y_0)/dt at the first interval, 0 at t = 0). Each reuses
+the solver's sum-of-exponentials memory (:mod:`fracdamp_env.memory`): on the nodes
+``make_nodes(dt, T)`` of the control interval dt and the episode length T,
 
     Int_0^t k(t-s) e(s) ds = sum_j a r^j Phi_j + ab Phi_0 + beta (e_n + (1-q) e_{n-1}),
 
@@ -22,19 +31,32 @@ between the samples e_n = e(t_n), the modes Phi_j(t_n) = Int_0^{t_{n-1}} e^{-ome
 advanced exactly by the nodes' (decay, coef_new, coef_old), Phi_0 the lumped zero-frequency mode
 (the trapezoidal integral of e up to t_{n-1}) and the last interval [t_{n-1}, t_n] integrated
 exactly (weights beta and (1-q) beta). O(J) work per decision (J ~ 40 modes), independent of t.
-Accuracy: the kernel sum is the solver's (relative error ~1e-6 on [dt, T]), so the operator is
-exact up to that for piecewise-linear signals; for smooth signals the linear interpolation adds
-O(dt^2 e''); the checks against the exact step responses and mpmath quadrature of a sine are in
+An order within :data:`INTEGER_SNAP` (1e-6) of 1 is taken as 1 (the kernel sum's weights are
+0/0 at q = 0; the operator changes by O(1e-6) relative there), and orders must lie in
+[1e-6, 2 - 1e-6] (:data:`ORDER_RANGE`), where q >= 1e-6 = :data:`fracdamp_env.laws.MIN_ORDER`,
+the smallest order the solver is checked at.
+
+Accuracy: the kernel sum is the solver's (relative error ~1e-7 on [dt, T]), so the integrals are
+exact up to that for piecewise-linear signals (y for lambda > 1 is piecewise quadratic: O(dt^2));
+for smooth signals the linear interpolation adds O(dt^2 e''), and the backward difference of
+mu > 1 adds (dt^2/3) Y''' (largest near t = 0, where Y is least smooth). The checks against the
+exact responses to a step, a ramp and a parabola and against mpmath quadrature of a sine are in
 ``tests/test_fopid_mpc.py`` (errors in docs/controllers.md).
 
-The controller is stateful: it must see every decision of an episode in order, from a
-``reset()`` (or ``predict(..., episode_start=[True])``) at t = 0.
+Anti-windup (conditional integration): when the unsaturated law is beyond the actuator limit and the
+new sample would drive the integral term further in the same direction (sign(-k_i x_n) = sign(u)),
+the integrator's input sample is 0 instead of x_n, so the integral term stops accumulating while
+the actuator is saturated (its memory of earlier samples still fades as I^lambda's kernel says).
+
+The controller is stateful, one memory per row of a batch: it must see every decision of an episode
+in order, from a ``reset()`` (or ``predict(..., episode_start=...)`` True for that row) at t = 0.
 """
 
 from __future__ import annotations
 
 import math
 import numbers
+import time
 from typing import Any
 
 import numpy as np
@@ -43,21 +65,31 @@ from scipy.optimize import minimize
 
 from fracdamp_env.kernel.rows import step_batch
 from fracdamp_env.kernel.special import coefs_at
+from fracdamp_env.laws import MIN_ORDER
 from fracdamp_env.layout import V, X
 from fracdamp_env.memory import MemoryNodes, make_nodes
 
 from .base import Controller, Plant, check_env, check_observation, episode_horizon, plant_from_env
 from .classical import TRAIN_SEED_BASE, PDController, add_stage_costs, training_set
 
-ORDER_RANGE = (0.05, 0.95)  # lambda; mu in (0.05, 1]: q in [0.05, 0.95] or 1, where the kernel sum is accurate
-MEM_HEAD = 4  # memory row: (n, e_{n-1}, e_{n-2}, Phi_0, Phi_1..Phi_J)
+INTEGER_SNAP = MIN_ORDER
+"""An order within this of 1 is taken as 1 (the kernel sum's weights are 0/0 at q = 0)."""
+RESTARTS = 2
+"""Nelder-Mead restarts of the tuning from its best result (a fresh simplex), while one improves J."""
+ORDER_RANGE = (MIN_ORDER, 2.0 - MIN_ORDER)
+"""The admissible lambda and mu: every operator's q then lies in [1e-6, 1], where the solver's kernel is checked."""
+MEM_HEAD = 7
+"""Memory row: (n, e_{n-1}, e_{n-2}, Phi_0, two channel slots, spare, Phi_1..Phi_J): for the integral the slots
+hold y_{n-1} = I^1 of the input samples and the input i_{n-1}; for the derivative (mu > 1) Y_{n-1}, Y_{n-2}."""
 
 
 @njit(cache=True)
-def fo_apply(mem, e, q, du, u0, lh, decay, cnew, cold, dt):
-    """Int_0^{t_n} (t_n - s)^(-q)/Gamma(1-q) e(s) ds for the new sample e = e(t_n); advances ``mem``.
+def fo_prepare(mem, q, du, u0, lh, decay, cnew, cold, dt):
+    """Advance ``mem`` to t_n and return (c0, c1): Int_0^{t_n} (t_n - s)^(-q)/Gamma(1-q) e(s) ds = c0 + c1 e_n.
 
-    ``mem`` = (n, e_{n-1}, e_{n-2}, Phi_0, Phi_1..Phi_J) (zeros at t = 0); q in (0, 1]; q = 1 gives e_n.
+    The operator is affine in the new sample e_n, so a caller can choose e_n after seeing it (anti-windup);
+    :func:`fo_commit` then stores e_n. ``mem`` = (n, e_{n-1}, e_{n-2}, Phi_0, .., Phi_1..Phi_J) (zeros at t = 0);
+    q in (0, 1]; q = 1 gives e_n.
     """
     n = int(mem[0])
     nm = decay.shape[0]
@@ -68,31 +100,112 @@ def fo_apply(mem, e, q, du, u0, lh, decay, cnew, cold, dt):
             mem[MEM_HEAD + j] = decay[j] * mem[MEM_HEAD + j] + cnew[j] * e1 + cold[j] * e2
         mem[3] += 0.5 * dt * (e1 + e2)
     if q >= 1.0:
-        val = e
-    elif n == 0:
-        val = 0.0
-    else:
-        r, a, ab, _, beta = coefs_at(du, u0, lh, q)
-        acc = mem[MEM_HEAD + nm - 1]
-        for j in range(nm - 2, -1, -1):
-            acc = acc * r + mem[MEM_HEAD + j]
-        val = a * acc + ab * mem[3] + beta * (e + (1.0 - q) * mem[1])
+        return 0.0, 1.0
+    if n == 0:
+        return 0.0, 0.0
+    r, a, ab, _, beta = coefs_at(du, u0, lh, q)
+    acc = mem[MEM_HEAD + nm - 1]
+    for j in range(nm - 2, -1, -1):
+        acc = acc * r + mem[MEM_HEAD + j]
+    return a * acc + ab * mem[3] + beta * (1.0 - q) * mem[1], beta
+
+
+@njit(cache=True)
+def fo_commit(mem, e):
+    """Store the sample e_n chosen after :func:`fo_prepare`: the next call is at t_{n+1}."""
     mem[2] = mem[1]
     mem[1] = e
-    mem[0] = n + 1
-    return val
+    mem[0] = mem[0] + 1.0
 
 
 @njit(cache=True)
-def fopid_force(mx, mv, x, v, g, du, u0, lh, decay, cnew, cold, dt):
-    """-(k_p x + k_i I^lambda x + k_d D^mu x) (N) for g = (k_p, k_i, k_d, lambda, mu); advances mx, mv."""
-    ix = fo_apply(mx, x, 1.0 - g[3], du, u0, lh, decay, cnew, cold, dt)
-    dx = fo_apply(mv, v, g[4], du, u0, lh, decay, cnew, cold, dt)
-    return -(g[0] * x + g[1] * ix + g[2] * dx)
+def fo_apply(mem, e, q, du, u0, lh, decay, cnew, cold, dt):
+    """Int_0^{t_n} (t_n - s)^(-q)/Gamma(1-q) e(s) ds = I^(1-q) e (t_n) for the new sample e = e(t_n).
+
+    Advances ``mem``.
+    """
+    c0, c1 = fo_prepare(mem, q, du, u0, lh, decay, cnew, cold, dt)
+    fo_commit(mem, e)
+    return c0 + c1 * e
 
 
 @njit(cache=True)
-def _fopid_costs(states, params, law, f0, g, umax, nsub, h, nodes, dt, fo, wx, wv, ca, wn):
+def integral_prepare(mx, lam, du, u0, lh, decay, cnew, cold, dt):
+    """(c0, c1) with I^lambda of the integrator's input samples at t_n = c0 + c1 i_n; advances ``mx``.
+
+    lambda < 1: q = 1 - lambda on i; lambda = 1: y = the trapezoidal integral of i; lambda > 1: q = 2 - lambda on y.
+    """
+    if lam < 1.0 - INTEGER_SNAP:
+        return fo_prepare(mx, 1.0 - lam, du, u0, lh, decay, cnew, cold, dt)
+    y0, y1 = (0.0, 0.0) if mx[0] == 0.0 else (mx[4] + 0.5 * dt * mx[5], 0.5 * dt)
+    if lam <= 1.0 + INTEGER_SNAP:
+        return y0, y1
+    c0, c1 = fo_prepare(mx, 2.0 - lam, du, u0, lh, decay, cnew, cold, dt)
+    return c0 + c1 * y0, c1 * y1
+
+
+@njit(cache=True)
+def integral_commit(mx, lam, i, dt):
+    """Store the integrator's input sample i_n chosen after :func:`integral_prepare`."""
+    if lam < 1.0 - INTEGER_SNAP:
+        fo_commit(mx, i)
+        return
+    y = 0.0 if mx[0] == 0.0 else mx[4] + 0.5 * dt * mx[5] + 0.5 * dt * i
+    mx[4] = y
+    mx[5] = i
+    fo_commit(mx, y)
+
+
+@njit(cache=True)
+def derivative_apply(mv, mu, v, du, u0, lh, decay, cnew, cold, dt):
+    """D^mu x at t_n from the new velocity sample v = x'(t_n) (module docstring); advances ``mv``."""
+    if mu < 1.0 - INTEGER_SNAP:
+        return fo_apply(mv, v, mu, du, u0, lh, decay, cnew, cold, dt)
+    if mu <= 1.0 + INTEGER_SNAP:
+        return v
+    n = int(mv[0])
+    y = fo_apply(mv, v, mu - 1.0, du, u0, lh, decay, cnew, cold, dt)  # Y = I^(2-mu) v
+    if n == 0:
+        d = 0.0
+    elif n == 1:
+        d = (y - mv[4]) / dt
+    else:
+        d = (3.0 * y - 4.0 * mv[4] + mv[5]) / (2.0 * dt)
+    mv[5] = mv[4]
+    mv[4] = y
+    return d
+
+
+@njit(cache=True)
+def fopid_force(mx, mv, x, v, g, umax, aw, du, u0, lh, decay, cnew, cold, dt):
+    """-(k_p x + k_i I^lambda x + k_d D^mu x) (N), unsaturated, for g = (k_p, k_i, k_d, lambda, mu); advances mx, mv.
+
+    With ``aw`` (anti-windup) the integrator's input sample is 0 instead of x when |u| > umax and the sample
+    would push the integral term further towards the limit (sign(-k_i x) = sign(u)).
+    """
+    d = derivative_apply(mv, g[4], v, du, u0, lh, decay, cnew, cold, dt)
+    c0, c1 = integral_prepare(mx, g[3], du, u0, lh, decay, cnew, cold, dt)
+    i = x
+    u = -(g[0] * x + g[1] * (c0 + c1 * i) + g[2] * d)
+    if aw and abs(u) > umax and -g[1] * x * u > 0.0:
+        i = 0.0
+        u = -(g[0] * x + g[1] * (c0 + c1 * i) + g[2] * d)
+    integral_commit(mx, g[3], i, dt)
+    return u
+
+
+@njit(cache=True)
+def fopid_actions(mx, mv, obs, g, umax, aw, du, u0, lh, decay, cnew, cold, dt):
+    """Normalised actions clip(u / umax, -1, 1) for a batch of observations (rows of mx, mv); advances them."""
+    out = np.empty(obs.shape[0])
+    for i in range(obs.shape[0]):
+        u = fopid_force(mx[i], mv[i], obs[i, 0], obs[i, 1], g, umax, aw, du, u0, lh, decay, cnew, cold, dt)
+        out[i] = min(1.0, max(-1.0, u / umax))
+    return out
+
+
+@njit(cache=True)
+def _fopid_costs(states, params, law, f0, g, umax, aw, nsub, h, nodes, dt, fo, wx, wv, ca, wn):
     """Episode cost of the saturated FOPID from every row of ``states`` (copied, not changed)."""
     du, u0, lh, decay, cnew, cold = fo
     st = states.copy()
@@ -106,7 +219,7 @@ def _fopid_costs(states, params, law, f0, g, umax, nsub, h, nodes, dt, fo, wx, w
     status = np.zeros(nrow, dtype=np.int64)
     for n in range(f0.shape[0]):
         for i in range(nrow):
-            u = fopid_force(mx[i], mv[i], st[i, X], st[i, V], g, du, u0, lh, decay, cnew, cold, dt)
+            u = fopid_force(mx[i], mv[i], st[i, X], st[i, V], g, umax, aw, du, u0, lh, decay, cnew, cold, dt)
             a = min(1.0, max(-1.0, u / umax))
             act[i] = a
             force[i] = f0[n] + umax * a
@@ -132,18 +245,17 @@ def check_gains(gains: object) -> np.ndarray:
     if not np.all(np.isfinite(g)):
         raise ValueError(f"'gains' must be finite, got {g.tolist()!r}")
     lo, hi = ORDER_RANGE
-    if not lo <= g[3] <= hi:
-        raise ValueError(f"'lam' must lie in [{lo}, {hi}], got {float(g[3])!r}")
-    if not (lo <= g[4] <= hi or g[4] == 1.0):
-        raise ValueError(f"'mu' must lie in [{lo}, {hi}] or be 1, got {float(g[4])!r}")
+    for k, nm in ((3, "lam"), (4, "mu")):
+        if not lo <= g[k] <= hi:
+            raise ValueError(f"'{nm}' must lie in [{lo}, {hi}] (orders in (0, 2)), got {float(g[k])!r}")
     return g
 
 
 class FOPIDController(Controller):
     """Saturated PI^lambda D^mu law u = clip(-(k_p x + k_i I^lambda x + k_d D^mu x), -max_force, max_force).
 
-    Reads x (m) and v (m/s) from the first two observation entries and keeps the memory of
-    both signals since the last reset (see the module docstring).
+    Reads x (m) and v (m/s) from the first two observation entries and keeps, per row of a batch, the
+    memory of both signals since that row's episode start (see the module docstring).
 
     Args:
         env: the made env (its dt, episode length, max_force; its reset distribution for tuning).
@@ -151,17 +263,21 @@ class FOPIDController(Controller):
         n_train, seed_base: the tuning episodes, ``reset(seed=seed_base + i)``, i < n_train: by
             default the PD's 16 training episodes (seeds 1,000,000...).
         max_iter: Nelder-Mead iteration limit of the tuning.
+        anti_windup: conditional integration while saturated (module docstring); True by default.
 
     The tuning minimises the mean episode cost J over the training episodes by Nelder-Mead
-    (lambda in [0.05, 0.95], mu in [0.05, 1]), starting from the tuned PD (k_p, 0, k_d, 0.5, 1),
-    which is a FOPID: so the tuned law's training J is at most the PD's. The report is in
-    ``tuning``; ``train_seeds`` lets the harness refuse evaluation seeds that overlap.
+    (lambda, mu in [1e-6, 2 - 1e-6]) from the tuned PD (k_p, 0, k_d, 0.5, 1), twice (all five free, and
+    with mu = 1), then over all five from the better result, restarted up to :data:`RESTARTS` times while
+    that lowers J. The PD is a FOPID, and the start is kept if nothing beats it: so the tuned law's training J is
+    at most the PD's. The report is in
+    ``tuning`` (with its wall-clock ``seconds``); ``train_seeds`` lets the harness refuse evaluation
+    seeds that overlap.
     """
 
     name = "fopid"
 
     def __init__(self, env: Any, gains: object = None, *, n_train: int = 16, seed_base: int = TRAIN_SEED_BASE,
-                 max_iter: int = 1000) -> None:
+                 max_iter: int = 1000, anti_windup: bool = True) -> None:
         check_env(env, "FOPIDController")
         super().__init__(env)
         for nm, val in (("n_train", n_train), ("max_iter", max_iter)):
@@ -169,11 +285,14 @@ class FOPIDController(Controller):
                 raise TypeError(f"'{nm}' must be an integer, got {val!r} ({type(val).__name__})")
             if int(val) < 1:
                 raise ValueError(f"'{nm}' must be >= 1, got {int(val)!r}")
+        if not isinstance(anti_windup, (bool, np.bool_)):
+            raise TypeError(f"'anti_windup' must be True or False, got {anti_windup!r}")
         n_train, max_iter = int(n_train), int(max_iter)
         g = None if gains is None else check_gains(gains)
         cfg = env.unwrapped.config
         self.max_force = float(cfg.max_force)
         self.dt = float(cfg.dt)
+        self.anti_windup = bool(anti_windup)
         self.horizon_steps = episode_horizon(env)
         self.fo = operator_nodes(self.dt, self.dt * self.horizon_steps)
         self.tuning: dict[str, Any] | None = None
@@ -181,61 +300,109 @@ class FOPIDController(Controller):
         self.g = g if g is not None else self.tune(env, n_train=n_train, seed_base=seed_base, max_iter=max_iter)
         self.reset()
 
-    def reset(self) -> None:
-        """Forget the signals: the next decision is t = 0 of an episode."""
-        nm = self.fo[3].size
-        self._mx = np.zeros(MEM_HEAD + nm)
-        self._mv = np.zeros(MEM_HEAD + nm)
+    def reset(self, rows: int = 1) -> None:
+        """Forget the signals: the next decision is t = 0 of ``rows`` new episodes (one per batch row)."""
+        width = MEM_HEAD + self.fo[3].size
+        self._mx = np.zeros((rows, width))
+        self._mv = np.zeros((rows, width))
 
     def costs(self, plant: Plant, states: np.ndarray, params: np.ndarray, gains: np.ndarray) -> np.ndarray:
         """Episode costs J of the FOPID with ``gains`` from each solver row of ``states`` (compiled closed loop)."""
         return _fopid_costs(np.ascontiguousarray(states), np.ascontiguousarray(params), plant.law_code,
-                            plant.forcing, np.asarray(gains, dtype=np.float64), plant.max_force, plant.substeps,
-                            plant.h, plant.nodes.arrays, plant.dt, self.fo, plant.position_weight,
+                            plant.forcing, np.asarray(gains, dtype=np.float64), plant.max_force, self.anti_windup,
+                            plant.substeps, plant.h, plant.nodes.arrays, plant.dt, self.fo, plant.position_weight,
                             plant.velocity_weight, plant.action_cost, plant.omega_n)
 
     def tune(self, env: Any, *, n_train: int = 16, seed_base: int = TRAIN_SEED_BASE,
              max_iter: int = 1000) -> np.ndarray:
         """Minimise the mean training J over (k_p, k_i, k_d, lambda, mu) from the tuned PD; returns the gains."""
+        t0 = time.perf_counter()
         pd = PDController(env, n_train=n_train, seed_base=seed_base)
         states, params, seeds = training_set(env, n_train, seed_base)
         plant = plant_from_env(env)
         self.train_seeds = seeds
         lo, hi = ORDER_RANGE
 
+        def clipped(z: np.ndarray) -> np.ndarray:
+            return np.array([z[0], z[1], z[2], min(hi, max(lo, z[3])), min(hi, max(lo, z[4]))])
+
         def mean_cost(z: np.ndarray) -> float:
-            g = np.array([z[0], z[1], z[2], min(hi, max(lo, z[3])), min(1.0, max(lo, z[4]))])
-            return float(np.mean(self.costs(plant, states, params, g)))
+            return float(np.mean(self.costs(plant, states, params, clipped(z))))
 
         start = np.array([pd.kp, 0.0, pd.kd, 0.5, 1.0])
-        steps = np.array([0.25 * max(abs(pd.kp), 0.1), 0.25, 0.25 * max(abs(pd.kd), 0.1), 0.2, -0.2])
-        simplex = np.vstack([start] + [start + np.eye(5)[i] * steps[i] for i in range(5)])
-        res = minimize(mean_cost, start, method="Nelder-Mead", bounds=[(None, None)] * 3 + [(lo, hi), (lo, 1.0)],
-                       options={"initial_simplex": simplex, "xatol": 1e-4, "fatol": 1e-10, "maxiter": max_iter})
-        g = np.clip(res.x, [-np.inf] * 3 + [lo, lo], [np.inf] * 3 + [hi, 1.0])
+        n_iter = 0
+
+        def search(z: np.ndarray, free_mu: bool = True) -> tuple[np.ndarray, float]:
+            nonlocal n_iter
+            k = 5 if free_mu else 4
+            steps = np.array([0.25 * max(abs(z[0]), 0.1), 0.25 * max(abs(z[1]), 1.0), 0.25 * max(abs(z[2]), 0.1),
+                              0.2, -0.2])[:k]
+            simplex = np.vstack([z[:k]] + [z[:k] + np.eye(k)[i] * steps[i] for i in range(k)])
+
+            def cost(w: np.ndarray) -> float:
+                return mean_cost(w if free_mu else np.append(w, 1.0))
+
+            res = minimize(cost, z[:k], method="Nelder-Mead", bounds=([(None, None)] * 3 + [(lo, hi)] * 2)[:k],
+                           options={"initial_simplex": simplex, "xatol": 1e-4, "fatol": 1e-8, "maxiter": max_iter})
+            n_iter += int(res.nit)
+            return clipped(res.x if free_mu else np.append(res.x, 1.0)), float(res.fun)
+
+        # from the PD: all five free, and the PI^lambda D sub-family (mu = 1, a local minimum the five-parameter
+        # search can miss); then the five from the better one, restarted on fresh simplices while J falls
+        z, best = min((search(start), search(start, free_mu=False)), key=lambda zf: zf[1])
+        runs = 2
+        for _ in range(1 + RESTARTS):
+            z1, f1 = search(z)
+            runs += 1
+            if not f1 < best - 1e-9 * abs(best):
+                break
+            z, best = z1, f1
+        if not best <= mean_cost(start):
+            z = start
+        g = z
         self.tuning = {**dict(zip(("kp", "ki", "kd", "lam", "mu"), (float(v) for v in g), strict=True)),
                        "train_cost": mean_cost(g), "pd_train_cost": mean_cost(start),
                        "passive_train_cost": mean_cost(np.array([0.0, 0.0, 0.0, 0.5, 1.0])), "n_train": n_train,
-                       "seeds": (seeds[0], seeds[-1]), "n_iter": int(res.nit), "success": bool(res.success)}
+                       "seeds": (seeds[0], seeds[-1]), "n_iter": n_iter, "runs": runs,
+                       "seconds": time.perf_counter() - t0}
         return g
 
     def predict(self, observation: np.ndarray, state: Any = None, episode_start: np.ndarray | None = None,
                 deterministic: bool = True) -> tuple[np.ndarray, Any]:
-        """SB3-compatible, for one observation at a time (the law has memory): ValueError for a batch of n > 1."""
-        obs = check_observation(observation)
-        if obs.ndim == 2 and obs.shape[0] != 1:
-            raise ValueError(f"FOPIDController keeps the memory of one episode and takes one observation, "
-                             f"got a batch of shape {obs.shape}")
-        return super().predict(obs, state, episode_start, deterministic)
+        """SB3-compatible: actions (1,) for one observation or (n, 1) for a batch, one memory per row.
 
-    def act(self, obs: np.ndarray) -> np.ndarray:
-        """a = clip(u / max_force, -1, 1) with u the law at (x, v) = obs[0:2]; advances the memory."""
+        ``episode_start`` (one bool, or n) restarts the rows where it is True. A batch of another size than the
+        last one is taken only at the start of every row (all True, or after :meth:`reset`): ValueError naming
+        'observation' otherwise. A refused call changes no memory.
+        """
+        obs = check_observation(observation, self.observation_shape)
         if obs.shape[-1] < 2:
             raise ValueError(f"FOPIDController needs (x, v) in the observation, got shape {obs.shape}")
+        batch = obs.reshape(-1, obs.shape[-1])
+        n = batch.shape[0]
+        starts = np.zeros(n, dtype=bool)
+        if episode_start is not None:
+            es = np.asarray(episode_start)
+            if es.dtype.kind not in "biu" or es.size not in (1, n):
+                raise ValueError(f"'episode_start' must be one bool or {n} of them, got {episode_start!r}")
+            starts = np.broadcast_to(es.reshape(-1).astype(bool), (n,)).copy()
+        if n != self._mx.shape[0]:
+            if not (starts.all() or not np.any(self._mx[:, 0])):
+                raise ValueError(f"'observation' is a batch of {n} rows while the controller is in the middle of "
+                                 f"{self._mx.shape[0]} episodes: start them with episode_start=True or reset()")
+            self.reset(n)
+        else:
+            self._mx[starts] = 0.0
+            self._mv[starts] = 0.0
         du, u0, lh, decay, cnew, cold = self.fo
-        u = fopid_force(self._mx, self._mv, float(obs[0]), float(obs[1]), self.g, du, u0, lh, decay, cnew, cold,
-                        self.dt)
-        return np.array([np.clip(u / self.max_force, -1.0, 1.0)])
+        a = fopid_actions(self._mx, self._mv, np.ascontiguousarray(batch[:, :2]), self.g, self.max_force,
+                          self.anti_windup, du, u0, lh, decay, cnew, cold, self.dt)
+        out = a.reshape(obs.shape[:-1] + (1,))
+        return out.astype(np.float32), state
+
+    def act(self, obs: np.ndarray) -> np.ndarray:
+        """a = clip(u / max_force, -1, 1) for one observation (x, v, ...) of the one-row memory; advances it."""
+        return self.predict(obs)[0].astype(np.float64).reshape(1)
 
     def gains(self) -> dict[str, float]:
         """k_p (N/m), k_i (N/(m s^lambda)), k_d (N s^mu/m), lambda, mu."""

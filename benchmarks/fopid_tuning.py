@@ -6,7 +6,8 @@ Tunes :class:`agents.FOPIDController` and :class:`agents.PDController` as ``make
 (16 training episodes, seeds 1,000,000...), then runs both, with their tuned parameters frozen, on
 those same training episodes through :func:`training.evaluate.evaluate` (with the passive and
 optimal references there, so S is defined on them) and prints one markdown row per id. The
-evaluation-episode S (seeds 0..19) is in docs/benchmark/<id>.md.
+evaluation-episode S (seeds 0..19) is in docs/benchmark/<id>.md. The wall-clock is the FOPID's whole tuning
+(its PD start included), in this process, on whatever else the machine runs.
 """
 
 from __future__ import annotations
@@ -30,7 +31,7 @@ def tuning_scores(env_id: str, n_train: int = 16) -> dict[str, float]:
                    progress=False, verbose=False)
     s = {r["controller"]: r["S_mean"] for r in res.summary}
     return {**fo.gains(), "S_pd": s["pd"], "S_fopid": s["fopid"], "J_pd": fo.tuning["pd_train_cost"],
-            "J_fopid": fo.tuning["train_cost"], "n_iter": fo.tuning["n_iter"]}
+            "J_fopid": fo.tuning["train_cost"], "n_iter": fo.tuning["n_iter"], "seconds": fo.tuning["seconds"]}
 
 
 def main(argv: list[str] | None = None) -> None:
@@ -41,12 +42,13 @@ def main(argv: list[str] | None = None) -> None:
     ap.add_argument("--env", nargs="+", default=["all"])
     a = ap.parse_args(argv)
     print("| id | k_p [N/m] | k_i [N/(m s^λ)] | k_d [N s^μ/m] | λ | μ | training J, PD → FOPID | "
-          "S on the tuning episodes, PD → FOPID | Nelder–Mead iterations |")
-    print("|---|---|---|---|---|---|---|---|---|")
+          "S on the tuning episodes, PD → FOPID | Nelder–Mead iterations | tuning wall-clock [s] |")
+    print("|---|---|---|---|---|---|---|---|---|---|")
     for env_id in (list(ENV_IDS) if a.env == ["all"] else a.env):
         r = tuning_scores(env_id)
         print(f"| {env_id} | {r['kp']:.4g} | {r['ki']:.4g} | {r['kd']:.4g} | {r['lam']:.4g} | {r['mu']:.4g} | "
-              f"{r['J_pd']:.5g} → {r['J_fopid']:.5g} | {r['S_pd']:.5f} → {r['S_fopid']:.5f} | {r['n_iter']} |",
+              f"{r['J_pd']:.5g} → {r['J_fopid']:.5g} | {r['S_pd']:.5f} → {r['S_fopid']:.5f} | {r['n_iter']} | "
+              f"{r['seconds']:.1f} |",
               flush=True)
 
 

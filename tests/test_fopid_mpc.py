@@ -15,7 +15,7 @@ import fracdamp_env  # noqa: F401
 from agents import CONTROLLERS, FOPIDController, MPCController, OptimalControl, PDController, make_controller
 from agents.base import plant_from_env
 from agents.classical import training_set
-from agents.fopid import MEM_HEAD, fo_apply, operator_nodes
+from agents.fopid import MEM_HEAD, derivative_apply, fo_apply, integral_commit, integral_prepare, operator_nodes
 
 FLAG = "FracVarOrderOscillator-v0"
 
@@ -41,6 +41,55 @@ def test_operators_exact_on_step_and_ramp(order):
     assert np.max(np.abs(y[1:] - exact) / exact) < 2e-7
 
 
+def _channel(signal, order: float, dt: float, horizon: float, kind: str) -> tuple[np.ndarray, np.ndarray]:
+    """The controller's I^order (kind "int", on samples of x) or D^order (kind "der", on samples of v)."""
+    du, u0, lh, dec, cnew, cold = operator_nodes(dt, horizon)
+    mem = np.zeros(MEM_HEAD + dec.size)
+    t = dt * np.arange(int(round(horizon / dt)) + 1)
+    out = []
+    for ti in t:
+        e = signal(ti)
+        if kind == "int":
+            c0, c1 = integral_prepare(mem, order, du, u0, lh, dec, cnew, cold, dt)
+            integral_commit(mem, order, e, dt)
+            out.append(c0 + c1 * e)
+        else:
+            out.append(derivative_apply(mem, order, e, du, u0, lh, dec, cnew, cold, dt))
+    return t, np.array(out)
+
+
+@pytest.mark.parametrize("order", [1e-6, 0.01, 0.999, 1.0, 1.001, 1.3, 1.7, 1.99, 2.0 - 1e-6])
+def test_integral_channel_exact_on_a_step(order):
+    """I^lam 1 = t^lam/Gamma(1+lam) for lam in (0, 2): lam > 1 acts on the trapezoidal integral y = t (exact
+    for the step), so only the kernel sum's error remains; lam within 1e-6 of 1 is the integral itself."""
+    t, y = _channel(lambda s: 1.0, order, 0.05, 10.0, "int")
+    exact = t[1:] ** order / math.gamma(1.0 + order)
+    tol = 2e-6 if abs(order - 1.0) <= 1e-6 or order < 1e-5 else 2e-7  # the snap to 1 / q = 1 - 1e-6
+    assert np.max(np.abs(y[1:] - exact) / exact) < tol
+    assert y[0] == 0.0
+
+
+@pytest.mark.parametrize("order", [1e-6, 0.01, 0.999, 1.0, 1.001, 1.3, 1.5, 1.7, 1.99])
+def test_derivative_channel_on_a_ramp_and_a_parabola(order):
+    """mu < 1: D^mu t = t^(1-mu)/Gamma(2-mu) (Caputo, v = 1) to the kernel sum's error. mu >= 1: on x = v0 t and
+    x = t^2/2 (v = v0, v = t) D^mu x = v0 t^(1-mu)/Gamma(2-mu) and t^(2-mu)/Gamma(3-mu); the backward difference
+    of Y = I^(2-mu) v leaves (dt^2/3) Y''' = (dt^2/3) |(p-1)(p-2)| / t^2 relative (p = 2 - mu, 3 - mu), which
+    bounds the error at t >= 1 s with a factor 1.5 of margin."""
+    dt = 0.05
+    if order < 1.0 - 1e-6:
+        t, d = _channel(lambda s: 1.0, order, dt, 10.0, "der")
+        exact = t[1:] ** (1.0 - order) / math.gamma(2.0 - order)
+        assert np.max(np.abs(d[1:] - exact) / exact) < (2e-6 if order > 0.9 else 2e-7)
+        return
+    for v0, p in ((0.7, 2.0 - order), (None, 3.0 - order)):
+        t, d = _channel((lambda s, v0=v0: v0) if v0 is not None else (lambda s: s), order, dt, 10.0, "der")
+        k = t >= 1.0
+        exact = (v0 if v0 is not None else 1.0) * t[k] ** (p - 1.0) / math.gamma(p)
+        rel = np.abs(d[k] - exact) / np.abs(exact)
+        bound = 1.5 * dt**2 / 3.0 * abs((p - 1.0) * (p - 2.0)) / t[k] ** 2 + 2e-6
+        assert np.all(rel <= bound), (order, float(np.max(rel / bound)))
+
+
 def _quad(kernel_order: float, f, t: float) -> float:
     """Int_0^t (t-s)^(-q)/Gamma(1-q) f(s) ds by mpmath (tanh-sinh on subintervals of about 1/3 s)."""
     q = kernel_order
@@ -64,6 +113,26 @@ def test_operators_on_a_sine_against_mpmath():
         errs[dt] = (np.max(np.abs(yi[k] - ref_i)), np.max(np.abs(yd[k] - ref_d)))
     assert errs[0.05][0] < 2e-3 and errs[0.05][1] < 4e-3
     assert errs[0.01][0] < 1e-4 and errs[0.01][1] < 2e-4
+    for a, b in zip(errs[0.05], errs[0.01], strict=True):
+        assert a / b > 15.0  # (0.05/0.01)^2 = 25 for second order
+
+
+def test_orders_above_one_on_a_sine_against_mpmath():
+    """I^1.5 sin 3t = I^0.5 (1 - cos 3t)/3 and D^1.5 sin 3t = I^0.5 (-9 sin 3t) + 3 t^-0.5/Gamma(0.5) (the
+    initial-velocity term of d/dt I^0.5 v) against quadrature: second order in dt (measured ratios 25.0, 24.4)."""
+    mp.mp.dps = 15
+    w = 3.0
+    pts = np.array([0.5, 2.0, 4.5, 7.0, 10.0])
+    ref_i = np.array([_quad(0.5, lambda s: (1 - mp.cos(w * s)) / w, t) for t in pts])
+    ref_d = np.array([_quad(0.5, lambda s: -w * w * mp.sin(w * s), t) + w / math.sqrt(math.pi * t) for t in pts])
+    errs = {}
+    for dt in (0.05, 0.01):
+        t, yi = _channel(lambda s: math.sin(w * s), 1.5, dt, 10.0, "int")
+        _, yd = _channel(lambda s: w * math.cos(w * s), 1.5, dt, 10.0, "der")
+        k = np.rint(pts / dt).astype(int)
+        errs[dt] = (np.max(np.abs(yi[k] - ref_i)), np.max(np.abs(yd[k] - ref_d)))
+    assert errs[0.05][0] < 4e-3 and errs[0.05][1] < 4e-2  # measured 2.66e-3, 2.81e-2 (max |D^1.5| ~ 5)
+    assert errs[0.01][0] < 1.5e-4 and errs[0.01][1] < 1.5e-3  # measured 1.06e-4, 1.15e-3
     for a, b in zip(errs[0.05], errs[0.01], strict=True):
         assert a / b > 15.0  # (0.05/0.01)^2 = 25 for second order
 
@@ -112,13 +181,61 @@ def test_fopid_tuning_never_worse_than_its_pd_start():
     assert tun["train_cost"] <= tun["pd_train_cost"] < tun["passive_train_cost"]
     assert f.train_seeds == [1_000_000, 1_000_001]
     assert set(f.gains()) == {"kp", "ki", "kd", "lam", "mu"}
-    assert 0.05 <= tun["lam"] <= 0.95 and 0.05 <= tun["mu"] <= 1.0
+    assert 1e-6 <= tun["lam"] <= 2 - 1e-6 and 1e-6 <= tun["mu"] <= 2 - 1e-6 and tun["seconds"] > 0
+
+
+def test_fopid_batch_is_one_controller_per_row():
+    """A batch of 3 rows gives, action for action, what 3 controllers give one observation at a time; an
+    episode_start True for one row restarts that row's memory only."""
+    env = gym.make(FLAG)
+    g = (0.9, 0.6, 1.4, 1.4, 1.3)
+    batch = FOPIDController(env, gains=g)
+    singles = [FOPIDController(env, gains=g) for _ in range(3)]
+    rng = np.random.default_rng(5)
+    for n in range(12):
+        obs = rng.normal(size=(3, 3)) * 0.1
+        start = np.array([False, n == 6, False])
+        a_b, _ = batch.predict(obs, episode_start=start)
+        a_s = [c.predict(o, episode_start=np.array([s]))[0] for c, o, s in zip(singles, obs, start, strict=True)]
+        assert a_b.shape == (3, 1) and a_b.dtype == np.float32
+        assert np.array_equal(a_b[:, 0], np.concatenate(a_s))
+    mem = (batch._mx.copy(), batch._mv.copy())
+    for bad, kw, match in ((np.zeros((2, 3)), {}, "batch of 2 rows while .* 3 episodes"),
+                           (np.zeros((3, 3)), {"episode_start": [True, False]}, "'episode_start'"),
+                           (np.zeros((3, 3)), {"episode_start": ["yes"] * 3}, "'episode_start'")):
+        with pytest.raises(ValueError, match=match):
+            batch.predict(bad, **kw)
+        assert np.array_equal(batch._mx, mem[0]) and np.array_equal(batch._mv, mem[1])
+    a, _ = batch.predict(np.zeros((2, 3)), episode_start=np.ones(2, dtype=bool))  # a new batch size at a start
+    assert a.shape == (2, 1) and batch._mx.shape[0] == 2
+
+
+def test_fopid_anti_windup_stops_the_integral_while_saturated():
+    """Held at x = -0.5 m (u = 1.5 N and more, beyond the 1 N limit in the direction the integral pushes), the
+    integral term
+    does not accumulate: its memory stays zero, so the force leaves the limit as soon as x crosses 0 (k_p x plus
+    the integral over the last interval only); without
+    anti-windup the wound-up integral keeps the actuator saturated in the old direction."""
+    env = gym.make(FLAG)
+    g = (3.0, 3.0, 0.0, 0.8, 1.0)
+    fo = {aw: FOPIDController(env, gains=g, anti_windup=aw) for aw in (True, False)}
+    for c in fo.values():
+        for _ in range(100):
+            a, _ = c.predict(np.array([-0.5, 0.0, 0.5]))
+            assert a[0] == 1.0
+    assert not np.any(fo[True]._mx[0, 1:])  # every input sample was 0: no memory
+    assert np.any(fo[False]._mx[0, 1:])
+    after = {aw: float(c.predict(np.array([0.05, 0.0, 0.5]))[0][0]) for aw, c in fo.items()}
+    beta = 0.05**0.8 / math.gamma(2.8)  # I^0.8 over the last interval, from the input 0 to x = 0.05
+    assert after[True] == pytest.approx(-(3.0 * 0.05 + 3.0 * beta * 0.05) / env.unwrapped.config.max_force, rel=1e-6)
+    assert after[False] == 1.0
 
 
 @pytest.mark.parametrize(("gains", "err", "match"), [
     ((1.0, 0.0, 1.0, 0.5), ValueError, r"'gains' .* shape \(4,\)"),
     ((1.0, math.nan, 1.0, 0.5, 1.0), ValueError, "'gains' must be finite"),
-    ((1.0, 0.0, 1.0, 1.0, 1.0), ValueError, "'lam' must lie in .* got 1.0"),
+    ((1.0, 0.0, 1.0, 2.0, 1.0), ValueError, r"'lam' must lie in .*\(0, 2\).* got 2.0"),
+    ((1.0, 0.0, 1.0, -0.5, 1.0), ValueError, "'lam' must lie in .* got -0.5"),
     ((1.0, 0.0, 1.0, 0.5, 0.0), ValueError, "'mu' must lie in .* got 0.0"),
     ("abc", TypeError, "'gains'"),
 ])
