@@ -287,15 +287,22 @@ def test_am3_full_observation_carries_the_previous_steps():
     assert row[layout.FP] == pytest.approx(float(np.float32(row[layout.FP])), rel=1e-6) and row[layout.FP] != 0.0
 
 
-def test_optimal_controller_refuses_am3_envs():
+def test_optimal_controller_plans_an_am3_env_on_its_own_scheme():
+    """The optimal control differentiates am3 too (issue 26): on an am3 env its plan's cost, computed by the am3
+    rollout, is the env's own episode cost (the plan models the env's scheme, not the trapezoid)."""
     from agents import make_controller
-    from agents.base import ControllerError
 
-    env = gym.make("FracVarOrderOscillator-v0", scheme="am3")
+    env = gym.make("FracVarOrderOscillator-v0", scheme="am3", max_episode_steps=40)
     obs, _ = env.reset(seed=0)
     ctrl = make_controller("optimal", env)
-    with pytest.raises(ControllerError, match="scheme='trapezoid'"):
-        ctrl.predict(obs, deterministic=True)
+    cost, done = 0.0, False
+    while not done:
+        a, _ = ctrl.predict(obs, deterministic=True)
+        obs, _, term, trunc, info = env.step(a)
+        cost += info["cost"]
+        done = term or trunc
+    assert len(ctrl.plans) == 1
+    assert abs(ctrl.plans[0].cost - cost) <= 1e-6 * cost  # float32 actions: the plan's a_n are rounded
 
 
 def test_termination_out_of_bounds_and_penalty():
