@@ -1,7 +1,8 @@
 """Cost of the plant's vector-Jacobian product against its forward step, in the same run.
 
-For N in (1, 1024) flagship plants (viscoelastic, eta = 0.05, dt = 0.05 s, 20 sub-steps) at a state reached
-by 20 random intervals, it times (medians of ``--repeats`` calls):
+For N in (1, 1024) flagship plants (viscoelastic, eta = 0.05, dt = 0.05 s; the trapezoid with 20 sub-steps, and
+``--scheme am3`` with its default sub-steps) at a state reached by 20 random intervals, it times (medians of
+``--repeats`` calls):
 
 * ``BatchSolver.step``: the production forward step (vectorised batch loops at N = 1024);
 * ``fracdamp_env.gradients.step_rows``: the forward pass the VJP uses (row by row, storing every sub-step);
@@ -9,7 +10,7 @@ by 20 random intervals, it times (medians of ``--repeats`` calls):
 
 and prints the ratios step_vjp / BatchSolver.step (target <= 3) and step_vjp / step_rows.
 
-Usage: python -m benchmarks.vjp_cost [--repeats 20]
+Usage: python -m benchmarks.vjp_cost [--repeats 20] [--scheme trapezoid am3]
 """
 
 from __future__ import annotations
@@ -38,12 +39,13 @@ def main(argv: list[str] | None = None) -> None:
     """Print the timings and ratios."""
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--repeats", type=int, default=20)
+    ap.add_argument("--scheme", nargs="+", default=["trapezoid"], choices=["trapezoid", "am3"])
     args = ap.parse_args(argv)
     if args.repeats < 1:
         raise SystemExit("--repeats must be >= 1")
-    rng = np.random.default_rng(0)
-    for n in (1, 1024):
-        s = fe.BatchSolver("viscoelastic", n, fe.OscillatorParams(eta=0.05), dt=0.05)
+    for scheme, n in ((sc, n) for sc in args.scheme for n in (1, 1024)):
+        rng = np.random.default_rng(0)
+        s = fe.BatchSolver("viscoelastic", n, fe.OscillatorParams(eta=0.05), dt=0.05, scheme=scheme)
         s.threads = 1  # one thread for all three, so the ratios compare the same work
         s.reset(rng.uniform(-0.4, 0.4, n), rng.uniform(-0.8, 0.8, n))
         for f in rng.uniform(-1, 1, (20, n)):
@@ -60,7 +62,7 @@ def main(argv: list[str] | None = None) -> None:
         t_rows = _median_time(lambda s=s, force=force, state=state: step_rows(s, force, state), args.repeats)
         t_vjp = _median_time(lambda s=s, force=force, cot=cot, state=state: step_vjp(s, force, cot, state),
                              args.repeats)
-        print(f"N = {n:5}: BatchSolver.step {t_step * 1e6:9.1f} us, step_rows {t_rows * 1e6:9.1f} us, "
+        print(f"{scheme:9} N = {n:5} ({s.substeps} sub-steps): BatchSolver.step {t_step * 1e6:9.1f} us, step_rows {t_rows * 1e6:9.1f} us, "
               f"step_vjp {t_vjp * 1e6:9.1f} us; step_vjp / step = {t_vjp / t_step:.2f} (target <= 3), "
               f"step_vjp / step_rows = {t_vjp / t_rows:.2f}", flush=True)
 
