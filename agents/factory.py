@@ -2,7 +2,7 @@
 
 ``"passive"``, ``"pd"``, ``"lqr"``, ``"optimal"``, ``"fopid"``, ``"mpc"``, and the pretrained RL agents of
 ``agents/pretrained/`` (``"sac"``, ``"td3"``, ``"ppo"``, ... and the residual ones shipped there,
-``"sac+lqr"``). Adding a controller is one entry::
+``"sac+lqr"``), and the APG policies there (``"apg"``, :mod:`agents.apg`). Adding a controller is one entry::
 
     register_controller("mine", lambda env, **kw: MyController(env, **kw))
 """
@@ -46,6 +46,25 @@ def _pretrained(algo: str) -> Builder:
     return build
 
 
+def _apg(env: Any, **kwargs: Any) -> Any:
+    """The shipped APG policy for ``env.spec.id`` (agents/pretrained/apg_<id>.pt; needs torch)."""
+    if kwargs:
+        raise TypeError(f"pretrained 'apg' takes no keyword arguments, got {sorted(kwargs)}")
+    if env.spec is None:
+        raise ValueError("pretrained 'apg' is chosen by the env id: make 'env' with gym.make(id, ...); "
+                         f"this {type(env.unwrapped).__name__} has no spec")
+    from .apg import OBS_DIM, load_pretrained_apg
+
+    agent = load_pretrained_apg(env.spec.id)
+    if env.observation_space.shape != (OBS_DIM,):
+        raise ValueError(f"pretrained 'apg' observes (x, v, q), the env gives {env.observation_space.shape}: "
+                         f"make the env with the env_kwargs recorded in agents/pretrained/apg_{env.spec.id}.yml")
+    dt = float(env.unwrapped.config.dt)
+    if agent.policy.uses_clock and abs(dt - agent.dt) > 1e-12 * agent.dt:
+        raise ValueError(f"pretrained 'apg' counts time in steps of {agent.dt} s, the env's dt is {dt} s")
+    return agent
+
+
 _SHIPPED: dict[str, Builder] = {
     "passive": PassiveController,
     "pd": PDController,
@@ -55,6 +74,8 @@ _SHIPPED: dict[str, Builder] = {
     "mpc": MPCController,
     # RL agents: the pretrained models of agents/pretrained/ (needs the ``train`` extra).
     **{algo: _pretrained(algo) for algo in ("sac", "td3", "ppo", "a2c", "ddpg", "tqc")},
+    # analytic policy gradients through the plant (training/apg.py): agents/pretrained/apg_<id>.pt
+    "apg": _apg,
 }
 # ... and the residual agents shipped there ("sac+lqr", ...).
 _SHIPPED.update({label: _pretrained(label) for label in sorted({a for a, _ in available()}) if "+" in label})
