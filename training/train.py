@@ -21,6 +21,14 @@ through the SB3 adapter. Periodic evaluation (EvalCallback), TensorBoard logs un
 seeded episodes, and the table is printed and saved under ``<run dir>/evaluation/``.
 With no arguments it runs the README's main job: SAC on the default env with its
 default budget (a few minutes on 2 CPU cores), then the comparison table.
+
+``--algo apg`` trains a torch policy by analytic policy gradients through the plant instead
+(:mod:`training.apg`, hyperparameters ``training/hyperparams/apg.yml``): ``--n-envs`` is then the
+batch of training episodes per gradient step, ``--timesteps`` the env steps of the training
+rollouts, ``--eval-freq`` (env steps) the validation period; the run folder
+``<save-dir>/apg_<env_id>_s<seed>/`` holds ``model.pt`` (the checkpoint best on the validation
+episodes), ``config.yml``, ``evaluations.npz`` and ``progress.csv`` (no TensorBoard log), and the same
+comparison follows.
 """
 
 from __future__ import annotations
@@ -151,6 +159,11 @@ def train(
     ``callbacks`` are further SB3 callbacks run after the validation one (e.g. the reports of
     :mod:`training.tune`).
     """
+    if algo == "apg":
+        return _train_apg(env_id, env_kwargs=env_kwargs, seed=seed, timesteps=timesteps, n_envs=n_envs,
+                          save_dir=save_dir, eval_freq=eval_freq, eval_episodes=eval_episodes,
+                          hyperparams=hyperparams, verbose=verbose, torch_threads=torch_threads,
+                          residual=residual, conf_file=conf_file)
     plan = resolve_run(algo, env_id, env_kwargs=env_kwargs, seed=seed, timesteps=timesteps, n_envs=n_envs,
                        eval_freq=eval_freq, eval_episodes=eval_episodes, hyperparams=hyperparams, residual=residual,
                        residual_scale=residual_scale, residual_repeat=residual_repeat, conf_file=conf_file)
@@ -203,6 +216,46 @@ def train(
         if eval_env is not None:
             eval_env.close()
     return model, run_dir, info
+
+
+def _apg_overrides(hyperparams: dict | None, eval_freq: int | None, eval_episodes: int | None,
+                   residual: str | None) -> dict:
+    """The APG hyperparameters :func:`train`'s SB3-style arguments set: ``eval_freq`` (env steps) and
+    ``eval_episodes`` as ``validation_freq`` / ``validation_episodes``; ValueError naming 'residual'
+    (APG trains no residual agent)."""
+    if residual is not None:
+        raise ValueError(f"'residual' = {residual!r}: APG trains no residual agent (leave --residual out)")
+    out = dict(hyperparams or {})
+    if eval_episodes is not None:
+        out["validation_episodes"] = count("eval_episodes", eval_episodes)
+    if eval_freq is not None:
+        out["validation_freq"] = count("eval_freq", eval_freq)
+    return out
+
+
+def resolve_apg_run(env_id: str, *, env_kwargs: dict | None = None, seed: int = 0, timesteps: int | None = None,
+                    n_envs: int | None = None, eval_freq: int | None = None, eval_episodes: int | None = None,
+                    hyperparams: dict | None = None, residual: str | None = None,
+                    conf_file: str | Path | None = None) -> dict[str, Any]:
+    """:func:`training.apg.resolve_apg` of :func:`train`'s arguments (``n_envs``: the batch of episodes)."""
+    from .apg import resolve_apg
+
+    hp = _apg_overrides(hyperparams, eval_freq, eval_episodes, residual)
+    return resolve_apg(env_id, seed=seed, timesteps=timesteps, batch_size=n_envs, hyperparams=hp,
+                       env_kwargs=env_kwargs, conf_file=conf_file)
+
+
+def _train_apg(env_id: str, *, env_kwargs: dict | None, seed: int, timesteps: int | None, n_envs: int | None,
+               save_dir: str | Path, eval_freq: int | None, eval_episodes: int | None, hyperparams: dict | None,
+               verbose: int, torch_threads: int | None, residual: str | None,
+               conf_file: str | Path | None) -> tuple[Any, Path, dict]:
+    """:func:`train` for ``algo = "apg"`` (:func:`training.apg.train_apg`)."""
+    from .apg import train_apg
+
+    hp = _apg_overrides(hyperparams, eval_freq, eval_episodes, residual)
+    return train_apg(env_id, seed=seed, timesteps=timesteps, batch_size=n_envs, hyperparams=hp,
+                     env_kwargs=env_kwargs, conf_file=conf_file, save_dir=save_dir, torch_threads=torch_threads,
+                     verbose=verbose)
 
 
 def resolve_run(
@@ -349,7 +402,7 @@ def main(argv: list[str] | None = None) -> None:
 
     ap = argparse.ArgumentParser(prog="python -m training.train", description=__doc__,
                                  formatter_class=argparse.RawDescriptionHelpFormatter)
-    ap.add_argument("--algo", default="sac", choices=ALGOS)
+    ap.add_argument("--algo", default="sac", choices=(*ALGOS, "apg"))
     ap.add_argument("--env", default=DEFAULT_ENV, type=env_id)
     ap.add_argument("--env-kwargs", nargs="*", default=None, metavar="KEY=VALUE", type=key_value)
     ap.add_argument("--seed", type=seed_int, default=0)
@@ -370,6 +423,9 @@ def main(argv: list[str] | None = None) -> None:
                     "best_<algo>_<env>.yml of training.tune)")
     args = ap.parse_args(argv)
     env_kwargs = preflight(ap, "--env-kwargs", parse_env_kwargs, args.env_kwargs)
+    if args.algo == "apg":
+        _main_apg(ap, args, env_kwargs)
+        return
     # the flags together, before anything is made: the entry of --env in the file, and the env it configures
     plan = preflight(ap, "--conf-file" if args.conf_file else None, resolve_run, args.algo, args.env,
                      env_kwargs=env_kwargs, seed=args.seed, timesteps=args.timesteps, n_envs=args.n_envs,
@@ -392,6 +448,33 @@ def main(argv: list[str] | None = None) -> None:
         label = args.algo if args.residual is None else f"{args.algo}+{args.residual}"
         evaluate(args.env, ["passive", "pd", "lqr", "optimal", (label, agent)], n_episodes=args.eval_episodes,
                  env_kwargs=info["env_kwargs"], out_dir=run_dir / "evaluation")
+
+
+def _main_apg(ap: argparse.ArgumentParser, args: argparse.Namespace, env_kwargs: dict[str, Any]) -> None:
+    """``main`` for ``--algo apg``: the same checks before any work, the training, then the comparison."""
+    from .cli import preflight
+
+    if args.residual is not None or args.residual_scale is not None or args.residual_repeat is not None:
+        flag = "--residual" if args.residual is not None else (
+            "--residual-scale" if args.residual_scale is not None else "--residual-repeat")
+        ap.error(f"argument {flag}: APG trains no residual agent")
+    plan = preflight(ap, "--conf-file" if args.conf_file else None, resolve_apg_run, args.env, env_kwargs=env_kwargs,
+                     seed=args.seed, timesteps=args.timesteps, n_envs=args.n_envs, eval_freq=args.eval_freq,
+                     conf_file=args.conf_file)
+    preflight(ap, "--env-kwargs" if args.env_kwargs else ("--conf-file" if args.conf_file else None), check_env_kwargs,
+              args.env, plan["env_kwargs"])
+    _, run_dir, info = train(args.algo, args.env, env_kwargs=env_kwargs, seed=args.seed, timesteps=args.timesteps,
+                             n_envs=args.n_envs, save_dir=args.save_dir, eval_freq=args.eval_freq,
+                             conf_file=args.conf_file)
+    print(f"trained apg on {args.env} for {info['timesteps']} steps ({info['iterations']} iterations) in "
+          f"{info['wall_clock_s']} s -> {run_dir}")
+    if not args.no_compare:
+        from agents.apg import load_apg
+
+        from .evaluate import evaluate
+
+        evaluate(args.env, ["passive", "pd", "lqr", "optimal", ("apg", load_apg(run_dir / "model.pt"))],
+                 n_episodes=args.eval_episodes, env_kwargs=info["env_kwargs"], out_dir=run_dir / "evaluation")
 
 
 if __name__ == "__main__":
