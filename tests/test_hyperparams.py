@@ -97,3 +97,22 @@ def test_tune_refuses_bad_arguments_by_name(name, value):
 
     with pytest.raises((ValueError, TypeError), match=f"'{name}'"):
         search("sac", **{name: value})
+
+
+def test_apg_entries_resolve_for_registered_ids():
+    """training/hyperparams/apg.yml (not an RL-Zoo file: training.apg reads it): every entry is a registered id
+    whose keys training.apg knows and checks, on the default observation env_rollout differentiates."""
+    import gymnasium as gym
+
+    import fracdamp_env  # noqa: F401  (registers the ids)
+    from training.apg import APG_FILE, DEFAULTS, load_apg_hyperparams, resolve_apg
+
+    table = yaml.safe_load(APG_FILE.read_text())
+    assert "FracVarOrderOscillator-v0" in table
+    for env_id, entry in table.items():
+        assert env_id in gym.envs.registry, env_id
+        assert set(entry) <= set(DEFAULTS), env_id
+        hp = load_apg_hyperparams(env_id)
+        plan = resolve_apg(env_id)
+        assert plan["hp"] == hp and plan["env_kwargs"].get("observation", "default") == "default", env_id
+        assert plan["iterations"] * hp["batch_size"] * plan["steps"] >= hp["n_timesteps"], env_id

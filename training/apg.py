@@ -39,6 +39,7 @@ import csv
 import json
 import math
 import numbers
+import os
 import platform
 import time
 from pathlib import Path
@@ -321,7 +322,7 @@ def train_apg(env_id: str, *, seed: int = 0, timesteps: int | None = None, batch
         "selected_iteration": best[1], "best_validation_return": best[0],
         "validation_seeds": [VALIDATION_SEED_BASE + i for i in range(hp["validation_episodes"])],
         "versions": {"torch": str(torch.__version__), "python": platform.python_version()},
-        "machine": f"{platform.machine()}, {_cpu_count()} CPU cores",
+        "machine": f"{platform.machine()}, {len(os.sched_getaffinity(0))} CPU cores",
     }
     info = json.loads(json.dumps(info, default=str))
     run_dir = None
@@ -341,12 +342,6 @@ def train_apg(env_id: str, *, seed: int = 0, timesteps: int | None = None, batch
     return policy, run_dir, info
 
 
-def _cpu_count() -> int:
-    import os
-
-    return len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else (os.cpu_count() or 1)
-
-
 CHECK_EPISODES = 3
 """Evaluation episodes (seeds 0..2) whose scores a shipped policy's yml records for tests/test_apg.py."""
 
@@ -354,8 +349,8 @@ CHECK_EPISODES = 3
 def evaluate_policy_file(env_id: str, model: str | Path, env_kwargs: dict, n_episodes: int = 20,
                          seed: int = 0) -> dict[str, Any]:
     """The standard harness (:func:`training.evaluate.evaluate`, passive and optimal references) on the APG
-    policy file ``model``: {"episodes", "seed", "mean_return", "std_return", "S", "S_std"} over the episodes
-    ``reset(seed=seed + i)``, i < n_episodes."""
+    policy file ``model``: {"episodes", "seed", "mean_return", "std_return", "S", "S_std", "S_episodes"} over
+    the episodes ``reset(seed=seed + i)``, i < n_episodes (``S_episodes``: each episode's S in order)."""
     from agents.apg import load_apg
 
     from .evaluate import evaluate
@@ -364,14 +359,17 @@ def evaluate_policy_file(env_id: str, model: str | Path, env_kwargs: dict, n_epi
                    env_kwargs=env_kwargs, plot=False, progress=False, verbose=False)
     row = next(r for r in res.summary if r["controller"] == "apg")
     return {"episodes": int(n_episodes), "seed": int(seed), "mean_return": float(row["return_mean"]),
-            "std_return": float(row["return_std"]), "S": float(row["S_mean"]), "S_std": float(row["S_std"])}
+            "std_return": float(row["return_std"]), "S": float(row["S_mean"]), "S_std": float(row["S_std"]),
+            "S_episodes": [float(r.metrics["S"]) for r in res.records if r.controller == "apg"]}
 
 
 def benchmark_apg(env_id: str, seeds: list[int], *, out_dir: str | Path = "runs/apg", ship: bool = False,
-                  verbose: int = 1) -> dict[str, Any]:
+                  reuse: bool = False, verbose: int = 1) -> dict[str, Any]:
     """Train APG on ``env_id`` once per seed (its ``apg.yml`` entry), score each run with the standard harness on
     the 20 evaluation episodes (seeds 0..19), and report per seed and over the seeds (mean +- std of each
-    seed's mean S and return, wall-clock, env steps). With ``ship`` the run with the best validation
+    seed's mean S and return, wall-clock, env steps; the IQM of the seeds x episodes S with its 95 %
+    stratified-bootstrap interval when rliable is installed, :mod:`training.iqm`). With ``reuse`` a seed
+    whose run folder under ``out_dir/models`` holds a model is evaluated, not retrained. With ``ship`` the run with the best validation
     return (never the evaluation episodes) is copied to ``agents/pretrained/apg_<env_id>.pt`` with a
     ``.yml`` recording its configuration, its evaluation, its score on the first :data:`CHECK_EPISODES`
     evaluation episodes and on 20 held-out episodes (seeds 500_000..). Writes ``out_dir/<env_id>.yml``."""
@@ -388,7 +386,11 @@ def benchmark_apg(env_id: str, seeds: list[int], *, out_dir: str | Path = "runs/
     out_dir = Path(out_dir)
     runs = []
     for s in seeds:
-        _, run_dir, info = train_apg(env_id, seed=s, save_dir=out_dir / "models", verbose=0)
+        run_dir = out_dir / "models" / f"apg_{env_id}_s{s}"
+        if reuse and (run_dir / "model.pt").exists() and (run_dir / "config.yml").exists():
+            info = yaml.safe_load((run_dir / "config.yml").read_text())
+        else:
+            _, run_dir, info = train_apg(env_id, seed=s, save_dir=out_dir / "models", verbose=0)
         ev = evaluate_policy_file(env_id, run_dir / "model.pt", info["env_kwargs"], 20, EVAL_SEED)
         runs.append({"seed": s, "run_dir": str(run_dir), "wall_clock_s": info["wall_clock_s"],
                      "env_steps": info["timesteps"], "iterations": info["iterations"],
@@ -404,6 +406,13 @@ def benchmark_apg(env_id: str, seeds: list[int], *, out_dir: str | Path = "runs/
                "return_mean": float(R.mean()), "return_std": float(R.std()),
                "wall_clock_s_mean": float(np.mean([r["wall_clock_s"] for r in runs])),
                "env_steps": int(runs[0]["env_steps"]), "runs": runs}
+    try:
+        from .iqm import iqm_intervals
+
+        m = np.array([r["evaluation"]["S_episodes"] for r in runs])
+        summary["S_iqm"] = [float(v) for v in iqm_intervals({"apg": m})["apg"]]
+    except ImportError:
+        pass
     if ship:
         best = max(runs, key=lambda r: r["best_validation_return"])
         run_dir = Path(best["run_dir"])
@@ -423,14 +432,15 @@ def benchmark_apg(env_id: str, seeds: list[int], *, out_dir: str | Path = "runs/
     if verbose:
         print(f"{env_id}: S = {summary['S_mean']:.4f} +- {summary['S_std']:.4f} over seeds {list(seeds)} "
               f"(per seed {' '.join(f'{x:.4f}' for x in S)}), return {summary['return_mean']:.5f} +- "
-              f"{summary['return_std']:.5f}, {summary['wall_clock_s_mean']:.1f} s, {summary['env_steps']} env steps",
+              f"{summary['return_std']:.5f}, {summary['wall_clock_s_mean']:.1f} s, {summary['env_steps']} env steps"
+              + (", IQM {:.4f} [{:.4f}, {:.4f}]".format(*summary["S_iqm"]) if "S_iqm" in summary else ""),
               flush=True)
     return summary
 
 
 def main(argv: list[str] | None = None) -> None:
-    """``python -m training.apg --env ID [--seeds 0 1 2] [--out-dir runs/apg] [--update-pretrained]``: the APG
-    benchmark of :func:`benchmark_apg`."""
+    """``python -m training.apg --env ID [ID ...] [--seeds 0 1 2] [--out-dir runs/apg] [--update-pretrained]
+    [--reuse]``: the APG benchmark of :func:`benchmark_apg`."""
     import argparse
 
     from .cli import env_id, existing_dir_or_new, seed_int
@@ -441,6 +451,7 @@ def main(argv: list[str] | None = None) -> None:
     ap.add_argument("--out-dir", type=existing_dir_or_new, default=Path("runs/apg"))
     ap.add_argument("--update-pretrained", action="store_true",
                     help="ship the run with the best validation return to agents/pretrained/apg_<id>.pt")
+    ap.add_argument("--reuse", action="store_true", help="evaluate the runs already under --out-dir, do not retrain")
     args = ap.parse_args(argv)
     for e in args.env:
         try:
@@ -451,7 +462,7 @@ def main(argv: list[str] | None = None) -> None:
 
     torch.set_num_threads(1)
     for e in args.env:
-        benchmark_apg(e, args.seeds, out_dir=args.out_dir, ship=args.update_pretrained)
+        benchmark_apg(e, args.seeds, out_dir=args.out_dir, ship=args.update_pretrained, reuse=args.reuse)
 
 
 if __name__ == "__main__":

@@ -19,5 +19,11 @@ FracVarOrderHarmonic-v0:
   clock_frequencies: [3.0]    # sin(3 t), cos(3 t): the phase of the known forcing 0.5 sin(3 t) N
 FracVarOrderImpulse-v0:
   <<: *apg_default
+  n_timesteps: 19200          # 160 iterations of the one deterministic episode (120 steps)
+  batch_size: 1
+  validation_freq: 600        # every 5 iterations
+  validation_episodes: 1
 FracVarOrderPrecision-v0:
   <<: *apg_default
+  n_timesteps: 1536000        # 80 iterations of 32 episodes x 600 steps (dt = 0.01 s)
+  validation_freq: 96000      # every 5 iterations
