@@ -369,10 +369,11 @@ def benchmark_apg(env_id: str, seeds: list[int], *, out_dir: str | Path = "runs/
     the 20 evaluation episodes (seeds 0..19), and report per seed and over the seeds (mean +- std of each
     seed's mean S and return, wall-clock, env steps; the IQM of the seeds x episodes S with its 95 %
     stratified-bootstrap interval when rliable is installed, :mod:`training.iqm`). With ``reuse`` a seed
-    whose run folder under ``out_dir/models`` holds a model is evaluated, not retrained. With ``ship`` the run with the best validation
-    return (never the evaluation episodes) is copied to ``agents/pretrained/apg_<env_id>.pt`` with a
-    ``.yml`` recording its configuration, its evaluation, its score on the first :data:`CHECK_EPISODES`
-    evaluation episodes and on 20 held-out episodes (seeds 500_000..). Writes ``out_dir/<env_id>.yml``."""
+    whose run folder under ``out_dir/models`` holds a model is evaluated, not retrained. With ``ship`` the
+    run with the best validation return (never the evaluation episodes) is copied to
+    ``agents/pretrained/apg_<env_id>.pt`` with a ``.yml`` recording its configuration, its evaluation, its
+    score on the first :data:`CHECK_EPISODES` evaluation episodes and on 20 held-out episodes (seeds
+    500_000..). Writes ``out_dir/<env_id>.yml``."""
     import shutil
 
     import yaml
@@ -398,8 +399,8 @@ def benchmark_apg(env_id: str, seeds: list[int], *, out_dir: str | Path = "runs/
                      "best_validation_return": info["best_validation_return"], "evaluation": ev})
         if verbose:
             print(f"{env_id} seed {s}: S = {ev['S']:.4f} +- {ev['S_std']:.4f}, return {ev['mean_return']:.5f}, "
-                  f"{info['wall_clock_s']} s, {info['timesteps']} env steps (validation {info['best_validation_return']:.5f}"
-                  f" at iteration {info['selected_iteration']})", flush=True)
+                  f"{info['wall_clock_s']} s, {info['timesteps']} env steps (validation "
+                  f"{info['best_validation_return']:.5f} at iteration {info['selected_iteration']})", flush=True)
     S = np.array([r["evaluation"]["S"] for r in runs])
     R = np.array([r["evaluation"]["mean_return"] for r in runs])
     summary = {"env_id": env_id, "seeds": list(seeds), "S_mean": float(S.mean()), "S_std": float(S.std()),

@@ -158,8 +158,14 @@ def train(
     from that file instead of ``<algo>.yml`` (:func:`training.config.load_hyperparams`);
     ``callbacks`` are further SB3 callbacks run after the validation one (e.g. the reports of
     :mod:`training.tune`).
+
+    ``algo = "apg"`` trains by analytic policy gradients instead (:func:`training.apg.train_apg`: ``n_envs``
+    the batch of training episodes, ``eval_freq`` in env steps, no residual, no ``callbacks``); the model
+    returned is the torch policy, the run directory holds ``model.pt``.
     """
     if algo == "apg":
+        if callbacks:
+            raise ValueError(f"'callbacks' = {callbacks!r}: APG runs no SB3 callbacks")
         return _train_apg(env_id, env_kwargs=env_kwargs, seed=seed, timesteps=timesteps, n_envs=n_envs,
                           save_dir=save_dir, eval_freq=eval_freq, eval_episodes=eval_episodes,
                           hyperparams=hyperparams, verbose=verbose, torch_threads=torch_threads,
