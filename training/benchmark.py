@@ -49,6 +49,7 @@ import shutil
 from pathlib import Path
 from typing import Any
 
+import gymnasium as gym
 import numpy as np
 import yaml
 
@@ -251,9 +252,29 @@ def _heldout(env_id: str, best: dict[str, dict[str, Any]], runs: dict[str, list[
     return out
 
 
+def deterministic_task(env_id: str, env_kwargs: dict | None = None) -> bool:
+    """True if every seed gives ``env_id`` the same episode: the same solver state and parameters after
+    ``reset(seed=0)`` and ``reset(seed=1)``, and no observation noise (e.g. the impulse task, which starts at rest)."""
+    env = gym.make(env_id, **(env_kwargs or {}))
+    try:
+        u = env.unwrapped
+        if u.config.obs_noise_std > 0.0:
+            return False
+        env.reset(seed=0)
+        s0, p0 = u.solver.get_state(), u.solver.params.copy()
+        env.reset(seed=1)
+        return bool(np.array_equal(s0, u.solver.get_state()) and np.array_equal(p0, u.solver.params))
+    finally:
+        env.close()
+
+
 def _write_table(out: Path, env_id: str, rows: list[dict[str, Any]], best: dict[str, dict[str, Any]],
                  heldout: dict[str, dict[str, float]], episodes: int, check: dict[str, float]) -> None:
-    lines = [f"**{env_id}** — {episodes} evaluation episodes (seeds {EVAL_SEED}..{EVAL_SEED + episodes - 1}), "
+    one = deterministic_task(env_id)
+    what = (f"one deterministic episode (every seed gives the same start and the plant has no noise), scored as "
+            f"the {episodes} evaluation episodes (seeds {EVAL_SEED}..{EVAL_SEED + episodes - 1})" if one else
+            f"{episodes} evaluation episodes (seeds {EVAL_SEED}..{EVAL_SEED + episodes - 1})")
+    lines = [f"**{env_id}** — {what}, "
              f"{platform.machine()} with {len(os.sched_getaffinity(0))} CPU cores, no GPU. RL rows: mean ± std over "
              "training seeds of each seed's mean over the episodes; classical rows: mean ± std over episodes.", "",
              "IQM of S: interquartile mean of the per-episode S of every (seed, episode), 95 % stratified-bootstrap "
@@ -266,9 +287,12 @@ def _write_table(out: Path, env_id: str, rows: list[dict[str, Any]], best: dict[
         lines.append(f"| {r['algo']} | {r['return_mean']:.4f} ± {r['return_std']:.4f} "
                      f"| {r['S_mean']:.3f} ± {r['S_std']:.3f} | {iqm} | {r['S_per_seed']} | {r['timesteps']} | {wall} "
                      f"| {r['seeds']} |")
+    held = (f"the seeds {HELDOUT_SEED}..{HELDOUT_SEED + episodes - 1}, which give that same episode again: the task "
+            "has no unseen episodes, so the column repeats the table" if one else
+            f"{episodes} held-out episodes (seeds {HELDOUT_SEED}..{HELDOUT_SEED + episodes - 1}), which no "
+            "training, validation, search or selection used")
     lines += ["", f"Shipped agents (the best seed of each algorithm on the table episodes) on those episodes and on "
-              f"{episodes} held-out episodes (seeds {HELDOUT_SEED}..{HELDOUT_SEED + episodes - 1}), which no "
-              "training, validation, search or selection used:", "",
+              f"{held}:", "",
               "| algo | seed | S, table episodes | S, held-out episodes | difference |", "|---|---|---|---|---|"]
     for algo, b in best.items():
         h = heldout[algo]["S"]
