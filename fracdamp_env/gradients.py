@@ -28,7 +28,10 @@ from numba import njit
 
 from ._validation import as_array, finite_array
 from .kernel.adjoint import N_PARAM_GRADS, interval_vjp, rollout
+from .kernel.adjoint_block import interval_vjp_block
 from .kernel.orders import CALLABLE
+from .kernel.rows import SMALL_BATCH
+from .kernel.solves import soa_pad
 from .layout import EP, FP, FPP, NS, PHI0, QC, QS, RP, SP, VI, XI, XP, YP, YPP, C, K, L, M, Q, R, T, V, X
 
 NOT_DIFFERENTIATED = (T, XI, VI)
@@ -152,15 +155,42 @@ def vjp_arrays(solver: object, states: np.ndarray, forces: np.ndarray, cot: np.n
     out_par = np.empty((n, N_PARAM_GRADS))
     status = np.zeros(n, dtype=np.int64)
     after = np.empty((n, ncols))
-    _rows_vjp(np.ascontiguousarray(states), np.ascontiguousarray(params, dtype=np.float64), solver.law.code,  # type: ignore
-              np.ascontiguousarray(forces), solver.substeps, solver.h, nd.u0, nd.du, nd.arrays,  # type: ignore
-              np.ascontiguousarray(cot), out_state, out_force, out_par, status, after,
-              solver.scheme == "am3")  # type: ignore[attr-defined]
+    if solver.scheme == "trapezoid" and n > SMALL_BATCH:  # type: ignore[attr-defined]
+        _block_vjp(solver, states, forces, cot, params, out_state, out_force, out_par, status, after)
+    else:
+        _rows_vjp(np.ascontiguousarray(states), np.ascontiguousarray(params, dtype=np.float64),
+                  solver.law.code, np.ascontiguousarray(forces), solver.substeps, solver.h, nd.u0,  # type: ignore
+                  nd.du, nd.arrays, np.ascontiguousarray(cot), out_state, out_force, out_par, status, after,
+                  solver.scheme == "am3")  # type: ignore[attr-defined]
     out_state[:, list(NOT_DIFFERENTIATED)] = np.nan
     if solver.scheme == "am3":  # type: ignore[attr-defined]
         out_state[:, NS] = np.nan
     out_state[:, QS] = 0.0
     return StepVJP(out_state, out_force, out_par, status), after
+
+
+def _block_vjp(solver: object, states: np.ndarray, forces: np.ndarray, cot: np.ndarray, params: np.ndarray,
+               out_state: np.ndarray, out_force: np.ndarray, out_par: np.ndarray, status: np.ndarray,
+               after: np.ndarray) -> None:
+    """:func:`vjp_arrays`'s work for a trapezoidal batch of more than SMALL_BATCH rows, in the batch layout
+    (:func:`fracdamp_env.kernel.adjoint_block.interval_vjp_block`): the arrays are transposed to columns and back."""
+    n, ncols = states.shape
+    stride = soa_pad(n)
+    S = np.zeros((ncols, stride))
+    S[:, :n] = states.T
+    P = np.zeros((N_PARAM_GRADS, stride))
+    P[:, :n] = np.asarray(params, dtype=np.float64).T
+    force = np.zeros(stride)
+    force[:n] = forces
+    nd = solver.nodes  # type: ignore[attr-defined]
+    lam = np.empty((ncols, n))
+    lpar = np.empty((N_PARAM_GRADS, n))
+    aft = np.empty((ncols, n))
+    interval_vjp_block(S, P, force, solver.law.code, solver.substeps, solver.h, nd.u0, nd.du,  # type: ignore
+                       nd.arrays, np.ascontiguousarray(cot.T), lam, lpar, out_force, status, aft, n)
+    out_state[:] = lam.T
+    out_par[:] = lpar.T
+    after[:] = aft.T
 
 
 def step_rows(solver: object, force: object, state: object = None) -> tuple[np.ndarray, np.ndarray]:

@@ -40,13 +40,15 @@ def _rel(a, b):
     return abs(a - b) / max(abs(a), abs(b), 1e-300)
 
 
-@pytest.mark.parametrize(("scheme", "steps"), [("trapezoid", 7), ("am3", 7), ("am3", 0)],
-                         ids=["trapezoid", "am3", "am3-from-reset"])
+@pytest.mark.parametrize(("scheme", "steps", "n"), [("trapezoid", 7, 3), ("trapezoid", 7, 8), ("am3", 7, 3),
+                                                   ("am3", 0, 3)],
+                         ids=["trapezoid", "trapezoid-batch-layout", "am3", "am3-from-reset"])
 @pytest.mark.parametrize("law", LAWS, ids=[str(x) for x in LAWS])
-def test_state_force_and_parameter_gradients_match_finite_differences(law, scheme, steps):
-    """Both schemes; for am3 also the first interval after a reset (its first sub-step is trapezoidal, the
-    second has n = 1: the branches of the two-step rule)."""
-    s, rng = _solver(law, scheme=scheme, steps=steps)
+def test_state_force_and_parameter_gradients_match_finite_differences(law, scheme, steps, n):
+    """Both schemes; 3 rows take the row path, 8 the trapezoid's batch layout (kernel/adjoint_block.py); for am3
+    also the first interval after a reset (its first sub-step is trapezoidal, the second has n = 1: the branches
+    of the two-step rule)."""
+    s, rng = _solver(law, n=n, scheme=scheme, steps=steps)
     n, ncols = s.state.shape
     cols = _diff_cols(ncols, scheme)
     state = s.get_state()
@@ -77,8 +79,8 @@ def test_state_force_and_parameter_gradients_match_finite_differences(law, schem
     an = np.sum(vjp.state[:, cols] * d[:, cols], axis=1)
     for i in range(n):
         assert _rel(fd[i], an[i]) <= TOL, ("state", law, i, fd[i], an[i])
-    # the force
-    df = rng.normal(size=n)
+    # the force, a direction of unit size in every row (a component near 0 would leave only the differences' noise)
+    df = rng.uniform(0.5, 1.5, n) * rng.choice([-1.0, 1.0], n)
     fd = (out(f=force + EPS * df) - out(f=force - EPS * df)) / (2 * EPS)
     for i in range(n):
         assert _rel(fd[i], vjp.force[i] * df[i]) <= TOL, ("force", law, i)
@@ -124,6 +126,33 @@ def test_am3_history_columns_one_at_a_time(law):
         assert np.all(vjp.state[:, c] != 0.0), c
         for i in range(n):
             assert _rel(fd[i], vjp.state[i, c]) <= TOL, (c, law, i, fd[i], vjp.state[i, c])
+
+
+@pytest.mark.parametrize("law", LAWS, ids=[str(x) for x in LAWS])
+def test_batch_layout_agrees_with_the_row_path(law):
+    """The trapezoid's batch-layout reverse (more than SMALL_BATCH rows) against the row path of the optimal
+    control on the same rows: the same forward rows bit for bit, cotangents to rounding (its special functions
+    are the vectorised ones; measured <= 1.9e-11 relative, elementwise above 1e-12 of the largest)."""
+    from fracdamp_env.gradients import _rows_vjp, vjp_arrays
+    from fracdamp_env.kernel.rows import SMALL_BATCH
+
+    s, rng = _solver(law, n=16)
+    assert s.num > SMALL_BATCH
+    n, ncols = s.state.shape
+    cols = _diff_cols(ncols)
+    state, force = s.get_state(), rng.uniform(-1.0, 1.0, n)
+    w = np.zeros((n, ncols))
+    w[:, cols] = rng.normal(size=(n, len(cols)))
+    blk, after = vjp_arrays(s, state, force, w)
+    row = [np.empty((n, ncols)), np.empty(n), np.empty((n, 5)), np.zeros(n, dtype=np.int64), np.empty((n, ncols))]
+    _rows_vjp(state, s.params.copy(), s.law.code, force, s.substeps, s.h, s.nodes.u0, s.nodes.du, s.nodes.arrays, w,
+              *row, False)
+    np.testing.assert_array_equal(after, row[4])
+    for got, ref in ((blk.state[:, cols], row[0][:, cols]), (blk.force, row[1]), (blk.params, row[2])):
+        fin = np.isfinite(ref)
+        assert np.array_equal(fin, np.isfinite(got))
+        scale = 1e-12 * np.max(np.abs(ref[fin]))
+        assert np.max(np.abs(got[fin] - ref[fin]) / (np.abs(ref[fin]) + scale)) <= 1e-10
 
 
 def test_physical_parameter_gradients_follow_the_chain_rule():

@@ -1,0 +1,273 @@
+"""The trapezoid's reverse mode in the batch layout: one control interval of many rows, each stage a loop over rows.
+
+:func:`interval_vjp_block` is :func:`.adjoint.interval_vjp` for a column-major batch (the layout of
+:mod:`.block`): the forward pass steps all rows one sub-step at a time with the production batch loops
+(:func:`.block.step_block_trapezoid`, bit-identical to the row path) and keeps every sub-step's columns; the
+reverse sweep then runs the equations of :func:`.adjoint.substep_vjp` (derived in :mod:`.adjoint`) as loops
+over rows, so that LLVM vectorises them: the mode sums and the mode adjoint as loops over modes outside and
+rows inside, the special functions through :mod:`.vmath` (``vexp``, ``vlog``, ``vsinpi``, ``vrgamma3``) and
+:func:`vdigamma`. The shared pieces are the same inline functions (:func:`.trapezoid.update_given_order_dq`,
+``update_given_order_vjp``, :func:`.special.singular_integral`); the special functions differ from the row
+path's ``math`` ones by a few ulp, so the two agree to rounding, not bit for bit (tests/test_gradients.py checks
+1e-12 relative against the row path and central differences against the plant).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit
+
+from ..layout import OK, PHI, PHI0, QC, VI, YP, C, K, L, M, Q, R, T, V, X
+from .block import step_block_trapezoid
+from .orders import CONSTANT, VISCOELASTIC, VISCOELASTIC_VISCOUS, VISCOUS_VISCOELASTIC
+from .special import singular_integral, time_logs
+from .trapezoid import update_given_order_dq, update_given_order_vjp
+from .vmath import vexp, vexpm1, vlog, vrgamma3, vsinpi
+
+_INV_PI = 1.0 / math.pi
+# Bernoulli terms B_2k / (2k) of the digamma function's asymptotic series, k = 1..6
+_B1, _B2, _B3, _B4, _B5, _B6 = 1.0 / 12, 1.0 / 120, 1.0 / 252, 1.0 / 240, 1.0 / 132, 691.0 / 32760
+
+
+@njit(inline="always", error_model="numpy")
+def vdigamma(x):
+    """psi(x) for 1 <= x <= 4, branch-free: psi(x) = psi(x + 8) - sum_{k<8} 1/(x + k), then the asymptotic
+    series at z = x + 8 >= 9 to z^-12 (truncation < 4e-15; tests/test_vmath.py checks it against mpmath)."""
+    s = 1.0 / x + 1.0 / (x + 1.0) + 1.0 / (x + 2.0) + 1.0 / (x + 3.0)
+    s += 1.0 / (x + 4.0) + 1.0 / (x + 5.0) + 1.0 / (x + 6.0) + 1.0 / (x + 7.0)
+    z = x + 8.0
+    f = 1.0 / (z * z)
+    ser = f * (_B1 - f * (_B2 - f * (_B3 - f * (_B4 - f * (_B5 - f * _B6)))))
+    return vlog(z) - 0.5 / z - ser - s
+
+
+@njit(inline="always", error_model="numpy")
+def _singular_integral_dq(t, h, lh, lt, l1p, q, v0, gi, psi):
+    """d/dq of v0 ((t+h)^(2-q) - t^(2-q)) gi with gi = 1/Gamma(3-q) and psi = psi(3-q)
+    (:func:`.special.singular_integral_dq`)."""
+    b = 2.0 - q
+    pos = t > 0.0
+    lt1 = lt + l1p
+    p1 = vexp(b * lt1) if pos else vexp(b * lh)
+    p0 = vexp(b * lt) if pos else 0.0
+    ps = p1 - p0
+    dps = (lt1 * p1 - lt * p0) if pos else lh * p1
+    return v0 * gi * (ps * psi - dps)
+
+
+@njit(inline="always", error_model="numpy")
+def _law_grad(law, gl, x, v):
+    """(dq/dx, dq/dv, dq/dL) of the order law (:func:`.orders.order_grad`, ``order_grad_guide``), branch-free
+    per law: sech^2|v| = 4 e^{-2|v|} / (1 + e^{-2|v|})^2."""
+    if law == VISCOELASTIC:
+        e = vexp(-2.0 * abs(v))
+        s = 1.0 if v > 0.0 else (-1.0 if v < 0.0 else 0.0)
+        return 0.0, 2.0 * e / ((1.0 + e) * (1.0 + e)) * s, 0.0
+    if law == VISCOUS_VISCOELASTIC:
+        return x / (gl * gl), 0.0, -x * x / (gl * gl * gl)
+    if law == VISCOELASTIC_VISCOUS:
+        return -x / (gl * gl), 0.0, x * x / (gl * gl * gl)
+    return 0.0, 0.0, 0.0
+
+
+N_WORK = 24
+"""Rows of the work space of :func:`substep_vjp_block`."""
+
+
+@njit(cache=True, nogil=True, error_model="numpy")
+def substep_vjp_block(pre, post, msum, dmsum, P, law, h, u0, du, nodes, lam, lpar, lf, n, w):
+    """Reverse mode of one trapezoidal sub-step for rows 0:n of column-major ``pre``/``post`` (their scalar columns,
+    (>= PHI, >= n); the modes are not read: ``msum``, ``dmsum`` (n,) are sum_j r^j Phi_j and sum_j j du r^j Phi_j
+    of ``post``'s modes at r = e^{q1 du}, :func:`mode_sums`).
+
+    ``lam`` (ncols, n): the cotangent of ``post`` in, that of ``pre`` out; ``lpar`` (5, n) and ``lf`` (n,) gather
+    the parameters' and the force's. ``w`` is work space (:data:`N_WORK`, n). The equations of
+    :func:`.adjoint.substep_vjp`, as loops over rows that each write a few arrays (a loop that writes many
+    does not vectorise: LLVM's alias checks).
+    """
+    decay, cnew, cold = nodes[0], nodes[1], nodes[2]
+    nm = lam.shape[0] - PHI
+    lh = math.log(h)
+    S_, r_, E_, dS_, dE_, P_, dP_, rp_ = w[0], w[1], w[2], w[3], w[4], w[5], w[6], w[7]
+    psi1_, gi1_, beta_, dbeta_, dh_, lt_, l1p_, di1_ = w[8], w[9], w[10], w[11], w[12], w[13], w[14], w[15]
+    A_, dx1_, dv1_, dr1_, mu_, kap_, lx1_, lv1_ = w[16], w[17], w[18], w[19], w[20], w[21], w[22], w[23]
+    q1_, q0_, v_, v0_, t_, v1_, x1_ = post[Q], pre[Q], pre[V], pre[VI], pre[T], post[V], post[X]
+    m_, k_, c_, gl_ = P[M], P[K], P[C], P[L]
+    lamx, lamv, lamr, lamq, lamyp, lamp0 = lam[X], lam[V], lam[R], lam[Q], lam[YP], lam[PHI0]
+    # the memory weights at q1 (0 and 1 at q1 = 1, the viscous top of the orders)
+    for i in range(n):
+        q1 = q1_[i]
+        qq = q1 if q1 < 1.0 else 0.5
+        r = vexp(qq * du)
+        r_[i] = r if q1 < 1.0 else 1.0
+        E_[i] = 1.0 / vexpm1(qq * du) if q1 < 1.0 else 0.0
+    for i in range(n):
+        q1 = q1_[i]
+        qq = q1 if q1 < 1.0 else 0.5
+        ex = vexp(qq * u0)
+        s = vsinpi(qq) * _INV_PI * du * ex
+        cs = vsinpi(abs(0.5 - qq)) * (1.0 if qq <= 0.5 else -1.0)  # cos(pi q)
+        S_[i] = s if q1 < 1.0 else 0.0
+        dS_[i] = (cs * du * ex + s * u0) if q1 < 1.0 else 0.0
+    for i in range(n):
+        dE_[i] = -du * r_[i] * E_[i] * E_[i]
+    p0_ = post[PHI0]
+    for i in range(n):
+        dh_[i] = dS_[i] * (msum[i] + p0_[i] * E_[i]) + S_[i] * (dmsum[i] + p0_[i] * dE_[i])
+    # the last interval's weight and the singular part's q-derivative
+    for i in range(n):
+        q1 = min(q1_[i], 1.0)
+        psi1_[i] = vdigamma(3.0 - q1)
+        gi1_[i] = vrgamma3(q1)
+    for i in range(n):
+        q1 = q1_[i]
+        beta = vexp((1.0 - q1) * lh) * gi1_[i]
+        beta_[i] = beta if q1 < 1.0 else 1.0
+        dbeta_[i] = beta * (psi1_[i] - lh) if q1 < 1.0 else 0.0
+    for i in range(n):
+        lt_[i], l1p_[i] = time_logs(t_[i], h)
+    for i in range(n):
+        di1_[i] = _singular_integral_dq(t_[i], h, lh, lt_[i], l1p_[i], q1_[i], v0_[i], gi1_[i], psi1_[i])
+    # the step's q-derivatives, then the fixed point of the order (implicit function theorem)
+    for i in range(n):
+        A_[i], dx1_[i], dv1_[i], dr1_[i] = update_given_order_dq(m_[i], k_[i], c_[i], h, v_[i], v0_[i], v1_[i],
+                                                                 q1_[i], beta_[i], dbeta_[i], dh_[i], di1_[i])
+    for i in range(n):
+        mu_[i] = lamq[i] + lamx[i] * dx1_[i] + lamv[i] * dv1_[i] + lamr[i] * dr1_[i]
+    for i in range(n):
+        qx, qv, _ = _law_grad(law, gl_[i], x1_[i], v1_[i])
+        kap = mu_[i] / (1.0 - qx * dx1_[i] - qv * dv1_[i])
+        kap_[i] = kap
+        lx1_[i] = lamx[i] + kap * qx
+        lv1_[i] = lamv[i] + kap * qv
+    if law == CONSTANT:
+        lqc = lpar[QC]
+        for i in range(n):
+            lqc[i] += mu_[i] if q1_[i] < 1.0 else math.nan
+    else:
+        lgl = lpar[L]
+        for i in range(n):
+            lgl[i] += kap_[i] * _law_grad(law, gl_[i], x1_[i], v1_[i])[2]
+    # the parameters at fixed q1 (through v1); i0, i1 into dx1_, dv1_ (no longer needed)
+    for i in range(n):
+        gi0 = vrgamma3(min(q0_[i], 1.0))
+        dx1_[i] = singular_integral(t_[i], h, lh, q0_[i], v0_[i], gi0, lt_[i], l1p_[i])
+        dv1_[i] = singular_integral(t_[i], h, lh, q1_[i], v0_[i], gi1_[i], lt_[i], l1p_[i])
+    lm, lk, lc = lpar[M], lpar[K], lpar[C]
+    ra_, xa_, r1_ = pre[R], pre[X], post[R]
+    for i in range(n):
+        beta = beta_[i]
+        lrhs = (lv1_[i] + lamr[i] * beta + 0.5 * h * lx1_[i]) / A_[i]
+        v = v_[i]
+        v1 = v1_[i]
+        rg = r1_[i] - beta * (v1 - v0_[i])
+        lm[i] += lrhs * (v - v1)
+        lk[i] += lrhs * (-h * xa_[i] - 0.25 * h * h * v - 0.25 * h * h * v1)
+        lc[i] += lrhs * (-0.5 * h * (ra_[i] + rg - beta * v0_[i]) - 0.5 * (dx1_[i] + dv1_[i]) - 0.5 * h * beta * v1)
+    # the step's reverse mode at fixed q1 (the old order through i0); lam's X, R, Q last: the others read them
+    for i in range(n):
+        lX, lV, lF, lR, lrg, li0 = update_given_order_vjp(m_[i], k_[i], c_[i], h, q1_[i], beta_[i], A_[i],
+                                                          lx1_[i], lv1_[i], lamr[i], lamyp[i])
+        dS_[i] = lrg * S_[i]  # the memory part's adjoint: lrg S r^j into mode j, lrg S E into Phi0
+        dE_[i] = li0
+    for i in range(n):
+        lX, lV, lF, lR, lrg, li0 = update_given_order_vjp(m_[i], k_[i], c_[i], h, q1_[i], beta_[i], A_[i],
+                                                          lx1_[i], lv1_[i], lamr[i], lamyp[i])
+        lamp0[i] += dS_[i] * E_[i]
+        P_[i] = lV + 0.5 * h * lamp0[i]  # the adjoint of v, then of y_{n-1}, gathered over the modes
+        dP_[i] = 0.5 * h * lamp0[i]
+    for i in range(n):
+        lX, lV, lF, lR, lrg, li0 = update_given_order_vjp(m_[i], k_[i], c_[i], h, q1_[i], beta_[i], A_[i],
+                                                          lx1_[i], lv1_[i], lamr[i], lamyp[i])
+        lf[i] += lF
+        psi1_[i] = lX
+        gi1_[i] = lR
+    for i in range(n):
+        q0 = min(q0_[i], 1.0)
+        gi0 = vrgamma3(q0)
+        lamq[i] = dE_[i] * _singular_integral_dq(t_[i], h, lh, lt_[i], l1p_[i], q0_[i], v0_[i], gi0,
+                                                 vdigamma(3.0 - q0))
+        rp_[i] = 1.0
+    for i in range(n):
+        lamx[i] = psi1_[i]
+        lamr[i] = gi1_[i]
+    for j in range(nm):
+        dj = decay[j]
+        cn = cnew[j]
+        co = cold[j]
+        lp_ = lam[PHI + j]
+        for i in range(n):
+            lp = lp_[i] + dS_[i] * rp_[i]
+            P_[i] += cn * lp
+            dP_[i] += co * lp
+            lp_[i] = dj * lp
+            rp_[i] *= r_[i]
+    for i in range(n):
+        lamv[i] = P_[i]
+        lamyp[i] = dP_[i]
+
+
+@njit(cache=True, nogil=True, error_model="numpy")
+def mode_sums(S, du, msum, dmsum, rp, r, n):
+    """msum[i] = sum_j r^j Phi_j and dmsum[i] = sum_j j du r^j Phi_j over the modes of column i < n of ``S``, at
+    r = e^{q du} of its order q (e^{du/2} at q = 1, where the reverse gives them weight 0); d/dq of the first is
+    the second. The order of summation of :func:`.special.memory_weights_dq`. ``rp`` and ``r`` are work space."""
+    nm = S.shape[0] - PHI
+    q_ = S[Q]
+    for i in range(n):
+        q = q_[i]
+        r[i] = vexp((q if q < 1.0 else 0.5) * du)
+        msum[i] = 0.0
+        dmsum[i] = 0.0
+        rp[i] = 1.0
+    for j in range(nm):
+        jd = j * du
+        ph_ = S[PHI + j]
+        for i in range(n):
+            ph = ph_[i]
+            msum[i] += rp[i] * ph
+            dmsum[i] += jd * rp[i] * ph
+            rp[i] *= r[i]
+
+
+@njit(cache=True, nogil=True, error_model="numpy")
+def interval_vjp_block(S, P, force, law, nsub, h, u0, du, nodes, cot, lam, lpar, lf, status, after, n):
+    """Forward and reverse mode of one control interval for rows 0:n of a column-major batch.
+
+    ``S`` (ncols, stride) holds the rows before the interval and is stepped in place (the rows after it; a row
+    that failed keeps its state and gets ``status`` != OK); ``cot`` (ncols, n) is the cotangent of the rows after
+    it. Out: ``lam`` (ncols, n) the cotangent of the rows before, ``lpar`` (5, n), ``lf`` (n,) (zeroed here) and
+    ``after`` (ncols, n). Failed rows come back NaN in ``lam``, ``lpar``, ``lf``. The forward pass keeps, per
+    sub-step, the scalar columns and the two mode sums the reverse needs (:func:`mode_sums`), not the modes.
+    """
+    traj = np.empty((nsub + 1, PHI, n))
+    ms = np.empty((nsub, n))
+    dms = np.empty((nsub, n))
+    rp = np.empty(n)
+    rr = np.empty(n)
+    st = np.zeros(S.shape[1], dtype=np.int64)
+    for i in range(n):
+        status[i] = OK
+    traj[0] = S[:PHI, :n]
+    for s in range(nsub):
+        step_block_trapezoid(S, P, force, law, 1, h, nodes, st, 0, n)
+        for i in range(n):
+            if st[i] != OK and status[i] == OK:
+                status[i] = st[i]
+        traj[s + 1] = S[:PHI, :n]
+        mode_sums(S, du, ms[s], dms[s], rp, rr, n)
+    after[:, :] = S[:, :n]
+    lam[:, :] = cot
+    lpar[:, :] = 0.0
+    lf[:] = 0.0
+    w = np.empty((N_WORK, n))
+    for s in range(nsub - 1, -1, -1):
+        substep_vjp_block(traj[s], traj[s + 1], ms[s], dms[s], P, law, h, u0, du, nodes, lam, lpar, lf, n, w)
+    for i in range(n):
+        if status[i] != OK:
+            lam[:, i] = np.nan
+            lpar[:, i] = np.nan
+            lf[i] = np.nan
+            after[:, i] = np.nan
