@@ -210,26 +210,26 @@ def substep_vjp_block(pre, post, msum, dmsum, P, law, h, u0, du, nodes, lam, lpa
 
 
 @njit(cache=True, nogil=True, error_model="numpy")
-def mode_sums(S, du, msum, dmsum, rp, r, n):
+def mode_sums(S, du, msum, dmsum, r, n):
     """msum[i] = sum_j r^j Phi_j and dmsum[i] = sum_j j du r^j Phi_j over the modes of column i < n of ``S``, at
     r = e^{q du} of its order q (e^{du/2} at q = 1, where the reverse gives them weight 0); d/dq of the first is
-    the second. The order of summation of :func:`.special.memory_weights_dq`. ``rp`` and ``r`` are work space."""
+    the second. Horner's rule from the top mode for the polynomial and its derivative (one loop writing two
+    arrays, which vectorises), dmsum = du r p'(r). ``r`` is work space (n,)."""
     nm = S.shape[0] - PHI
     q_ = S[Q]
+    top = S[PHI + nm - 1]
     for i in range(n):
         q = q_[i]
         r[i] = vexp((q if q < 1.0 else 0.5) * du)
-        msum[i] = 0.0
+        msum[i] = top[i]
         dmsum[i] = 0.0
-        rp[i] = 1.0
-    for j in range(nm):
-        jd = j * du
+    for j in range(nm - 2, -1, -1):
         ph_ = S[PHI + j]
         for i in range(n):
-            ph = ph_[i]
-            msum[i] += rp[i] * ph
-            dmsum[i] += jd * rp[i] * ph
-            rp[i] *= r[i]
+            dmsum[i] = dmsum[i] * r[i] + msum[i]
+            msum[i] = msum[i] * r[i] + ph_[i]
+    for i in range(n):
+        dmsum[i] *= du * r[i]
 
 
 @njit(cache=True, nogil=True, error_model="numpy")
@@ -245,7 +245,6 @@ def interval_vjp_block(S, P, force, law, nsub, h, u0, du, nodes, cot, lam, lpar,
     traj = np.empty((nsub + 1, PHI, n))
     ms = np.empty((nsub, n))
     dms = np.empty((nsub, n))
-    rp = np.empty(n)
     rr = np.empty(n)
     st = np.zeros(S.shape[1], dtype=np.int64)
     for i in range(n):
@@ -257,7 +256,7 @@ def interval_vjp_block(S, P, force, law, nsub, h, u0, du, nodes, cot, lam, lpar,
             if st[i] != OK and status[i] == OK:
                 status[i] = st[i]
         traj[s + 1] = S[:PHI, :n]
-        mode_sums(S, du, ms[s], dms[s], rp, rr, n)
+        mode_sums(S, du, ms[s], dms[s], rr, n)
     after[:, :] = S[:, :n]
     lam[:, :] = cot
     lpar[:, :] = 0.0
