@@ -28,10 +28,10 @@ from numba import njit
 
 from ._validation import as_array, finite_array
 from .kernel.adjoint import N_PARAM_GRADS, interval_vjp, rollout
-from .kernel.adjoint_block import interval_vjp_block
 from .kernel.orders import CALLABLE
 from .kernel.rows import SMALL_BATCH
 from .kernel.solves import soa_pad
+from .kernel.vjp_block import interval_vjp_block
 from .layout import EP, FP, FPP, NS, PHI0, QC, QS, RP, SP, VI, XI, XP, YP, YPP, C, K, L, M, Q, R, T, V, X
 
 NOT_DIFFERENTIATED = (T, XI, VI)
@@ -155,7 +155,7 @@ def vjp_arrays(solver: object, states: np.ndarray, forces: np.ndarray, cot: np.n
     out_par = np.empty((n, N_PARAM_GRADS))
     status = np.zeros(n, dtype=np.int64)
     after = np.empty((n, ncols))
-    if solver.scheme == "trapezoid" and n > SMALL_BATCH:  # type: ignore[attr-defined]
+    if n > SMALL_BATCH:
         _block_vjp(solver, states, forces, cot, params, out_state, out_force, out_par, status, after)
     else:
         _rows_vjp(np.ascontiguousarray(states), np.ascontiguousarray(params, dtype=np.float64),
@@ -172,8 +172,8 @@ def vjp_arrays(solver: object, states: np.ndarray, forces: np.ndarray, cot: np.n
 def _block_vjp(solver: object, states: np.ndarray, forces: np.ndarray, cot: np.ndarray, params: np.ndarray,
                out_state: np.ndarray, out_force: np.ndarray, out_par: np.ndarray, status: np.ndarray,
                after: np.ndarray) -> None:
-    """:func:`vjp_arrays`'s work for a trapezoidal batch of more than SMALL_BATCH rows, in the batch layout
-    (:func:`fracdamp_env.kernel.adjoint_block.interval_vjp_block`): the arrays are transposed to columns and back."""
+    """:func:`vjp_arrays`'s work for a batch of more than SMALL_BATCH rows, in the batch layout
+    (:func:`fracdamp_env.kernel.vjp_block.interval_vjp_block`): the arrays are transposed to columns and back."""
     n, ncols = states.shape
     stride = soa_pad(n)
     S = np.zeros((ncols, stride))
@@ -187,7 +187,8 @@ def _block_vjp(solver: object, states: np.ndarray, forces: np.ndarray, cot: np.n
     lpar = np.empty((N_PARAM_GRADS, n))
     aft = np.empty((ncols, n))
     interval_vjp_block(S, P, force, solver.law.code, solver.substeps, solver.h, nd.u0, nd.du,  # type: ignore
-                       nd.arrays, np.ascontiguousarray(cot.T), lam, lpar, out_force, status, aft, n)
+                       nd.arrays, np.ascontiguousarray(cot.T), lam, lpar, out_force, status, aft, n,
+                       solver.scheme == "am3")  # type: ignore[attr-defined]
     out_state[:] = lam.T
     out_par[:] = lpar.T
     after[:] = aft.T

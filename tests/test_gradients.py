@@ -41,11 +41,12 @@ def _rel(a, b):
 
 
 @pytest.mark.parametrize(("scheme", "steps", "n"), [("trapezoid", 7, 3), ("trapezoid", 7, 8), ("am3", 7, 3),
-                                                   ("am3", 0, 3)],
-                         ids=["trapezoid", "trapezoid-batch-layout", "am3", "am3-from-reset"])
+                                                   ("am3", 0, 3), ("am3", 7, 8), ("am3", 0, 8)],
+                         ids=["trapezoid", "trapezoid-batch-layout", "am3", "am3-from-reset", "am3-batch-layout",
+                              "am3-batch-layout-from-reset"])
 @pytest.mark.parametrize("law", LAWS, ids=[str(x) for x in LAWS])
 def test_state_force_and_parameter_gradients_match_finite_differences(law, scheme, steps, n):
-    """Both schemes; 3 rows take the row path, 8 the trapezoid's batch layout (kernel/adjoint_block.py); for am3
+    """Both schemes; 3 rows take the row path, 8 the batch layout (kernel/vjp_block.py); for am3
     also the first interval after a reset (its first sub-step is trapezoidal, the second has n = 1: the branches
     of the two-step rule)."""
     s, rng = _solver(law, n=n, scheme=scheme, steps=steps)
@@ -104,14 +105,15 @@ def test_state_force_and_parameter_gradients_match_finite_differences(law, schem
         assert np.isnan(vjp.state[:, NS]).all() and np.all(vjp.state[:, SP] == 0.0)
 
 
+@pytest.mark.parametrize("n", [3, 8], ids=["rows", "batch-layout"])
 @pytest.mark.parametrize("law", ["viscoelastic", "viscoelastic-viscous", 0.3])
-def test_am3_history_columns_one_at_a_time(law):
+def test_am3_history_columns_one_at_a_time(law, n):
     """The columns only am3 reads (x_{n-1}, R_{n-1}, y_{n-2}, E_{n-1}, F_{n-1}, F_{n-2}) carry small gradients
     that a random direction over all columns would hide below 1e-6 of the total: each on its own, with a unit
     step of 1e-2 (the step is affine in them at a fixed order; measured differences <= 2.2e-8 relative)."""
     from fracdamp_env.layout import EP, FP, FPP, RP, XP, YPP
 
-    s, rng = _solver(law, scheme="am3")
+    s, rng = _solver(law, n=n, scheme="am3")
     n, ncols = s.state.shape
     state = s.get_state()
     force = rng.uniform(-1.0, 1.0, n)
@@ -128,25 +130,27 @@ def test_am3_history_columns_one_at_a_time(law):
             assert _rel(fd[i], vjp.state[i, c]) <= TOL, (c, law, i, fd[i], vjp.state[i, c])
 
 
+@pytest.mark.parametrize("scheme", ["trapezoid", "am3"])
 @pytest.mark.parametrize("law", LAWS, ids=[str(x) for x in LAWS])
-def test_batch_layout_agrees_with_the_row_path(law):
-    """The trapezoid's batch-layout reverse (more than SMALL_BATCH rows) against the row path of the optimal
-    control on the same rows: the same forward rows bit for bit, cotangents to rounding (its special functions
-    are the vectorised ones; measured <= 1.9e-11 relative, elementwise above 1e-12 of the largest)."""
+def test_batch_layout_agrees_with_the_row_path(law, scheme):
+    """The batch-layout reverse (more than SMALL_BATCH rows) against the row path of the optimal control on the
+    same rows: the same forward rows bit for bit, cotangents to rounding (its special functions are the
+    vectorised ones; measured <= 1.9e-11 relative for the trapezoid, 5.6e-11 for am3, elementwise above 1e-12 of
+    the largest)."""
     from fracdamp_env.gradients import _rows_vjp, vjp_arrays
     from fracdamp_env.kernel.rows import SMALL_BATCH
 
-    s, rng = _solver(law, n=16)
+    s, rng = _solver(law, n=16, scheme=scheme)
     assert s.num > SMALL_BATCH
     n, ncols = s.state.shape
-    cols = _diff_cols(ncols)
+    cols = _diff_cols(ncols, scheme)
     state, force = s.get_state(), rng.uniform(-1.0, 1.0, n)
     w = np.zeros((n, ncols))
     w[:, cols] = rng.normal(size=(n, len(cols)))
     blk, after = vjp_arrays(s, state, force, w)
     row = [np.empty((n, ncols)), np.empty(n), np.empty((n, 5)), np.zeros(n, dtype=np.int64), np.empty((n, ncols))]
     _rows_vjp(state, s.params.copy(), s.law.code, force, s.substeps, s.h, s.nodes.u0, s.nodes.du, s.nodes.arrays, w,
-              *row, False)
+              *row, scheme == "am3")
     np.testing.assert_array_equal(after, row[4])
     for got, ref in ((blk.state[:, cols], row[0][:, cols]), (blk.force, row[1]), (blk.params, row[2])):
         fin = np.isfinite(ref)

@@ -1,26 +1,22 @@
-"""The trapezoid's reverse mode in the batch layout: one control interval of many rows, each stage a loop over rows.
+"""The trapezoid's reverse sub-step in the batch layout, and the vectorised special functions it shares with am3's.
 
-:func:`interval_vjp_block` is :func:`.adjoint.interval_vjp` for a column-major batch (the layout of
-:mod:`.block`): the forward pass steps all rows one sub-step at a time with the production batch loops
-(:func:`.block.step_block_trapezoid`, bit-identical to the row path) and keeps every sub-step's columns; the
-reverse sweep then runs the equations of :func:`.adjoint.substep_vjp` (derived in :mod:`.adjoint`) as loops
-over rows, so that LLVM vectorises them: the mode sums and the mode adjoint as loops over modes outside and
-rows inside, the special functions through :mod:`.vmath` (``vexp``, ``vlog``, ``vsinpi``, ``vrgamma3``) and
-:func:`vdigamma`. The shared pieces are the same inline functions (:func:`.trapezoid.update_given_order_dq`,
-``update_given_order_vjp``, :func:`.special.singular_integral`); the special functions differ from the row
-path's ``math`` ones by a few ulp, so the two agree to rounding, not bit for bit (tests/test_gradients.py checks
-1e-12 relative against the row path and central differences against the plant).
+:func:`substep_vjp_block` is :func:`.adjoint.substep_vjp` for rows 0:n of a column-major batch (the layout of
+:mod:`.block`): the equations derived in :mod:`.adjoint`, as loops over rows that each write a few arrays, so
+that LLVM vectorises them, with the mode adjoint as loops over modes outside and rows inside and the special
+functions through :mod:`.vmath` (``vexp``, ``vlog``, ``vsinpi``, ``vrgamma3``) and :func:`vdigamma`. The shared
+pieces are the same inline functions (:func:`.trapezoid.update_given_order_dq`, ``update_given_order_vjp``,
+:func:`.special.singular_integral`); the special functions differ from the row path's ``math`` ones by a few
+ulp, so the two agree to rounding, not bit for bit (tests/test_gradients.py checks 1e-10 relative against the
+row path and central differences against the plant). The interval driver is :mod:`.vjp_block`.
 """
 
 from __future__ import annotations
 
 import math
 
-import numpy as np
 from numba import njit
 
-from ..layout import OK, PHI, PHI0, QC, VI, YP, C, K, L, M, Q, R, T, V, X
-from .block import step_block_trapezoid
+from ..layout import PHI, PHI0, QC, VI, YP, C, K, L, M, Q, R, T, V, X
 from .orders import CONSTANT, VISCOELASTIC, VISCOELASTIC_VISCOUS, VISCOUS_VISCOELASTIC
 from .special import singular_integral, time_logs
 from .trapezoid import update_given_order_dq, update_given_order_vjp
@@ -207,66 +203,3 @@ def substep_vjp_block(pre, post, msum, dmsum, P, law, h, u0, du, nodes, lam, lpa
     for i in range(n):
         lamv[i] = P_[i]
         lamyp[i] = dP_[i]
-
-
-@njit(cache=True, nogil=True, error_model="numpy")
-def mode_sums(S, du, msum, dmsum, r, n):
-    """msum[i] = sum_j r^j Phi_j and dmsum[i] = sum_j j du r^j Phi_j over the modes of column i < n of ``S``, at
-    r = e^{q du} of its order q (e^{du/2} at q = 1, where the reverse gives them weight 0); d/dq of the first is
-    the second. Horner's rule from the top mode for the polynomial and its derivative (one loop writing two
-    arrays, which vectorises), dmsum = du r p'(r). ``r`` is work space (n,)."""
-    nm = S.shape[0] - PHI
-    q_ = S[Q]
-    top = S[PHI + nm - 1]
-    for i in range(n):
-        q = q_[i]
-        r[i] = vexp((q if q < 1.0 else 0.5) * du)
-        msum[i] = top[i]
-        dmsum[i] = 0.0
-    for j in range(nm - 2, -1, -1):
-        ph_ = S[PHI + j]
-        for i in range(n):
-            dmsum[i] = dmsum[i] * r[i] + msum[i]
-            msum[i] = msum[i] * r[i] + ph_[i]
-    for i in range(n):
-        dmsum[i] *= du * r[i]
-
-
-@njit(cache=True, nogil=True, error_model="numpy")
-def interval_vjp_block(S, P, force, law, nsub, h, u0, du, nodes, cot, lam, lpar, lf, status, after, n):
-    """Forward and reverse mode of one control interval for rows 0:n of a column-major batch.
-
-    ``S`` (ncols, stride) holds the rows before the interval and is stepped in place (the rows after it; a row
-    that failed keeps its state and gets ``status`` != OK); ``cot`` (ncols, n) is the cotangent of the rows after
-    it. Out: ``lam`` (ncols, n) the cotangent of the rows before, ``lpar`` (5, n), ``lf`` (n,) (zeroed here) and
-    ``after`` (ncols, n). Failed rows come back NaN in ``lam``, ``lpar``, ``lf``. The forward pass keeps, per
-    sub-step, the scalar columns and the two mode sums the reverse needs (:func:`mode_sums`), not the modes.
-    """
-    traj = np.empty((nsub + 1, PHI, n))
-    ms = np.empty((nsub, n))
-    dms = np.empty((nsub, n))
-    rr = np.empty(n)
-    st = np.zeros(S.shape[1], dtype=np.int64)
-    for i in range(n):
-        status[i] = OK
-    traj[0] = S[:PHI, :n]
-    for s in range(nsub):
-        step_block_trapezoid(S, P, force, law, 1, h, nodes, st, 0, n)
-        for i in range(n):
-            if st[i] != OK and status[i] == OK:
-                status[i] = st[i]
-        traj[s + 1] = S[:PHI, :n]
-        mode_sums(S, du, ms[s], dms[s], rr, n)
-    after[:, :] = S[:, :n]
-    lam[:, :] = cot
-    lpar[:, :] = 0.0
-    lf[:] = 0.0
-    w = np.empty((N_WORK, n))
-    for s in range(nsub - 1, -1, -1):
-        substep_vjp_block(traj[s], traj[s + 1], ms[s], dms[s], P, law, h, u0, du, nodes, lam, lpar, lf, n, w)
-    for i in range(n):
-        if status[i] != OK:
-            lam[:, i] = np.nan
-            lpar[:, i] = np.nan
-            lf[i] = np.nan
-            after[:, i] = np.nan
