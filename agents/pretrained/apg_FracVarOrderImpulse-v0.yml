@@ -31,7 +31,7 @@ config:
       observation: default
   iterations: 160
   rollout_steps: 120
-  wall_clock_s: 19.7
+  wall_clock_s: 59.2
   selected_timestep: 19200
   selected_iteration: 160
   best_validation_return: -0.11518277363793249

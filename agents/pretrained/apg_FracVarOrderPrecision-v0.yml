@@ -31,7 +31,7 @@ config:
       observation: default
   iterations: 80
   rollout_steps: 600
-  wall_clock_s: 77.1
+  wall_clock_s: 157.9
   selected_timestep: 1152000
   selected_iteration: 60
   best_validation_return: -0.04632151164744452
