@@ -1,6 +1,6 @@
 """The measurement that chooses the memory task: full-state control against the best memoryless feedback.
 
-    python -m benchmarks.memory_gap [--configs NAME ...] [--episodes N] [--mpc-horizon SECONDS]
+    python -m benchmarks.memory_gap [--configs NAME ...] [--episodes N] [--seed S] [--mpc-horizon SECONDS]
                                     [--mpc-iter K] [--list]
 
 A memory task (issue 27, item 2) is a configuration of the paper's plant on which a controller that
@@ -26,7 +26,8 @@ on top of it), one markdown row each:
 Seeds: the episodes scored are ``reset(seed=30_000 + i)``, i < N (:data:`MEMGAP_SEED`): disjoint from
 the evaluation seeds 0..19, the validation seeds 10_000... and the search's 20_000..., the RL training
 seeds 100_000... and the classical tunings' 1,000,000... (:data:`agents.classical.TRAIN_SEED_BASE`).
-The choice of the memory task is made here; its gap is then to be confirmed on the evaluation episodes.
+The choice of the memory task is made here; its gap is then to be confirmed on the evaluation episodes
+(``--seed 0``; seeds that overlap the tunings' are refused by :func:`training.evaluate.evaluate`).
 
 S is per episode, (J_passive - J) / (J_passive - J_optimal), averaged (:func:`training.evaluate.evaluate`).
 Timings are of this machine under its load at the time (docs/tasks.md says what ran beside).
@@ -285,6 +286,18 @@ def _positive(text: str) -> int:
     return v
 
 
+def _seed(text: str) -> int:
+    """argparse type: an episode seed, an integer >= 0 whose episodes stay below the tunings' seeds."""
+    try:
+        v = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"must be an integer >= 0, got {text!r}") from None
+    if not 0 <= v < TRAIN_SEED_BASE:
+        raise argparse.ArgumentTypeError(f"must be an integer in [0, {TRAIN_SEED_BASE}) (the tunings' seeds "
+                                         f"start at {TRAIN_SEED_BASE}), got {text!r}")
+    return v
+
+
 def _positive_float(text: str) -> float:
     """argparse type: a finite number > 0."""
     try:
@@ -302,7 +315,8 @@ def main(argv: Sequence[str] | None = None) -> list[dict[str, Any]]:
                                  formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--configs", nargs="+", type=_config_name, default=list(DEFAULT_CONFIGS),
                     help="candidate names (--list shows them)")
-    ap.add_argument("--episodes", type=_positive, default=10, help="episodes scored, seeds 30_000 + i")
+    ap.add_argument("--episodes", type=_positive, default=10, help="episodes scored, seeds SEED + i")
+    ap.add_argument("--seed", type=_seed, default=MEMGAP_SEED, help="seed of the first episode scored")
     ap.add_argument("--mpc-horizon", type=_positive_float, default=3.0, help="MPC horizon (s)")
     ap.add_argument("--mpc-iter", type=_positive, default=3, help="MPC L-BFGS-B iterations per decision")
     ap.add_argument("--list", action="store_true", help="print the candidates and exit")
@@ -311,13 +325,13 @@ def main(argv: Sequence[str] | None = None) -> list[dict[str, Any]]:
         for k, (eid, kw) in CANDIDATES.items():
             print(f"{k}: {eid} {kw}")
         return []
-    print(f"{a.episodes} episodes, seeds {MEMGAP_SEED}..{MEMGAP_SEED + a.episodes - 1}; MPC H = {a.mpc_horizon} s, "
+    print(f"{a.episodes} episodes, seeds {a.seed}..{a.seed + a.episodes - 1}; MPC H = {a.mpc_horizon} s, "
           f"k = {a.mpc_iter}\n")
     print(HEADER, flush=True)
     rows = []
     for name in a.configs:
         eid, kw = CANDIDATES[name]
-        r = measure(name, eid, kw, a.episodes, a.mpc_horizon, a.mpc_iter)
+        r = measure(name, eid, kw, a.episodes, a.mpc_horizon, a.mpc_iter, seed=a.seed)
         rows.append(r)
         print(markdown_row(r), flush=True)
     return rows

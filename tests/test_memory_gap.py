@@ -77,6 +77,8 @@ def test_tuned_linear_law_never_worse_than_its_pd_start() -> None:
     (["--mpc-horizon", "-1"], "--mpc-horizon"),
     (["--mpc-horizon", "nan"], "--mpc-horizon"),
     (["--mpc-iter", "0"], "--mpc-iter"),
+    (["--seed", "-1"], "--seed"),
+    (["--seed", "1000000"], "--seed"),
 ])
 def test_bad_flags_exit_2_naming_the_flag(argv: list[str], flag: str, capsys: pytest.CaptureFixture) -> None:
     """argparse refuses the flag before any tuning: exit status 2, the flag named on stderr."""
