@@ -23,7 +23,8 @@ on top of it), one markdown row each:
   L-BFGS-B iterations per decision);
 * gap = max(S_LQR, S_MPC) - max(S_PD, S_linear), and the row's wall-clock (tunings included).
 
-Seeds: the episodes scored are ``reset(seed=30_000 + i)``, i < N (:data:`MEMGAP_SEED`): disjoint from
+Seeds: the episodes scored are ``reset(seed=SEED + i)``, i < N, SEED = 30_000 by default (:data:`MEMGAP_SEED`):
+disjoint from
 the evaluation seeds 0..19, the validation seeds 10_000... and the search's 20_000..., the RL training
 seeds 100_000... and the classical tunings' 1,000,000... (:data:`agents.classical.TRAIN_SEED_BASE`).
 The choice of the memory task is made here; its gap is then to be confirmed on the evaluation episodes
