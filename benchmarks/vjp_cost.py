@@ -62,7 +62,8 @@ def main(argv: list[str] | None = None) -> None:
         t_rows = _median_time(lambda s=s, force=force, state=state: step_rows(s, force, state), args.repeats)
         t_vjp = _median_time(lambda s=s, force=force, cot=cot, state=state: step_vjp(s, force, cot, state),
                              args.repeats)
-        print(f"{scheme:9} N = {n:5} ({s.substeps} sub-steps): BatchSolver.step {t_step * 1e6:9.1f} us, step_rows {t_rows * 1e6:9.1f} us, "
+        print(f"{scheme:9} N = {n:5} ({s.substeps} sub-steps): BatchSolver.step {t_step * 1e6:9.1f} us, "
+              f"step_rows {t_rows * 1e6:9.1f} us, "
               f"step_vjp {t_vjp * 1e6:9.1f} us; step_vjp / step = {t_vjp / t_step:.2f} (target <= 3), "
               f"step_vjp / step_rows = {t_vjp / t_rows:.2f}", flush=True)
 
