@@ -21,6 +21,7 @@ A torch interface built on this is :mod:`fracdamp_env.torch_plant` (needs torch)
 
 from __future__ import annotations
 
+import threading
 from dataclasses import dataclass
 
 import numpy as np
@@ -31,7 +32,7 @@ from .kernel.adjoint import N_PARAM_GRADS, interval_vjp, rollout
 from .kernel.orders import CALLABLE
 from .kernel.rows import SMALL_BATCH
 from .kernel.solves import soa_pad
-from .kernel.vjp_block import interval_vjp_block
+from .kernel.vjp_block import interval_vjp_block, workspace
 from .layout import EP, FP, FPP, NS, PHI0, QC, QS, RP, SP, VI, XI, XP, YP, YPP, C, K, L, M, Q, R, T, V, X
 
 NOT_DIFFERENTIATED = (T, XI, VI)
@@ -169,29 +170,26 @@ def vjp_arrays(solver: object, states: np.ndarray, forces: np.ndarray, cot: np.n
     return StepVJP(out_state, out_force, out_par, status), after
 
 
+_WORK = threading.local()
+"""Per thread, the work arrays of the last batch-layout VJP (:func:`fracdamp_env.kernel.vjp_block.workspace`),
+kept for the next call of the same sizes (a VJP per decision of a training loop)."""
+
+
 def _block_vjp(solver: object, states: np.ndarray, forces: np.ndarray, cot: np.ndarray, params: np.ndarray,
                out_state: np.ndarray, out_force: np.ndarray, out_par: np.ndarray, status: np.ndarray,
                after: np.ndarray) -> None:
     """:func:`vjp_arrays`'s work for a batch of more than SMALL_BATCH rows, in the batch layout
-    (:func:`fracdamp_env.kernel.vjp_block.interval_vjp_block`): the arrays are transposed to columns and back."""
+    (:func:`fracdamp_env.kernel.vjp_block.interval_vjp_block`)."""
     n, ncols = states.shape
-    stride = soa_pad(n)
-    S = np.zeros((ncols, stride))
-    S[:, :n] = states.T
-    P = np.zeros((N_PARAM_GRADS, stride))
-    P[:, :n] = np.asarray(params, dtype=np.float64).T
-    force = np.zeros(stride)
-    force[:n] = forces
+    nsub = solver.substeps  # type: ignore[attr-defined]
+    key = (n, ncols, nsub)
+    if getattr(_WORK, "key", None) != key:
+        _WORK.key, _WORK.arrays = key, workspace(n, ncols, nsub, soa_pad(n))
     nd = solver.nodes  # type: ignore[attr-defined]
-    lam = np.empty((ncols, n))
-    lpar = np.empty((N_PARAM_GRADS, n))
-    aft = np.empty((ncols, n))
-    interval_vjp_block(S, P, force, solver.law.code, solver.substeps, solver.h, nd.u0, nd.du,  # type: ignore
-                       nd.arrays, np.ascontiguousarray(cot.T), lam, lpar, out_force, status, aft, n,
-                       solver.scheme == "am3")  # type: ignore[attr-defined]
-    out_state[:] = lam.T
-    out_par[:] = lpar.T
-    after[:] = aft.T
+    interval_vjp_block(np.ascontiguousarray(states), np.ascontiguousarray(params, dtype=np.float64),
+                       np.ascontiguousarray(forces), solver.law.code, nsub, solver.h, nd.u0, nd.du,  # type: ignore
+                       nd.arrays, np.ascontiguousarray(cot), out_state, out_par, out_force, status, after,
+                       solver.scheme == "am3", _WORK.arrays)  # type: ignore[attr-defined]
 
 
 def step_rows(solver: object, force: object, state: object = None) -> tuple[np.ndarray, np.ndarray]:

@@ -189,17 +189,24 @@ def substep_vjp_block(pre, post, msum, dmsum, P, law, h, u0, du, nodes, lam, lpa
     for i in range(n):
         lamx[i] = psi1_[i]
         lamr[i] = gi1_[i]
+    # three passes over the modes, each writing at most two arrays (one writing four did not vectorise)
     for j in range(nm):
-        dj = decay[j]
+        lp_ = lam[PHI + j]
+        for i in range(n):
+            lp_[i] += dS_[i] * rp_[i]
+            rp_[i] *= r_[i]
+    for j in range(nm):
         cn = cnew[j]
         co = cold[j]
         lp_ = lam[PHI + j]
         for i in range(n):
-            lp = lp_[i] + dS_[i] * rp_[i]
-            P_[i] += cn * lp
-            dP_[i] += co * lp
-            lp_[i] = dj * lp
-            rp_[i] *= r_[i]
+            P_[i] += cn * lp_[i]
+            dP_[i] += co * lp_[i]
+    for j in range(nm):
+        dj = decay[j]
+        lp_ = lam[PHI + j]
+        for i in range(n):
+            lp_[i] *= dj
     for i in range(n):
         lamv[i] = P_[i]
         lamyp[i] = dP_[i]

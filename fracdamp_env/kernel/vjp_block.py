@@ -1,4 +1,4 @@
-"""One control interval's vector-Jacobian product for a column-major batch: forward pass, then reverse sweep.
+"""One control interval's vector-Jacobian product in the batch layout: forward pass, then reverse sweep.
 
 :func:`interval_vjp_block` is :func:`.adjoint.interval_vjp` for many rows at once (the layout of :mod:`.block`):
 the forward pass steps all rows one sub-step at a time with the production batch loops (bit-identical to the row
@@ -13,7 +13,7 @@ import numpy as np
 from numba import njit
 
 from ..layout import OK, PHI, Q
-from .adjoint_block import N_WORK, substep_vjp_block
+from .adjoint_block import substep_vjp_block
 from .am3_adjoint_block import N_WORK_AM3, substep_vjp_block_am3
 from .block import step_block_am3, step_block_trapezoid
 from .vmath import vexp
@@ -26,15 +26,15 @@ def mode_sums(S, du, msum, dmsum, r, n):
     the second. Horner's rule from the top mode for the polynomial and its derivative (one loop writing two
     arrays, which vectorises), dmsum = du r p'(r). ``r`` is work space (n,)."""
     nm = S.shape[0] - PHI
-    q_ = S[Q]
-    top = S[PHI + nm - 1]
+    q_ = S[Q, :n]
+    top = S[PHI + nm - 1, :n]
     for i in range(n):
         q = q_[i]
         r[i] = vexp((q if q < 1.0 else 0.5) * du)
         msum[i] = top[i]
         dmsum[i] = 0.0
     for j in range(nm - 2, -1, -1):
-        ph_ = S[PHI + j]
+        ph_ = S[PHI + j, :n]
         for i in range(n):
             dmsum[i] = dmsum[i] * r[i] + msum[i]
             msum[i] = msum[i] * r[i] + ph_[i]
@@ -42,48 +42,85 @@ def mode_sums(S, du, msum, dmsum, r, n):
         dmsum[i] *= du * r[i]
 
 
-@njit(cache=True, nogil=True, error_model="numpy")
-def interval_vjp_block(S, P, force, law, nsub, h, u0, du, nodes, cot, lam, lpar, lf, status, after, n, am3):
-    """Forward and reverse mode of one control interval for rows 0:n of a column-major batch.
+@njit(cache=True, nogil=True)
+def to_columns(rows, cols, n):
+    """cols[c, i] = rows[i, c] for i < n: a row-major (n, ncols) block into column-major storage, in tiles."""
+    nc = rows.shape[1]
+    for i0 in range(0, n, 64):
+        i1 = min(i0 + 64, n)
+        for c in range(nc):
+            for i in range(i0, i1):
+                cols[c, i] = rows[i, c]
 
-    ``S`` (ncols, stride) holds the rows before the interval and is stepped in place (the rows after it; a row
-    that failed keeps its state and gets ``status`` != OK); ``cot`` (ncols, n) is the cotangent of the rows after
-    it. Out: ``lam`` (ncols, n) the cotangent of the rows before, ``lpar`` (5, n), ``lf`` (n,) (zeroed here) and
-    ``after`` (ncols, n). Failed rows come back NaN in ``lam``, ``lpar``, ``lf``. The forward pass keeps, per
-    sub-step, the scalar columns and the two mode sums the reverse needs (:func:`mode_sums`), not the modes.
-    ``am3`` selects the scheme (:func:`.block.step_block_am3` and :func:`.am3_adjoint_block.substep_vjp_block_am3`).
+
+@njit(cache=True, nogil=True)
+def to_rows(cols, rows, n):
+    """rows[i, c] = cols[c, i] for i < n (:func:`to_columns` back), in tiles."""
+    nc = rows.shape[1]
+    for i0 in range(0, n, 64):
+        i1 = min(i0 + 64, n)
+        for i in range(i0, i1):
+            for c in range(nc):
+                rows[i, c] = cols[c, i]
+
+
+def workspace(n: int, ncols: int, nsub: int, stride: int) -> tuple:
+    """Fresh work arrays of :func:`interval_vjp_block` for n rows: (S, P, F, traj, ms, dms, w, lam, lpar, rr, st)."""
+    return (np.zeros((ncols, stride)), np.zeros((5, stride)), np.zeros(stride), np.empty((nsub + 1, PHI, n)),
+            np.empty((nsub, n)), np.empty((nsub, n)), np.empty((N_WORK_AM3, n)), np.empty((ncols, n)),
+            np.empty((5, n)), np.empty(n), np.zeros(stride, dtype=np.int64))
+
+
+@njit(cache=True, nogil=True, error_model="numpy")
+def interval_vjp_block(states, params, forces, law, nsub, h, u0, du, nodes, cot, out_state, out_par, out_force,
+                       status, after, am3, work):
+    """Forward and reverse mode of one control interval for the n rows of row-major ``states`` (n, ncols).
+
+    ``params`` (n, 5), ``forces`` (n,), ``cot`` (n, ncols) the cotangent of the rows after it. Out (row-major):
+    ``out_state`` the cotangent of the rows before, ``out_par`` (n, 5), ``out_force`` (n,), ``after`` the rows
+    after the interval and ``status`` (NaN rows where a row failed). ``work`` is :func:`workspace`'s tuple for
+    these sizes (reused by the caller across calls: a fresh 3 MB ``traj`` costs its page faults each time).
+    The rows are moved to the column-major layout of :mod:`.block`; the forward pass keeps, per sub-step, the
+    scalar columns and the two mode sums the reverse needs (:func:`mode_sums`), not the modes. ``am3`` selects
+    the scheme (:func:`.block.step_block_am3` and :func:`.am3_adjoint_block.substep_vjp_block_am3`).
     """
-    traj = np.empty((nsub + 1, PHI, n))
-    ms = np.empty((nsub, n))
-    dms = np.empty((nsub, n))
-    rr = np.empty(n)
-    st = np.zeros(S.shape[1], dtype=np.int64)
+    S, P, F, traj, ms, dms, w, lam, lpar, rr, st = work
+    n = states.shape[0]
+    to_columns(states, S, n)
+    to_columns(params, P, n)
+    to_columns(cot, lam, n)
     for i in range(n):
+        F[i] = forces[i]
         status[i] = OK
+        st[i] = OK
+        out_force[i] = 0.0
+    for c in range(5):
+        for i in range(n):
+            lpar[c, i] = 0.0
     traj[0] = S[:PHI, :n]
     for s in range(nsub):
         if am3:
-            step_block_am3(S, P, force, law, 1, h, nodes, st, 0, n)
+            step_block_am3(S, P, F, law, 1, h, nodes, st, 0, n)
         else:
-            step_block_trapezoid(S, P, force, law, 1, h, nodes, st, 0, n)
+            step_block_trapezoid(S, P, F, law, 1, h, nodes, st, 0, n)
         for i in range(n):
             if st[i] != OK and status[i] == OK:
                 status[i] = st[i]
         traj[s + 1] = S[:PHI, :n]
         mode_sums(S, du, ms[s], dms[s], rr, n)
-    after[:, :] = S[:, :n]
-    lam[:, :] = cot
-    lpar[:, :] = 0.0
-    lf[:] = 0.0
-    w = np.empty((N_WORK_AM3 if am3 else N_WORK, n))
+    to_rows(S, after, n)
     for s in range(nsub - 1, -1, -1):
         if am3:
-            substep_vjp_block_am3(traj[s], traj[s + 1], ms[s], dms[s], P, law, h, u0, du, nodes, lam, lpar, lf, n, w)
+            substep_vjp_block_am3(traj[s], traj[s + 1], ms[s], dms[s], P, law, h, u0, du, nodes, lam, lpar,
+                                  out_force, n, w)
         else:
-            substep_vjp_block(traj[s], traj[s + 1], ms[s], dms[s], P, law, h, u0, du, nodes, lam, lpar, lf, n, w)
+            substep_vjp_block(traj[s], traj[s + 1], ms[s], dms[s], P, law, h, u0, du, nodes, lam, lpar, out_force,
+                              n, w)
+    to_rows(lam, out_state, n)
+    to_rows(lpar, out_par, n)
     for i in range(n):
         if status[i] != OK:
-            lam[:, i] = np.nan
-            lpar[:, i] = np.nan
-            lf[i] = np.nan
-            after[:, i] = np.nan
+            out_state[i, :] = np.nan
+            out_par[i, :] = np.nan
+            out_force[i] = np.nan
+            after[i, :] = np.nan
