@@ -68,6 +68,42 @@ def _law_grad(law, gl, x, v):
     return 0.0, 0.0, 0.0
 
 
+@njit(cache=True, nogil=True, error_model="numpy")
+def order_weights(q1_, p0_, msum, dmsum, du, u0, lh, n, S_, r_, E_, dS_, dE_, dh_, psi1_, gi1_, beta_, dbeta_):
+    """The q1-dependent weights of a reverse sub-step of either scheme, for rows i < n, into the given arrays:
+    the memory weights S, r, E (:func:`.special.memory_weights_dq`; 0, 1, 0 at q1 = 1, the viscous top of the
+    orders) with dS/dq, dE/dq and dhist/dq (from the mode sums ``msum``, ``dmsum`` and Phi_0 = ``p0_``),
+    psi(3 - q1), 1/Gamma(3 - q1) and the last interval's beta = h^(1-q1)/Gamma(3-q1) with d beta/dq (lh = log h).
+    Each loop writes a few arrays, so that it vectorises."""
+    for i in range(n):
+        q1 = q1_[i]
+        qq = q1 if q1 < 1.0 else 0.5
+        r = vexp(qq * du)
+        r_[i] = r if q1 < 1.0 else 1.0
+        E_[i] = 1.0 / vexpm1(qq * du) if q1 < 1.0 else 0.0
+    for i in range(n):
+        q1 = q1_[i]
+        qq = q1 if q1 < 1.0 else 0.5
+        ex = vexp(qq * u0)
+        s = vsinpi(qq) * _INV_PI * du * ex
+        cs = vsinpi(abs(0.5 - qq)) * (1.0 if qq <= 0.5 else -1.0)  # cos(pi q)
+        S_[i] = s if q1 < 1.0 else 0.0
+        dS_[i] = (cs * du * ex + s * u0) if q1 < 1.0 else 0.0
+    for i in range(n):
+        dE_[i] = -du * r_[i] * E_[i] * E_[i]
+    for i in range(n):
+        dh_[i] = dS_[i] * (msum[i] + p0_[i] * E_[i]) + S_[i] * (dmsum[i] + p0_[i] * dE_[i])
+    for i in range(n):
+        q1 = min(q1_[i], 1.0)
+        psi1_[i] = vdigamma(3.0 - q1)
+        gi1_[i] = vrgamma3(q1)
+    for i in range(n):
+        q1 = q1_[i]
+        beta = vexp((1.0 - q1) * lh) * gi1_[i]
+        beta_[i] = beta if q1 < 1.0 else 1.0
+        dbeta_[i] = beta * (psi1_[i] - lh) if q1 < 1.0 else 0.0
+
+
 N_WORK = 24
 """Rows of the work space of :func:`substep_vjp_block`."""
 
@@ -92,36 +128,7 @@ def substep_vjp_block(pre, post, msum, dmsum, P, law, h, u0, du, nodes, lam, lpa
     q1_, q0_, v_, v0_, t_, v1_, x1_ = post[Q], pre[Q], pre[V], pre[VI], pre[T], post[V], post[X]
     m_, k_, c_, gl_ = P[M], P[K], P[C], P[L]
     lamx, lamv, lamr, lamq, lamyp, lamp0 = lam[X], lam[V], lam[R], lam[Q], lam[YP], lam[PHI0]
-    # the memory weights at q1 (0 and 1 at q1 = 1, the viscous top of the orders)
-    for i in range(n):
-        q1 = q1_[i]
-        qq = q1 if q1 < 1.0 else 0.5
-        r = vexp(qq * du)
-        r_[i] = r if q1 < 1.0 else 1.0
-        E_[i] = 1.0 / vexpm1(qq * du) if q1 < 1.0 else 0.0
-    for i in range(n):
-        q1 = q1_[i]
-        qq = q1 if q1 < 1.0 else 0.5
-        ex = vexp(qq * u0)
-        s = vsinpi(qq) * _INV_PI * du * ex
-        cs = vsinpi(abs(0.5 - qq)) * (1.0 if qq <= 0.5 else -1.0)  # cos(pi q)
-        S_[i] = s if q1 < 1.0 else 0.0
-        dS_[i] = (cs * du * ex + s * u0) if q1 < 1.0 else 0.0
-    for i in range(n):
-        dE_[i] = -du * r_[i] * E_[i] * E_[i]
-    p0_ = post[PHI0]
-    for i in range(n):
-        dh_[i] = dS_[i] * (msum[i] + p0_[i] * E_[i]) + S_[i] * (dmsum[i] + p0_[i] * dE_[i])
-    # the last interval's weight and the singular part's q-derivative
-    for i in range(n):
-        q1 = min(q1_[i], 1.0)
-        psi1_[i] = vdigamma(3.0 - q1)
-        gi1_[i] = vrgamma3(q1)
-    for i in range(n):
-        q1 = q1_[i]
-        beta = vexp((1.0 - q1) * lh) * gi1_[i]
-        beta_[i] = beta if q1 < 1.0 else 1.0
-        dbeta_[i] = beta * (psi1_[i] - lh) if q1 < 1.0 else 0.0
+    order_weights(q1_, post[PHI0], msum, dmsum, du, u0, lh, n, S_, r_, E_, dS_, dE_, dh_, psi1_, gi1_, beta_, dbeta_)
     for i in range(n):
         lt_[i], l1p_[i] = time_logs(t_[i], h)
     for i in range(n):

@@ -14,11 +14,11 @@ import math
 from numba import njit
 
 from ..layout import EP, FP, FPP, NS, PHI, PHI0, QC, RP, SP, VI, XP, YP, YPP, C, K, L, M, Q, R, T, V, X
-from .adjoint_block import _law_grad, _singular_integral_dq, vdigamma
+from .adjoint_block import _law_grad, _singular_integral_dq, order_weights, vdigamma
 from .am3 import am3_interval
 from .orders import CONSTANT
 from .special import singular_at, singular_integral, time_logs
-from .vmath import vexp, vexpm1, vrgamma3, vsinpi
+from .vmath import vrgamma3
 
 _INV_PI = 1.0 / math.pi
 N_WORK_AM3 = 48
@@ -32,7 +32,7 @@ def substep_vjp_block_am3(pre, post, msum, dmsum, P, law, h, u0, du, nodes, lam,
     decay, quad0, quad1, quad2 = nodes[0], nodes[3], nodes[4], nodes[5]
     nm = lam.shape[0] - PHI
     lh = math.log(h)
-    (S_, r_, E_, dS_, _, dh_, psi1_, gi1_, beta_, dbeta_, lt_, l1p_, lt1_, psi0_, gi0_, s0_, s1q0_, is0_, s1_, ds1_,
+    (S_, r_, E_, dS_, dE_, dh_, psi1_, gi1_, beta_, dbeta_, lt_, l1p_, lt1_, psi0_, gi0_, s0_, s1q0_, is0_, s1_, ds1_,
      dsq_, jump_, ww_, g4_, dg4_, cn_, dcn_, ht_, den_, dv1_, dr1_, mu_, kap_, lx1_, lv1_, lnum_, lden_, ljump_,
      lht_, ly1_, ly2_, ly3_, rp_, o1_, o2_, o3_, o4_, o5_) = (
         w[0], w[1], w[2], w[3], w[4], w[5], w[6], w[7], w[8], w[9], w[10], w[11], w[12], w[13], w[14], w[15], w[16],
@@ -45,37 +45,12 @@ def substep_vjp_block_am3(pre, post, msum, dmsum, P, law, h, u0, du, nodes, lam,
     m_, k_, c_, gl_ = P[M], P[K], P[C], P[L]
     lamx, lamv, lamr, lamq, lamyp, lamp0 = lam[X], lam[V], lam[R], lam[Q], lam[YP], lam[PHI0]
     lamxp, lamrp, lamypp, lamsp, lamep, lamfp, lamfpp = lam[XP], lam[RP], lam[YPP], lam[SP], lam[EP], lam[FP], lam[FPP]
-    # the memory weights and the last interval at q1 (the trapezoid's)
+    # the memory weights and the last interval at q1 (the trapezoid's), then psi and 1/Gamma at q0
+    order_weights(q1_, post[PHI0], msum, dmsum, du, u0, lh, n, S_, r_, E_, dS_, dE_, dh_, psi1_, gi1_, beta_, dbeta_)
     for i in range(n):
-        q1 = q1_[i]
-        qq = q1 if q1 < 1.0 else 0.5
-        r_[i] = vexp(qq * du) if q1 < 1.0 else 1.0
-        E_[i] = 1.0 / vexpm1(qq * du) if q1 < 1.0 else 0.0
-    for i in range(n):
-        q1 = q1_[i]
-        qq = q1 if q1 < 1.0 else 0.5
-        ex = vexp(qq * u0)
-        s = vsinpi(qq) * _INV_PI * du * ex
-        cs = vsinpi(abs(0.5 - qq)) * (1.0 if qq <= 0.5 else -1.0)
-        S_[i] = s if q1 < 1.0 else 0.0
-        dS_[i] = (cs * du * ex + s * u0) if q1 < 1.0 else 0.0
-    p0_ = post[PHI0]
-    for i in range(n):
-        de = -du * r_[i] * E_[i] * E_[i]
-        dh_[i] = dS_[i] * (msum[i] + p0_[i] * E_[i]) + S_[i] * (dmsum[i] + p0_[i] * de)
-    for i in range(n):
-        q1 = min(q1_[i], 1.0)
         q0 = min(q0_[i], 1.0)
-        psi1_[i] = vdigamma(3.0 - q1)
         psi0_[i] = vdigamma(3.0 - q0)
-    for i in range(n):
-        gi1_[i] = vrgamma3(min(q1_[i], 1.0))
-        gi0_[i] = vrgamma3(min(q0_[i], 1.0))
-    for i in range(n):
-        q1 = q1_[i]
-        beta = vexp((1.0 - q1) * lh) * gi1_[i]
-        beta_[i] = beta if q1 < 1.0 else 1.0
-        dbeta_[i] = beta * (psi1_[i] - lh) if q1 < 1.0 else 0.0
+        gi0_[i] = vrgamma3(q0)
     for i in range(n):
         lt_[i], l1p_[i] = time_logs(t_[i], h)
     for i in range(n):
