@@ -71,7 +71,63 @@ def workspace(n: int, ncols: int, nsub: int, stride: int) -> tuple:
             np.empty((5, n)), np.empty(n), np.zeros(stride, dtype=np.int64))
 
 
-@njit(cache=True, nogil=True, error_model="numpy")
+def _driver(am3):
+    """:func:`interval_vjp_block` for one scheme. ``am3`` is a constant of the driver (a closure variable, as in
+    :func:`.block._scheme_stages`), so numba drops the other scheme's branches before typing: a scheme compiles
+    only its own batch loops and reverse sweep (both, behind a runtime flag, cost about 2 min cold)."""
+
+    @njit(cache=True, nogil=True, error_model="numpy")
+    def interval_vjp(states, params, forces, law, nsub, h, u0, du, nodes, cot, out_state, out_par, out_force, status,
+                     after, work):
+        """:func:`interval_vjp_block` of this driver's scheme (its arguments less ``am3``)."""
+        S, P, F, traj, ms, dms, w, lam, lpar, rr, st = work
+        n = states.shape[0]
+        to_columns(states, S, n)
+        to_columns(params, P, n)
+        to_columns(cot, lam, n)
+        for i in range(n):
+            F[i] = forces[i]
+            status[i] = OK
+            st[i] = OK
+            out_force[i] = 0.0
+        for c in range(5):
+            for i in range(n):
+                lpar[c, i] = 0.0
+        traj[0] = S[:PHI, :n]
+        for s in range(nsub):
+            if am3:
+                step_block_am3(S, P, F, law, 1, h, nodes, st, 0, n)
+            else:
+                step_block_trapezoid(S, P, F, law, 1, h, nodes, st, 0, n)
+            for i in range(n):
+                if st[i] != OK and status[i] == OK:
+                    status[i] = st[i]
+            traj[s + 1] = S[:PHI, :n]
+            mode_sums(S, du, ms[s], dms[s], rr, n)
+        to_rows(S, after, n)
+        for s in range(nsub - 1, -1, -1):
+            if am3:
+                substep_vjp_block_am3(traj[s], traj[s + 1], ms[s], dms[s], P, law, h, u0, du, nodes, lam, lpar,
+                                      out_force, n, w)
+            else:
+                substep_vjp_block(traj[s], traj[s + 1], ms[s], dms[s], P, law, h, u0, du, nodes, lam, lpar, out_force,
+                                  n, w)
+        to_rows(lam, out_state, n)
+        to_rows(lpar, out_par, n)
+        for i in range(n):
+            if status[i] != OK:
+                out_state[i, :] = np.nan
+                out_par[i, :] = np.nan
+                out_force[i] = np.nan
+                after[i, :] = np.nan
+
+    return interval_vjp
+
+
+interval_vjp_block_trapezoid = _driver(False)
+interval_vjp_block_am3 = _driver(True)
+
+
 def interval_vjp_block(states, params, forces, law, nsub, h, u0, du, nodes, cot, out_state, out_par, out_force,
                        status, after, am3, work):
     """Forward and reverse mode of one control interval for the n rows of row-major ``states`` (n, ncols).
@@ -82,45 +138,8 @@ def interval_vjp_block(states, params, forces, law, nsub, h, u0, du, nodes, cot,
     these sizes (reused by the caller across calls: a fresh 3 MB ``traj`` costs its page faults each time).
     The rows are moved to the column-major layout of :mod:`.block`; the forward pass keeps, per sub-step, the
     scalar columns and the two mode sums the reverse needs (:func:`mode_sums`), not the modes. ``am3`` selects
-    the scheme (:func:`.block.step_block_am3` and :func:`.am3_adjoint_block.substep_vjp_block_am3`).
+    the scheme's compiled driver (:func:`.block.step_block_am3` and :func:`.am3_adjoint_block.substep_vjp_block_am3`,
+    or the trapezoid's).
     """
-    S, P, F, traj, ms, dms, w, lam, lpar, rr, st = work
-    n = states.shape[0]
-    to_columns(states, S, n)
-    to_columns(params, P, n)
-    to_columns(cot, lam, n)
-    for i in range(n):
-        F[i] = forces[i]
-        status[i] = OK
-        st[i] = OK
-        out_force[i] = 0.0
-    for c in range(5):
-        for i in range(n):
-            lpar[c, i] = 0.0
-    traj[0] = S[:PHI, :n]
-    for s in range(nsub):
-        if am3:
-            step_block_am3(S, P, F, law, 1, h, nodes, st, 0, n)
-        else:
-            step_block_trapezoid(S, P, F, law, 1, h, nodes, st, 0, n)
-        for i in range(n):
-            if st[i] != OK and status[i] == OK:
-                status[i] = st[i]
-        traj[s + 1] = S[:PHI, :n]
-        mode_sums(S, du, ms[s], dms[s], rr, n)
-    to_rows(S, after, n)
-    for s in range(nsub - 1, -1, -1):
-        if am3:
-            substep_vjp_block_am3(traj[s], traj[s + 1], ms[s], dms[s], P, law, h, u0, du, nodes, lam, lpar,
-                                  out_force, n, w)
-        else:
-            substep_vjp_block(traj[s], traj[s + 1], ms[s], dms[s], P, law, h, u0, du, nodes, lam, lpar, out_force,
-                              n, w)
-    to_rows(lam, out_state, n)
-    to_rows(lpar, out_par, n)
-    for i in range(n):
-        if status[i] != OK:
-            out_state[i, :] = np.nan
-            out_par[i, :] = np.nan
-            out_force[i] = np.nan
-            after[i, :] = np.nan
+    fn = interval_vjp_block_am3 if am3 else interval_vjp_block_trapezoid
+    fn(states, params, forces, law, nsub, h, u0, du, nodes, cot, out_state, out_par, out_force, status, after, work)
