@@ -20,7 +20,7 @@ def _guard_caches() -> None:
     from pathlib import Path
 
     import fracdamp_env
-    from fracdamp_env import _cache
+    from fracdamp_env.util import cache as _cache
 
     from . import classical, fopid, optimal
 

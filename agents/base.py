@@ -25,10 +25,10 @@ from typing import Any
 import numpy as np
 
 from fracdamp_env.envs.reward import ACTION_COST, POSITION_WEIGHT, VELOCITY_WEIGHT, stage_cost
-from fracdamp_env.laws import CALLABLE
-from fracdamp_env.layout import C, K, M, T
-from fracdamp_env.memory import MemoryNodes
-from fracdamp_env.solver import BatchSolver
+from fracdamp_env.model.laws import CALLABLE
+from fracdamp_env.model.layout import C, K, M, T
+from fracdamp_env.solver.batch import BatchSolver
+from fracdamp_env.solver.memory import MemoryNodes
 
 DEFAULT_HORIZON = 600
 
@@ -42,14 +42,14 @@ class Plant:
     """What a model-based controller knows about one episode of the oscillator, as data.
 
     The plant is m x'' + c D^{q(x, v)} x + k x = F0(t) + u(t) stepped by the solver of
-    :mod:`fracdamp_env.solver` (``substeps`` steps of size h per control interval dt, force held over the
+    :mod:`fracdamp_env.solver.batch` (``substeps`` steps of size h per control interval dt, force held over the
     interval), with episode cost
 
         J = sum_n dt * (position_weight x_{n+1}^2 + velocity_weight (v_{n+1}/omega_n)^2
                         + action_cost a_n^2),   u_n = a_n * max_force,  |a_n| <= 1.
 
     Attributes:
-        law_code: kernel code of the order law (fracdamp_env.laws constants).
+        law_code: kernel code of the order law (fracdamp_env.model.laws constants).
         params: kernel parameter row (M, K, C, L, QC), shape (5,).
         nodes: the fixed memory nodes of the solver.
         dt: control interval (s).

@@ -26,7 +26,7 @@ from scipy.optimize import minimize
 
 from fracdamp_env.envs.reward import stage_cost
 from fracdamp_env.kernel.rows import step_batch
-from fracdamp_env.layout import OK, V, X
+from fracdamp_env.model.layout import OK, V, X
 
 from .base import Controller, Plant, plant_from_env
 

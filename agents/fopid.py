@@ -21,7 +21,7 @@ signal, with q in (0, 1]: I^lambda is q = 1 - lambda on x (lambda < 1) or q = 2 
 y = I^1 x (lambda > 1; y the trapezoidal integral of the samples); D^mu is q = mu on v (mu < 1) or,
 for mu > 1, the second-order backward difference (3 Y_n - 4 Y_{n-1} + Y_{n-2})/(2 dt) of
 Y = I^(2-mu) v (q = mu - 1 on v; (Y_1 - Y_0)/dt at the first interval, 0 at t = 0). Each reuses
-the solver's sum-of-exponentials memory (:mod:`fracdamp_env.memory`): on the nodes
+the solver's sum-of-exponentials memory (:mod:`fracdamp_env.solver.memory`): on the nodes
 ``make_nodes(dt, T)`` of the control interval dt and the episode length T,
 
     Int_0^t k(t-s) e(s) ds = sum_j a r^j Phi_j + ab Phi_0 + beta (e_n + (1-q) e_{n-1}),
@@ -33,7 +33,7 @@ advanced exactly by the nodes' (decay, coef_new, coef_old), Phi_0 the lumped zer
 exactly (weights beta and (1-q) beta). O(J) work per decision (J ~ 40 modes), independent of t.
 An order within :data:`INTEGER_SNAP` (1e-6) of 1 is taken as 1 (the kernel sum's weights are
 0/0 at q = 0; the operator changes by O(1e-6) relative there), and orders must lie in
-[1e-6, 2 - 1e-6] (:data:`ORDER_RANGE`), where q >= 1e-6 = :data:`fracdamp_env.laws.MIN_ORDER`,
+[1e-6, 2 - 1e-6] (:data:`ORDER_RANGE`), where q >= 1e-6 = :data:`fracdamp_env.model.laws.MIN_ORDER`,
 the smallest order the solver is checked at.
 
 Accuracy: the kernel sum is the solver's (relative error ~1e-7 on [dt, T]), so the integrals are
@@ -65,9 +65,9 @@ from scipy.optimize import minimize
 
 from fracdamp_env.kernel.rows import step_batch
 from fracdamp_env.kernel.special import coefs_at
-from fracdamp_env.laws import MIN_ORDER
-from fracdamp_env.layout import V, X
-from fracdamp_env.memory import MemoryNodes, make_nodes
+from fracdamp_env.model.laws import MIN_ORDER
+from fracdamp_env.model.layout import V, X
+from fracdamp_env.solver.memory import MemoryNodes, make_nodes
 
 from .base import Controller, Plant, check_env, check_observation, episode_horizon, plant_from_env
 from .classical import TRAIN_SEED_BASE, PDController, add_stage_costs, training_set

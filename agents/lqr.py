@@ -53,7 +53,7 @@ from fracdamp_env.envs.reward import quadratic_weights
 from fracdamp_env.kernel.orders import CONSTANT, order
 from fracdamp_env.kernel.rows import step_batch
 from fracdamp_env.kernel.special import singular
-from fracdamp_env.layout import N_SCALARS, OK, PHI, PHI0, QC, VI, YP, Q, R, T, V, X
+from fracdamp_env.model.layout import N_SCALARS, OK, PHI, PHI0, QC, VI, YP, Q, R, T, V, X
 
 from .base import Controller, Plant, plant_from_env
 

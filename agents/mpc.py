@@ -33,7 +33,7 @@ from typing import Any
 
 import numpy as np
 
-from fracdamp_env.layout import T
+from fracdamp_env.model.layout import T
 
 from .base import Controller, ControllerError, check_env, episode_horizon, plant_from_env
 from .optimal import solve_episode

@@ -9,7 +9,7 @@ minimises the episode cost
 is found by L-BFGS-B with the exact gradient of the discrete solver, of either scheme: the plant's own reverse
 mode (:mod:`fracdamp_env.kernel.adjoint` and :mod:`fracdamp_env.kernel.am3_adjoint`, derived there; the public
 batched form is
-:func:`fracdamp_env.gradients.step_vjp`), pulled back from the stage cost's gradient. Because the plant is
+:func:`fracdamp_env.gradients.vjp.step_vjp`), pulled back from the stage cost's gradient. Because the plant is
 deterministic and the plan knows everything a controller could know (and more: the
 whole future), no controller can reach a lower J on that episode than the global
 minimum. L-BFGS-B finds a local minimum; for a constant order the problem is a convex
@@ -31,7 +31,7 @@ from scipy.optimize import minimize
 
 from fracdamp_env.envs.reward import stage_cost_grad
 from fracdamp_env.kernel.adjoint import N_PARAM_GRADS, interval_vjp, rollout
-from fracdamp_env.layout import OK, T, V, X
+from fracdamp_env.model.layout import OK, T, V, X
 
 from .base import Controller, Plant, plant_from_env
 

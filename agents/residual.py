@@ -24,7 +24,7 @@ from typing import Any
 import gymnasium as gym
 import numpy as np
 
-from fracdamp_env._validation import positive, positive_int
+from fracdamp_env.util.validation import positive, positive_int
 
 from .base import check_action, check_observation, observation_shape
 from .registry import make_controller

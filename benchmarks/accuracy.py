@@ -25,8 +25,8 @@ import time
 import numpy as np
 
 from fracdamp_env import simulate
-from fracdamp_env.exact import exact_constant_order, half_order_closed_form
-from fracdamp_env.params import SCHEMES, default_substeps
+from fracdamp_env.model.params import SCHEMES, default_substeps
+from fracdamp_env.reference.exact import exact_constant_order, half_order_closed_form
 
 ETAS = (0.05, 0.5, 1.0, math.sqrt(math.pi))
 LAWS = (0.5, 0.88, 0.99, 1.0, "viscoelastic", "viscous-viscoelastic", "viscoelastic-viscous")

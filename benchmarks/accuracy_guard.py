@@ -6,7 +6,7 @@ constant orders q in [1e-6, 1], for both schemes and both memory presets, it run
 sub-steps and compares x with the exact constant-order solution (mpmath's Talbot inversion of the Laplace
 transform, :func:`fracdamp_env.exact_constant_order`) on 121 points of [0, 6] s:
 
-* an accepted plant must have max |x - x_exact| <= ACCURACY max |x_exact| (:data:`fracdamp_env.params.ACCURACY`);
+* an accepted plant must have max |x - x_exact| <= ACCURACY max |x_exact| (:data:`fracdamp_env.model.params.ACCURACY`);
 * a refused one must raise ValueError naming the argument (``'eta'``, ``'omega_n'``, ``'substeps'``).
 
 It prints one line per plant and the worst relative error of the accepted ones. The references take about
@@ -27,8 +27,8 @@ from pathlib import Path
 import numpy as np
 
 import fracdamp_env as fe
-from fracdamp_env.exact import exact_constant_order
-from fracdamp_env.params import ACCURACY
+from fracdamp_env.model.params import ACCURACY
+from fracdamp_env.reference.exact import exact_constant_order
 
 OMEGAS = (0.01, 0.3, 2.0, 10.0, 30.0, 100.0)
 ETAS = (1e-6, 0.01, 0.5, 5.0, 50.0)

@@ -16,7 +16,7 @@ import time
 import numpy as np
 
 from fracdamp_env import OscillatorParams, Solver
-from fracdamp_env.direct import _history
+from fracdamp_env.reference.direct import _history
 
 
 def _window(solver: Solver, n: int) -> float:

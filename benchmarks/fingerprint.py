@@ -117,7 +117,7 @@ def controller_prints(out: dict[str, str]) -> None:
 
 def reference_prints(out: dict[str, str]) -> None:
     """The exact constant-order solution and the paper's successive iteration."""
-    from fracdamp_env import paper
+    from fracdamp_env.paper import method as paper
 
     x, v = fe.exact_constant_order(np.linspace(0.0, 2.0, 9), 0.5, eta=0.5)
     out["exact/q=0.5"] = _h(x, v)

@@ -18,8 +18,8 @@ import gymnasium as gym
 import numpy as np
 
 from agents import MPCController
-from training.config import validation_seeds
 from training.evaluate import evaluate
+from training.hyperparameters import validation_seeds
 
 
 def measure(env_id: str, grid: list[tuple[int, int]], episodes: int) -> list[dict[str, float]]:

@@ -2,7 +2,7 @@
 
 An RL learner runs beside the env by design; with two cores and the learner's torch threads on both, a
 parallel region that waits at its barrier for a descheduled thread ran at 0.31x one thread (N = 1024,
-before :class:`fracdamp_env._threads.ThreadChooser`). For N in (1024, 8192) this times the flagship's
+before :class:`fracdamp_env.util.thread_choice.ThreadChooser`). For N in (1024, 8192) this times the flagship's
 vector env with ``threads = 1`` (fixed) and with the default (no ``threads`` set: one thread while the rest
 of the machine keeps the cores busy, else the CPUs' count), in alternation, in two conditions:
 

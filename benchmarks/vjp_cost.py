@@ -5,8 +5,8 @@ For N in (1, 1024) flagship plants (viscoelastic, eta = 0.05, dt = 0.05 s; the t
 ``--repeats`` calls):
 
 * ``BatchSolver.step``: the production forward step (vectorised batch loops at N = 1024);
-* ``fracdamp_env.gradients.step_rows``: the forward pass the VJP uses (row by row, storing every sub-step);
-* ``fracdamp_env.gradients.step_vjp``: that forward pass plus the reverse pass (state, force, parameters);
+* ``fracdamp_env.gradients.vjp.step_rows``: the forward pass the VJP uses (row by row, storing every sub-step);
+* ``fracdamp_env.gradients.vjp.step_vjp``: that forward pass plus the reverse pass (state, force, parameters);
 
 and prints the ratios step_vjp / BatchSolver.step (target <= 3) and step_vjp / step_rows.
 
@@ -22,7 +22,7 @@ import time
 import numpy as np
 
 import fracdamp_env as fe
-from fracdamp_env.gradients import step_rows, step_vjp
+from fracdamp_env.gradients.vjp import step_rows, step_vjp
 
 
 def _median_time(fn, repeats: int) -> float:

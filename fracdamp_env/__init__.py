@@ -1,26 +1,38 @@
-"""fracdamp_env: control of a mass-spring-damper whose damper has a state-dependent fractional order."""
+"""fracdamp_env: control of a mass-spring-damper whose damper has a state-dependent fractional order.
+
+The package, from the bottom up (each layer imports only those above it in this list):
+
+* :mod:`.model`: the plant as data (physical parameters, order laws, the solver's state layout);
+* :mod:`.kernel`: the compiled (numba) time steppers, their adjoints and batch loops;
+* :mod:`.solver`: the Python solver over the kernel (:class:`BatchSolver`, :func:`simulate`);
+* :mod:`.gradients`: the differentiable plant (vector-Jacobian products, :func:`identify`, torch);
+* :mod:`.envs`: the Gymnasium environments, one step function for the single and the vector env;
+* :mod:`.reference`: the exact and direct solutions the solver is checked against;
+* :mod:`.paper`: the seed paper's own method, its free response and its figures;
+* :mod:`.util`: argument validation, the numba cache guard, the choice of threads.
+"""
 
 from .envs import registration as _registration  # noqa: F401  (registers the Gymnasium ids on import)
-from .exact import exact_constant_order
-from .identify import Identification, identify
-from .laws import LAW_NAMES, LeftGuideError, OrderLaw, OrderRangeError, make_law
-from .params import OscillatorParams
-from .simulation import simulate
-from .solver import BatchSolver, Solver
-from .trajectory import Trajectory
+from .gradients.identify import Identification, identify
+from .model.laws import LAW_NAMES, LeftGuideError, OrderLaw, OrderRangeError, make_law
+from .model.params import OscillatorParams
+from .reference.exact import exact_constant_order
+from .solver.batch import BatchSolver, Solver
+from .solver.simulation import simulate
+from .solver.trajectory import Trajectory
 
 
 def _guard_caches() -> None:
-    """Drop numba's cached machine code of this package if any of its sources changed (:mod:`._cache`)."""
+    """Drop numba's cached machine code of this package if any of its sources changed (:mod:`.util.cache`)."""
     from pathlib import Path
 
-    from . import _cache, gradients, identify
-    from .envs import core, reward
+    from .envs import reward, step
+    from .gradients import identify, vjp
     from .kernel import adjoint, am3, block, iteration, orders, rows, special, threads, trapezoid
+    from .util import cache
 
-    modules = [adjoint, am3, block, iteration, orders, rows, special, threads, trapezoid, core, reward, gradients,
-               identify]
-    _cache.guard("fracdamp_env", modules, [Path(__file__).parent])
+    modules = [adjoint, am3, block, iteration, orders, rows, special, threads, trapezoid, step, reward, vjp, identify]
+    cache.guard("fracdamp_env", modules, [Path(__file__).parent])
 
 
 _guard_caches()

@@ -21,8 +21,8 @@ import fracdamp_env as fe
 from benchmarks import accuracy_guard as guard
 from fracdamp_env.envs import ENV_IDS
 from fracdamp_env.envs.registration import ENV_KWARGS
-from fracdamp_env.exact import exact_constant_order, half_order_closed_form
-from fracdamp_env.params import ACCURACY, default_substeps, resolved_substeps
+from fracdamp_env.model.params import ACCURACY, default_substeps, resolved_substeps
+from fracdamp_env.reference.exact import exact_constant_order, half_order_closed_form
 
 MAX_TEST_SUBSTEPS = 1000
 

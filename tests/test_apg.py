@@ -20,7 +20,7 @@ from training.apg import (  # noqa: E402
     resolve_apg,
     train_apg,
 )
-from training.config import train_env_seed  # noqa: E402
+from training.hyperparameters import train_env_seed  # noqa: E402
 
 ENV = "FracVarOrderOscillator-v0"
 HARMONIC = "FracVarOrderHarmonic-v0"

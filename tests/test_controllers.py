@@ -25,7 +25,8 @@ from agents import (
 )
 from agents.lqr import dlqr_post_step
 from agents.optimal import EpisodeProblem
-from fracdamp_env import BatchSolver, OscillatorParams, layout
+from fracdamp_env import BatchSolver, OscillatorParams
+from fracdamp_env.model import layout
 
 # --------------------------------------------------------------------------- adjoint gradient
 

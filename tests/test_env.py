@@ -13,7 +13,8 @@ import numpy as np
 import pytest
 
 import fracdamp_env
-from fracdamp_env.envs import ENV_IDS, config, starts
+from fracdamp_env.envs import ENV_IDS, starts
+from fracdamp_env.envs import task_config as config
 
 os.environ.setdefault("SDL_VIDEODRIVER", "dummy")
 
@@ -269,7 +270,7 @@ def test_observation_noise_and_full_layout():
 def test_am3_full_observation_carries_the_previous_steps():
     """With scheme="am3" the full observation appends x_{n-1}, R_{n-1}, v_{n-2}, S_{n-1}, E_{n-1},
     F_{n-1}, F_{n-2}: a solver row rebuilt from the observation alone steps to the same next state."""
-    from fracdamp_env import layout
+    from fracdamp_env.model import layout
 
     env = gym.make("FracVarOrderPrecision-v0", observation="full", scheme="am3")
     s = env.unwrapped.solver

@@ -1,4 +1,4 @@
-"""The plant's gradients (fracdamp_env.gradients, fracdamp_env.torch_plant) against central finite differences.
+"""The plant's gradients (fracdamp_env.gradients: vjp, torch_plant) against central finite differences.
 
 Every check is a directional derivative: for a random direction d of the inputs and a random cotangent w of
 the outputs, <w, (f(s + eps d) - f(s - eps d)) / (2 eps)> must equal <VJP(w), d> to a relative 1e-6, at
@@ -12,8 +12,8 @@ import numpy as np
 import pytest
 
 import fracdamp_env as fe
-from fracdamp_env.gradients import DIFFERENTIABLE, DIFFERENTIABLE_AM3, step_rows, step_vjp
-from fracdamp_env.layout import NS, PHI0, QC, SP, C, K, L, M, Q
+from fracdamp_env.gradients.vjp import DIFFERENTIABLE, DIFFERENTIABLE_AM3, step_rows, step_vjp
+from fracdamp_env.model.layout import NS, PHI0, QC, SP, C, K, L, M, Q
 
 LAWS = ["viscoelastic", "viscous-viscoelastic", "viscoelastic-viscous", 0.3, 1.0]
 EPS = 1e-6
@@ -111,7 +111,7 @@ def test_am3_history_columns_one_at_a_time(law, n):
     """The columns only am3 reads (x_{n-1}, R_{n-1}, y_{n-2}, E_{n-1}, F_{n-1}, F_{n-2}) carry small gradients
     that a random direction over all columns would hide below 1e-6 of the total: each on its own, with a unit
     step of 1e-2 (the step is affine in them at a fixed order; measured differences <= 2.2e-8 relative)."""
-    from fracdamp_env.layout import EP, FP, FPP, RP, XP, YPP
+    from fracdamp_env.model.layout import EP, FP, FPP, RP, XP, YPP
 
     s, rng = _solver(law, n=n, scheme="am3")
     n, ncols = s.state.shape
@@ -137,7 +137,7 @@ def test_batch_layout_agrees_with_the_row_path(law, scheme):
     same rows: the same forward rows bit for bit, cotangents to rounding (its special functions are the
     vectorised ones; measured <= 1.9e-11 relative for the trapezoid, 5.6e-11 for am3, elementwise above 1e-12 of
     the largest)."""
-    from fracdamp_env.gradients import _rows_vjp, vjp_arrays
+    from fracdamp_env.gradients.vjp import _rows_vjp, vjp_arrays
     from fracdamp_env.kernel.rows import SMALL_BATCH
 
     s, rng = _solver(law, n=16, scheme=scheme)
@@ -201,7 +201,7 @@ def test_refusals_name_the_argument():
 @pytest.mark.parametrize("scheme", ["trapezoid", "am3"])
 def test_torch_step_passes_gradcheck_and_trains_a_force_by_backpropagation(scheme):
     torch = pytest.importorskip("torch")
-    from fracdamp_env.torch_plant import plant_step, split_state
+    from fracdamp_env.gradients.torch_plant import plant_step, split_state
 
     s, _ = _solver("viscoelastic", n=2, dt=0.02, scheme=scheme)
     z, consts = split_state(s)
@@ -260,7 +260,7 @@ def test_env_rollout_is_the_envs_step_and_its_gradient_is_exact():
     torch = pytest.importorskip("torch")
     import gymnasium as gym
 
-    from fracdamp_env.torch_plant import env_rollout
+    from fracdamp_env.gradients.torch_plant import env_rollout
 
     venv = gym.make_vec("FracVarOrderHarmonic-v0", num_envs=3, vectorization_mode="vector_entry_point")
     gains = torch.tensor([-0.8, -0.6], dtype=torch.float64, requires_grad=True)

@@ -11,7 +11,7 @@ from pathlib import Path
 import pytest
 import yaml
 
-from training.config import HYPERPARAMS_DIR, PROJECT_KEYS, load_hyperparams, read_zoo_entry
+from training.hyperparameters import HYPERPARAMS_DIR, PROJECT_KEYS, load_hyperparams, read_zoo_entry
 
 ROOT = Path(__file__).resolve().parents[1]
 SNAPSHOT = Path(__file__).with_name("data") / "effective_hyperparams.json"
@@ -77,7 +77,7 @@ def test_core_and_plain_training_do_not_import_the_tune_extra(tmp_path):
     """fracdamp_env, agents and a real (tiny) training.train run import none of ray, optuna, rl_zoo3, rliable."""
     code = (
         "import sys\n"
-        "import fracdamp_env, agents, training.config, training.evaluate, training.train\n"
+        "import fracdamp_env, agents, training.hyperparameters, training.evaluate, training.train\n"
         "from training.train import train\n"
         f"train('sac', 'FracVarOrderOscillator-v0', timesteps=64, save_dir={str(tmp_path)!r}, log_dir=None,\n"
         "      progress_bar=False, hyperparams={'learning_starts': 32, 'batch_size': 16}, eval_freq=32,\n"

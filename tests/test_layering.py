@@ -67,5 +67,5 @@ def test_layers_only_point_down(graph):
 
 def test_the_kernel_imports_only_the_kernel_and_the_layout(graph):
     bad = [(a, b) for a, b in _edges(graph) if a.startswith("fracdamp_env.kernel")
-           and not (b.startswith("fracdamp_env.kernel") or b == "fracdamp_env.layout")]
+           and not (b.startswith("fracdamp_env.kernel") or b == "fracdamp_env.model.layout")]
     assert not bad, bad

@@ -53,7 +53,7 @@ def _run(tmp_path: Path, code: str) -> dict:
 REWARD_PROBE = """
 import gymnasium as gym, numpy as np
 from agents.base import plant_from_env, plant_from_solver
-from fracdamp_env.envs.config import make_config
+from fracdamp_env.envs.task_config import make_config
 env = gym.make("FracVarOrderOscillator-v0")
 env.reset(seed=3)
 u = env.unwrapped

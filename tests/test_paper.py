@@ -1,4 +1,4 @@
-"""The seed paper's frozen-order method (fracdamp_env.paper): its printed numbers, its series, and
+"""The seed paper's frozen-order method (fracdamp_env.paper.method): its printed numbers, its series, and
 the damped-frequency measurements of section 6 (ii)."""
 
 import math
@@ -7,15 +7,15 @@ import numpy as np
 import pytest
 
 from fracdamp_env import LeftGuideError, exact_constant_order, simulate
-from fracdamp_env.exact import complex_pole
-from fracdamp_env.free_response import equivalent_linearisation, measure_free_response
-from fracdamp_env.paper import (
+from fracdamp_env.paper.free_response import equivalent_linearisation, measure_free_response
+from fracdamp_env.paper.method import (
     PAPER_ETAS,
     constant_order_response,
     constant_order_series,
     frozen_order,
     successive_iteration,
 )
+from fracdamp_env.reference.exact import complex_pole
 
 
 def rounds_to(value, printed: str) -> bool:

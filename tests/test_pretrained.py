@@ -83,7 +83,7 @@ def test_every_registered_id_ships_sac_td3_and_ppo():
 def test_shipped_flagship_agents_score_the_same_on_held_out_episodes():
     """The flagship agents, chosen as the best of 3 seeds on the table episodes, score within 0.03 of S
     on 20 episodes no training, validation or selection saw (seeds 500_000...), and that score reproduces."""
-    from training.config import HELDOUT_SEED
+    from training.hyperparameters import HELDOUT_SEED
 
     agents, metas = [], {}
     for algo in ("sac", "td3", "ppo"):

@@ -9,8 +9,8 @@ import pytest
 from scipy.special import gamma, hyp1f1
 
 from fracdamp_env import LeftGuideError, OrderRangeError, OscillatorParams, Solver, simulate
-from fracdamp_env.exact import exact_constant_order, half_order_closed_form
-from fracdamp_env.memory import exact_kernel, make_nodes
+from fracdamp_env.reference.exact import exact_constant_order, half_order_closed_form
+from fracdamp_env.solver.memory import exact_kernel, make_nodes
 
 
 def _order(errors: list[float]) -> float:
@@ -334,7 +334,7 @@ def test_secant_interpolation_of_the_step_is_at_rounding_level():
     from fracdamp_env.kernel import am3, trapezoid
     from fracdamp_env.kernel.iteration import INTERP_DQ, secant_state
     from fracdamp_env.kernel.special import coefs_at
-    from fracdamp_env.layout import Q
+    from fracdamp_env.model.layout import Q
 
     for scheme in ("trapezoid", "am3"):
         s = BatchSolver("viscoelastic", 1, scheme=scheme)
@@ -414,7 +414,7 @@ def test_failed_batch_row_is_restored_while_the_others_advance(scheme):
     """A row that leaves its guide keeps its state from before the step, reports LEFT_GUIDE, and
     the other rows advance exactly as in a batch without it."""
     from fracdamp_env import BatchSolver
-    from fracdamp_env.layout import LEFT_GUIDE
+    from fracdamp_env.model.layout import LEFT_GUIDE
 
     law = "viscoelastic-viscous"  # guide half-length 1 m by default
     s = BatchSolver(law, 9, scheme=scheme)

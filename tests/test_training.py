@@ -7,7 +7,7 @@ import pytest
 
 pytest.importorskip("stable_baselines3")
 
-from training.config import load_hyperparams, split_hyperparams  # noqa: E402
+from training.hyperparameters import load_hyperparams, split_hyperparams  # noqa: E402
 from training.train import parse_env_kwargs, train  # noqa: E402
 
 ENV = "FracVarOrderOscillator-v0"
@@ -87,7 +87,7 @@ def test_training_episodes_are_not_evaluation_episodes(algo, tmp_path):
     (SB3 re-seeds the env with the model's seed; train() seeds it again)."""
     import gymnasium as gym
 
-    from training.config import train_env_seed
+    from training.hyperparameters import train_env_seed
 
     seed = 2
     model, _, info = train(algo, ENV, seed=seed, timesteps=64, hyperparams={**SMOKE[algo], "normalize": False},

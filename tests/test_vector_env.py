@@ -201,7 +201,7 @@ def test_compiled_and_python_thread_pools_agree_also_in_a_forked_child(scheme, m
     cannot run in such a child, numba would end it), with the same result."""
     import multiprocessing
 
-    from fracdamp_env import _threads
+    from fracdamp_env.util import thread_choice as _threads
 
 
     one = _threaded_run(scheme, 1)
@@ -280,7 +280,8 @@ def test_changing_threads_while_another_thread_steps_on_the_python_pool(monkeypa
     (RuntimeError: cannot schedule new futures after shutdown, 3 of 3 runs); now both go on."""
     import threading
 
-    from fracdamp_env import BatchSolver, _threads
+    from fracdamp_env import BatchSolver
+    from fracdamp_env.util import thread_choice as _threads
 
     monkeypatch.setitem(_threads._COMPILED, "usable", False)
     big = BatchSolver("viscoelastic", 300)
@@ -313,7 +314,7 @@ def test_the_default_thread_count_follows_the_machines_load():
     """The chooser (the default of BatchSolver.threads) steps on one thread while the rest of the machine keeps
     more than 0.6 cores busy and on the threads once it is below 0.3: fake readings stand for a torch learner
     on 2 cores for 2 s, then a quiet machine; this process's own CPU time is not counted as load."""
-    from fracdamp_env._threads import ThreadChooser
+    from fracdamp_env.util.thread_choice import ThreadChooser
 
     clock, busy, own = [0.0], [0.0], [0.0]
     chooser = ThreadChooser(clock=lambda: clock[0], busy=lambda: busy[0], own=lambda: own[0])
@@ -333,7 +334,7 @@ def test_the_default_thread_count_follows_the_machines_load():
 
 
 def test_without_proc_stat_the_threads_are_used():
-    from fracdamp_env._threads import ThreadChooser
+    from fracdamp_env.util.thread_choice import ThreadChooser
 
     clock = [0.0]
     chooser = ThreadChooser(clock=lambda: clock[0], busy=lambda: None, own=lambda: 0.0)

@@ -27,8 +27,8 @@ import gymnasium as gym
 import numpy as np
 import yaml
 
-from .config import EVAL_SEED
 from .evaluate import EvaluationResult, evaluate, rollout
+from .hyperparameters import EVAL_SEED
 
 BASE = ("passive", "pd", "lqr", "optimal")
 AFTER = {"fopid": "pd", "mpc": "lqr"}

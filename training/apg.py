@@ -4,7 +4,7 @@
 
 The method is full-episode backpropagation through time. Each iteration draws a batch of ``batch_size``
 training episodes from the native vector env, rolls the :class:`agents.apg.APGPolicy` through them with
-:func:`fracdamp_env.torch_plant.env_rollout` (the env's own reset, action clipping, force and reward; the
+:func:`fracdamp_env.gradients.torch_plant.env_rollout` (the env's own reset, action clipping, force and reward; the
 plant's exact reverse mode), and takes one Adam step on the gradient of the mean episode cost
 J = -return (the gradient's norm clipped at ``grad_clip``, the learning rate on a cosine from
 ``learning_rate`` down to ``lr_final`` times it). Why full episodes and no critic: an episode is 200
@@ -47,7 +47,7 @@ from typing import Any
 
 import numpy as np
 
-from .config import HYPERPARAMS_DIR, VALIDATION_SEED_BASE, count, read_zoo_entry, seed_arg, train_env_seed
+from .hyperparameters import HYPERPARAMS_DIR, VALIDATION_SEED_BASE, count, read_zoo_entry, seed_arg, train_env_seed
 
 APG_FILE = HYPERPARAMS_DIR / "apg.yml"
 
@@ -167,7 +167,7 @@ def resolve_apg(env_id: str, *, seed: int = 0, timesteps: int | None = None, bat
 
 
 class ClockedPolicy:
-    """``policy`` as :func:`fracdamp_env.torch_plant.env_rollout` calls it, ``policy(obs)``, with the episode
+    """``policy`` as :func:`fracdamp_env.gradients.torch_plant.env_rollout` calls it, ``policy(obs)``, with the episode
     time t = n dt of its n-th call (s) passed on for the clock features; :meth:`restart` sets n = 0."""
 
     def __init__(self, policy: Any, dt: float) -> None:
@@ -188,7 +188,7 @@ class ClockedPolicy:
 def rollout_return(venv: Any, policy: Any, steps: int, seed: int | None = None) -> tuple[Any, dict]:
     """(returns (N,), per-step tensors) of ``policy`` (an :class:`agents.apg.APGPolicy`) over ``steps``
     decisions of ``venv`` from ``reset(seed=seed)``, differentiable through the plant (``env_rollout``)."""
-    from fracdamp_env.torch_plant import env_rollout
+    from fracdamp_env.gradients.torch_plant import env_rollout
 
     dt = float(venv.unwrapped.config.dt)
     return env_rollout(venv, ClockedPolicy(policy, dt), steps, seed=seed)
@@ -380,7 +380,7 @@ def benchmark_apg(env_id: str, seeds: list[int], *, out_dir: str | Path = "runs/
 
     from agents.apg import apg_path
 
-    from .config import EVAL_SEED, HELDOUT_SEED
+    from .hyperparameters import EVAL_SEED, HELDOUT_SEED
 
     if not seeds:
         raise ValueError(f"'seeds' must name at least one seed, got {seeds!r}")

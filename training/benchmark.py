@@ -15,7 +15,7 @@ seeds 0..19 (:mod:`training.evaluate`), and writes
   S = (J_passive − J)/(J_passive − J_optimal) per episode, averaged over the episodes; then
   the shipped (best-of-seeds) agent of each algorithm on the same table episodes and on 20
   held-out episodes (seeds 500_000..., never used in training, selection or the table;
-  :data:`training.config.HELDOUT_SEED`);
+  :data:`training.hyperparameters.HELDOUT_SEED`);
 * ``<out>/<env_id>_learning_curves.png``: S on the validation episodes (seeds 10_000...,
   replayed at every checkpoint) against timesteps, mean over seeds with the min..max band,
   and the PD and LQR controllers' S on the same episodes as horizontal lines;
@@ -53,7 +53,7 @@ import gymnasium as gym
 import numpy as np
 import yaml
 
-from .config import EVAL_SEED, HELDOUT_SEED, validation_seeds
+from .hyperparameters import EVAL_SEED, HELDOUT_SEED, validation_seeds
 from .iqm import IQM_REPS, iqm_intervals, plot_iqm  # noqa: F401  (IQM_REPS, iqm_intervals: public here too)
 from .train import DEFAULT_ENV, train
 
@@ -104,7 +104,7 @@ def check_benchmark_args(env_id: str, algos: tuple[str, ...], seeds: tuple[int, 
     from agents.pretrained import ALGOS
 
     from .cli import check_ray_address
-    from .config import count, seed_arg
+    from .hyperparameters import count, seed_arg
 
     if not isinstance(env_id, str) or env_id not in gym.envs.registry:
         raise ValueError(f"'env_id' must be a registered id, got {env_id!r}")

@@ -19,7 +19,7 @@ from collections.abc import Callable
 from pathlib import Path
 from typing import Any, NoReturn, TypeVar
 
-from .config import MAX_SEED
+from .hyperparameters import MAX_SEED
 
 T = TypeVar("T")
 
@@ -144,8 +144,8 @@ def existing_dir_or_new(text: str) -> Path:
 
 def conf_file(text: str) -> Path:
     """An RL-Zoo hyperparameter file: readable UTF-8 YAML mapping env ids to mappings
-    (:func:`training.config.read_zoo_table`)."""
-    from .config import read_zoo_table
+    (:func:`training.hyperparameters.read_zoo_table`)."""
+    from .hyperparameters import read_zoo_table
 
     try:
         read_zoo_table(text, name="")

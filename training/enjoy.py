@@ -27,7 +27,7 @@ def run(algo: str, env_id: str, *, episodes: int = 1, seed: int = 0, video_dir: 
     import fracdamp_env  # noqa: F401
     from agents.pretrained import ALGOS, check_model_zip, load_model, load_pretrained
 
-    from .config import count, seed_arg
+    from .hyperparameters import count, seed_arg
 
     episodes = count("episodes", episodes)
     seed = seed_arg("seed", seed)

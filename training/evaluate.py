@@ -47,7 +47,7 @@ import numpy as np
 import fracdamp_env  # noqa: F401  (registers the ids)
 from agents import make_controller
 from agents.base import check_action
-from fracdamp_env._validation import seed_value
+from fracdamp_env.util.validation import seed_value
 from training.report import report_markdown, summarise, write_outputs
 
 DEFAULT_CONTROLLERS = ("passive", "pd", "lqr", "optimal")

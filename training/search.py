@@ -10,7 +10,7 @@ dotted key reaches into a mapping of the yml (``policy_kwargs.net_arch``,
 ``training/hyperparams/<algo>.yml`` entry of the env with those keys overridden
 (:func:`training.train.train`, with its training and validation seeds), once per ``--seeds``
 entry, and scored on ``--episodes`` search episodes, reset with seeds 20_000, 20_001, ...
-(:data:`training.config.SEARCH_SEED`): disjoint from training, from the checkpoint
+(:data:`training.hyperparameters.SEARCH_SEED`): disjoint from training, from the checkpoint
 validation (10_000 + seed) and from the evaluation episodes of the tables (0..19), so the
 search does not select on the episodes it reports. The score is the mean over those episodes
 of S = (J_passive - J) / (J_passive - J_optimal); the passive and optimal costs of the
@@ -40,7 +40,7 @@ from typing import Any
 
 import numpy as np
 
-from .config import SEARCH_SEED, load_hyperparams
+from .hyperparameters import SEARCH_SEED, load_hyperparams
 
 FIELDS = ("point", "seed", "S_mean", "S_std", "J_mean", "timesteps", "wall_clock_s", "selected_timestep", "params")
 

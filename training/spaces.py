@@ -7,7 +7,7 @@ import copy
 from pathlib import Path
 from typing import Any
 
-from .config import HYPERPARAMS_DIR, read_yaml
+from .hyperparameters import HYPERPARAMS_DIR, read_yaml
 
 SPACES_DIR = HYPERPARAMS_DIR / "spaces"
 SPACE_TYPES = ("loguniform", "uniform", "int", "categorical")

@@ -45,9 +45,9 @@ from typing import Any
 import yaml
 
 from agents.pretrained import ALGOS, algo_class
-from fracdamp_env._validation import positive
+from fracdamp_env.util.validation import positive
 
-from .config import (
+from .hyperparameters import (
     ON_POLICY,
     VALIDATION_SEED_BASE,
     count,
@@ -146,16 +146,16 @@ def train(
     ``eval_freq`` / ``eval_episodes`` (defaults from the yml keys of the same names, else
     5000 and 5) set the periodic validation: every ``eval_freq`` steps the policy plays the
     validation episodes ``reset(seed=10_000 + i)``, i < eval_episodes
-    (:func:`training.config.validation_seeds`), the same for every checkpoint and every run.
+    (:func:`training.hyperparameters.validation_seeds`), the same for every checkpoint and every run.
     The training envs are seeded from ``100_000 + 1000 seed``
-    (:func:`training.config.train_env_seed`), so training, validation and the harness's
-    evaluation seeds 0..19 are disjoint (:mod:`training.config`). With the yml key
+    (:func:`training.hyperparameters.train_env_seed`), so training, validation and the harness's
+    evaluation seeds 0..19 are disjoint (:mod:`training.hyperparameters`). With the yml key
     ``select_best: true`` the saved model is the checkpoint with the best validation return
     (with its observation normalisation) instead of the last one; the chosen step is recorded
     as ``selected_timestep`` in ``config.yml``. The run directory holds ``model.zip``,
     ``config.yml`` (everything needed to reproduce the run), ``vecnormalize.pkl`` if used,
     and ``evaluations.npz`` with the validation returns. ``conf_file`` reads the RL-Zoo entry
-    from that file instead of ``<algo>.yml`` (:func:`training.config.load_hyperparams`);
+    from that file instead of ``<algo>.yml`` (:func:`training.hyperparameters.load_hyperparams`);
     ``callbacks`` are further SB3 callbacks run after the validation one (e.g. the reports of
     :mod:`training.tune`).
 
@@ -286,7 +286,7 @@ def resolve_run(
 
     Arguments override the yml entry. TypeError / ValueError naming the argument (or the yml key) for
     an unknown algorithm, a seed outside [0, 2**32 - 1], a count < 1 (a negative ``eval_freq``
-    validated at every step), a bad ``residual_scale``, or a bad entry (:func:`training.config.check_meta`).
+    validated at every step), a bad ``residual_scale``, or a bad entry (:func:`training.hyperparameters.check_meta`).
     """
     if algo not in ALGOS:
         raise ValueError(f"'algo' must be one of {ALGOS}, got {algo!r}")

@@ -7,7 +7,7 @@ Every trial trains ``--algo`` with :func:`training.train.train` (the RL-Zoo entr
 ``training/hyperparams/<algo>.yml``, ``--hyperparams key=value`` fixed on top, then the trial's
 sampled values) for ``--budget`` steps (default: the entry's ``n_timesteps``) and, ``--reports``
 times along the way, plays the ``--episodes`` search episodes ``reset(seed=20_000 + i)``
-(:data:`training.config.SEARCH_SEED`; never the evaluation seeds 0..19 of
+(:data:`training.hyperparameters.SEARCH_SEED`; never the evaluation seeds 0..19 of
 :mod:`training.evaluate`, nor the validation or training seeds) with the deterministic policy.
 Its score is S = (J_passive - J)/(J_passive - J_optimal), averaged over those episodes; the
 references come from :func:`training.search.reference_costs`. Each report feeds Optuna's TPE
@@ -56,7 +56,7 @@ from typing import Any
 
 import numpy as np
 
-from .config import SEARCH_SEED, hyperparams_file, read_zoo_entry
+from .hyperparameters import SEARCH_SEED, hyperparams_file, read_zoo_entry
 from .spaces import (  # noqa: F401  (re-exported: the search spaces are part of this tool's API)
     SPACE_TYPES,
     SPACES_DIR,
@@ -264,7 +264,7 @@ def search(algo: str, env_id: str = "FracVarOrderOscillator-v0", *, trials: int 
             raise ValueError(f"'{name}' must be >= {0 if name == 'seed' else 1}, got {value!r}")
     if scheduler not in ("asha", "median", "none"):
         raise ValueError(f"'scheduler' must be 'asha', 'median' or 'none', got {scheduler!r}")
-    from .config import seed_arg
+    from .hyperparameters import seed_arg
 
     seed_arg("seed", seed)
     _address(address)  # a dead cluster address fails here, before the references and the compilation

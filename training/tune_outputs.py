@@ -12,7 +12,7 @@ from typing import Any
 import numpy as np
 import yaml
 
-from .config import SEARCH_SEED
+from .hyperparameters import SEARCH_SEED
 from .spaces import apply_point, decode, optuna_distributions
 
 STATUSES = ("completed", "pruned", "failed", "interrupted")

@@ -1,9 +1,9 @@
 """Gymnasium environments of the variable-order fractional oscillator.
 
-* :mod:`.config`: the validated configuration (the ``gym.make`` kwargs) as frozen data;
+* :mod:`.task_config`: the validated configuration (the ``gym.make`` kwargs) as frozen data;
 * :mod:`.starts`: the episode start (parameters and initial state drawn from ``np_random``);
 * :mod:`.reward`: the stage cost, its gradient and the termination penalty;
-* :mod:`.core`: the pure, batched functions of a step (forces, observations, costs,
+* :mod:`.step`: the pure, batched functions of a step (forces, observations, costs,
   termination) that both environments use;
 * :mod:`.oscillator`: :class:`FracVarOrderOscillatorEnv`, the single environment;
 * :mod:`.vector`: :class:`FracVarOrderOscillatorVectorEnv`, N environments in one batch;

@@ -9,11 +9,13 @@ import numpy as np
 from gymnasium import spaces
 from gymnasium.error import ResetNeeded
 
-from .._validation import seed_value
-from ..layout import Q
-from ..params import OscillatorParams
-from ..solver import BatchSolver
-from . import config, core, starts
+from ..model.layout import Q
+from ..model.params import OscillatorParams
+from ..solver.batch import BatchSolver
+from ..util.validation import seed_value
+from . import starts
+from . import step as core
+from . import task_config as config
 
 
 class FracVarOrderOscillatorEnv(gym.Env[np.ndarray, np.ndarray]):
@@ -31,7 +33,7 @@ class FracVarOrderOscillatorEnv(gym.Env[np.ndarray, np.ndarray]):
     (q = 1/2) and viscous when moving fast (q -> 1); with the viscous-viscoelastic law
     q = (1 + (x/L)^2)/2 it depends on the position and is defined only on the guide.
     The damper has memory: the force depends on the whole past motion, which the solver
-    carries as a fixed set of exponential memory modes (see :mod:`fracdamp_env.solver`).
+    carries as a fixed set of exponential memory modes (see :mod:`fracdamp_env.solver.batch`).
     The agent applies a bounded force u to bring the mass to rest at x = 0. The default
     actuator (``max_force = 1`` N) is weaker than the spring at the largest initial
     displacement (k x = 2 N at x = 0.5 m), so it saturates and control is a real problem.
@@ -194,7 +196,7 @@ class FracVarOrderOscillatorEnv(gym.Env[np.ndarray, np.ndarray]):
       steps of 2.5 ms on the paper's plant, 4 at dt = 0.01 s and 20 at dt = 0.05 s, shorter at high
       omega_n or strong damping, 5 ms with am3; a coarser explicit value warns); `accuracy`:
       ``"default"`` or ``"fine"`` (memory presets; a fractional damper beyond c/m = 1e3, resp. 2e4,
-      is refused, see :data:`fracdamp_env.params.MEMORY_LIMIT`).
+      is refused, see :data:`fracdamp_env.model.params.MEMORY_LIMIT`).
     * `scheme`: ``"trapezoid"`` (default) or ``"am3"``, the solver's time stepping (third
       order, about 1.4x faster at the same accuracy; see :class:`fracdamp_env.BatchSolver`).
       The ``"optimal"`` controller of ``agents`` refuses am3 envs: its gradients are those

@@ -1,7 +1,7 @@
 """The reward: the stage cost of a control step, its gradient, and the termination penalty.
 
 The one definition of each, and of the default weights (:data:`POSITION_WEIGHT`,
-:data:`VELOCITY_WEIGHT`, :data:`ACTION_COST`); the environments (compiled, :mod:`.core`), the PD tuning, the LQR
+:data:`VELOCITY_WEIGHT`, :data:`ACTION_COST`); the environments (compiled, :mod:`.step`), the PD tuning, the LQR
 design, the optimal control and its adjoint (:mod:`agents`) all call these.
 
 * stage cost c_n = (w_x x_{n+1}^2 + w_v (v_{n+1}/omega)^2 + rho a_n^2) dt, with the post-step state,

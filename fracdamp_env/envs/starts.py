@@ -11,9 +11,9 @@ from collections.abc import Mapping
 
 import numpy as np
 
-from .._validation import as_array, finite
-from ..params import OscillatorParams
-from .config import EnvConfig
+from ..model.params import OscillatorParams
+from ..util.validation import as_array, finite
+from .task_config import EnvConfig
 
 
 def uniform(rng: np.random.Generator, bounds: tuple[float, float]) -> float:

@@ -11,9 +11,11 @@ from gymnasium.utils import seeding
 from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
 
-from .._validation import positive_int, seed_value
-from ..solver import BatchSolver
-from . import config, core, starts
+from ..solver.batch import BatchSolver
+from ..util.validation import positive_int, seed_value
+from . import starts
+from . import step as core
+from . import task_config as config
 
 
 class FracVarOrderOscillatorVectorEnv(VectorEnv):
@@ -23,7 +25,7 @@ class FracVarOrderOscillatorVectorEnv(VectorEnv):
     **kwargs)``; every kwarg of the single environment is accepted and means the same
     (see its docstring for the spaces, reward, termination and arguments). All N plants
     share one :class:`fracdamp_env.BatchSolver` (one compiled kernel call per step) and
-    the functions of :mod:`fracdamp_env.envs.core`, so the physics and the
+    the functions of :mod:`fracdamp_env.envs.step`, so the physics and the
     reward/observation/termination rules are those of the single env: env i of a vector
     env reset with ``seed=s`` behaves exactly as a single env reset with ``seed=s + i``
     (a list of N seeds is also accepted), including the per-episode randomisation and
@@ -49,7 +51,7 @@ class FracVarOrderOscillatorVectorEnv(VectorEnv):
     FRACDAMP_THREADS to change it; numba's thread pool, or a Python one where that cannot
     run, see FRACDAMP_THREADING in the README), with results bit-identical to one thread.
     Observations, rewards, flags and the info arrays of a step come from one compiled pass
-    per block of envs (:func:`fracdamp_env.envs.core.evaluate_step`).
+    per block of envs (:func:`fracdamp_env.envs.step.evaluate_step`).
     """
 
     metadata = {"render_modes": ["rgb_array"], "render_fps": 30, "autoreset_mode": AutoresetMode.NEXT_STEP}

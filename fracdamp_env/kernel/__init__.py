@@ -2,7 +2,7 @@
 
 Read in this order:
 
-* :mod:`fracdamp_env.layout` (outside this package, public): what each column of a state row
+* :mod:`fracdamp_env.model.layout` (outside this package, public): what each column of a state row
   and of a parameter row means, and the status codes;
 * :mod:`.vmath`: branch-free exp, log, sin(pi q), 1/Gamma(3 - q) that vectorise;
 * :mod:`.options`: the numba options of the functions compiled on their own and called from loops;
@@ -12,13 +12,13 @@ Read in this order:
 * :mod:`.am3`: the third-order scheme;
 * :mod:`.iteration`: the order iteration, its primitives and the scalar driver ``solve_order``;
 * :mod:`.rows`: one row at a time (the single env, the controllers), resets, D^q x;
-* :mod:`.solves`: a block's work arrays and the batched solve at a trial order;
+* :mod:`.block_work`: a block's work arrays and the batched solve at a trial order;
 * :mod:`.block`: the vectorised batch loops (the vector env), stage by stage;
 * :mod:`.threads`: several blocks on numba's thread pool.
 
 The entry points take the state as rows (:mod:`.rows` ``step_batch*``) or as columns (the
 column-major storage of :class:`fracdamp_env.BatchSolver`: ``step_columns_*``, ``step_block_*``,
 ``step_blocks_*``), the law code, the sub-step count and size, and ``nodes``, the bundle of the
-memory nodes' arrays (:attr:`fracdamp_env.memory.MemoryNodes.arrays`). Each is compiled on its
+memory nodes' arrays (:attr:`fracdamp_env.solver.memory.MemoryNodes.arrays`). Each is compiled on its
 first call, so the single env never compiles the batch loops nor the other scheme.
 """

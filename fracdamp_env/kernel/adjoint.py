@@ -1,7 +1,7 @@
 """Reverse mode of one trapezoidal sub-step: the cotangents of the state, the force and the parameters.
 
 The differentiable state of a row is s = (X, V, YP, R, Q, PHI0, PHI_1..J) (notation of
-:mod:`fracdamp_env.layout`); T, XI and VI (= v0) are constants of the episode. A sub-step with
+:mod:`fracdamp_env.model.layout`); T, XI and VI (= v0) are constants of the episode. A sub-step with
 force F (:mod:`.trapezoid`) is
 
 1. advance:  Phi'_j = d_j Phi_j + a_j y_n + b_j YP,  Phi0' = Phi0 + h/2 (y_n + YP),  y_n = V - v0;
@@ -47,7 +47,7 @@ import math
 import numpy as np
 from numba import njit
 
-from ..layout import OK, QC, VI, YP, C, K, L, M, Q, R, T, V, X
+from ..model.layout import OK, QC, VI, YP, C, K, L, M, Q, R, T, V, X
 from .am3_adjoint import substep_vjp_am3
 from .orders import CONSTANT, order_grad, order_grad_guide
 from .rows import step_batch, step_batch_am3

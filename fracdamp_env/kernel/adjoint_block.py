@@ -16,7 +16,7 @@ import math
 
 from numba import njit
 
-from ..layout import PHI, PHI0, QC, VI, YP, C, K, L, M, Q, R, T, V, X
+from ..model.layout import PHI, PHI0, QC, VI, YP, C, K, L, M, Q, R, T, V, X
 from .orders import CONSTANT, VISCOELASTIC, VISCOELASTIC_VISCOUS, VISCOUS_VISCOELASTIC
 from .special import singular_integral, time_logs
 from .trapezoid import update_given_order_dq, update_given_order_vjp

@@ -36,7 +36,7 @@ import math
 
 from numba import njit
 
-from ..layout import EP, FP, FPP, NS, PHI, PHI0, QC, RP, SP, VI, XP, YP, YPP, C, K, L, M, Q, R, T, V, X
+from ..model.layout import EP, FP, FPP, NS, PHI, PHI0, QC, RP, SP, VI, XP, YP, YPP, C, K, L, M, Q, R, T, V, X
 from .am3 import am3_interval
 from .orders import CONSTANT, order_grad, order_grad_guide
 from .special import (

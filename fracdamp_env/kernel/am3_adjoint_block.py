@@ -13,7 +13,7 @@ import math
 
 from numba import njit
 
-from ..layout import EP, FP, FPP, NS, PHI, PHI0, QC, RP, SP, VI, XP, YP, YPP, C, K, L, M, Q, R, T, V, X
+from ..model.layout import EP, FP, FPP, NS, PHI, PHI0, QC, RP, SP, VI, XP, YP, YPP, C, K, L, M, Q, R, T, V, X
 from .adjoint_block import _law_grad, _singular_integral_dq, order_weights, vdigamma
 from .am3 import am3_interval
 from .orders import CONSTANT

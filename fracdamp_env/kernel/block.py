@@ -1,7 +1,7 @@
 """The vectorised batch driver: a block of rows of the column-major storage, each stage one loop over rows.
 
 :func:`step_block_trapezoid` and :func:`step_block_am3` advance rows lo:hi of a column-major
-batch (``S``: the state with one column per oscillator, the layout of :mod:`fracdamp_env.layout`
+batch (``S``: the state with one column per oscillator, the layout of :mod:`fracdamp_env.model.layout`
 down the first axis; ``P`` the parameters likewise) by ``nsub`` steps. Every stage of a step is a
 loop over the block's rows, free of calls and (mostly) of branches, so that LLVM vectorises it
 with the routines of :mod:`.vmath`:
@@ -32,16 +32,13 @@ import math
 import numpy as np
 from numba import njit
 
-from ..layout import (
+from ..model.layout import (
     NON_FINITE,
     OK,
 )
 from . import am3 as am3_scheme
 from . import trapezoid
-from .iteration import INTERP_DQ, Q_TOL, converged, law_value, measure_slope, next_order, secant_state, solve_order
-from .options import NO_REFCOUNT
-from .orders import law_rows
-from .solves import (
+from .block_work import (
     _B_C,
     _B_EP,
     _B_F,
@@ -109,6 +106,9 @@ from .solves import (
     solve_rows,
     views,
 )
+from .iteration import INTERP_DQ, Q_TOL, converged, law_value, measure_slope, next_order, secant_state, solve_order
+from .options import NO_REFCOUNT
+from .orders import law_rows
 from .special import coefs_at, singular_at
 
 

@@ -24,7 +24,7 @@ import math
 
 from numba import njit
 
-from ..layout import NO_CONVERGENCE, NON_FINITE, OK
+from ..model.layout import NO_CONVERGENCE, NON_FINITE, OK
 from .orders import order_at
 
 MAX_ITER = 30

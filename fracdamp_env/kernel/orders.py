@@ -1,6 +1,6 @@
 """The order laws q(x, v) in compiled form, with their gradients (paper, eqs. 4.1.8 and 4.2.1).
 
-The one definition of each law: :class:`fracdamp_env.laws.OrderLaw` evaluates a named law
+The one definition of each law: :class:`fracdamp_env.model.laws.OrderLaw` evaluates a named law
 through :func:`order_at` (and decides where it is defined from its status), the solver steps
 with it, and the optimal controller's adjoint takes :func:`order_grad` (:mod:`agents.optimal`).
 The integer codes below name the laws in compiled code; :data:`NAMED` gives them their names.
@@ -15,7 +15,7 @@ import math
 
 from numba import njit
 
-from ..layout import LEFT_GUIDE, OK, ORDER_RANGE, QC, L
+from ..model.layout import LEFT_GUIDE, OK, ORDER_RANGE, QC, L
 from .vmath import vexp
 
 CONSTANT = 0
@@ -43,7 +43,7 @@ RANGES = {
     VISCOELASTIC_VISCOUS: (0.0, 0.5),
 }
 """The orders each named law can take (on its guide): the solver's default step is chosen for the stiffest of
-them (:func:`fracdamp_env.params.resolved_substeps`); a law without an entry (a callable) may take any order in
+them (:func:`fracdamp_env.model.params.resolved_substeps`); a law without an entry (a callable) may take any order in
 (0, 1]."""
 
 
@@ -104,7 +104,7 @@ def order_grad(law, p, x, v):
 @njit(cache=True)
 def order_grad_guide(law, p, x, v):
     """dq/dL of the order law at (x, v) for the guide half-length L: -+x^2/L^3 for the position laws
-    q = (1 +- (x/L)^2)/2, 0 for the others (the plant's gradient in L, :mod:`fracdamp_env.gradients`)."""
+    q = (1 +- (x/L)^2)/2, 0 for the others (the plant's gradient in L, :mod:`fracdamp_env.gradients.vjp`)."""
     if law == VISCOUS_VISCOELASTIC:
         return -x * x / (p[L] * p[L] * p[L])
     if law == VISCOELASTIC_VISCOUS:

@@ -12,7 +12,7 @@ Their callers:
 * :func:`step_batch`, :func:`step_batch_am3`: a row-major batch (the controllers of ``agents/``);
 * :func:`reset_rows`, :func:`derivative`: resets and D^q x.
 
-``nodes`` is the bundle of the memory nodes' arrays, :attr:`fracdamp_env.memory.MemoryNodes.arrays`:
+``nodes`` is the bundle of the memory nodes' arrays, :attr:`fracdamp_env.solver.memory.MemoryNodes.arrays`:
 (decay, coef_new, coef_old, quad0, quad1, quad2, qpar).
 """
 
@@ -23,7 +23,7 @@ import math
 import numpy as np
 from numba import njit
 
-from ..layout import OK, QC, QS, VI, XI, L, Q, R, T, V, X
+from ..model.layout import OK, QC, QS, VI, XI, L, Q, R, T, V, X
 from . import am3, trapezoid
 from .iteration import law_value, solve_order
 from .orders import order

@@ -19,7 +19,7 @@ import math
 
 from numba import njit
 
-from ..layout import PHI, PHI0
+from ..model.layout import PHI, PHI0
 from .vmath import vexp, vexpm1, vlog, vlog1p, vrgamma3, vsinpi
 
 _INV_PI = 1.0 / math.pi

@@ -23,7 +23,7 @@ Write x = x0 + v0 t + w, so that D^q x = v0 t^(1-q)/Gamma(2-q) + D^q w. The firs
 naive scheme would converge with order 2 - q only. The regular part D^q w is the
 convolution of the kernel with y = w' = v - v0, which is piecewise linear in time:
 
-* over [0, t_n] it is the fixed-node exponential memory of :mod:`fracdamp_env.memory`
+* over [0, t_n] it is the fixed-node exponential memory of :mod:`fracdamp_env.solver.memory`
   (O(1) work and memory per step, whatever the history length), or, for
   ``method="direct"``, the exact product-integration sum (O(n) per step);
 * over the last interval [t_n, t_{n+1}] it is integrated exactly against the kernel:
@@ -56,7 +56,7 @@ import math
 
 from numba import njit
 
-from ..layout import PHI, PHI0, VI, YP, C, K, M, Q, R, T, V, X
+from ..model.layout import PHI, PHI0, VI, YP, C, K, M, Q, R, T, V, X
 from .special import coefs_at, last_interval_coefs, mode_sum, singular_at, singular_integral, time_logs
 
 

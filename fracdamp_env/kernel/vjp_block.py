@@ -4,7 +4,7 @@
 the forward pass steps all rows one sub-step at a time with the production batch loops (bit-identical to the row
 path), keeping per sub-step the scalar columns and two mode sums (:func:`mode_sums`); the reverse sweep runs
 :func:`.adjoint_block.substep_vjp_block` (trapezoid) or :func:`.am3_adjoint_block.substep_vjp_block_am3`.
-:func:`fracdamp_env.gradients.vjp_arrays` calls it for more than SMALL_BATCH rows.
+:func:`fracdamp_env.gradients.vjp.vjp_arrays` calls it for more than SMALL_BATCH rows.
 """
 
 from __future__ import annotations
@@ -12,7 +12,7 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
-from ..layout import OK, PHI, Q
+from ..model.layout import OK, PHI, Q
 from .adjoint_block import substep_vjp_block
 from .am3_adjoint_block import N_WORK_AM3, substep_vjp_block_am3
 from .block import step_block_am3, step_block_trapezoid

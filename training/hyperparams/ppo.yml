@@ -1,4 +1,4 @@
-# PPO hyperparameters, RL-Zoo format, keyed by env id (yaml.safe_load; see training/config.py).
+# PPO hyperparameters, RL-Zoo format, keyed by env id (yaml.safe_load; see training/hyperparameters.py).
 # On-policy: trained on the native vector env through the SB3 VecEnv adapter. Chosen by
 # python -m training.search (docs/search/search_ppo_<env>.md, seed 0, S on the search episodes
 # 20000..). Plain rl_zoo3 entries (python -m rl_zoo3.train --conf-file training/hyperparams/ppo.yml);

@@ -1,5 +1,5 @@
 # What training.train adds on top of the RL-Zoo entries of <algo>.yml: rl_zoo3 passes every key it
-# does not know to the model constructor, so these live here (training/config.py merges them).
+# does not know to the model constructor, so these live here (training/hyperparameters.py merges them).
 # Keyed by the hyperparameter file's stem, then env id; "default" applies to every env id of the file.
 #   eval_freq, eval_episodes: validation every eval_freq steps on the episodes 10000.. (learning curves);
 #   select_best: keep the checkpoint with the best validation return instead of the last;

@@ -1,5 +1,5 @@
 # SAC hyperparameters, RL-Zoo format, keyed by env id. Loaded with yaml.safe_load
-# (training/config.py); policy_kwargs is a mapping, never a string to eval.
+# (training/hyperparameters.py); policy_kwargs is a mapping, never a string to eval.
 # Chosen by python -m training.search (docs/search/search_sac_<env>.md, seed 0, S on the search
 # episodes 20000..): the observation per task and, on the flagship, the learning rate.
 # Observations and rewards are normalised (VecNormalize). Plain rl_zoo3 entries; the validation

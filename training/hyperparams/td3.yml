@@ -1,4 +1,4 @@
-# TD3 hyperparameters, RL-Zoo format, keyed by env id (yaml.safe_load; see training/config.py).
+# TD3 hyperparameters, RL-Zoo format, keyed by env id (yaml.safe_load; see training/hyperparameters.py).
 # Chosen by python -m training.search (docs/search/search_td3_<env>.md, seed 0, S on the search
 # episodes 20000..). Plain rl_zoo3 entries; the validation during training.train is in project.yml.
 FracVarOrderOscillator-v0: &td3_default

@@ -6,11 +6,8 @@ from collections.abc import Callable
 
 import numpy as np
 
-from ._validation import finite, finite_array, positive_int, step_grid
-from .direct import simulate_direct
-from .laws import make_law
-from .memory import PRESETS
-from .params import (
+from ..model.laws import make_law
+from ..model.params import (
     MAX_DIRECT_STEPS,
     MAX_SUBSTEPS,
     OscillatorParams,
@@ -18,7 +15,10 @@ from .params import (
     resolved_substeps,
     warn_coarse_substeps,
 )
-from .solver import Solver
+from ..reference.direct import simulate_direct
+from ..util.validation import finite, finite_array, positive_int, step_grid
+from .batch import Solver
+from .memory import PRESETS
 from .trajectory import Trajectory
 
 
@@ -75,7 +75,7 @@ def simulate(
         method: ``"fast"`` (fixed-node memory, O(1) per step) or ``"direct"``
             (product integration over the whole history, O(n) per step).
         substeps: internal steps per dt (default 1 for "direct"; for "fast" the fewest that keep the
-            documented accuracy, :func:`fracdamp_env.params.resolved_substeps`: steps of at most 2.5 ms
+            documented accuracy, :func:`fracdamp_env.model.params.resolved_substeps`: steps of at most 2.5 ms
             with the trapezoidal scheme, fewer at high omega_n or strong damping, 5 ms with am3; 4 and 2
             at dt = 0.01 s on the paper's plant). A coarser explicit value warns.
         accuracy: memory preset of the fast method, ``"default"`` or ``"fine"``.
@@ -88,7 +88,7 @@ def simulate(
         in (0, 1] (e.g. a position law beyond its guide).
 
     Accuracy: with the default ``substeps``, max |x - x_exact| <= 2e-4 max |x_exact| over [0, t_final]
-    (:data:`fracdamp_env.params.ACCURACY`) for every plant this accepts; a plant the memory preset cannot
+    (:data:`fracdamp_env.model.params.ACCURACY`) for every plant this accepts; a plant the memory preset cannot
     compute to it is refused with the remedy (``python -m benchmarks.accuracy_guard`` checks a grid of
     omega_n, eta and q against the exact solution).
     """

@@ -30,7 +30,7 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.special import gamma as _gamma
 
-from ._validation import positive
+from ..util.validation import positive
 
 # Accuracy presets: (du, low, high). Nodes run from log(low / horizon) to log(high / h).
 # "default" keeps the relative kernel error on [h, horizon] near 1e-6 for q in [0.05, 0.99]

@@ -6,8 +6,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .laws import LeftGuideError, OrderLaw, OrderRangeError
-from .layout import LEFT_GUIDE, NON_FINITE, ORDER_RANGE
+from ..model.laws import LeftGuideError, OrderLaw, OrderRangeError
+from ..model.layout import LEFT_GUIDE, NON_FINITE, ORDER_RANGE
 
 
 @dataclass
@@ -29,7 +29,7 @@ class Trajectory:
 
 
 def status_error(status: int, law: OrderLaw, x: float, v: float, t: float) -> ValueError:
-    """The error for a step that failed with ``status`` (:mod:`fracdamp_env.layout`) near (t, x, v)."""
+    """The error for a step that failed with ``status`` (:mod:`fracdamp_env.model.layout`) near (t, x, v)."""
     if status == LEFT_GUIDE:
         return LeftGuideError(
             f"the {law.name} law left its guide |x| <= L = {law.guide_length!r} at t = {t:.6g}: "

@@ -20,14 +20,14 @@ from collections.abc import Callable
 
 import numpy as np
 
-from .kernel.iteration import solve_order
-from .kernel.orders import order
-from .kernel.special import singular
-from .kernel.trapezoid import implicit_update
-from .laws import CALLABLE, OrderLaw
-from .layout import OK
-from .python_law import law_value
-from .trajectory import Trajectory, status_error
+from ..kernel.iteration import solve_order
+from ..kernel.orders import order
+from ..kernel.special import singular
+from ..kernel.trapezoid import implicit_update
+from ..model.laws import CALLABLE, OrderLaw
+from ..model.layout import OK
+from ..solver.python_law import law_value
+from ..solver.trajectory import Trajectory, status_error
 
 
 def _history(y: np.ndarray, n: int, q: float, h: float, logj: np.ndarray) -> float:

@@ -2,7 +2,7 @@
 
 :class:`BatchSolver` steps N oscillators in the compiled kernel (:mod:`fracdamp_env.kernel`);
 :class:`Solver` is one of them with errors raised; :func:`fracdamp_env.simulate` (in
-:mod:`fracdamp_env.simulation`) runs one over a time grid.
+:mod:`fracdamp_env.solver.simulation`) runs one over a time grid.
 
 The model
 ---------
@@ -33,16 +33,16 @@ from collections.abc import Callable
 
 import numpy as np
 
-from ._threads import ThreadChooser, default_threads, run_compiled, submit_all
-from ._validation import as_array, env_int, finite, finite_array, index_array, positive, positive_int
-from .kernel.block import step_block_am3, step_block_trapezoid
-from .kernel.rows import SMALL_BATCH, derivative, reset_rows, step_columns_am3, step_columns_trapezoid
-from .kernel.solves import soa_pad
-from .kernel.threads import step_blocks_am3, step_blocks_trapezoid
-from .laws import CALLABLE, LeftGuideError, OrderRangeError, make_law
-from .layout import LEFT_GUIDE, N_PARAMS, N_SCALARS, OK, ORDER_RANGE, PHI0, VI, XI, Q, T, V, X
+from ..kernel.block import step_block_am3, step_block_trapezoid
+from ..kernel.block_work import soa_pad
+from ..kernel.rows import SMALL_BATCH, derivative, reset_rows, step_columns_am3, step_columns_trapezoid
+from ..kernel.threads import step_blocks_am3, step_blocks_trapezoid
+from ..model.laws import CALLABLE, LeftGuideError, OrderRangeError, make_law
+from ..model.layout import LEFT_GUIDE, N_PARAMS, N_SCALARS, OK, ORDER_RANGE, PHI0, VI, XI, Q, T, V, X
+from ..model.params import MAX_SUBSTEPS, OscillatorParams, check_am3_step, check_scheme, default_substeps
+from ..util.thread_choice import ThreadChooser, default_threads, run_compiled, submit_all
+from ..util.validation import as_array, env_int, finite, finite_array, index_array, positive, positive_int
 from .memory import MemoryNodes, make_nodes
-from .params import MAX_SUBSTEPS, OscillatorParams, check_am3_step, check_scheme, default_substeps
 from .python_law import step_python_law
 from .trajectory import status_error
 
@@ -59,7 +59,7 @@ class BatchSolver:
     physics is written once (in :mod:`fracdamp_env.kernel`).
 
     Args:
-        law: order law (see :func:`fracdamp_env.laws.make_law`).
+        law: order law (see :func:`fracdamp_env.model.laws.make_law`).
         num: number of oscillators N.
         params: one :class:`OscillatorParams` for all, or a sequence of N of them.
         dt: control interval in s; forces are held constant over it.
@@ -67,7 +67,7 @@ class BatchSolver:
             h = dt / substeps <= 2.5 ms for ``"trapezoid"``, 5 ms for ``"am3"``, i.e. 4 and 2 at
             dt = 0.01 s; :func:`default_substeps`). That is the documented accuracy on the paper's
             plant; :func:`fracdamp_env.simulate` and the envs take more for a stiffer plant
-            (:func:`fracdamp_env.params.resolved_substeps`), which a direct caller passes here.
+            (:func:`fracdamp_env.model.params.resolved_substeps`), which a direct caller passes here.
         horizon: time span in s over which the memory kernel is resolved to its
             accuracy (longer runs keep working, with the far memory lumped).
         accuracy: memory-node preset, ``"default"`` or ``"fine"``.
@@ -124,7 +124,7 @@ class BatchSolver:
     @property
     def state(self) -> np.ndarray:
         """The solver state, shape (N, N_SCALARS + J): row i is oscillator i in the layout of
-        :mod:`fracdamp_env.layout` (a writable view of the column-major storage)."""
+        :mod:`fracdamp_env.model.layout` (a writable view of the column-major storage)."""
         return self._soa[:, : self.num].T
 
     @property
@@ -266,7 +266,7 @@ class BatchSolver:
 
     adaptive_threads: bool = not os.environ.get("FRACDAMP_THREADS", "").strip()
     """Whether a batch stepped on several threads steps on one while other processes keep the machine's cores
-    busy (:class:`fracdamp_env._threads.ThreadChooser`: beside a learner two threads measured 0.06-0.6x one).
+    busy (:class:`fracdamp_env.util.thread_choice.ThreadChooser`: beside a learner two threads measured 0.06-0.6x one).
     True unless FRACDAMP_THREADS is set; setting :attr:`threads` on a solver fixes its count."""
 
     def _n_threads(self) -> int:
@@ -301,7 +301,7 @@ class BatchSolver:
         once with the block edges instead of ``after`` block by block, for callers with compiled
         per-block work of their own on the same pool) or, where that pool cannot be used, on a
         Python thread pool (``after`` in the thread that stepped the block); see
-        :mod:`fracdamp_env._threads`; the thread count follows the load (:attr:`adaptive_threads`).
+        :mod:`fracdamp_env.util.thread_choice`; the thread count follows the load (:attr:`adaptive_threads`).
         """
         if self.law.code == CALLABLE:
             step_python_law(self, force)

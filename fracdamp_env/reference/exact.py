@@ -21,8 +21,8 @@ import math
 import numpy as np
 from scipy.linalg import expm
 
-from ._validation import finite, finite_array, positive_int
-from .params import OscillatorParams
+from ..model.params import OscillatorParams
+from ..util.validation import finite, finite_array, positive_int
 
 
 def exact_constant_order(

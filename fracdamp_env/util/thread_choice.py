@@ -17,7 +17,7 @@ from concurrent.futures import Future, ThreadPoolExecutor
 
 import numba
 
-from ._validation import env_int
+from .validation import env_int
 
 
 def default_threads() -> int:

@@ -9,7 +9,7 @@ over each sampling interval, by least squares on the discrete solver: for each n
 with L-BFGS-B over (log eta, log omega_n), started from the best point of a coarse grid of omega_n (a
 forward-only scan, since J is not convex in omega_n over long records: the phase wraps), with the exact
 gradient of the plant (:mod:`fracdamp_env.kernel.adjoint`: the same reverse mode as
-:func:`fracdamp_env.gradients.step_vjp`, accumulated over the record). The law with the smallest
+:func:`fracdamp_env.gradients.vjp.step_vjp`, accumulated over the record). The law with the smallest
 residual is chosen. The mass, the guide half-length and the initial state are taken as known.
 """
 
@@ -22,12 +22,12 @@ import numpy as np
 from numba import njit
 from scipy.optimize import minimize
 
-from ._validation import finite, finite_array, positive
-from .kernel.adjoint import N_PARAM_GRADS, interval_vjp, rollout
-from .laws import LAW_NAMES
-from .layout import C, K, M, X
-from .params import OscillatorParams
-from .solver import BatchSolver
+from ..kernel.adjoint import N_PARAM_GRADS, interval_vjp, rollout
+from ..model.laws import LAW_NAMES
+from ..model.layout import C, K, M, X
+from ..model.params import OscillatorParams
+from ..solver.batch import BatchSolver
+from ..util.validation import finite, finite_array, positive
 
 ETA_BOUNDS = (1e-4, 20.0)
 OMEGA_BOUNDS = (0.05, 50.0)

@@ -3,16 +3,15 @@
 :func:`plant_step` advances a batch of solver rows by one control interval of a
 :class:`fracdamp_env.BatchSolver` (its law, memory nodes, dt and sub-steps) and is differentiable in the
 rows' differentiable columns, the forces and the parameter columns, with the exact reverse mode of
-:func:`fracdamp_env.gradients.step_vjp` (float64 throughout, on the CPU: the tensors are moved to numpy for
-the compiled kernel). The rows are split as in :mod:`fracdamp_env.layout`: ``z`` holds the differentiable
+:func:`fracdamp_env.gradients.vjp.step_vjp` (float64 throughout, on the CPU: the tensors are moved to numpy for
+the compiled kernel). The rows are split as in :mod:`fracdamp_env.model.layout`: ``z`` holds the differentiable
 columns :data:`DIFF_COLUMNS` (x, v, the last y, the regular part, the order and every memory mode), ``consts``
 the others (:func:`const_columns`: the clock, x0, v0, ...), which are constants of an episode and come back
 updated but not differentiated. Importing this module needs torch; the
 core package does not import it.
 
-The design leaves room for another backend: the Function only calls :func:`fracdamp_env.gradients.forward_arrays` and
-``vjp_arrays`` on
-numpy arrays.
+The design leaves room for another backend: the Function only calls
+:func:`fracdamp_env.gradients.vjp.forward_arrays` and ``vjp_arrays`` on numpy arrays.
 """
 
 from __future__ import annotations
@@ -22,8 +21,8 @@ from typing import Any
 import numpy as np
 import torch
 
-from .gradients import DIFFERENTIABLE, DIFFERENTIABLE_AM3, check_differentiable, forward_arrays, vjp_arrays
-from .layout import PHI0
+from ..model.layout import PHI0
+from .vjp import DIFFERENTIABLE, DIFFERENTIABLE_AM3, check_differentiable, forward_arrays, vjp_arrays
 
 
 def diff_columns(ncols: int, scheme: str = "trapezoid") -> list[int]:
@@ -129,7 +128,7 @@ def env_rollout(venv: Any, policy: Any, steps: int, *, seed: int | None = None,
     ``venv.reset(seed=seed, options=options)`` draws the N starts (and parameters) as the env does; then for
     ``steps`` decisions the policy maps the observation (x, v, q) (N, 3) to actions (N, 1), clipped to
     [-1, 1] as the env clips them (``torch.clamp``: zero gradient where clipped), the force is the env's
-    F_n = F0(t_n + dt/2) + max_force a_n (:func:`fracdamp_env.envs.core.total_force`), the plant steps
+    F_n = F0(t_n + dt/2) + max_force a_n (:func:`fracdamp_env.envs.step.total_force`), the plant steps
     (:func:`plant_step`) and the reward is the env's -c_n = -(w_x x^2 + w_v (v/omega_n)^2 + rho a^2) dt
     (:func:`fracdamp_env.envs.reward.stage_cost`). Returns (the return of each env, shape (N,), and the
     per-step tensors ``x``, ``v``, ``q``, ``a``, ``reward``, each (steps, N)).
@@ -137,9 +136,9 @@ def env_rollout(venv: Any, policy: Any, steps: int, *, seed: int | None = None,
     Differences from stepping the env: no observation noise, no termination (an episode that would leave
     the bounds goes on; its penalty is not differentiable), no autoreset; the env itself is not stepped.
     """
-    from ._validation import positive_int
-    from .envs.config import external_force
-    from .layout import Q, V, X
+    from ..envs.task_config import external_force
+    from ..model.layout import Q, V, X
+    from ..util.validation import positive_int
 
     steps = positive_int("steps", steps)
     env = getattr(venv, "unwrapped", venv)

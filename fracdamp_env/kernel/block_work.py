@@ -12,7 +12,7 @@ from __future__ import annotations
 
 from numba import njit
 
-from ..layout import EP, FP, FPP, NS, PHI, PHI0, QC, QS, RP, SP, VI, XP, YP, YPP, C, K, L, M, Q, R, T, V, X
+from ..model.layout import EP, FP, FPP, NS, PHI, PHI0, QC, QS, RP, SP, VI, XP, YP, YPP, C, K, L, M, Q, R, T, V, X
 from . import am3 as am3_scheme
 from . import trapezoid
 from .special import coefs_at

@@ -16,7 +16,7 @@ and are not differentiated: their cotangents come back as NaN (:data:`DIFFERENTI
 are :func:`fracdamp_env.envs.reward.stage_cost` and
 ``stage_cost_grad``; the action a enters the force as F = F0 + max_force a.
 
-A torch interface built on this is :mod:`fracdamp_env.torch_plant` (needs torch).
+A torch interface built on this is :mod:`fracdamp_env.gradients.torch_plant` (needs torch).
 """
 
 from __future__ import annotations
@@ -27,13 +27,13 @@ from dataclasses import dataclass
 import numpy as np
 from numba import njit
 
-from ._validation import as_array, finite_array
-from .kernel.adjoint import N_PARAM_GRADS, interval_vjp, rollout
-from .kernel.orders import CALLABLE
-from .kernel.rows import SMALL_BATCH
-from .kernel.solves import soa_pad
-from .kernel.vjp_block import interval_vjp_block, workspace
-from .layout import EP, FP, FPP, NS, PHI0, QC, QS, RP, SP, VI, XI, XP, YP, YPP, C, K, L, M, Q, R, T, V, X
+from ..kernel.adjoint import N_PARAM_GRADS, interval_vjp, rollout
+from ..kernel.block_work import soa_pad
+from ..kernel.orders import CALLABLE
+from ..kernel.rows import SMALL_BATCH
+from ..kernel.vjp_block import interval_vjp_block, workspace
+from ..model.layout import EP, FP, FPP, NS, PHI0, QC, QS, RP, SP, VI, XI, XP, YP, YPP, C, K, L, M, Q, R, T, V, X
+from ..util.validation import as_array, finite_array
 
 NOT_DIFFERENTIATED = (T, XI, VI)
 """State columns whose cotangent is not computed (NaN in :attr:`StepVJP.state`): the clock, x0 and v0, constants
@@ -58,7 +58,7 @@ class StepVJP:
             through).
         force: (N,): of the interval's force F in N.
         params: (N, 5): of the parameter columns (mass m, stiffness k, damping c, guide half-length L,
-            constant order q_c) of :mod:`fracdamp_env.layout`, at fixed other columns.
+            constant order q_c) of :mod:`fracdamp_env.model.layout`, at fixed other columns.
         status: (N,) int: 0, or the solver status of a row whose interval failed (its cotangents are NaN).
     """
 

@@ -169,7 +169,7 @@ def check_meta(meta: dict[str, Any]) -> dict[str, Any]:
     integers >= 1, ``residual_scale`` and ``noise_std`` finite numbers > 0, ``select_best`` a bool
     and ``env_kwargs`` a mapping with string keys.
     """
-    from fracdamp_env._validation import positive
+    from fracdamp_env.util.validation import positive
 
     out = dict(meta)
     for key in ("n_timesteps", "n_envs", "eval_freq", "eval_episodes", "residual_repeat"):

@@ -11,7 +11,7 @@ import math
 import warnings
 from dataclasses import dataclass
 
-from ._validation import non_negative, positive
+from ..util.validation import non_negative, positive
 
 SCHEMES = ("trapezoid", "am3")
 MAX_STEP = {"trapezoid": 0.0025, "am3": 0.005}

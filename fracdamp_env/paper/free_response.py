@@ -2,7 +2,7 @@
 
 :func:`measure_free_response` measures them from a computed x(t); :func:`equivalent_linearisation`
 predicts them from the oscillator linearised at its own frequency; the exact constant-order pole
-is :func:`fracdamp_env.exact.complex_pole`.
+is :func:`fracdamp_env.reference.exact.complex_pole`.
 """
 
 from __future__ import annotations
@@ -12,8 +12,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ._validation import finite_array, positive
-from .paper import _ab, _order
+from ..util.validation import finite_array, positive
+from .method import _ab, _order
 
 
 def equivalent_linearisation(q: float, *, eta: float, omega_n: float = 2.0,

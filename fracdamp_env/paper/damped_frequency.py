@@ -3,12 +3,12 @@
 For each damping ratio of the paper and each order law, the free response x(0) = 0,
 x'(0) = 1 m/s (m = 1 kg, omega_n = 2 rad/s, 20 s) is simulated by the memory-consistent
 solver (:func:`fracdamp_env.simulate`) and by the paper's frozen-order method
-(:func:`fracdamp_env.paper.frozen_order`); omega_d and the decay rate are measured with
-:func:`fracdamp_env.free_response.measure_free_response` and compared with the paper's classical
+(:func:`fracdamp_env.paper.method.frozen_order`); omega_d and the decay rate are measured with
+:func:`fracdamp_env.paper.free_response.measure_free_response` and compared with the paper's classical
 omega_n sqrt(1 - eta^2), the exact q = 1 limit of the model (zeta = eta sqrt(omega_n)),
 the equivalent linearisation and the complex pole (constant orders).
 
-Run: ``python -m training.damped_frequency [--out DIR]`` (writes ``damped_frequency.md``).
+Run: ``python -m fracdamp_env.paper.damped_frequency [--out DIR]`` (writes ``damped_frequency.md``).
 """
 
 from __future__ import annotations
@@ -18,9 +18,9 @@ import math
 from pathlib import Path
 
 from fracdamp_env import LeftGuideError, OrderRangeError, simulate
-from fracdamp_env.exact import complex_pole
-from fracdamp_env.free_response import equivalent_linearisation, measure_free_response
-from fracdamp_env.paper import PAPER_ETAS, frozen_order
+from fracdamp_env.paper.free_response import equivalent_linearisation, measure_free_response
+from fracdamp_env.paper.method import PAPER_ETAS, frozen_order
+from fracdamp_env.reference.exact import complex_pole
 
 LAWS = (0.5, 0.88, 0.99, 1.0, "viscoelastic", "viscous-viscoelastic", "viscoelastic-viscous")
 ETA_LABELS = {PAPER_ETAS[0]: "0.05", PAPER_ETAS[1]: "0.5", PAPER_ETAS[2]: "1", PAPER_ETAS[3]: "√π"}

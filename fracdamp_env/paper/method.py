@@ -27,7 +27,7 @@ Two evaluations of that same constant-order solution are provided:
   pole subtraction removes that failure mode.)
 
 Effective damped frequencies and decay rates of free responses (the open question of
-section 6 (ii)) are measured in :mod:`fracdamp_env.free_response`.
+section 6 (ii)) are measured in :mod:`fracdamp_env.paper.free_response`.
 """
 
 from __future__ import annotations
@@ -36,11 +36,11 @@ import math
 
 import numpy as np
 
-from ._validation import finite, non_negative, positive, positive_int, step_grid
-from .exact import complex_pole
-from .laws import make_law
-from .params import OscillatorParams
-from .trajectory import Trajectory
+from ..model.laws import make_law
+from ..model.params import OscillatorParams
+from ..reference.exact import complex_pole
+from ..solver.trajectory import Trajectory
+from ..util.validation import finite, non_negative, positive, positive_int, step_grid
 
 #: The damping ratios of the paper's figures 5-7.
 PAPER_ETAS = (0.05, 0.5, 1.0, math.sqrt(math.pi))

@@ -3,7 +3,7 @@
 :func:`make_config` checks every argument (ValueError / TypeError naming it and its value) and
 builds the :class:`EnvConfig` both environments read; :class:`Forcing` is the external force
 F0(t) as data and :func:`external_force` evaluates it. The conventions of a step are in
-:mod:`.core`, the reward in :mod:`.reward`, the episode start in :mod:`.starts`.
+:mod:`.step`, the reward in :mod:`.reward`, the episode start in :mod:`.starts`.
 """
 
 from __future__ import annotations
@@ -15,10 +15,9 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from .._validation import finite, non_negative, positive, positive_int
-from ..laws import make_law
-from ..layout import STATUS_MESSAGES
-from ..params import (
+from ..model.laws import make_law
+from ..model.layout import STATUS_MESSAGES
+from ..model.params import (
     MAX_SUBSTEPS,
     OscillatorParams,
     check_am3_step,
@@ -26,6 +25,7 @@ from ..params import (
     resolved_substeps,
     warn_coarse_substeps,
 )
+from ..util.validation import finite, non_negative, positive, positive_int
 from .reward import ACTION_COST, POSITION_WEIGHT, VELOCITY_WEIGHT, worst_cost_rate
 
 MAX_EPISODE_STEPS = 600
@@ -45,7 +45,7 @@ N_FULL_SCALARS = 8
 N_AM3_EXTRAS = 7
 """Entries the "full" observation appends after the modes with ``scheme="am3"``: the
 previous-step values that the two-step scheme reads (x_{n-1}, R_{n-1}, v_{n-2}, S_{n-1},
-E_{n-1}, F_{n-1}, F_{n-2}; see :mod:`fracdamp_env.layout`)."""
+E_{n-1}, F_{n-1}, F_{n-2}; see :mod:`fracdamp_env.model.layout`)."""
 
 
 @dataclass(frozen=True)
@@ -171,7 +171,7 @@ class EnvConfig:
             termination penalty; defaults to 600 dt.
         substeps: solver sub-steps per control interval: unless given, the fewest that keep the
             documented accuracy for the stiffest plant the ranges allow
-            (:func:`fracdamp_env.params.resolved_substeps`; 4 per 0.01 s for the trapezoidal scheme and 2
+            (:func:`fracdamp_env.model.params.resolved_substeps`; 4 per 0.01 s for the trapezoidal scheme and 2
             for am3 on the paper's plant).
         accuracy: solver memory preset (``"default"`` or ``"fine"``).
         scheme: solver time-stepping scheme, ``"trapezoid"`` (default) or ``"am3"``

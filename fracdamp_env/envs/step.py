@@ -30,12 +30,12 @@ import math
 import numpy as np
 from numba import njit, prange
 
-from .._validation import real_array
 from ..kernel.special import coefs_at, singular_at
 from ..kernel.vmath import vlog
-from ..layout import EP, FP, FPP, NON_FINITE, PHI, PHI0, RP, SP, VI, XP, YP, YPP, K, M, Q, R, T, V, X
-from .config import N_FULL_SCALARS, OUT_OF_BOUNDS, EnvConfig, external_force
+from ..model.layout import EP, FP, FPP, NON_FINITE, PHI, PHI0, RP, SP, VI, XP, YP, YPP, K, M, Q, R, T, V, X
+from ..util.validation import real_array
 from .reward import stage_cost, termination_penalty
+from .task_config import N_FULL_SCALARS, OUT_OF_BOUNDS, EnvConfig, external_force
 
 
 @njit(cache=True, error_model="numpy")
@@ -226,7 +226,7 @@ def evaluate(state, params, status, a, const, omega, qpar, noise, bounds, obs, o
 
 def _numeric(name: str, value: object) -> np.ndarray:
     """``value`` as a float64 array, or TypeError naming ``name`` (strings, bools, complex, dicts, None, ...;
-    :func:`fracdamp_env._validation.real_array`)."""
+    :func:`fracdamp_env.util.validation.real_array`)."""
     return real_array(name, value)
 
 

@@ -1,12 +1,12 @@
 """Reproduce the seed paper's Figures 4-7 and compare its frozen-order method with the memory-consistent model.
 
-Run: ``python -m training.reproduce_paper --out results/paper`` (or ``--out docs/figures``).
+Run: ``python -m fracdamp_env.paper.reproduce --out results/paper`` (or ``--out docs/figures``).
 Writes fig4.png (order laws), fig5.png / fig6.png (case 1 displacement / velocity),
 fig7.png (case 2 displacement), each overlaying the paper's method
-(:func:`fracdamp_env.paper.successive_iteration`) and :func:`fracdamp_env.simulate`
+(:func:`fracdamp_env.paper.method.successive_iteration`) and :func:`fracdamp_env.simulate`
 with q(t) in a second row; ``summary.md`` with the printed numbers and
 max |x_paper - x_memory| per eta; and ``damped_frequency.md``
-(:mod:`training.damped_frequency`, skipped with ``--no-frequency``).
+(:mod:`fracdamp_env.paper.damped_frequency`, skipped with ``--no-frequency``).
 """
 
 from __future__ import annotations
@@ -22,7 +22,7 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
 from fracdamp_env import simulate  # noqa: E402
-from fracdamp_env.paper import PAPER_ETAS, constant_order_series, successive_iteration  # noqa: E402
+from fracdamp_env.paper.method import PAPER_ETAS, constant_order_series, successive_iteration  # noqa: E402
 
 ETA_LABELS = ("0.05", "0.5", "1", "√π")
 DPI = 90

@@ -25,10 +25,9 @@ from __future__ import annotations
 from collections.abc import Callable
 from dataclasses import dataclass, field
 
-from ._validation import finite, positive
-
 # The laws' codes and names, and the compiled laws themselves (the one definition).
-from .kernel.orders import CALLABLE, CONSTANT, GUIDED, NAMED, RANGES, order_at
+from ..kernel.orders import CALLABLE, CONSTANT, GUIDED, NAMED, RANGES, order_at
+from ..util.validation import finite, positive
 from .layout import LEFT_GUIDE
 
 MIN_ORDER = 1e-6
