@@ -177,12 +177,13 @@ def test_vector_info_masks_cannot_be_changed_by_a_caller():
 # ---------------------------------------------------------------- env state snapshots
 def _single_state(env):
     u = env.unwrapped
-    return pickle.dumps((u.solver.get_state(), u.solver.params.copy(), u._n, u.np_random.bit_generator.state))
+    return pickle.dumps((u.solver.get_state(), u.solver.params.copy(), u.step_function.steps.copy(),
+                         u.np_random.bit_generator.state))
 
 
 def _vector_state(venv):
-    return pickle.dumps((venv.solver.get_state(), venv.solver.params.copy(), venv._steps.copy(),
-                         [r.bit_generator.state for r in venv.np_randoms], venv._prev_done.copy()))
+    return pickle.dumps((venv.solver.get_state(), venv.solver.params.copy(), venv.step_function.steps.copy(),
+                         [r.bit_generator.state for r in venv.np_randoms], venv._ended.copy()))
 
 
 RESET = (

@@ -144,7 +144,7 @@ def test_sb3_adapter_and_ppo_smoke():
         obs, rew, dones, infos = venv.step_wait()
         assert obs.shape == (4, 3) and rew.shape == (4,) and len(infos) == 4
         if dones.all():  # SAME_STEP reset: the returned observations start new episodes
-            np.testing.assert_array_equal(venv.venv._steps, 0)
+            np.testing.assert_array_equal(venv.venv.step_function.steps, 0)
         for d, info in zip(dones, infos, strict=True):
             if d:
                 dones_seen += 1

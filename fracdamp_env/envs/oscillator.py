@@ -9,13 +9,11 @@ import numpy as np
 from gymnasium import spaces
 from gymnasium.error import ResetNeeded
 
-from ..model.layout import Q
 from ..model.params import OscillatorParams
 from ..solver.batch import BatchSolver
 from ..util.validation import seed_value
-from . import starts
-from . import step as core
-from . import task_config as config
+from . import starts, task_config
+from .step import FLAG_TERM, INFO_ROWS, RES_CODE, RES_REWARD, StepFunction
 
 
 class FracVarOrderOscillatorEnv(gym.Env[np.ndarray, np.ndarray]):
@@ -224,26 +222,18 @@ class FracVarOrderOscillatorEnv(gym.Env[np.ndarray, np.ndarray]):
             raise ValueError(f"'render_mode' must be None or one of {self.metadata['render_modes']}, "
                              f"got {render_mode!r}")
         self.render_mode = render_mode
-        self.config = config.make_config(**kwargs)
+        self.config = task_config.make_config(**kwargs)
         cfg = self.config
         self.params: OscillatorParams = cfg.nominal_params
         self.solver = BatchSolver(cfg.order_law, 1, self.params, dt=cfg.dt, substeps=cfg.substeps,
                                   horizon=cfg.horizon, accuracy=cfg.accuracy, scheme=cfg.scheme)
-        n_modes = self.solver.nodes.n_modes
-        low, high = core.observation_bounds(cfg, n_modes)
-        self._bounds = np.stack([low, high]).astype(np.float64)
-        self.observation_space = spaces.Box(low, high, dtype=np.float32)
+        self.step_function = StepFunction(cfg, self.solver)  # the step of the vector env, N = 1
+        fn = self.step_function
+        self.observation_space = spaces.Box(fn.low, fn.high, dtype=np.float32)
         self.action_space = spaces.Box(-1.0, 1.0, (1,), dtype=np.float32)
-        self._const = core.eval_constants(cfg)
-        self._omega = self.solver.nodes.omega
-        self._out = np.zeros((1, 4))
-        self._no_noise = np.zeros((0, low.size))
-        self._a = np.zeros(1)
-        self._zero = np.zeros(1)
-        self._zero_status = np.zeros(1, dtype=np.int64)
-        self._force = np.zeros(1)
-        self._n = 0
-        self._last_u = 0.0
+        self._no_noise = np.zeros((0, fn.dim))
+        self._not_done = np.zeros(1, dtype=bool)
+        self._row0 = np.zeros(1, dtype=np.int64)
         self._needs_reset = True
         self._renderer = None
         self.render_fps = self.metadata["render_fps"]
@@ -251,7 +241,7 @@ class FracVarOrderOscillatorEnv(gym.Env[np.ndarray, np.ndarray]):
     # ------------------------------------------------------------------ API
     def external_force(self, t: float) -> float:
         """The external force F0(t) in N at time t in s (0 for t > 0 with an impulse forcing)."""
-        return float(config.external_force(self.config.forcing, float(t)))
+        return float(task_config.external_force(self.config.forcing, float(t)))
 
     def reset(self, *, seed: int | None = None, options: dict | None = None) -> tuple[np.ndarray, dict]:
         cfg = self.config
@@ -263,38 +253,26 @@ class FracVarOrderOscillatorEnv(gym.Env[np.ndarray, np.ndarray]):
         self.solver.set_params([self.params])
         if self.solver.reset(x0, v0)[0] != 0:
             raise self.solver.law.start_error(x0, v0)
-        self._n = 0
-        self._last_u = 0.0
         self._needs_reset = False
-        obs = self._evaluate(self._zero_status, self._zero)
-        info = self._info(0.0, 0.0)
+        obs, res = self.step_function.observe_rows(self._row0, self._noise())
         if self.render_mode == "human":
             self.render()
-        return obs, info
+        return obs[0], _info(res)
 
     def step(self, action: np.ndarray) -> tuple[np.ndarray, float, bool, bool, dict]:
+        """Advance by dt under the action: the vector env's step (:class:`.step.StepFunction`) for N = 1."""
         if self._needs_reset:
             raise ResetNeeded("Cannot call env.step() before calling env.reset()")
-        cfg = self.config
-        a = core.clip_action(action)
-        t_n = self._n * cfg.dt
-        u = cfg.max_force * a
-        self._a[0] = a
-        self._force[0] = self.external_force(t_n + 0.5 * cfg.dt) + u
-        status = self.solver.step_unchecked(self._force)
-        self._n += 1
-        obs = self._evaluate(status, self._a)
-        self._last_u = u
-        out = self._out
-        code = int(out[0, core.EVAL_CODE])
-        cost = float(out[0, core.EVAL_COST])
-        pen = core.penalty(cfg, t_n) if code else 0.0
-        info = self._info(float(self._force[0]), u, cost, pen)
+        fn = self.step_function
+        res = fn.prepare("action", action, ((1,),))  # checked before anything is drawn or stepped
+        obs, flags = fn.advance(res, self._not_done, self._noise())
+        info = _info(res)
+        code = int(res[RES_CODE, 0])
         if code:
-            info["termination"] = config.TERMINATION_REASONS[code]
+            info["termination"] = task_config.TERMINATION_REASONS[code]
         if self.render_mode == "human":
             self.render()
-        return obs, -cost - pen, code != 0, False, info
+        return obs[0], float(res[RES_REWARD, 0]), bool(flags[FLAG_TERM, 0]), False, info
 
     def render(self) -> np.ndarray | None:
         if self.render_mode is None:
@@ -309,8 +287,8 @@ class FracVarOrderOscillatorEnv(gym.Env[np.ndarray, np.ndarray]):
 
             self._renderer = OscillatorRenderer(self.config.guide_length, self.config.max_force,
                                                 self.render_mode, self.render_fps)
-        s = self.solver
-        return self._renderer.frame(float(s.x[0]), float(s.q[0]), self._last_u, self._n * self.config.dt)
+        s, fn = self.solver, self.step_function
+        return self._renderer.frame(float(s.x[0]), float(s.q[0]), float(fn.u[0]), float(fn.steps[0]) * self.config.dt)
 
     def close(self) -> None:
         if self._renderer is not None:
@@ -318,22 +296,19 @@ class FracVarOrderOscillatorEnv(gym.Env[np.ndarray, np.ndarray]):
             self._renderer = None
 
     # ------------------------------------------------------------------ internals
-    def _evaluate(self, status: np.ndarray, a: np.ndarray) -> np.ndarray:
-        s = self.solver
+    def _noise(self) -> np.ndarray:
+        """This step's observation noise, (1, dim) drawn from ``np_random`` (or none)."""
         std = self.config.obs_noise_std
-        noise = self.np_random.normal(0.0, std, size=(1, self._bounds.shape[1])) if std > 0.0 else self._no_noise
-        obs = np.empty((1, self._bounds.shape[1]), np.float32)
-        core.evaluate_soa(s.state_columns, s.params_columns, status, a, self._const, self._omega, s.nodes.qpar,
-                          noise, self._bounds, obs, self._out, 0, 1)
-        return obs.reshape(-1)
-
-    def _info(self, force: float, u: float, cost: float = 0.0, pen: float = 0.0) -> dict:
-        out = self._out
-        return {"t": self._n * self.config.dt, "q": float(self.solver.state[0, Q]), "force": force, "u": u,
-                "derivative": float(out[0, core.EVAL_DERIV]), "energy": float(out[0, core.EVAL_ENERGY]),
-                "cost": cost, "penalty": pen}
+        return self.np_random.normal(0.0, std, size=(1, self.step_function.dim)) if std > 0.0 else self._no_noise
 
     def __getstate__(self) -> dict:
         state = self.__dict__.copy()
         state["_renderer"] = None  # pygame surfaces do not pickle; a new one is made on demand
         return state
+
+
+def _info(res: np.ndarray) -> dict:
+    """The single env's ``info`` from row 0 of a step's results: numpy float64 scalars by key
+    (:data:`.step.INFO_ROWS`)."""
+    col = res[:, 0]
+    return {key: col[row] for key, row in INFO_ROWS}

@@ -6,8 +6,8 @@ the core package stays light: ``from fracdamp_env.envs.sb3 import SB3VecEnv``.
 SB3 expects SAME_STEP autoreset: a finished env is reset inside the step that finished
 it, its final observation goes to ``info["terminal_observation"]`` and
 ``info["TimeLimit.truncated"]`` tells truncation from termination (for bootstrapping).
-The adapter does that on top of the Gymnasium vector env (whose own mode is NEXT_STEP)
-by resetting the finished rows at once and clearing their pending autoreset.
+The adapter puts the vector env in Gymnasium's SAME_STEP autoreset mode (its public
+``autoreset_mode``) and reads the last observation of a finished env from ``info["final_obs"]``.
 """
 
 from __future__ import annotations
@@ -16,6 +16,7 @@ from collections.abc import Mapping
 from typing import Any
 
 import numpy as np
+from gymnasium.vector import AutoresetMode
 
 from . import starts
 from .vector import FracVarOrderOscillatorVectorEnv
@@ -72,6 +73,7 @@ def _make_class():
             if not isinstance(base, FracVarOrderOscillatorVectorEnv):
                 raise TypeError(f"'venv' must be a FracVarOrderOscillatorVectorEnv, got {type(base).__name__}")
             self.venv = base
+            base.autoreset_mode = AutoresetMode.SAME_STEP  # SB3 resets in the step that ends an episode
             super().__init__(base.num_envs, base.single_observation_space, base.single_action_space)
             self.render_mode = base.render_mode
             self._actions: np.ndarray | None = None
@@ -137,17 +139,12 @@ def _make_class():
             obs, rewards, terminated, truncated, info = self.venv.step(self._actions)
             dones = terminated | truncated
             infos: list[dict[str, Any]] = [{} for _ in range(self.num_envs)]
-            if dones.any():
-                rows = np.flatnonzero(dones)
-                for i in rows:
-                    infos[i] = {"terminal_observation": obs[i].copy(),
+            if dones.any():  # the vector env reset them in this step (SAME_STEP): SB3's convention
+                final_obs, final_info = info["final_obs"], info["final_info"]
+                for i in np.flatnonzero(dones):
+                    infos[i] = {"terminal_observation": final_obs[i],
                                 "TimeLimit.truncated": bool(truncated[i] and not terminated[i]),
-                                "termination": info["termination"][i]}
-                v = self.venv
-                v._start_rows(rows)
-                obs = obs.copy()
-                v._observe_rows(rows, obs)
-                v._prev_done[rows] = False
+                                "termination": final_info["termination"][i]}
             return obs, rewards.astype(np.float32), dones, infos
 
         def close(self) -> None:

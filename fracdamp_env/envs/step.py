@@ -30,52 +30,78 @@ import math
 import numpy as np
 from numba import njit, prange
 
-from ..kernel.special import coefs_at, singular_at
-from ..kernel.vmath import vlog
+from ..kernel.block import step_block_am3, step_block_trapezoid
+from ..kernel.rows import SMALL_BATCH, step_columns_am3, step_columns_trapezoid
+from ..kernel.special import caputo_derivative
+from ..model.laws import CALLABLE
 from ..model.layout import EP, FP, FPP, NON_FINITE, PHI, PHI0, RP, SP, VI, XP, YP, YPP, K, M, Q, R, T, V, X
 from ..util.validation import real_array
 from .reward import stage_cost, termination_penalty
 from .task_config import N_FULL_SCALARS, OUT_OF_BOUNDS, EnvConfig, external_force
 
+# The constant vector of a step (:func:`step_constants`), by name.
+(C_WX, C_WV, C_RHO, C_DT, C_OMEGA, C_L, C_VLIM, C_FULL, C_AM3, C_HORIZON, C_WORST, C_MAX_STEPS, C_MAX_FORCE,
+ C_LAW, C_NSUB, C_H) = range(16)
+
+# Rows of the float results of a step (:func:`after_step`): the reward, then the info arrays, then the
+# termination code and the clipped action.
+(RES_REWARD, RES_PENALTY, RES_T, RES_Q, RES_FORCE, RES_U, RES_DERIV, RES_ENERGY, RES_COST, RES_CODE,
+ RES_A) = range(11)
+N_RES = 11
+INFO_ROWS = (("t", RES_T), ("q", RES_Q), ("force", RES_FORCE), ("u", RES_U), ("derivative", RES_DERIV),
+             ("energy", RES_ENERGY), ("cost", RES_COST), ("penalty", RES_PENALTY))
+"""The ``info`` keys of a step and the rows of the results that hold them."""
+# Rows of its flags: terminated, truncated, done (= terminated or truncated).
+FLAG_TERM, FLAG_TRUNC, FLAG_DONE = range(3)
+
+
+def step_constants(config: EnvConfig, solver: object, max_episode_steps: int | None) -> np.ndarray:
+    """The config and the solver's step as the constant vector of a step, read by name (``C_*``): the reward
+    weights, dt, the reference omega, the bounds, the observation kind, the scheme, the horizon, the worst cost
+    rate, the step limit (-1: none, the single env's TimeLimit truncates), max_force, the law code, the
+    sub-step count and size."""
+    return np.array([config.position_weight, config.velocity_weight, config.action_cost, config.dt,
+                     config.omega_n, config.guide_length, config.velocity_limit,
+                     1.0 if config.observation == "full" else 0.0, 1.0 if config.scheme == "am3" else 0.0,
+                     config.horizon, config.worst_cost_rate,
+                     -1.0 if max_episode_steps is None else float(max_episode_steps), config.max_force,
+                     float(solver.law.code), float(solver.substeps), solver.h])  # type: ignore[attr-defined]
+
 
 @njit(cache=True, error_model="numpy")
-def _clip_into(a, out):
-    """out[i] = a[i] clipped to [-1, 1] for the flat array ``a``; False if any entry is not finite."""
-    ok = True
+def clip_into(a, out):
+    """out[i] = a[i] clipped to [-1, 1] for the flat array ``a``, or False (``out`` untouched) if any entry is
+    not finite: the check comes first, so a refused action writes nothing."""
+    for i in range(a.shape[0]):
+        if not math.isfinite(a[i]):
+            return False
     for i in range(a.shape[0]):
         x = a[i]
-        ok = ok and math.isfinite(x)
         out[i] = -1.0 if x < -1.0 else (1.0 if x > 1.0 else x)
-    return ok
+    return True
 
 
-def clip_actions(actions: np.ndarray, out: np.ndarray | None = None) -> np.ndarray:
-    """Actions as float64 (N,) clipped to [-1, 1] (into ``out`` if given); ValueError naming 'actions' if any
-    entry is not finite, TypeError if they are not numbers.
-
-    One compiled pass for float32 and float64 arrays (about 3 us at N = 1024 against 19 us
-    for the numpy expression), numpy for anything else.
-    """
-    a = actions if isinstance(actions, np.ndarray) and actions.dtype in (np.float32, np.float64) else (
-        _numeric("actions", actions))
-    flat = a.reshape(-1)
-    if out is None or out.shape != flat.shape:
-        out = np.empty(flat.shape)
-    if not _clip_into(flat, out):
-        raise ValueError(f"'actions' must be finite, got {np.asarray(actions)!r}")
-    return out
+def action_array(name: str, actions: object, shape: tuple[int, ...]) -> np.ndarray:
+    """``actions`` as a float32/float64 array of one of the shapes ``shape`` (single env: (1,); vector env:
+    (N, 1) or (N,)), flattened; TypeError naming ``name`` if they are not real numbers, ValueError for another
+    shape or a non-finite entry (checked by :func:`clip_into`). Nothing is written."""
+    if isinstance(actions, np.ndarray) and actions.dtype in (np.float32, np.float64):
+        a = actions
+    else:
+        try:
+            np.shape(actions)
+        except ValueError:  # ragged nested sequences
+            raise TypeError(f"'{name}' must be an array of shape {shape[0]}, got {actions!r}") from None
+        a = real_array(name, actions)
+    if a.shape not in shape:
+        raise ValueError(f"'{name}' must have shape {shape[0]}, got shape {a.shape}")
+    return a.reshape(-1)
 
 
 def total_force(config: EnvConfig, t: np.ndarray, a: np.ndarray) -> np.ndarray:
-    """F_n = F0(t_n + dt/2) + a_n max_force (N) over arrays t (s) and clipped actions a."""
+    """F_n = F0(t_n + dt/2) + a_n max_force (N) over arrays t (s) and clipped actions a: the one definition of
+    the force of a step (the envs, the controllers' rollouts and :mod:`fracdamp_env.gradients.torch_plant`)."""
     return external_force(config.forcing, t + 0.5 * config.dt) + config.max_force * a
-
-
-def eval_constants(config: EnvConfig) -> np.ndarray:
-    """The config as the constant vector read by :func:`evaluate`."""
-    return np.array([config.position_weight, config.velocity_weight, config.action_cost, config.dt,
-                     config.omega_n, config.guide_length, config.velocity_limit,
-                     1.0 if config.observation == "full" else 0.0, 1.0 if config.scheme == "am3" else 0.0])
 
 
 def observation_bounds(config: EnvConfig, n_modes: int) -> tuple[np.ndarray, np.ndarray]:
@@ -97,10 +123,6 @@ def observation_bounds(config: EnvConfig, n_modes: int) -> tuple[np.ndarray, np.
         low[2] = 0.0
         low[4] = 0.0
     return low.astype(np.float32), high.astype(np.float32)
-
-
-EVAL_COST, EVAL_CODE, EVAL_DERIV, EVAL_ENERGY = range(4)
-"""Columns of the ``out`` array of :func:`evaluate`."""
 
 
 @njit(inline="always", error_model="numpy")
@@ -149,27 +171,25 @@ def _observations(S, lo, n, d_, vi_, omega, noise, bounds, obs, full, am3):
             obs[lo + i, k] = blo if not (val >= blo) else (bhi if val > bhi else val)  # NaN -> lower bound
 
 
-
-
 @njit(cache=True, nogil=True, error_model="numpy")
-def evaluate_soa(S, P, status, a, const, omega, qpar, noise, bounds, obs, out, lo, hi):
-    """Observation, cost, termination code, D^q x and energy of rows lo:hi after a step.
+def observe(S, P, status, const, omega, qpar, noise, bounds, obs, res, lo, hi):
+    """Observation, cost, termination code, D^q x and energy of rows lo:hi after a step (or a reset).
 
     ``S``/``P`` are the solver's column-major state and parameters
     (:attr:`fracdamp_env.BatchSolver.state_columns`, ``params_columns``: column i is
-    oscillator i), ``status`` its step status (0 after a reset), ``a`` the clipped
-    actions (0 after a reset), ``const`` from :func:`eval_constants`, ``omega`` the
-    memory node frequencies, ``qpar`` the solver's node parameters (``nodes.qpar``, for
-    the 1/Gamma(3-q) of D^q x), ``noise`` an (N, dim) array added to the observations
-    (or an empty array for none) and ``bounds`` the (2, dim) observation bounds; these
-    and ``obs``/``out`` are indexed by oscillator. Writes the clipped float32
-    observations into ``obs[lo:hi]`` and cost, termination code, D^q x and energy into
-    the columns of ``out[lo:hi]`` (N, 4). Loops run over rows innermost, so they
-    vectorise; rows are independent and the GIL is released, so disjoint row blocks may
-    be evaluated from several threads.
+    oscillator i), ``status`` its step status (0 after a reset), ``const`` from
+    :func:`step_constants`, ``omega`` the memory node frequencies, ``qpar`` the solver's node
+    parameters (``nodes.qpar``, for :func:`fracdamp_env.kernel.special.caputo_derivative`),
+    ``noise`` an (N, dim) array added to the observations (or an empty array for none) and
+    ``bounds`` the (2, dim) observation bounds; these and ``obs``/``res`` are indexed by oscillator.
+    Reads the clipped actions from ``res[RES_A]`` (0 after a reset); writes the clipped float32
+    observations into ``obs[lo:hi]`` and cost, code, D^q x and energy into the rows RES_COST,
+    RES_CODE, RES_DERIV, RES_ENERGY of ``res``. Loops run over rows innermost, so they vectorise;
+    rows are independent and the GIL is released, so disjoint row blocks may be evaluated from
+    several threads.
     """
-    wx, wv, rho, dt, om, xl, vl, full = const[0], const[1], const[2], const[3], const[4], const[5], const[6], const[7]
-    am3 = const[8] != 0.0
+    wx, wv, rho, dt, om, xl, vl = const[C_WX], const[C_WV], const[C_RHO], const[C_DT], const[C_OMEGA], const[C_L], \
+        const[C_VLIM]
     n = hi - lo
     x_ = S[X, lo:hi]
     v_ = S[V, lo:hi]
@@ -183,36 +203,30 @@ def evaluate_soa(S, P, status, a, const, omega, qpar, noise, bounds, obs, out, l
     cost_ = np.empty(n)
     code_ = np.empty(n)
     en_ = np.empty(n)
-    a_ = a[lo:hi]
+    a_ = res[RES_A, lo:hi]
     st_ = status[lo:hi]
-    du, u0, lq = qpar[0], qpar[1], qpar[2]
-    # contiguous arrays only, so that this loop vectorises; then the strided copy into out
+    # contiguous arrays only, so that this loop vectorises; then the copy into res
     for i in range(n):
         x = x_[i]
         v = v_[i]
-        q = q_[i]
-        t = t_[i]
-        gi = coefs_at(du, u0, lq, q)[3]
-        d_[i] = singular_at(t, q, vi_[i], gi, vlog(t) if t > 0.0 else 0.0) + r_[i]
-        ai = a_[i]
+        d_[i] = caputo_derivative(t_[i], q_[i], vi_[i], r_[i], qpar)
         st = st_[i]
         bad = not (math.isfinite(x) and math.isfinite(v))
         out_b = abs(x) > xl or abs(v) > vl
         code_[i] = st if st != 0 else (NON_FINITE if bad else (OUT_OF_BOUNDS if out_b else 0))
-        cost_[i] = stage_cost(x, v, ai, wx, wv, rho, dt, om)
+        cost_[i] = stage_cost(x, v, a_[i], wx, wv, rho, dt, om)
         en_[i] = 0.5 * m_[i] * v * v + 0.5 * k_[i] * x * x
-    for i in range(n):
-        out[lo + i, EVAL_COST] = cost_[i]
-        out[lo + i, EVAL_CODE] = code_[i]
-        out[lo + i, EVAL_DERIV] = d_[i]
-        out[lo + i, EVAL_ENERGY] = en_[i]
-    _observations(S, lo, n, d_, vi_, omega, noise, bounds, obs, full != 0.0, am3)
+    res[RES_COST, lo:hi] = cost_
+    res[RES_CODE, lo:hi] = code_
+    res[RES_DERIV, lo:hi] = d_
+    res[RES_ENERGY, lo:hi] = en_
+    _observations(S, lo, n, d_, vi_, omega, noise, bounds, obs, const[C_FULL] != 0.0, const[C_AM3] != 0.0)
 
 
 @njit(cache=True, nogil=True)
-def evaluate(state, params, status, a, const, omega, qpar, noise, bounds, obs, out):
-    """:func:`evaluate_soa` for row-major ``state``/``params`` (the solver's ``state``, ``params``
-    or rows taken from them): the rows are copied into columns and evaluated; same outputs."""
+def observe_copy(state, params, const, omega, qpar, noise, bounds, obs, res):
+    """:func:`observe` for row-major ``state``/``params`` (rows taken from the solver's, e.g. those just reset),
+    status 0 and no action: the rows are copied into columns and observed; ``obs``/``res`` as there."""
     n = state.shape[0]
     S = np.empty((state.shape[1], n))
     P = np.empty((params.shape[1], n))
@@ -221,71 +235,45 @@ def evaluate(state, params, status, a, const, omega, qpar, noise, bounds, obs, o
             S[c, i] = state[i, c]
         for c in range(params.shape[1]):
             P[c, i] = params[i, c]
-    evaluate_soa(S, P, status, a, const, omega, qpar, noise, bounds, obs, out, 0, n)
-
-
-def _numeric(name: str, value: object) -> np.ndarray:
-    """``value`` as a float64 array, or TypeError naming ``name`` (strings, bools, complex, dicts, None, ...;
-    :func:`fracdamp_env.util.validation.real_array`)."""
-    return real_array(name, value)
-
-
-def clip_action(action: object) -> float:
-    """One action as a float clipped to [-1, 1] (the scalar case of :func:`clip_actions`)."""
-    if isinstance(action, np.ndarray) and action.shape == (1,) and action.dtype.kind == "f":
-        a = float(action[0])
-    else:
-        arr = _numeric("action", action)
-        if arr.shape != (1,):
-            raise ValueError(f"'action' must have shape (1,), got shape {arr.shape}")
-        a = float(arr[0])
-    if not math.isfinite(a):
-        raise ValueError(f"'action' must be finite, got {action!r}")
-    return -1.0 if a < -1.0 else (1.0 if a > 1.0 else a)
-
-
-# Rows of the float results of :func:`evaluate_step`: the reward, then the info arrays.
-(RES_REWARD, RES_PENALTY, RES_T, RES_Q, RES_FORCE, RES_U, RES_DERIV, RES_ENERGY, RES_COST) = range(9)
-# Rows of its flags: terminated, truncated, done (= terminated or truncated).
-FLAG_TERM, FLAG_TRUNC, FLAG_DONE = range(3)
+    res[RES_A, :] = 0.0
+    observe(S, P, np.zeros(n, np.int64), const, omega, qpar, noise, bounds, obs, res, 0, n)
 
 
 @njit(cache=True, nogil=True, error_model="numpy")
-def evaluate_step(S, P, status, a, const, omega, qpar, noise, bounds, obs, out, steps, done_before, scal, res,
-                  codes, flags, force, u, lo, hi):
-    """:func:`evaluate_soa` for rows lo:hi of a vector step, then their rewards, flags and info values.
+def after_step(S, P, status, const, omega, qpar, noise, bounds, obs, res, flags, steps, done_before, force, u, lo,
+               hi):
+    """:func:`observe` for rows lo:hi of a step, then their rewards, flags and info values.
 
-    After the observation pass (into ``obs``, ``out``), in one loop: ``steps`` (int64 step
-    counts) is advanced by one; code = out's termination code, terminated = code != 0,
-    penalty = :func:`penalty` for the terminated (scal = (dt, horizon, worst cost rate,
-    max steps or -1); t_n = steps dt before the step), reward = -cost - penalty,
-    truncated = steps >= max steps. Envs in ``done_before`` were reset instead of stepped
-    (NEXT_STEP autoreset): reward, penalty and code 0, flags False. Writes the rows
-    RES_* of ``res`` (reward, penalty, then the info arrays t = steps dt, q, force, u,
-    D^q x, energy, cost), ``codes`` and the rows FLAG_* of the bool array ``flags``: the
-    numbers of the numpy expressions of the single env. Blocks are independent and the
-    GIL is released, like :func:`evaluate_soa`.
+    After the observation pass, in one loop: ``steps`` (int64 step counts) is advanced by one;
+    terminated = code != 0, penalty = :func:`.reward.termination_penalty` for the terminated
+    (t_n = steps dt before the step), reward = -cost - penalty, truncated = steps >= the step
+    limit (C_MAX_STEPS; -1: none). Rows in ``done_before`` were reset instead of stepped
+    (NEXT_STEP autoreset): reward, penalty and code 0, flags False. Writes the rows RES_* of
+    ``res`` (reward, penalty, code, then the info arrays t = steps dt, q, force, u, D^q x,
+    energy, cost) and the rows FLAG_* of the bool array ``flags``. Blocks are independent and the
+    GIL is released, like :func:`observe`.
     """
-    evaluate_soa(S, P, status, a, const, omega, qpar, noise, bounds, obs, out, lo, hi)
-    dt, horizon, worst_rate, max_steps = scal[0], scal[1], scal[2], scal[3]
+    observe(S, P, status, const, omega, qpar, noise, bounds, obs, res, lo, hi)
+    dt, horizon, worst_rate, max_steps = const[C_DT], const[C_HORIZON], const[C_WORST], const[C_MAX_STEPS]
     # short loops over 1-D rows without branches, so that each vectorises
     ft, ftr, fd = flags[FLAG_TERM], flags[FLAG_TRUNC], flags[FLAG_DONE]
+    cd = res[RES_CODE]
     for i in range(lo, hi):
         db = done_before[i]
-        code = 0 if db else np.int64(out[i, EVAL_CODE])
+        code = 0.0 if db else cd[i]
         st = steps[i] + 1
         steps[i] = st
         tr = (not db) and max_steps >= 0.0 and st >= max_steps
-        codes[i] = code
-        ft[i] = code != 0
+        cd[i] = code
+        ft[i] = code != 0.0
         ftr[i] = tr
-        fd[i] = code != 0 or tr
-    rw, pn = res[RES_REWARD], res[RES_PENALTY]
+        fd[i] = code != 0.0 or tr
+    rw, pn, cost = res[RES_REWARD], res[RES_PENALTY], res[RES_COST]
     for i in range(lo, hi):
         t_n = (steps[i] - 1) * dt
-        p = termination_penalty(worst_rate, horizon, dt, t_n) if codes[i] != 0 else 0.0
+        p = termination_penalty(worst_rate, horizon, dt, t_n) if cd[i] != 0.0 else 0.0
         pn[i] = p
-        rw[i] = 0.0 if done_before[i] else -out[i, EVAL_COST] - p
+        rw[i] = 0.0 if done_before[i] else -cost[i] - p
     tt = res[RES_T]
     for i in range(lo, hi):
         tt[i] = steps[i] * dt
@@ -293,23 +281,136 @@ def evaluate_step(S, P, status, a, const, omega, qpar, noise, bounds, obs, out, 
         dst = res[row]
         for i in range(lo, hi):
             dst[i] = src[i]
-    for row, col in ((RES_DERIV, EVAL_DERIV), (RES_ENERGY, EVAL_ENERGY), (RES_COST, EVAL_COST)):
-        dst = res[row]
-        for i in range(lo, hi):
-            dst[i] = out[i, col]
 
 
 @njit(cache=True, parallel=True, nogil=True)
-def evaluate_blocks(S, P, status, a, const, omega, qpar, noise, bounds, obs, out, steps, done_before, scal, res,
-                    codes, flags, force, u, edges):
-    """:func:`evaluate_step` on the row blocks edges[b]:edges[b+1], on numba's thread pool (the blocks
+def after_step_blocks(S, P, status, const, omega, qpar, noise, bounds, obs, res, flags, steps, done_before, force,
+                      u, edges):
+    """:func:`after_step` on the row blocks edges[b]:edges[b+1], on numba's thread pool (the blocks
     that :meth:`fracdamp_env.BatchSolver.step_unchecked` passes to ``after_blocks``; same results as one block)."""
     for b in prange(edges.shape[0] - 1):
-        evaluate_step(S, P, status, a, const, omega, qpar, noise, bounds, obs, out, steps, done_before, scal, res,
-                      codes, flags, force, u, edges[b], edges[b + 1])
+        after_step(S, P, status, const, omega, qpar, noise, bounds, obs, res, flags, steps, done_before, force, u,
+                   edges[b], edges[b + 1])
 
 
-def penalty(config: EnvConfig, t_n: float) -> float:
-    """Termination penalty c_max max(horizon - t_n, dt) of an episode ending in the step from t_n (s)
-    (:func:`.reward.termination_penalty`)."""
-    return float(termination_penalty(config.worst_cost_rate, config.horizon, config.dt, float(t_n)))
+def _compiled_step(am3: bool, block: bool):
+    """:func:`env_step` of one scheme and one path (row by row, or the vectorised loops), each compiled on its
+    first call: ``am3`` and ``block`` are closure constants, so numba types only that scheme's kernel (the
+    single env never compiles the batch loops, which take 45 s cold)."""
+
+    @njit(cache=True, nogil=True, error_model="numpy")
+    def env_step(S, P, const, nodes, omega, status, noise, bounds, obs, res, flags, steps, done_before, force, u, lo,
+                 hi):
+        """The kernel's step of rows lo:hi under ``force``, then :func:`after_step` (see :func:`env_step`)."""
+        law, nsub, h = np.int64(const[C_LAW]), np.int64(const[C_NSUB]), const[C_H]
+        if am3:
+            if block:
+                step_block_am3(S, P, force, law, nsub, h, nodes, status, lo, hi)
+            else:
+                step_columns_am3(S, P, force, law, nsub, h, nodes, status, lo, hi)
+        elif block:
+            step_block_trapezoid(S, P, force, law, nsub, h, nodes, status, lo, hi)
+        else:
+            step_columns_trapezoid(S, P, force, law, nsub, h, nodes, status, lo, hi)
+        after_step(S, P, status, const, omega, nodes[6], noise, bounds, obs, res, flags, steps, done_before,
+                   force, u, lo, hi)
+
+    return env_step
+
+
+_ENV_STEPS = {(am3, block): _compiled_step(am3, block) for am3 in (False, True) for block in (False, True)}
+
+
+class StepFunction:
+    """The step of N environments, defined once: the single env is the case N = 1, the vector env adds its
+    autoreset on top.
+
+    A step is, per env i (the conventions of the module docstring): the action checked and clipped
+    (:func:`clip_into`), the force F = F0(t + dt/2) + max_force a (:func:`total_force`), the solver's step
+    under it, then :func:`after_step` (observation, cost, termination, penalty, reward, truncation and
+    the info values). For a named or constant order law on one thread these run as one compiled call
+    (:func:`env_step`: the kernel's row-by-row path for at most SMALL_BATCH rows, else its vectorised
+    loops); a Python order law or a batch on several threads goes through
+    :meth:`fracdamp_env.BatchSolver.step_unchecked`, which calls :func:`after_step` on each block.
+
+    Attributes (one entry per env): ``steps`` the step counts since the last reset (int64), ``force`` and
+    ``u`` the total and the control force of the last step (N); ``const`` the constant vector
+    (:func:`step_constants`), ``bounds`` the (2, dim) observation bounds.
+    """
+
+    def __init__(self, config: EnvConfig, solver: object, max_episode_steps: int | None = None) -> None:
+        n = solver.num  # type: ignore[attr-defined]
+        self.config = config
+        self.solver = solver
+        self.num = n
+        self.const = step_constants(config, solver, max_episode_steps)
+        low, high = observation_bounds(config, solver.nodes.n_modes)  # type: ignore[attr-defined]
+        self.low, self.high = low, high
+        self.bounds = np.stack([low, high]).astype(np.float64)
+        self.dim = low.size
+        self.omega = solver.nodes.omega  # type: ignore[attr-defined]
+        self.steps = np.zeros(n, dtype=np.int64)
+        self.force = np.zeros(n)
+        self.u = np.zeros(n)
+        self._has_f0 = config.forcing.kind in ("harmonic", "callable")
+        self._compiled = None if solver.law.code == CALLABLE else (  # type: ignore[attr-defined]
+            _ENV_STEPS[(config.scheme == "am3", n > SMALL_BATCH)])
+
+    def prepare(self, name: str, actions: object, shapes: tuple[tuple[int, ...], ...]) -> np.ndarray:
+        """A fresh results array (:data:`N_RES`, N) holding the checked, clipped actions in its row RES_A:
+        TypeError / ValueError naming ``name`` (the shape one of ``shapes``, finite real numbers). Nothing of
+        the env is written, so a refused step changes nothing."""
+        a = action_array(name, actions, shapes)
+        res = np.empty((N_RES, self.num))
+        if not clip_into(a, res[RES_A]):
+            raise ValueError(f"'{name}' must be finite, got {actions!r}")
+        return res
+
+    def advance(self, res: np.ndarray, done_before: np.ndarray, noise: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """The step of all N envs with the actions of :meth:`prepare`'s ``res``: returns (observations (N, dim)
+        float32, flags (3, N) bool, rows FLAG_*) and fills the rows RES_* of ``res``. ``done_before`` (N,) bool:
+        envs whose step is ignored (reward 0, flags False; the vector env resets them after); ``noise`` (N, dim)
+        or (0, dim) for none."""
+        cfg = self.config
+        a = res[RES_A]
+        u, force = self.u, self.force
+        np.multiply(cfg.max_force, a, out=u)
+        if self._has_f0:
+            force[:] = total_force(cfg, self.steps * cfg.dt, a)
+        else:  # F0 = 0 for t > 0: the force of total_force, 0 + max_force a
+            np.add(0.0, u, out=force)
+        n = self.num
+        obs = np.empty((n, self.dim), np.float32)
+        flags = np.empty((3, n), dtype=bool)
+        s = self.solver
+        S, P, status = s.state_columns, s.params_columns, s.last_status  # type: ignore[attr-defined]
+        nodes = s.nodes  # type: ignore[attr-defined]
+        if self._compiled is not None and s.next_step_threads() <= 1:  # type: ignore[attr-defined]
+            self._compiled(S, P, self.const, nodes.arrays, self.omega, status, noise, self.bounds, obs, res, flags,
+                           self.steps, done_before, force, u, 0, n)
+            return obs, flags
+        args = (S, P, status, self.const, self.omega, nodes.qpar, noise, self.bounds, obs, res, flags, self.steps,
+                done_before, force, u)
+        # block by block: on numba's thread pool when the solver stepped the blocks there (after_blocks), else in
+        # the thread that stepped each block (after)
+        s.step_unchecked(force, after=lambda i, j: after_step(*args, i, j),  # type: ignore[attr-defined]
+                         after_blocks=lambda edges: after_step_blocks(*args, edges))
+        return obs, flags
+
+    def observe_rows(self, rows: np.ndarray, noise: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """(observations (m, dim) float32, results (N_RES, m)) of the just reset ``rows`` (m of them): their step
+        counts, forces and controls set to 0, the info values of a reset (cost and penalty 0, no action).
+        ``noise`` (m, dim), or (0, dim) for none."""
+        s = self.solver
+        self.steps[rows] = 0
+        self.u[rows] = 0.0
+        self.force[rows] = 0.0
+        m = rows.size
+        obs = np.empty((m, self.dim), np.float32)
+        res = np.zeros((N_RES, m))
+        observe_copy(s.state[rows], s.params[rows], self.const, self.omega,  # type: ignore[attr-defined]
+                     s.nodes.qpar, noise, self.bounds, obs, res)  # type: ignore[attr-defined]
+        res[RES_COST] = 0.0  # no step, no cost
+        res[RES_CODE] = 0.0
+        res[RES_Q] = s.state[rows, Q]  # type: ignore[attr-defined]
+        return obs, res

@@ -13,9 +13,8 @@ from gymnasium.vector.utils import batch_space
 
 from ..solver.batch import BatchSolver
 from ..util.validation import positive_int, seed_value
-from . import starts
-from . import step as core
-from . import task_config as config
+from . import starts, task_config
+from .step import C_MAX_STEPS, FLAG_DONE, FLAG_TERM, FLAG_TRUNC, INFO_ROWS, N_RES, RES_CODE, RES_REWARD, StepFunction
 
 
 class FracVarOrderOscillatorVectorEnv(VectorEnv):
@@ -36,9 +35,16 @@ class FracVarOrderOscillatorVectorEnv(VectorEnv):
     * truncation after ``max_episode_steps`` (from the registration: horizon / dt, 200 on the
       flagship; 600 when the class is built directly) is done here,
       since no TimeLimit wrapper is applied to vector envs;
-    * autoreset in Gymnasium's NEXT_STEP mode (as ``CartPoleVectorEnv``): the step after
-      an env terminated or truncated resets it, ignores its action and returns its
-      reset observation with reward 0 and both flags False;
+    * autoreset in one of Gymnasium's three modes, ``autoreset_mode=`` at ``make_vec`` (an
+      ``AutoresetMode`` or its value, e.g. ``"same_step"``; also the attribute ``autoreset_mode``
+      and ``metadata["autoreset_mode"]``), exactly as ``SyncVectorEnv`` of single envs does it:
+      NEXT_STEP (the default, as ``CartPoleVectorEnv``): the step after an env terminated or
+      truncated resets it, ignores its action and returns its reset observation with reward 0
+      and both flags False; SAME_STEP: the step that ends an episode resets the env at once and
+      returns the reset observation, the last one in ``info["final_obs"]`` (object array, None
+      elsewhere) and that step's info in ``info["final_info"]``, with their masks; DISABLED: an
+      env that ended must be reset with ``reset(options={"reset_mask": mask})`` (bool array of
+      shape (N,)) before the next step (ResetNeeded otherwise);
     * ``info`` holds arrays of shape (N,) for ``t, q, force, u, derivative, energy, cost,
       penalty`` with their ``_key`` masks, and ``termination`` (object array of str, ""
       where not terminated) with the mask ``_termination``;
@@ -50,14 +56,15 @@ class FracVarOrderOscillatorVectorEnv(VectorEnv):
     ``BatchSolver.threads`` threads (the CPUs this process may use, at most 8; set
     FRACDAMP_THREADS to change it; numba's thread pool, or a Python one where that cannot
     run, see FRACDAMP_THREADING in the README), with results bit-identical to one thread.
-    Observations, rewards, flags and the info arrays of a step come from one compiled pass
-    per block of envs (:func:`fracdamp_env.envs.step.evaluate_step`).
+    A step is :class:`fracdamp_env.envs.step.StepFunction`, the single env's step for N envs;
+    the autoreset is added on top, here.
     """
 
     metadata = {"render_modes": ["rgb_array"], "render_fps": 30, "autoreset_mode": AutoresetMode.NEXT_STEP}
 
-    def __init__(self, num_envs: int = 1, max_episode_steps: int | None = config.MAX_EPISODE_STEPS,
-                 render_mode: str | None = None, **kwargs: Any) -> None:
+    def __init__(self, num_envs: int = 1, max_episode_steps: int | None = task_config.MAX_EPISODE_STEPS,
+                 render_mode: str | None = None, autoreset_mode: AutoresetMode | str = AutoresetMode.NEXT_STEP,
+                 **kwargs: Any) -> None:
         self.num_envs = positive_int("num_envs", num_envs)
         self.max_episode_steps = None if max_episode_steps is None else positive_int(
             "max_episode_steps", max_episode_steps)
@@ -65,39 +72,49 @@ class FracVarOrderOscillatorVectorEnv(VectorEnv):
             raise ValueError(f"'render_mode' must be None or one of {self.metadata['render_modes']}, "
                              f"got {render_mode!r}")
         self.render_mode = render_mode
-        self.config = config.make_config(**kwargs)
+        mode = _autoreset_mode(autoreset_mode)
+        self.config = task_config.make_config(**kwargs)
         cfg = self.config
         n = self.num_envs
         self.params = [cfg.nominal_params] * n
         self.solver = BatchSolver(cfg.order_law, n, cfg.nominal_params, dt=cfg.dt, substeps=cfg.substeps,
                                   horizon=cfg.horizon, accuracy=cfg.accuracy, scheme=cfg.scheme)
-        low, high = core.observation_bounds(cfg, self.solver.nodes.n_modes)
-        self._bounds = np.stack([low, high]).astype(np.float64)
-        self.single_observation_space = spaces.Box(low, high, dtype=np.float32)
+        self.step_function = StepFunction(cfg, self.solver, self.max_episode_steps)
+        fn = self.step_function
+        self.single_observation_space = spaces.Box(fn.low, fn.high, dtype=np.float32)
         self.single_action_space = spaces.Box(-1.0, 1.0, (1,), dtype=np.float32)
         self.observation_space = batch_space(self.single_observation_space, n)
         self.action_space = batch_space(self.single_action_space, n)
-        self._const = core.eval_constants(cfg)
-        self._omega = self.solver.nodes.omega
         self._rngs: list[np.random.Generator] | None = None
-        self._steps = np.zeros(n, dtype=np.int64)
-        self._prev_done = np.zeros(n, dtype=bool)
-        self._out = np.zeros((n, 4))
-        self._force = np.zeros(n)
-        self._u = np.zeros(n)
-        self._a = np.zeros(n)  # the clipped actions of the current step (scratch)
-        self._scal = np.array([cfg.dt, cfg.horizon, cfg.worst_cost_rate, -1.0])  # for core.evaluate_step
-        self._no_noise = np.zeros((0, low.size))
+        self._ended = np.zeros(n, dtype=bool)  # envs whose episode ended in the last step and are not reset yet
+        self._never = np.zeros(n, dtype=bool)
+        self._never.setflags(write=False)
+        self._obs = np.zeros((n, fn.dim), np.float32)  # the last observations (a masked reset keeps the others)
+        self._no_noise = np.zeros((0, fn.dim))
         self._ones = np.ones(n, dtype=bool)
         self._ones.setflags(write=False)  # the info masks of every step: read-only, so no caller can change them
         self._no_term = np.full(n, "", dtype=object)
         # info["termination"] by code: one fancy index instead of a loop over the terminated envs
-        self._reasons = np.array([config.TERMINATION_REASONS.get(c, "") if c else ""
-                                  for c in range(max(config.TERMINATION_REASONS) + 1)], dtype=object)
+        self._reasons = np.array([task_config.TERMINATION_REASONS.get(c, "") if c else ""
+                                  for c in range(max(task_config.TERMINATION_REASONS) + 1)], dtype=object)
         self._rows = np.arange(n)
-        self._has_f0 = cfg.forcing.kind in ("harmonic", "callable")
         self._randomised = cfg.eta_range is not None or cfg.omega_n_range is not None
         self._renderers: list | None = None
+        self._needs_reset = True
+        self.autoreset_mode = mode
+
+    @property
+    def autoreset_mode(self) -> AutoresetMode:
+        """Gymnasium's autoreset mode of this env (also ``metadata["autoreset_mode"]``); settable, e.g. by the
+        SB3 adapter, which resets in the step that ends an episode (SAME_STEP)."""
+        return self._autoreset_mode
+
+    @autoreset_mode.setter
+    def autoreset_mode(self, mode: AutoresetMode | str) -> None:
+        mode = _autoreset_mode(mode)
+        self._autoreset_mode = mode
+        self.metadata = {**type(self).metadata, "autoreset_mode": mode}
+        self._ended[:] = False
         self._needs_reset = True
 
     # ------------------------------------------------------------------ seeding
@@ -164,125 +181,116 @@ class FracVarOrderOscillatorVectorEnv(VectorEnv):
         bad = np.flatnonzero(self.solver.reset(x0, v0, rows))
         if bad.size:
             raise self.solver.law.start_error(float(x0[bad[0]]), float(v0[bad[0]]))
-        self._steps[rows] = 0
-        self._u[rows] = 0.0
-        self._force[rows] = 0.0
-
-    def _start_rows(self, rows: np.ndarray, options: dict | None = None) -> None:
-        """Draw parameters and initial states of ``rows`` from their own generators and reset them."""
-        self._apply_starts(rows, *self._draw_starts(rows, options))
 
     def _noise(self, rows: np.ndarray) -> np.ndarray:
+        """Observation noise (N, dim) with the rows ``rows`` drawn from their own generators (or none)."""
         std = self.config.obs_noise_std
         if std <= 0.0:
             return self._no_noise
-        noise = np.zeros((self.num_envs, self._bounds.shape[1]))
+        dim = self.step_function.dim
+        noise = np.zeros((self.num_envs, dim))
         rngs = self.np_randoms
         for i in rows:
-            noise[i] = rngs[i].normal(0.0, std, size=self._bounds.shape[1])
+            noise[i] = rngs[i].normal(0.0, std, size=dim)
         return noise
 
-    def _observe_rows(self, rows: np.ndarray, obs: np.ndarray) -> None:
-        """Observations and info columns of freshly reset ``rows`` (no action, no status)."""
-        s = self.solver
-        m = rows.size
+    def _observe_reset(self, rows: np.ndarray, obs: np.ndarray, res: np.ndarray) -> None:
+        """Observations and results (the info of a reset) of the just reset ``rows`` into ``obs`` and ``res``."""
         noise = self._noise(rows)
-        sub_obs = np.empty((m, obs.shape[1]), np.float32)
-        sub_out = np.empty((m, 4))
-        core.evaluate(s.state[rows], s.params[rows], np.zeros(m, np.int64), np.zeros(m), self._const, self._omega,
-                      s.nodes.qpar, noise[rows] if noise.shape[0] else noise, self._bounds, sub_obs, sub_out)
-        sub_out[:, core.EVAL_COST] = 0.0  # as the single env's reset info: no step, no cost
-        obs[rows] = sub_obs
-        self._out[rows] = sub_out
+        o, r = self.step_function.observe_rows(rows, noise[rows] if noise.shape[0] else noise)
+        obs[rows] = o
+        res[:, rows] = r
 
     def reset(self, *, seed: int | list[int | None] | None = None,
               options: dict | None = None) -> tuple[np.ndarray, dict]:
-        seeds = self._check_seed(seed)  # both checked before anything is seeded or drawn
-        opts = starts.check_options(self.config, options, self.num_envs)
-        self._seed(seeds)
-        rows = np.arange(self.num_envs)
-        self._start_rows(rows, opts)
-        self._prev_done[:] = False
-        self._needs_reset = False
-        obs = np.empty((self.num_envs, self._bounds.shape[1]), np.float32)
-        self._observe_rows(rows, obs)
+        """Reset every env, or with ``options={"reset_mask": mask}`` only the envs where the bool array ``mask``
+        (N,) is True (the others keep their state and observation; ``seed``, if given, seeds only those)."""
         n = self.num_envs
-        res = np.zeros((9, n))
-        self._reset_info(res, rows)
-        return obs, self._info(res, np.zeros(n, np.int64), np.zeros(n, dtype=bool))
+        opts = dict(options) if isinstance(options, dict) else options
+        mask = _reset_mask(opts.pop("reset_mask"), n) if isinstance(opts, dict) and "reset_mask" in opts else None
+        seeds = self._check_seed(seed)  # all checked before anything is seeded or drawn
+        opts = starts.check_options(self.config, opts or None, n)
+        if mask is None:
+            self._seed(seeds)
+            rows = self._rows
+        else:
+            rows = np.flatnonzero(mask)
+            if seeds is not None:
+                rngs = self.np_randoms
+                for i in rows:
+                    if seeds[i] is not None:
+                        rngs[i] = seeding.np_random(seeds[i])[0]
+        self._apply_starts(rows, *self._draw_starts(rows, opts))
+        self._ended[rows] = False
+        self._needs_reset = False
+        obs = self._obs.copy() if mask is not None else np.empty_like(self._obs)
+        res = np.zeros((N_RES, n))
+        self._observe_reset(rows, obs, res)
+        self._obs = obs
+        return obs, self._info(res, self._ones if mask is None else mask)
 
     def step(self, actions: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, dict]:
+        """One step of every env under ``actions`` (N, 1) or (N,), with the autoreset of :attr:`autoreset_mode`."""
         if self._needs_reset:
             raise ResetNeeded("Cannot call step() before calling reset()")
-        cfg = self.config
+        mode = self.autoreset_mode
+        if mode == AutoresetMode.DISABLED and self._ended.any():
+            raise ResetNeeded(f"envs {np.flatnonzero(self._ended).tolist()} ended: reset them with "
+                              "reset(options={'reset_mask': mask}) before the next step (autoreset_mode=DISABLED)")
         n = self.num_envs
-        try:
-            shape = np.shape(actions)
-        except ValueError:  # ragged nested sequences
-            raise TypeError(f"'actions' must be an array of shape ({n}, 1), got {actions!r}") from None
-        if shape not in ((n, 1), (n,)):
-            raise ValueError(f"'actions' must have shape ({n}, 1), got shape {shape}")
-        a = core.clip_actions(actions, self._a)
-        np.multiply(cfg.max_force, a, out=self._u)
-        if self._has_f0:
-            self._force[:] = core.total_force(cfg, self._steps * cfg.dt, a)
-        else:  # F0 = 0 for t > 0: the force of core.total_force, 0 + max_force a
-            np.add(0.0, self._u, out=self._force)
-        s = self.solver
-        done_before = self._prev_done
-        any_done = done_before.any()
-        active = np.flatnonzero(~done_before) if any_done else self._rows
+        fn = self.step_function
+        res = fn.prepare("actions", actions, ((n, 1), (n,)))  # checked before anything is drawn or stepped
+        fn.const[C_MAX_STEPS] = -1.0 if self.max_episode_steps is None else float(self.max_episode_steps)
+        next_step = mode == AutoresetMode.NEXT_STEP
+        done_before = self._ended if next_step else self._never
+        any_done = next_step and bool(done_before.any())
         if any_done:  # the autoreset's draws first: if one raises, nothing has been stepped yet
             rows = np.flatnonzero(done_before)
             drawn = self._draw_starts(rows)
+        active = np.flatnonzero(~done_before) if any_done else self._rows
         noise = self._noise(active)
-        obs = np.empty((n, self._bounds.shape[1]), np.float32)
-        res = np.empty((9, n))
-        flags = np.empty((3, n), dtype=bool)
-        codes = np.empty(n, dtype=np.int64)
-        status = s.last_status
-        qpar = s.nodes.qpar
-        S, P = s.state_columns, s.params_columns
-        scal = self._scal
-        scal[3] = -1.0 if self.max_episode_steps is None else float(self.max_episode_steps)
-
-        args = (S, P, status, a, self._const, self._omega, qpar, noise, self._bounds, obs, self._out, self._steps,
-                done_before, scal, res, codes, flags, self._force, self._u)
-        # observations, rewards and flags block by block: on numba's thread pool when the solver stepped the
-        # blocks there (after_blocks), else in the thread that stepped each block (after)
-        s.step_unchecked(self._force, after=lambda i, j: core.evaluate_step(*args, i, j),
-                         after_blocks=lambda edges: core.evaluate_blocks(*args, edges))
+        obs, flags = fn.advance(res, done_before, noise)
+        done = flags[FLAG_DONE]
+        terminated = flags[FLAG_TERM]
         if any_done:
             self._apply_starts(rows, *drawn)
-            self._observe_rows(rows, obs)
-            self._reset_info(res, rows)
-        terminated = flags[core.FLAG_TERM]
-        self._prev_done = flags[core.FLAG_DONE]
-        return obs, res[core.RES_REWARD], terminated, flags[core.FLAG_TRUNC], self._info(res, codes, terminated)
+            self._observe_reset(rows, obs, res)
+        info_extra = None
+        if mode == AutoresetMode.SAME_STEP and done.any():
+            rows = np.flatnonzero(done)
+            final_obs = np.full(n, None, dtype=object)
+            for i in rows:
+                final_obs[i] = obs[i].copy()
+            final_info = self._info(res.copy(), done.copy(), terminated.copy())
+            reward = res[RES_REWARD].copy()  # the ending step's rewards, not the reset's 0
+            self._apply_starts(rows, *self._draw_starts(rows))
+            self._observe_reset(rows, obs, res)
+            res[RES_REWARD] = reward
+            info_extra = {"final_obs": final_obs, "_final_obs": done.copy(), "final_info": final_info,
+                          "_final_info": done.copy()}
+            terminated_now = terminated & ~done
+        else:
+            terminated_now = terminated
+        self._ended = done.copy() if mode != AutoresetMode.SAME_STEP else self._ended
+        self._obs = obs
+        info = self._info(res, self._ones, terminated_now)
+        if info_extra is not None:
+            info.update(info_extra)
+        return obs, res[RES_REWARD], terminated, flags[FLAG_TRUNC], info
 
-    def _reset_info(self, res: np.ndarray, rows: np.ndarray) -> None:
-        """The info rows of ``res`` (:func:`core.evaluate_step`'s layout) for freshly reset ``rows``,
-        as the single env's reset info: t, q, force, u, D^q x, energy, cost from the reset state."""
-        res[core.RES_T, rows] = self._steps[rows] * self.config.dt
-        res[core.RES_Q, rows] = self.solver.q[rows]
-        res[core.RES_FORCE, rows] = self._force[rows]
-        res[core.RES_U, rows] = self._u[rows]
-        res[core.RES_DERIV, rows] = self._out[rows, core.EVAL_DERIV]
-        res[core.RES_ENERGY, rows] = self._out[rows, core.EVAL_ENERGY]
-        res[core.RES_COST, rows] = self._out[rows, core.EVAL_COST]
-
-    def _info(self, res: np.ndarray, codes: np.ndarray, terminated: np.ndarray) -> dict[str, Any]:
-        """The info dict of a step from the rows of ``res`` (:func:`core.evaluate_step`), with the ``_key`` masks."""
-        ones = self._ones
-        info: dict[str, Any] = {"t": res[core.RES_T], "q": res[core.RES_Q], "force": res[core.RES_FORCE],
-                                "u": res[core.RES_U], "derivative": res[core.RES_DERIV],
-                                "energy": res[core.RES_ENERGY], "cost": res[core.RES_COST],
-                                "penalty": res[core.RES_PENALTY]}
-        for key in list(info):
-            info["_" + key] = ones
-        mask = terminated.copy()
-        info["termination"] = self._reasons[codes] if mask.any() else self._no_term.copy()
-        info["_termination"] = mask
+    def _info(self, res: np.ndarray, mask: np.ndarray, terminated: np.ndarray | None = None) -> dict[str, Any]:
+        """The info dict from the rows of ``res`` (:data:`.step.INFO_ROWS`), each with the mask ``_key``, and
+        ``termination`` (str, "" where not terminated) with its mask ``_termination``."""
+        info: dict[str, Any] = {}
+        for key, row in INFO_ROWS:
+            info[key] = res[row]
+            info["_" + key] = mask
+        if terminated is None or not terminated.any():
+            info["termination"] = self._no_term.copy()
+            info["_termination"] = np.zeros(self.num_envs, dtype=bool)
+        else:
+            info["termination"] = np.where(terminated, self._reasons[res[RES_CODE].astype(np.int64)], "")
+            info["_termination"] = terminated.copy()
         return info
 
     # ------------------------------------------------------------------ rendering
@@ -300,9 +308,9 @@ class FracVarOrderOscillatorVectorEnv(VectorEnv):
             self._renderers = [OscillatorRenderer(self.config.guide_length, self.config.max_force,
                                                   "rgb_array", self.metadata["render_fps"])
                                for _ in range(self.num_envs)]
-        s = self.solver
-        t = self._steps * self.config.dt
-        return [r.frame(float(s.x[i]), float(s.q[i]), float(self._u[i]), float(t[i]))
+        s, fn = self.solver, self.step_function
+        t = fn.steps * self.config.dt
+        return [r.frame(float(s.x[i]), float(s.q[i]), float(fn.u[i]), float(t[i]))
                 for i, r in enumerate(self._renderers)]
 
     def close_extras(self, **kwargs: Any) -> None:
@@ -312,3 +320,33 @@ class FracVarOrderOscillatorVectorEnv(VectorEnv):
         state = self.__dict__.copy()
         state["_renderers"] = None
         return state
+
+
+def _autoreset_mode(mode: object) -> AutoresetMode:
+    """``mode`` as an AutoresetMode (the enum, its value "SameStep" or its name "same_step", any case); ValueError /
+    TypeError naming
+    'autoreset_mode' otherwise."""
+    if isinstance(mode, AutoresetMode):
+        return mode
+    if not isinstance(mode, str):
+        raise TypeError(f"'autoreset_mode' must be an AutoresetMode or one of "
+                        f"{[m.value for m in AutoresetMode]}, got {mode!r}")
+    key = mode.replace("_", "").lower()
+    for m in AutoresetMode:
+        if key == m.value.lower():
+            return m
+    raise ValueError(f"'autoreset_mode' must be one of {[m.value for m in AutoresetMode]} (or their names, e.g. "
+                     f"'same_step'), got {mode!r}")
+
+
+def _reset_mask(mask: object, n: int) -> np.ndarray:
+    """``options["reset_mask"]`` checked as Gymnasium checks it: a bool numpy array of shape (n,) with a True."""
+    if not isinstance(mask, np.ndarray):
+        raise TypeError(f"'reset_mask' must be a numpy array, got {type(mask).__name__}")
+    if mask.shape != (n,):
+        raise ValueError(f"'reset_mask' must have shape ({n},), got shape {mask.shape}")
+    if mask.dtype != np.bool_:
+        raise TypeError(f"'reset_mask' must have dtype bool, got {mask.dtype}")
+    if not mask.any():
+        raise ValueError(f"'reset_mask' must contain at least one True value, got {mask!r}")
+    return mask.copy()

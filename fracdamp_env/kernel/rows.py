@@ -27,7 +27,7 @@ from ..model.layout import OK, QC, QS, VI, XI, L, Q, R, T, V, X
 from . import am3, trapezoid
 from .iteration import law_value, solve_order
 from .orders import order
-from .special import coefs_at, singular
+from .special import caputo_derivative, coefs_at
 
 SMALL_BATCH = 3
 """Blocks of at most this many rows are stepped row by row (about 5 us per row and step): the batch
@@ -151,9 +151,9 @@ def reset_rows(state, params, law, idx, x0, v0, status):
         row[Q] = q
 
 
-@njit(cache=True)
-def derivative(state, out):
-    """D^q x at the current time for every row: singular part + regular part R."""
+@njit(cache=True, error_model="numpy")
+def derivative(state, qpar, out):
+    """D^q x at the current time for every row (:func:`.special.caputo_derivative`)."""
     for i in range(state.shape[0]):
-        out[i] = singular(state[i, T], state[i, Q], state[i, VI]) + state[i, R]
+        out[i] = caputo_derivative(state[i, T], state[i, Q], state[i, VI], state[i, R], qpar)
 

@@ -70,6 +70,18 @@ def singular(t, q, v0):
 
 
 @njit(inline="always", error_model="numpy")
+def caputo_derivative(t, q, v0, r, qpar):
+    """D^q x of a state row at its time t (s), in m/s^q: the singular part v0 t^(1-q)/Gamma(2-q) of the
+    v0 t term plus the regular part ``r`` (the R column, carried by the memory). 1/Gamma(3-q) from
+    :func:`step_coefs` at the memory nodes' ``qpar``, so a loop over rows vectorises. The one definition of
+    D^q x of the solver (:meth:`fracdamp_env.BatchSolver.derivative`) and of the envs' ``info["derivative"]``
+    and full observation; the reference method of :mod:`fracdamp_env.reference.direct` keeps its own
+    (:func:`singular`, the special functions direct), being an independent check."""
+    gi = step_coefs(qpar, q)[3]
+    return singular_at(t, q, v0, gi, vlog(t) if t > 0.0 else 0.0) + r
+
+
+@njit(inline="always", error_model="numpy")
 def time_logs(t, h):
     """(log t, log1p(h/t)) for :func:`power_step` (zeros at t = 0); branch-free."""
     pos = t > 0.0

@@ -207,7 +207,7 @@ class BatchSolver:
     def derivative(self) -> np.ndarray:
         """D^q x at the current time (m / s^q), shape (N,)."""
         out = np.empty(self.num)
-        derivative(self.state, out)
+        derivative(self.state, self.nodes.qpar, out)
         return out
 
     def get_state(self) -> np.ndarray:
@@ -269,7 +269,7 @@ class BatchSolver:
     busy (:class:`fracdamp_env.util.thread_choice.ThreadChooser`: beside a learner two threads measured 0.06-0.6x one).
     True unless FRACDAMP_THREADS is set; setting :attr:`threads` on a solver fixes its count."""
 
-    def _n_threads(self) -> int:
+    def next_step_threads(self) -> int:
         """The threads of the coming step: :attr:`threads` for a large batch, or one while the machine is busy
         (:attr:`adaptive_threads`; the load is read here, at most every 50 ms)."""
         n = min(self.threads, self.num) if self.num >= self.parallel_min_rows else 1
@@ -308,7 +308,7 @@ class BatchSolver:
             if after is not None:
                 after(0, self.num)
             return self._status
-        n_threads = self._n_threads()
+        n_threads = self.next_step_threads()
         if n_threads <= 1:
             self._step_range(force, 0, self.num)
             if after is not None:
