@@ -17,7 +17,7 @@ import math
 from numba import njit
 
 from ..model.layout import PHI, PHI0, QC, VI, YP, C, K, L, M, Q, R, T, V, X
-from .orders import CONSTANT, VISCOELASTIC, VISCOELASTIC_VISCOUS, VISCOUS_VISCOELASTIC
+from .orders import CONSTANT, order_grad_lane
 from .special import singular_integral, time_logs
 from .trapezoid import update_given_order_dq, update_given_order_vjp
 from .vmath import vexp, vexpm1, vlog, vrgamma3, vsinpi
@@ -40,7 +40,7 @@ def vdigamma(x):
 
 
 @njit(inline="always", error_model="numpy")
-def _singular_integral_dq(t, h, lh, lt, l1p, q, v0, gi, psi):
+def singular_integral_dq_lane(t, h, lh, lt, l1p, q, v0, gi, psi):
     """d/dq of v0 ((t+h)^(2-q) - t^(2-q)) gi with gi = 1/Gamma(3-q) and psi = psi(3-q)
     (:func:`.special.singular_integral_dq`)."""
     b = 2.0 - q
@@ -51,21 +51,6 @@ def _singular_integral_dq(t, h, lh, lt, l1p, q, v0, gi, psi):
     ps = p1 - p0
     dps = (lt1 * p1 - lt * p0) if pos else lh * p1
     return v0 * gi * (ps * psi - dps)
-
-
-@njit(inline="always", error_model="numpy")
-def _law_grad(law, gl, x, v):
-    """(dq/dx, dq/dv, dq/dL) of the order law (:func:`.orders.order_grad`, ``order_grad_guide``), branch-free
-    per law: sech^2|v| = 4 e^{-2|v|} / (1 + e^{-2|v|})^2."""
-    if law == VISCOELASTIC:
-        e = vexp(-2.0 * abs(v))
-        s = 1.0 if v > 0.0 else (-1.0 if v < 0.0 else 0.0)
-        return 0.0, 2.0 * e / ((1.0 + e) * (1.0 + e)) * s, 0.0
-    if law == VISCOUS_VISCOELASTIC:
-        return x / (gl * gl), 0.0, -x * x / (gl * gl * gl)
-    if law == VISCOELASTIC_VISCOUS:
-        return -x / (gl * gl), 0.0, x * x / (gl * gl * gl)
-    return 0.0, 0.0, 0.0
 
 
 @njit(cache=True, nogil=True, error_model="numpy")
@@ -132,7 +117,7 @@ def substep_vjp_block(pre, post, msum, dmsum, P, law, h, u0, du, nodes, lam, lpa
     for i in range(n):
         lt_[i], l1p_[i] = time_logs(t_[i], h)
     for i in range(n):
-        di1_[i] = _singular_integral_dq(t_[i], h, lh, lt_[i], l1p_[i], q1_[i], v0_[i], gi1_[i], psi1_[i])
+        di1_[i] = singular_integral_dq_lane(t_[i], h, lh, lt_[i], l1p_[i], q1_[i], v0_[i], gi1_[i], psi1_[i])
     # the step's q-derivatives, then the fixed point of the order (implicit function theorem)
     for i in range(n):
         A_[i], dx1_[i], dv1_[i], dr1_[i] = update_given_order_dq(m_[i], k_[i], c_[i], h, v_[i], v0_[i], v1_[i],
@@ -140,7 +125,7 @@ def substep_vjp_block(pre, post, msum, dmsum, P, law, h, u0, du, nodes, lam, lpa
     for i in range(n):
         mu_[i] = lamq[i] + lamx[i] * dx1_[i] + lamv[i] * dv1_[i] + lamr[i] * dr1_[i]
     for i in range(n):
-        qx, qv, _ = _law_grad(law, gl_[i], x1_[i], v1_[i])
+        qx, qv, _ = order_grad_lane(law, gl_[i], x1_[i], v1_[i])
         kap = mu_[i] / (1.0 - qx * dx1_[i] - qv * dv1_[i])
         kap_[i] = kap
         lx1_[i] = lamx[i] + kap * qx
@@ -152,7 +137,7 @@ def substep_vjp_block(pre, post, msum, dmsum, P, law, h, u0, du, nodes, lam, lpa
     else:
         lgl = lpar[L]
         for i in range(n):
-            lgl[i] += kap_[i] * _law_grad(law, gl_[i], x1_[i], v1_[i])[2]
+            lgl[i] += kap_[i] * order_grad_lane(law, gl_[i], x1_[i], v1_[i])[2]
     # the parameters at fixed q1 (through v1); i0, i1 into dx1_, dv1_ (no longer needed)
     for i in range(n):
         gi0 = vrgamma3(min(q0_[i], 1.0))
@@ -190,7 +175,7 @@ def substep_vjp_block(pre, post, msum, dmsum, P, law, h, u0, du, nodes, lam, lpa
     for i in range(n):
         q0 = min(q0_[i], 1.0)
         gi0 = vrgamma3(q0)
-        lamq[i] = dE_[i] * _singular_integral_dq(t_[i], h, lh, lt_[i], l1p_[i], q0_[i], v0_[i], gi0,
+        lamq[i] = dE_[i] * singular_integral_dq_lane(t_[i], h, lh, lt_[i], l1p_[i], q0_[i], v0_[i], gi0,
                                                  vdigamma(3.0 - q0))
         rp_[i] = 1.0
     for i in range(n):

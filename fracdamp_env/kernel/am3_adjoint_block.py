@@ -14,9 +14,9 @@ import math
 from numba import njit
 
 from ..model.layout import EP, FP, FPP, NS, PHI, PHI0, QC, RP, SP, VI, XP, YP, YPP, C, K, L, M, Q, R, T, V, X
-from .adjoint_block import _law_grad, _singular_integral_dq, order_weights, vdigamma
+from .adjoint_block import order_weights, singular_integral_dq_lane, vdigamma
 from .am3 import am3_interval
-from .orders import CONSTANT
+from .orders import CONSTANT, order_grad_lane
 from .special import singular_at, singular_integral, time_logs
 from .vmath import vrgamma3
 
@@ -105,7 +105,7 @@ def substep_vjp_block_am3(pre, post, msum, dmsum, P, law, h, u0, du, nodes, lam,
     for i in range(n):
         mu_[i] = lamq[i] + lamx[i] * ww_[i] * dv1_[i] + lamv[i] * dv1_[i] + lamr[i] * dr1_[i] - lamep[i] * dsq_[i]
     for i in range(n):
-        qx, qv, _ = _law_grad(law, gl_[i], x1_[i], v1_[i])
+        qx, qv, _ = order_grad_lane(law, gl_[i], x1_[i], v1_[i])
         dx1 = ww_[i] * dv1_[i]
         kap = mu_[i] / (1.0 - qx * dx1 - qv * dv1_[i])
         kap_[i] = kap
@@ -118,7 +118,7 @@ def substep_vjp_block_am3(pre, post, msum, dmsum, P, law, h, u0, du, nodes, lam,
     else:
         lgl = lpar[L]
         for i in range(n):
-            lgl[i] += kap_[i] * _law_grad(law, gl_[i], x1_[i], v1_[i])[2]
+            lgl[i] += kap_[i] * order_grad_lane(law, gl_[i], x1_[i], v1_[i])[2]
     # the step at fixed q1: v1 = num / den, x1 = x0 + w v1, r1 = ht + cn v1 + jump h beta1
     for i in range(n):
         nu = lv1_[i] + lamr[i] * cn_[i] + lx1_[i] * ww_[i]
@@ -167,7 +167,7 @@ def substep_vjp_block_am3(pre, post, msum, dmsum, P, law, h, u0, du, nodes, lam,
         p2 = psi0_[i] - 1.0 / (2.0 - min(q0, 1.0))
         ds0 = s0_[i] * (p2 - lt_[i]) if (t_[i] > 0.0 and q0 < 1.0) else 0.0
         ds1q0 = s1q0_[i] * (p2 - lt1_[i]) if q0 < 1.0 else 0.0
-        dis0 = _singular_integral_dq(t_[i], h, lh, lt_[i], l1p_[i], q0, v0_[i], gi0_[i], psi0_[i])
+        dis0 = singular_integral_dq_lane(t_[i], h, lh, lt_[i], l1p_[i], q0, v0_[i], gi0_[i], psi0_[i])
         o1_[i] = (lamsp[i] + lamep[i]) * ds0 + c * ww_[i] * lrest * ds1q0 - c * lrest * dis0
     # the new values of the columns the commit copies and of v, y_{n-1} before the modes (o2_, o3_ ...)
     for i in range(n):

@@ -2,11 +2,13 @@
 
 The one definition of each law: :class:`fracdamp_env.model.laws.OrderLaw` evaluates a named law
 through :func:`order_at` (and decides where it is defined from its status), the solver steps
-with it, and the optimal controller's adjoint takes :func:`order_grad` (:mod:`agents.optimal`).
+with it, and the adjoints take :func:`order_grad` (the row path, :mod:`agents.optimal`) and
+:func:`order_grad_lane` (the batch layout).
 The integer codes below name the laws in compiled code; :data:`NAMED` gives them their names.
 Adding a law is an edit of this file alone: a code, its name in :data:`NAMED` (and in
-:data:`GUIDED` if it has a guide), and a branch in :func:`order_at`, :func:`order_grad` and
-:func:`law_rows` (``tests/test_one_definition.py`` does it on a copy of the package).
+:data:`GUIDED` if it has a guide), and a branch in :func:`order_at`, :func:`order_grad` (and
+:func:`order_grad_guide` for a guided law), :func:`order_grad_lane` (the same gradients for the batch-layout
+adjoint) and :func:`law_rows` (``tests/test_one_definition.py`` does it on a copy of the package).
 """
 
 from __future__ import annotations
@@ -110,6 +112,24 @@ def order_grad_guide(law, p, x, v):
     if law == VISCOELASTIC_VISCOUS:
         return x * x / (p[L] * p[L] * p[L])
     return 0.0
+
+
+@njit(inline="always", error_model="numpy")
+def order_grad_lane(law, gl, x, v):
+    """(dq/dx, dq/dv, dq/dL) of the order law at (x, v) with guide half-length ``gl``: :func:`order_grad` and
+    :func:`order_grad_guide` in one branch-free function per law, for the vectorised loops of the batch-layout
+    reverse mode (:mod:`.adjoint_block`, :mod:`.am3_adjoint_block`); sech^2|v| = 4 e^{-2|v|} / (1 + e^{-2|v|})^2,
+    so it agrees with :func:`order_grad` to rounding. A constant order (and any code without a branch) has
+    gradient 0."""
+    if law == VISCOELASTIC:
+        e = vexp(-2.0 * abs(v))
+        s = 1.0 if v > 0.0 else (-1.0 if v < 0.0 else 0.0)
+        return 0.0, 2.0 * e / ((1.0 + e) * (1.0 + e)) * s, 0.0
+    if law == VISCOUS_VISCOELASTIC:
+        return x / (gl * gl), 0.0, -x * x / (gl * gl * gl)
+    if law == VISCOELASTIC_VISCOUS:
+        return -x / (gl * gl), 0.0, x * x / (gl * gl * gl)
+    return 0.0, 0.0, 0.0
 
 
 @njit(inline="always", error_model="numpy")
