@@ -39,68 +39,68 @@ from ..model.layout import (
 from . import am3 as am3_scheme
 from . import trapezoid
 from .block_work import (
-    _B_C,
-    _B_EP,
-    _B_F,
-    _B_FP,
-    _B_FPP,
-    _B_GL,
-    _B_K,
-    _B_M,
-    _B_NS,
-    _B_P0,
-    _B_Q,
-    _B_QC,
-    _B_QS,
-    _B_R,
-    _B_RP,
-    _B_SP,
-    _B_T,
-    _B_V,
-    _B_VI,
-    _B_X,
-    _B_XP,
-    _B_YP,
-    _B_YPP,
-    _I_LIVE,
-    _I_LSTAT,
-    _I_STAT,
-    _W_BASE,
-    _W_DQO,
-    _W_G1,
-    _W_GA,
-    _W_GC,
-    _W_GI0,
-    _W_GPV,
-    _W_GS,
-    _W_I0,
-    _W_JUMP,
-    _W_L1P,
-    _W_LT,
-    _W_LT1,
-    _W_Q1,
-    _W_QC,
-    _W_QN,
-    _W_QNX,
-    _W_QPV,
-    _W_R1,
-    _W_RA,
-    _W_RC,
-    _W_RS,
-    _W_S0,
-    _W_SLOPE,
-    _W_V1,
-    _W_VA,
-    _W_VC,
-    _W_VS,
-    _W_WW,
-    _W_X0,
-    _W_X1,
-    _W_XA,
-    _W_XC,
-    _W_XS,
-    _W_Y3,
-    _W_YN,
+    B_C,
+    B_EP,
+    B_F,
+    B_FP,
+    B_FPP,
+    B_GL,
+    B_K,
+    B_M,
+    B_NS,
+    B_P0,
+    B_Q,
+    B_QC,
+    B_QS,
+    B_R,
+    B_RP,
+    B_SP,
+    B_T,
+    B_V,
+    B_VI,
+    B_X,
+    B_XP,
+    B_YP,
+    B_YPP,
+    I_LIVE,
+    I_LSTAT,
+    I_STAT,
+    W_BASE,
+    W_DQO,
+    W_G1,
+    W_GA,
+    W_GC,
+    W_GI0,
+    W_GPV,
+    W_GS,
+    W_I0,
+    W_JUMP,
+    W_L1P,
+    W_LT,
+    W_LT1,
+    W_Q1,
+    W_QC,
+    W_QN,
+    W_QNX,
+    W_QPV,
+    W_R1,
+    W_RA,
+    W_RC,
+    W_RS,
+    W_S0,
+    W_SLOPE,
+    W_V1,
+    W_VA,
+    W_VC,
+    W_VS,
+    W_WW,
+    W_X0,
+    W_X1,
+    W_XA,
+    W_XC,
+    W_XS,
+    W_Y3,
+    W_YN,
     select_rows,
     soa_pad,
     solve_rows,
@@ -137,13 +137,13 @@ def _scheme_stages(am3):
     def predict(B, W, I, law, n, h, lh, first, qpar):
         """Stage 1: the start of the step (:func:`.trapezoid.predict` or :func:`.am3.am3_singular` and
         :func:`.am3.am3_start`) and the law at the predicted state, the first trial order."""
-        t_, x_, v_, vi_, yp_, r_, q_ = B[_B_T], B[_B_X], B[_B_V], B[_B_VI], B[_B_YP], B[_B_R], B[_B_Q]
-        m_, k_, c_, f_ = B[_B_M], B[_B_K], B[_B_C], B[_B_F]
-        lt_, l1p_, i0_, gi0_, xs_, vs_, yn_ = W[_W_LT], W[_W_L1P], W[_W_I0], W[_W_GI0], W[_W_XS], W[_W_VS], W[_W_YN]
-        qn_, q1_ = W[_W_QN], W[_W_Q1]
-        live, stat, lstat = I[_I_LIVE], I[_I_STAT], I[_I_LSTAT]
+        t_, x_, v_, vi_, yp_, r_, q_ = B[B_T], B[B_X], B[B_V], B[B_VI], B[B_YP], B[B_R], B[B_Q]
+        m_, k_, c_, f_ = B[B_M], B[B_K], B[B_C], B[B_F]
+        lt_, l1p_, i0_, gi0_, xs_, vs_, yn_ = W[W_LT], W[W_L1P], W[W_I0], W[W_GI0], W[W_XS], W[W_VS], W[W_YN]
+        qn_, q1_ = W[W_QN], W[W_Q1]
+        live, stat, lstat = I[I_LIVE], I[I_STAT], I[I_LSTAT]
         if am3:
-            lt1_, jump_, ww_, x0_, base_, s0_ = W[_W_LT1], W[_W_JUMP], W[_W_WW], W[_W_X0], W[_W_BASE], W[_W_S0]
+            lt1_, jump_, ww_, x0_, base_, s0_ = W[W_LT1], W[W_JUMP], W[W_WW], W[W_X0], W[W_BASE], W[W_S0]
             du, u0, lq = qpar[0], qpar[1], qpar[2]
             for i in range(n):
                 gi0_[i] = coefs_at(du, u0, lq, q_[i])[3]
@@ -152,7 +152,7 @@ def _scheme_stages(am3):
                 lt_[i], lt1_[i], s0_[i], x0_[i], base_[i] = am3_scheme.am3_singular(t_[i], q_[i], vi_[i], gi0_[i], h,
                                                                                     lh)
                 yn_[i] = v_[i] - vi_[i]
-            ns_, xp_, rp_, sp_, ep_, fp_ = B[_B_NS], B[_B_XP], B[_B_RP], B[_B_SP], B[_B_EP], B[_B_FP]
+            ns_, xp_, rp_, sp_, ep_, fp_ = B[B_NS], B[B_XP], B[B_RP], B[B_SP], B[B_EP], B[B_FP]
             for i in range(n):
                 jump_[i], ww_[i], x0_[i], base_[i], xs_[i], vs_[i] = am3_scheme.am3_start(
                     ns_[i], x_[i], v_[i], vi_[i], r_[i], yp_[i], xp_[i], rp_[i], sp_[i], ep_[i], fp_[i], f_[i],
@@ -163,7 +163,7 @@ def _scheme_stages(am3):
                                                                             q_[i], gi0_[i], f_[i], m_[i], k_[i], c_[i],
                                                                             h, lh, first)
                 yn_[i] = v_[i] - vi_[i]
-        law_rows(law, B[_B_GL], B[_B_QC], xs_, vs_, qn_, lstat, n)
+        law_rows(law, B[B_GL], B[B_QC], xs_, vs_, qn_, lstat, n)
         for i in range(n):
             q1_[i] = qn_[i] if lstat[i] == OK else q_[i]
             live[i] = 1 if stat[i] == OK else 0
@@ -173,12 +173,12 @@ def _scheme_stages(am3):
     def iterate0(S, lo, B, W, I, law, n, h, lh, nodes):
         """Stage 2: move the modes from t_n to t_{n+1} (add [t_{n-1}, t_n]) in the pass of the solve at the
         first trial order, then Newton's step. live: 0 failed (or failed before), 1 iterating, 2 converged."""
-        yn_, yp_, p0_ = W[_W_YN], B[_B_YP], B[_B_P0]
-        xa_, va_, ra_, ga_ = W[_W_XA], W[_W_VA], W[_W_RA], W[_W_GA]
-        q1_, qn_, dqo_, qpv_, gpv_, slope_ = W[_W_Q1], W[_W_QN], W[_W_DQO], W[_W_QPV], W[_W_GPV], W[_W_SLOPE]
-        live, stat, lstat = I[_I_LIVE], I[_I_STAT], I[_I_LSTAT]
+        yn_, yp_, p0_ = W[W_YN], B[B_YP], B[B_P0]
+        xa_, va_, ra_, ga_ = W[W_XA], W[W_VA], W[W_RA], W[W_GA]
+        q1_, qn_, dqo_, qpv_, gpv_, slope_ = W[W_Q1], W[W_QN], W[W_DQO], W[W_QPV], W[W_GPV], W[W_SLOPE]
+        live, stat, lstat = I[I_LIVE], I[I_STAT], I[I_LSTAT]
         if am3:
-            ns_, m_, ypp_, fp_, fpp_, y3_ = B[_B_NS], B[_B_M], B[_B_YPP], B[_B_FP], B[_B_FPP], W[_W_Y3]
+            ns_, m_, ypp_, fp_, fpp_, y3_ = B[B_NS], B[B_M], B[B_YPP], B[B_FP], B[B_FPP], W[W_Y3]
             for i in range(n):
                 y3, w1, w2, w3 = am3_scheme.am3_interval(ns_[i], m_[i], h, yn_[i], yp_[i], ypp_[i], fp_[i], fpp_[i])
                 y3_[i] = y3
@@ -187,7 +187,7 @@ def _scheme_stages(am3):
             for i in range(n):
                 p0_[i] += 0.5 * h * (yn_[i] + yp_[i])
         solve_rows(S, lo, n, h, lh, W, B, (xa_, va_, ra_, ga_), True, nodes, am3)
-        law_rows(law, B[_B_GL], B[_B_QC], xa_, va_, qn_, lstat, n)
+        law_rows(law, B[B_GL], B[B_QC], xa_, va_, qn_, lstat, n)
         for i in range(n):
             alive = live[i] != 0
             q1 = q1_[i]
@@ -209,14 +209,14 @@ def _scheme_stages(am3):
         """Stage 3: the solve at the corrected order, the slope, the secant step and its interpolated state; then
         the result of every row: iterate 0 (converged there), iterate 1 (converged), the interpolated state (the
         law there agrees), else the row goes on iterating (live = 1)."""
-        xs_, vs_, rs_, gs_ = W[_W_XS], W[_W_VS], W[_W_RS], W[_W_GS]
-        xa_, va_, ra_, ga_ = W[_W_XA], W[_W_VA], W[_W_RA], W[_W_GA]
-        xc_, vc_, rc_, gc_ = W[_W_XC], W[_W_VC], W[_W_RC], W[_W_GC]
-        q1_, qn_, dqo_, qpv_, gpv_, slope_ = W[_W_Q1], W[_W_QN], W[_W_DQO], W[_W_QPV], W[_W_GPV], W[_W_SLOPE]
-        qc2_, qnx_ = W[_W_QC], W[_W_QNX]
+        xs_, vs_, rs_, gs_ = W[W_XS], W[W_VS], W[W_RS], W[W_GS]
+        xa_, va_, ra_, ga_ = W[W_XA], W[W_VA], W[W_RA], W[W_GA]
+        xc_, vc_, rc_, gc_ = W[W_XC], W[W_VC], W[W_RC], W[W_GC]
+        q1_, qn_, dqo_, qpv_, gpv_, slope_ = W[W_Q1], W[W_QN], W[W_DQO], W[W_QPV], W[W_GPV], W[W_SLOPE]
+        qc2_, qnx_ = W[W_QC], W[W_QNX]
         live, stat, lstat, cstat, conv, pick = I
         solve_rows(S, lo, n, h, lh, W, B, (xs_, vs_, rs_, gs_), False, nodes, am3)
-        law_rows(law, B[_B_GL], B[_B_QC], xs_, vs_, qn_, lstat, n)
+        law_rows(law, B[B_GL], B[B_QC], xs_, vs_, qn_, lstat, n)
         for i in range(n):
             lv = live[i]
             alive = lv == 1
@@ -236,7 +236,7 @@ def _scheme_stages(am3):
         for i in range(n):
             xc_[i], vc_[i], rc_[i], gc_[i] = secant_state(qnx_[i], q1_[i], qpv_[i], xs_[i], vs_[i], rs_[i], gs_[i],
                                                           xa_[i], va_[i], ra_[i], ga_[i])
-        law_rows(law, B[_B_GL], B[_B_QC], xc_, vc_, qc2_, cstat, n)
+        law_rows(law, B[B_GL], B[B_QC], xc_, vc_, qc2_, cstat, n)
         for i in range(n):
             lv = live[i]
             q1 = q1_[i]
@@ -246,38 +246,38 @@ def _scheme_stages(am3):
             pick[i] = 1 if lv == 2 else (2 if use_c else 0)
             q1_[i] = qnx if use_c else q1
             live[i] = 1 if (more and not use_c) else 0
-        select_rows(pick, xs_, xa_, xc_, W[_W_X1], n)
-        select_rows(pick, vs_, va_, vc_, W[_W_V1], n)
-        select_rows(pick, rs_, ra_, rc_, W[_W_R1], n)
-        select_rows(pick, gs_, ga_, gc_, W[_W_G1], n)
+        select_rows(pick, xs_, xa_, xc_, W[W_X1], n)
+        select_rows(pick, vs_, va_, vc_, W[W_V1], n)
+        select_rows(pick, rs_, ra_, rc_, W[W_R1], n)
+        select_rows(pick, gs_, ga_, gc_, W[W_G1], n)
 
 
     @njit(**NO_REFCOUNT)
     def stragglers(S, P, lo, B, W, I, law, n, h, lh, nodes):
         """Stage 4: the rows still iterating (a few per thousand), one at a time from iterate 2 with the scalar
         iteration, continuing from the solves at iterates 1 (xs_ ...) and 0."""
-        live, stat = I[_I_LIVE], I[_I_STAT]
+        live, stat = I[I_LIVE], I[I_STAT]
         qpar = nodes[6]
         for i in range(n):
             if live[i] == 0:
                 continue
             col = S[:, lo + i]
-            q1 = W[_W_Q1][i]
-            prev = (W[_W_XS][i], W[_W_VS][i], W[_W_RS][i], W[_W_GS][i])
-            g = W[_W_QN][i] - q1
-            lctx = (law, B[_B_GL][i], B[_B_QC][i])
+            q1 = W[W_Q1][i]
+            prev = (W[W_XS][i], W[W_VS][i], W[W_RS][i], W[W_GS][i])
+            g = W[W_QN][i] - q1
+            lctx = (law, B[B_GL][i], B[B_QC][i])
             if am3:
-                c0 = (B[_B_NS][i], B[_B_T][i], W[_W_LT][i], W[_W_LT1][i], B[_B_VI][i], B[_B_V][i] - B[_B_VI][i],
-                      B[_B_YP][i], W[_W_JUMP][i], W[_W_WW][i], W[_W_X0][i], W[_W_BASE][i], W[_W_S0][i])
-                st, q1, sol, slope = _straggler_am3((col, P[:, lo + i], h, qpar, c0), lctx, W[_W_QNX][i], q1, g, prev,
-                                                    W[_W_SLOPE][i])
+                c0 = (B[B_NS][i], B[B_T][i], W[W_LT][i], W[W_LT1][i], B[B_VI][i], B[B_V][i] - B[B_VI][i],
+                      B[B_YP][i], W[W_JUMP][i], W[W_WW][i], W[W_X0][i], W[W_BASE][i], W[W_S0][i])
+                st, q1, sol, slope = _straggler_am3((col, P[:, lo + i], h, qpar, c0), lctx, W[W_QNX][i], q1, g, prev,
+                                                    W[W_SLOPE][i])
             else:
-                ctx = (col, B[_B_M][i], B[_B_K][i], B[_B_C][i], h, lh, B[_B_F][i], W[_W_LT][i], W[_W_L1P][i],
-                       W[_W_I0][i], qpar)
-                st, q1, sol, slope = _straggler_trapezoid(ctx, lctx, W[_W_QNX][i], q1, g, prev, W[_W_SLOPE][i])
-            W[_W_X1][i], W[_W_V1][i], W[_W_R1][i], W[_W_G1][i] = sol
-            W[_W_Q1][i] = q1
-            W[_W_SLOPE][i] = slope
+                ctx = (col, B[B_M][i], B[B_K][i], B[B_C][i], h, lh, B[B_F][i], W[W_LT][i], W[W_L1P][i],
+                       W[W_I0][i], qpar)
+                st, q1, sol, slope = _straggler_trapezoid(ctx, lctx, W[W_QNX][i], q1, g, prev, W[W_SLOPE][i])
+            W[W_X1][i], W[W_V1][i], W[W_R1][i], W[W_G1][i] = sol
+            W[W_Q1][i] = q1
+            W[W_SLOPE][i] = slope
             if stat[i] == OK:
                 stat[i] = st
             live[i] = 0
@@ -287,13 +287,13 @@ def _scheme_stages(am3):
     def commit(B, W, I, n, h):
         """Stage 5: accept the solved step: shift y, advance t and store the new state (with am3 also shift the
         previous-step columns, :func:`.am3.am3_commit`)."""
-        stat = I[_I_STAT]
-        t_, x_, v_, vi_, yp_, r_, q_, qs_ = B[_B_T], B[_B_X], B[_B_V], B[_B_VI], B[_B_YP], B[_B_R], B[_B_Q], B[_B_QS]
-        q1_, g1_ = W[_W_Q1], W[_W_G1]
+        stat = I[I_STAT]
+        t_, x_, v_, vi_, yp_, r_, q_, qs_ = B[B_T], B[B_X], B[B_V], B[B_VI], B[B_YP], B[B_R], B[B_Q], B[B_QS]
+        q1_, g1_ = W[W_Q1], W[W_G1]
         if am3:
-            y3_, s0_, lt_ = W[_W_Y3], W[_W_S0], W[_W_LT]
-            ns_, xp_, rp_, sp_, ep_, fp_, fpp_, ypp_, f_ = (B[_B_NS], B[_B_XP], B[_B_RP], B[_B_SP], B[_B_EP], B[_B_FP],
-                                                          B[_B_FPP], B[_B_YPP], B[_B_F])
+            y3_, s0_, lt_ = W[W_Y3], W[W_S0], W[W_LT]
+            ns_, xp_, rp_, sp_, ep_, fp_, fpp_, ypp_, f_ = (B[B_NS], B[B_XP], B[B_RP], B[B_SP], B[B_EP], B[B_FP],
+                                                          B[B_FPP], B[B_YPP], B[B_F])
             for i in range(n):  # E_n into y3_ (free after the mode update), in a loop without branches
                 y3_[i] = s0_[i] - singular_at(t_[i], q1_[i], vi_[i], g1_[i], lt_[i])
             for i in range(n):
@@ -306,7 +306,7 @@ def _scheme_stages(am3):
                     fpp_[i] = fp_[i]
                     fp_[i] = f_[i]
                     ns_[i] += 1.0
-        x1_, v1_, r1_, slope_, gi0_ = W[_W_X1], W[_W_V1], W[_W_R1], W[_W_SLOPE], W[_W_GI0]
+        x1_, v1_, r1_, slope_, gi0_ = W[W_X1], W[W_V1], W[W_R1], W[W_SLOPE], W[W_GI0]
         for i in range(n):
             if stat[i] == OK:
                 yp_[i] = v_[i] - vi_[i]
@@ -353,8 +353,8 @@ def _step_block(S, P, force, law, nsub, h, nodes, status, lo, hi, am3):
             dst[i] = src[i]
     B = views(S, P, force, lo, hi)
     qpar = nodes[6]
-    q_, qs_ = B[_B_Q], B[_B_QS]
-    gi0_, slope_ = W[_W_GI0], W[_W_SLOPE]
+    q_, qs_ = B[B_Q], B[B_QS]
+    gi0_, slope_ = W[W_GI0], W[W_SLOPE]
     du, u0, lq = qpar[0], qpar[1], qpar[2]
     for i in range(n):
         gi0_[i] = coefs_at(du, u0, lq, q_[i])[3]
@@ -372,7 +372,7 @@ def _step_block(S, P, force, law, nsub, h, nodes, status, lo, hi, am3):
             _iterate1_trapezoid(S, lo, B, W, I, law, n, h, lh, nodes)
             _stragglers_trapezoid(S, P, lo, B, W, I, law, n, h, lh, nodes)
             _commit_trapezoid(B, W, I, n, h)
-    stat = I[_I_STAT]
+    stat = I[I_STAT]
     for i in range(n):
         status[lo + i] = stat[i]
         if stat[i] != OK:
