@@ -10,7 +10,7 @@ kinks that a piecewise-constant force puts into y' at step boundaries removed ex
 3. for a trial order q1, :func:`am3_solve_lane` (:func:`solve` on a row) gives (x1, v1, r1);
 4. :func:`am3_commit` shifts the previous-step columns (``XP`` ... ``NS`` of :mod:`fracdamp_env.model.layout`).
 
-The refusal of steps the scheme does not resolve is :func:`fracdamp_env.solver.batch.check_am3_step`.
+The refusal of steps the scheme does not resolve is :func:`fracdamp_env.model.params.check_am3_step`.
 
 The derivation
 --------------
@@ -185,7 +185,7 @@ def am3_setup(row, p, f, h, nodes):
 def am3_solve(row, p, h, qpar, c0, q1):
     """Candidate (x1, v1, r1, s1, gi1) at t + h for the new order q1 (after :func:`am3_setup`).
 
-    The step (derivation in :mod:`fracdamp_env.solver.batch`), linear in v1 for a given q1:
+    The step (derivation in this module's docstring), linear in v1 for a given q1:
     x1 = x0 + w v1 and m v1 = base + w g1 + (q1 terms), with g = -k x - c R~ on the
     Adams-Moulton weights (5, 8, -1) h/12 (trapezoid on the first step), R~ the regular
     part without the exact kink term of the force jump, and the singular part

@@ -41,7 +41,7 @@ def _step_row(begin, solve, commit, row, p, f, law, nsub, h, nodes):
 
     Each step: ``begin`` (modes moved, the predicted state), the law there as the first trial
     order, :func:`.iteration.solve_order`, ``commit``. (The Python path of callable laws,
-    :meth:`fracdamp_env.BatchSolver._step_python`, runs the same loop with a Python law.)
+    :func:`fracdamp_env.solver.python_law.step_row`, runs the same loop with a Python law.)
     """
     qpar = nodes[6]
     lctx = (law, p[L], p[QC])
