@@ -16,7 +16,7 @@ import time
 import numpy as np
 
 from fracdamp_env import OscillatorParams, Solver
-from fracdamp_env.reference.direct import _history
+from fracdamp_env.reference.direct import history_sum
 
 
 def _window(solver: Solver, n: int) -> float:
@@ -48,7 +48,7 @@ def main() -> None:
     for n in (6000, 60_000):
         t0 = time.perf_counter()
         for _ in range(20):
-            _history(y, n, 0.7, 0.01, logj)
+            history_sum(y, n, 0.7, 0.01, logj)
         print(f"direct method history sum at step {n:5d}: {(time.perf_counter() - t0) / 20 * 1e6:8.1f} us per q")
 
 

@@ -26,12 +26,16 @@ from ..kernel.special import singular
 from ..kernel.trapezoid import implicit_update
 from ..model.laws import CALLABLE, OrderLaw
 from ..model.layout import OK
-from ..solver.python_law import law_value
+from ..solver.python_law import callable_law_value
 from ..solver.trajectory import Trajectory, status_error
 
 
-def _history(y: np.ndarray, n: int, q: float, h: float, logj: np.ndarray) -> float:
-    """Exact memory part over [0, t_n] at t_{n+1}; y holds y_0..y_n."""
+def history_sum(y: np.ndarray, n: int, q: float, h: float, logj: np.ndarray) -> float:
+    """The exact memory part over [0, t_n] of D^q w at t_{n+1} (the sum of the module docstring), O(n).
+
+    ``y`` holds y_0..y_n (y = v - v0 on the grid of step ``h``), ``logj`` = log(max(j, 1)) for j = 0..n+1
+    at least; 0 for q >= 1 or n = 0.
+    """
     if q >= 1.0 or n == 0:
         return 0.0
     j = logj[: n + 2]  # log(0..n+1), log(0) unused
@@ -51,7 +55,7 @@ def _law(law: OrderLaw, p: np.ndarray) -> Callable[[object, float, float], tuple
     """The law as the iteration calls it, law(lctx, x, v) -> (q, status): compiled for a named law."""
     if law.code != CALLABLE:
         return lambda lctx, x, v: order(law.code, p, x, v)
-    return law_value
+    return callable_law_value
 
 
 def simulate_direct(law: OrderLaw, params, x0: float, v0: float, n: int, dt: float,
@@ -93,5 +97,5 @@ def simulate_direct(law: OrderLaw, params, x0: float, v0: float, n: int, dt: flo
 def _solve(ctx: tuple, q1: float) -> tuple[float, float, float, float]:
     """The trapezoidal step at the trial order q1 with the exact memory (the iteration's ``solve``)."""
     y, step, h, logj, m, k, c, f, x, v, v0, r, q0, t = ctx
-    x1, v1, r1 = implicit_update(m, k, c, h, f, x, v, v0, r, q0, q1, t, _history(y, step, q1, h, logj))
+    x1, v1, r1 = implicit_update(m, k, c, h, f, x, v, v0, r, q0, q1, t, history_sum(y, step, q1, h, logj))
     return x1, v1, r1, 0.0

@@ -22,8 +22,11 @@ from ..model.laws import LeftGuideError, OrderLaw, OrderRangeError
 from ..model.layout import LEFT_GUIDE, OK, ORDER_RANGE, QS, Q
 
 
-def law_value(law: OrderLaw, x: float, v: float) -> tuple[float, int]:
-    """(q, status) of a Python law at (x, v), as the compiled :func:`fracdamp_env.kernel.iteration.law_value`."""
+def callable_law_value(law: OrderLaw, x: float, v: float) -> tuple[float, int]:
+    """(q, status) of a callable (Python) law at (x, v): the order iteration's ``law`` argument for the Python
+    path, as :func:`fracdamp_env.kernel.iteration.law_value` is for a compiled (named or constant) law, which a
+    Python callable cannot be. The law's LeftGuideError / OrderRangeError become the LEFT_GUIDE / ORDER_RANGE
+    statuses."""
     try:
         return law.checked(float(x), float(v)), OK
     except LeftGuideError:
@@ -41,10 +44,10 @@ def step_row(scheme: Any, row: np.ndarray, p: np.ndarray, f: float, law: OrderLa
     st = OK
     for sub in range(nsub):
         ctx, xp, vp = scheme.begin(row, p, f, h, nodes, gi0, sub == 0)
-        qn, lst = law_value(law, xp, vp)
+        qn, lst = callable_law_value(law, xp, vp)
         q1 = qn if lst == OK else row[Q]
-        st, q1, sol, slope = solve_order.py_func(scheme.solve, ctx, law_value, law, 0, q1, 0.0, 0.0, math.inf,
-                                                 (0.0, 0.0, 0.0, 0.0), slope)
+        st, q1, sol, slope = solve_order.py_func(scheme.solve, ctx, callable_law_value, law, 0, q1, 0.0, 0.0,
+                                                 math.inf, (0.0, 0.0, 0.0, 0.0), slope)
         if st != OK:
             return st
         scheme.commit(ctx, sol, q1, f, h)
