@@ -13,7 +13,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..util.validation import finite_array, positive
-from .method import _ab, _order
+from .method import checked_order, per_mass_coefficients
 
 
 def equivalent_linearisation(q: float, *, eta: float, omega_n: float = 2.0,
@@ -30,8 +30,8 @@ def equivalent_linearisation(q: float, *, eta: float, omega_n: float = 2.0,
     """
     from scipy.optimize import brentq
 
-    q = _order(q)
-    a, b = _ab(eta, omega_n, mass)
+    q = checked_order(q)
+    a, b = per_mass_coefficients(eta, omega_n, mass)
     cq, sq = math.cos(q * math.pi / 2), math.sin(q * math.pi / 2)
 
     def sigma(w: float) -> float:

@@ -52,12 +52,15 @@ _COT = 1.0 / np.tan(_TH)
 _SIG = _TH + (_TH * _COT - 1.0) * _COT
 
 
-def _ab(eta: float, omega_n: float, mass: float) -> tuple[float, float]:
+def per_mass_coefficients(eta: float, omega_n: float, mass: float) -> tuple[float, float]:
+    """(a, b) = (c/m, k/m) of the oscillator x'' + a D^q x + b x = 0 with the paper's parameters (eta, omega_n,
+    mass), through :class:`fracdamp_env.OscillatorParams` (which validates them)."""
     p = OscillatorParams(mass=mass, omega_n=omega_n, eta=eta)
     return p.damping / p.mass, p.stiffness / p.mass
 
 
-def _order(q: object) -> float:
+def checked_order(q: object) -> float:
+    """``q`` as a float in (0, 1]; ValueError (TypeError for a non-number) naming 'q' otherwise."""
     q = finite("q", q)
     if not (0.0 < q <= 1.0):
         raise ValueError(f"'q' must lie in (0, 1], got {q!r}")
@@ -93,8 +96,8 @@ def constant_order_series(
     t = finite("t", t)
     if t < 0:
         raise ValueError(f"'t' must be >= 0, got {t!r}")
-    q = _order(q)
-    a, b = _ab(eta, omega_n, mass)
+    q = checked_order(q)
+    a, b = per_mass_coefficients(eta, omega_n, mass)
     v0 = finite("v0", v0)
     damping_sign = finite("damping_sign", damping_sign)
     digits = positive_int("digits", digits)
@@ -161,7 +164,7 @@ def constant_order_response(t: float, q: float, *, eta: float, omega_n: float = 
         raise ValueError(f"'t' must be >= 0, got {t!r}")
     if t == 0.0:
         return 0.0, finite("v0", v0)
-    x, v, _ = _response(t, _order(q), *_ab(eta, omega_n, mass), finite("v0", v0), pole)
+    x, v, _ = _response(t, checked_order(q), *per_mass_coefficients(eta, omega_n, mass), finite("v0", v0), pole)
     return x, v
 
 
