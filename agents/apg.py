@@ -31,7 +31,10 @@ OBS_DIM = 3
 """The default observation (x, v, q)."""
 
 
-def _check_arch(net_arch: object, activation: object, clock_frequencies: object) -> tuple[list[int], str, list[float]]:
+def check_arch(net_arch: object, activation: object, clock_frequencies: object) -> tuple[list[int], str, list[float]]:
+    """(net_arch, activation, clock_frequencies) of an APG policy, checked: ValueError naming the argument for
+    widths that are not ints >= 1, an activation not in :data:`ACTIVATIONS` or frequencies that are not
+    finite and positive."""
     if not isinstance(net_arch, (list, tuple)) or not all(
             isinstance(w, int) and not isinstance(w, bool) and w >= 1 for w in net_arch):
         raise ValueError(f"'net_arch' must be a list of layer widths >= 1, got {net_arch!r}")
@@ -62,7 +65,7 @@ class APGPolicy(nn.Module):
                  clock_frequencies: list[float] = (), obs_shift: Any = (0.0, 0.0, 0.0),
                  obs_scale: Any = (1.0, 1.0, 1.0)) -> None:
         super().__init__()
-        net_arch, activation, clock_frequencies = _check_arch(list(net_arch), activation, list(clock_frequencies))
+        net_arch, activation, clock_frequencies = check_arch(list(net_arch), activation, list(clock_frequencies))
         shift = torch.as_tensor(np.asarray(obs_shift, dtype=np.float64))
         scale = torch.as_tensor(np.asarray(obs_scale, dtype=np.float64))
         if shift.shape != (OBS_DIM,) or scale.shape != (OBS_DIM,):

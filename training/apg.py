@@ -92,9 +92,9 @@ def check_apg_hyperparams(hp: dict[str, Any]) -> dict[str, Any]:
     out["lr_final"] = _positive_float("lr_final", out["lr_final"])
     if out["lr_final"] > 1.0:
         raise ValueError(f"'lr_final' must lie in (0, 1] (a fraction of learning_rate), got {out['lr_final']!r}")
-    from agents.apg import _check_arch
+    from agents.apg import check_arch
 
-    out["net_arch"], out["activation"], out["clock_frequencies"] = _check_arch(
+    out["net_arch"], out["activation"], out["clock_frequencies"] = check_arch(
         out["net_arch"], out["activation"], out["clock_frequencies"])
     if not isinstance(out["env_kwargs"], dict) or not all(isinstance(k, str) for k in out["env_kwargs"]):
         raise TypeError(f"'env_kwargs' must be a mapping of keyword arguments, got {out['env_kwargs']!r}")

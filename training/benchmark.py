@@ -84,10 +84,10 @@ def _train_on_ray(jobs: list[tuple[str, int]], env_id: str, env_kwargs: dict | N
     """The jobs as Ray tasks with one CPU each, results in the jobs' order (a failed run raises here)."""
     import ray
 
-    from .tune import _ray_init
+    from .tune import ray_init
 
     if not ray.is_initialized():
-        _ray_init(address, None)
+        ray_init(address, None)
     task = ray.remote(num_cpus=1, max_retries=0)(train_run)
     refs = [task.remote(label, env_id, seed, env_kwargs, timesteps, runs_dir) for label, seed in jobs]
     return ray.get(refs)
@@ -361,14 +361,14 @@ def _plot_trajectories(out: Path, env_id: str, best: dict[str, dict[str, Any]],
     """x(t), q(t), u(t) of evaluation episode 0 for the classical controllers and the shipped agents."""
     import gymnasium as gym
 
-    from .evaluate import _build_controllers, rollout
+    from .evaluate import build_controllers, rollout
     from .report import plot_trajectories
 
     records = []
     for algo, b in [("", None), *best.items()]:
         kw = b["info"]["env_kwargs"] if b else {}
         env = gym.make(env_id, **kw)
-        ctrls = _build_controllers(list(CLASSICAL), env) if b is None else {algo: agent(b)}
+        ctrls = build_controllers(list(CLASSICAL), env) if b is None else {algo: agent(b)}
         for lab, c in ctrls.items():
             if hasattr(c, "bind") and b is not None:
                 c.bind(env)

@@ -138,7 +138,7 @@ def _check_controller_names(controllers: object) -> None:
             raise ValueError(f"unknown controller {item!r}; registered: {', '.join(available_controllers())}")
 
 
-def _build_controllers(controllers: object, env: Any) -> dict[str, Any]:
+def build_controllers(controllers: object, env: Any) -> dict[str, Any]:
     """Names -> made controllers; (label, controller) pairs and mappings are bound to ``env``."""
     if isinstance(controllers, str):
         controllers = [controllers]
@@ -287,7 +287,7 @@ def evaluate(
     t_start = time.perf_counter()
     env = gym.make(env_id, **(env_kwargs or {}))
     try:
-        ctrls = _build_controllers(controllers, env)
+        ctrls = build_controllers(controllers, env)
         for lab, c in ctrls.items():
             overlap = set(getattr(c, "train_seeds", ())) & set(seeds)
             if overlap:

@@ -382,11 +382,12 @@ def _run_info(algo: str, res: dict | None, env_id: str, env_kwargs: dict, seed: 
         "selected_timestep": selected,
         "versions": {"stable_baselines3": stable_baselines3.__version__, "torch": torch.__version__,
                      "python": platform.python_version()},
-        "machine": f"{platform.machine()}, {_cpu_count()} CPU cores",
+        "machine": f"{platform.machine()}, {cpu_count()} CPU cores",
     }
 
 
-def _cpu_count() -> int:
+def cpu_count() -> int:
+    """The CPUs this process may run on (its affinity mask where the platform has one, else os.cpu_count())."""
     import os
 
     return len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else (os.cpu_count() or 1)

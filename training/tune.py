@@ -165,7 +165,7 @@ def _address(address: str | None) -> str | None:
     return check_ray_address(env, "the environment variable RAY_ADDRESS") if env else None
 
 
-def _ray_init(address: str | None, num_cpus: int | None) -> None:
+def ray_init(address: str | None, num_cpus: int | None) -> None:
     """Join ``address`` (or RAY_ADDRESS), else start a local instance sized to ``num_cpus`` or this machine."""
     import ray
 
@@ -175,9 +175,9 @@ def _ray_init(address: str | None, num_cpus: int | None) -> None:
         ray.init(address=address, log_to_driver=False)
         print(f"joined the Ray cluster at {address}: {ray.cluster_resources().get('CPU', 0):g} CPUs", flush=True)
     else:
-        from .train import _cpu_count
+        from .train import cpu_count
 
-        ray.init(num_cpus=int(num_cpus or _cpu_count()), include_dashboard=False, log_to_driver=False)
+        ray.init(num_cpus=int(num_cpus or cpu_count()), include_dashboard=False, log_to_driver=False)
 
 
 def warm_numba_cache(env_id: str, env_kwargs: dict[str, Any] | None = None) -> None:
@@ -290,7 +290,7 @@ def search(algo: str, env_id: str = "FracVarOrderOscillator-v0", *, trials: int 
     from ray.tune.search.optuna import OptunaSearch
 
     warm_numba_cache(env_id, base.get("env_kwargs", {}))
-    _ray_init(address, num_cpus)
+    ray_init(address, num_cpus)
     name = f"tune_{algo}_{env_id}"
     trainable = tune.with_resources(tune.with_parameters(run_trial, ctx=ctx), {"cpu": 1})
     domains = tune_domains(sp)
