@@ -19,7 +19,7 @@ from .model.params import OscillatorParams
 from .reference.exact import exact_constant_order
 from .solver.batch import BatchSolver, Solver
 from .solver.simulation import simulate
-from .solver.trajectory import Trajectory
+from .solver.trajectory import NoConvergenceError, NonFiniteStateError, Trajectory
 
 
 def _guard_caches() -> None:
@@ -42,6 +42,8 @@ __all__ = [
     "BatchSolver",
     "Identification",
     "LeftGuideError",
+    "NoConvergenceError",
+    "NonFiniteStateError",
     "OrderLaw",
     "OrderRangeError",
     "OscillatorParams",

@@ -8,7 +8,15 @@ import numpy as np
 import pytest
 from scipy.special import gamma, hyp1f1
 
-from fracdamp_env import LeftGuideError, OrderRangeError, OscillatorParams, Solver, simulate
+from fracdamp_env import (
+    LeftGuideError,
+    NoConvergenceError,
+    NonFiniteStateError,
+    OrderRangeError,
+    OscillatorParams,
+    Solver,
+    simulate,
+)
 from fracdamp_env.reference.exact import exact_constant_order, half_order_closed_form
 from fracdamp_env.solver.memory import exact_kernel, make_nodes
 
@@ -304,6 +312,58 @@ def test_law_out_of_range_raises_value_error():
         simulate(0.0)
     with pytest.raises(ValueError, match="'law'"):
         simulate("bogus")
+
+
+def test_each_failed_step_raises_its_own_error():
+    """A state that overflows raises NonFiniteStateError, an order iteration without a fixed point
+    NoConvergenceError (they were both OrderRangeError itself, with nothing to tell them apart): both
+    subclass OrderRangeError, so an ``except OrderRangeError`` still catches them, and neither is the other
+    or a LeftGuideError. The solver keeps its state; the direct method raises the same errors."""
+    for cls in (NonFiniteStateError, NoConvergenceError):
+        assert issubclass(cls, OrderRangeError) and issubclass(cls, ValueError)
+        assert not issubclass(cls, LeftGuideError)
+    assert not issubclass(NonFiniteStateError, NoConvergenceError)
+    assert not issubclass(NoConvergenceError, NonFiniteStateError)
+
+    s = Solver(0.5)
+    s.reset(1e307, 1e307)  # finite, but k x + c D^q x overflows within two steps
+    with pytest.raises(NonFiniteStateError, match="non-finite") as exc:
+        for _ in range(3):
+            snap = s.get_state()
+            s.step(0.0)
+    assert not isinstance(exc.value, NoConvergenceError)
+    assert np.array_equal(s.get_state(), snap)
+
+    # A law that jumps between 0.3 and 0.9 at a velocity the step straddles: from the start (q = 0.9) the
+    # step's v1 is above the threshold at q1 = 0.3 and below it at q1 = 0.9, so q1 = q(x1(q1), v1(q1)) has no
+    # solution. v1 at each q1 from the same start, by laws that take it and keep it:
+    h = 0.0025
+    v1 = {}
+    for q1, v_jump in ((0.3, 0.5), (0.9, 0.45)):
+        s = Solver(lambda x, v, v_jump=v_jump: 0.9 if v >= v_jump else 0.3, dt=h, substeps=1)
+        s.reset(0.1, 0.5)
+        s.step(0.0)
+        assert s.q == pytest.approx(q1, abs=1e-12)
+        v1[q1] = s.v
+    thr = 0.5 * (v1[0.3] + v1[0.9])
+    assert v1[0.9] < thr < v1[0.3] < 0.5
+
+    def jump(x, v):
+        return 0.9 if v > thr else 0.3  # 0.9 at the start (v0 = 0.5)
+
+    s = Solver(jump, dt=h, substeps=1)
+    s.reset(0.1, 0.5)
+    snap = s.get_state()
+    with pytest.raises(NoConvergenceError, match="did not converge") as exc:
+        s.step(0.0)
+    assert not isinstance(exc.value, NonFiniteStateError)
+    assert np.array_equal(s.get_state(), snap)
+    with pytest.raises(OrderRangeError):  # what callers wrote before the split still catches it
+        s.step(0.0)
+    with pytest.raises(NoConvergenceError, match="did not converge"):
+        simulate(jump, x0=0.1, v0=0.5, dt=h, t_final=0.01, substeps=1, method="direct")
+    with pytest.raises(NonFiniteStateError, match="non-finite"), np.errstate(over="ignore", invalid="ignore"):
+        simulate(0.5, x0=1.7e308, v0=0.0, t_final=0.05, method="direct")  # k x0 overflows in the first steps
 
 
 def test_bad_force_leaves_state_untouched():

@@ -40,7 +40,12 @@ LAW_NAMES = tuple(NAMED)
 
 
 class OrderRangeError(ValueError):
-    """The order law gave q outside (0, 1] (or a non-finite q) at a state the solver reached."""
+    """The order law gave q outside (0, 1] (or a non-finite q) at a state the solver reached.
+
+    Also the base of the other failed-step errors (:class:`LeftGuideError`, and
+    :class:`fracdamp_env.NonFiniteStateError`, :class:`fracdamp_env.NoConvergenceError` of
+    :mod:`fracdamp_env.solver.trajectory`), so ``except OrderRangeError`` catches any step the solver refused.
+    """
 
 
 class LeftGuideError(OrderRangeError):
