@@ -1,8 +1,9 @@
-"""The optional ``tune`` extra in tests: skipped where it is not installed, a failure where it must be.
+"""Optional packages in tests (the ``tune`` and ``train`` extras, grimp): skipped where they are not installed,
+a failure where they must be.
 
-``.ci/run`` sets FRACDAMP_REQUIRE_EXTRAS=1 (the ``test`` extra pulls in ``tune``), so a missing
-package or a machine that cannot make a loopback-only network namespace fails the CI run instead of
-skipping the tests silently.
+``.ci/run`` sets FRACDAMP_REQUIRE_EXTRAS=1 (the ``test`` extra pulls in every package these tests use), so
+a missing package or a machine that cannot make a loopback-only network namespace fails the CI run instead
+of skipping the tests silently. Use :func:`need` instead of a bare ``pytest.importorskip``.
 """
 
 from __future__ import annotations
@@ -16,11 +17,12 @@ import pytest
 REQUIRED = os.environ.get("FRACDAMP_REQUIRE_EXTRAS", "").strip() not in ("", "0")
 
 
-def need(module: str):
-    """``module``, imported; pytest.skip when it is missing, unless FRACDAMP_REQUIRE_EXTRAS is set."""
+def need(module: str, extra: str = "tune"):
+    """``module``, imported; pytest.skip when it is missing, unless FRACDAMP_REQUIRE_EXTRAS is set (then the
+    ImportError fails the test). ``extra`` names the extra that installs it, for the skip reason."""
     if REQUIRED:
         return importlib.import_module(module)
-    return pytest.importorskip(module, reason=f"{module} is in the 'tune' extra: pip install -e '.[tune]'")
+    return pytest.importorskip(module, reason=f"{module} is in the '{extra}' extra: pip install -e '.[{extra}]'")
 
 
 def need_netns() -> None:

@@ -3,18 +3,24 @@ argument, and a rejected call leaves the state byte for byte as it was.
 
 Each table below is (entry, argument name, bad value); every value kind is tried where it is bad:
 NaN, +-inf, huge, zero, negative, wrong type, wrong shape, wrong length, an index out of range, an
-unknown string. ``test_contract_size`` counts the pairs.
+unknown string.
+
+"The state" is everything reachable from the object: a deep snapshot (``tests/_snapshot.py``) of the
+unwrapped single env, of the whole vector env, the SB3 adapter, the batch solver and the solver,
+compared bit for bit before and after the rejected call; ``test_the_snapshot_sees_*`` plant writes into a
+step that then raises and check that the comparison names them.
 """
 
 from __future__ import annotations
 
 import math
-import pickle
 import re
 
 import gymnasium as gym
 import numpy as np
 import pytest
+from _extras import need
+from _snapshot import changes, snapshot
 
 import fracdamp_env as fe
 from agents import load_pretrained, make_controller
@@ -115,9 +121,14 @@ def test_make_refuses_what_reset_or_step_could_not_do(name, value, vector):
         _expect(lambda: gym.make("FracVarOrderOscillator-v0", **kw), name)
 
 
+@pytest.mark.xfail(strict=True, raises=AssertionError,
+                   reason="FracVarOrderOscillatorVectorEnv.step writes the step's actions and forces "
+                   "into its scratch arrays '_a', '_u' and '_force' before the autoreset's draw raises (issue 28: "
+                   "validation must precede every write)")
 def test_a_vector_step_whose_autoreset_raises_changes_nothing():
     """A callable law undefined at a drawn start: the autoreset's draws come before the step, and a refused
-    draw puts the generators back, so the step raises with the env exactly as it was."""
+    draw puts the generators back, so the step raises with the env exactly as it was. (The refused step's
+    actions differ from the last step's, so a write of them into the env is seen.)"""
     def law(x, v):
         return 2.0 if (v == 0.0 and x > 0.3) else 0.5  # invalid only at a resting start beyond 0.3 m
 
@@ -128,8 +139,8 @@ def test_a_vector_step_whose_autoreset_raises_changes_nothing():
     venv.step(np.zeros((2, 1), np.float32))  # both episodes truncate: the next step autoresets them
     before = _vector_state(venv)
     with pytest.raises(fe.OrderRangeError, match="'law'"):
-        venv.step(np.zeros((2, 1), np.float32))
-    assert _vector_state(venv) == before
+        venv.step(np.full((2, 1), 0.5, np.float32))
+    _assert_unchanged(before, venv)
 
 
 NOT_NUMBERS = [["0.3"], np.array(["0.3"]), np.array([0.3 + 5j]), np.array([True]), [True], [0.3 + 0j]]
@@ -142,17 +153,17 @@ def test_strings_complex_and_bools_are_not_numbers(value):
     before = _single_state(env)
     with pytest.raises(TypeError, match="'action'"):
         env.step(value)
-    assert _single_state(env) == before
+    _assert_unchanged(before, env)
     venv = _venv()
     before = _vector_state(venv)
     with pytest.raises(TypeError, match="'actions'"):
         venv.step(np.repeat(np.asarray(value)[None, :], 3, axis=0))
-    assert _vector_state(venv) == before
+    _assert_unchanged(before, venv)
     bs = _batch()
-    saved = pickle.dumps(bs.get_state())
+    before = snapshot(bs)
     with pytest.raises(TypeError, match="'force'"):
         bs.step(np.repeat(np.asarray(value), 4))
-    assert pickle.dumps(bs.get_state()) == saved
+    _assert_unchanged(before, bs)
 
 
 @pytest.mark.parametrize("value", [["0.1", "0.2", "0.3"], [True, False, True], np.array([0.1j] * 3)])
@@ -161,7 +172,7 @@ def test_vector_reset_options_must_be_numbers(value):
     before = _vector_state(venv)
     with pytest.raises(TypeError, match=r"'options\['x0'\]'"):
         venv.reset(options={"x0": value})
-    assert _vector_state(venv) == before
+    _assert_unchanged(before, venv)
 
 
 def test_vector_info_masks_cannot_be_changed_by_a_caller():
@@ -176,13 +187,98 @@ def test_vector_info_masks_cannot_be_changed_by_a_caller():
 
 # ---------------------------------------------------------------- env state snapshots
 def _single_state(env):
-    u = env.unwrapped
-    return pickle.dumps((u.solver.get_state(), u.solver.params.copy(), u._n, u.np_random.bit_generator.state))
+    """The whole state of a single env: every attribute of the unwrapped env, recursively.
+
+    (Not gymnasium's wrappers: TimeLimit zeroes its step count before it passes a reset on, and the
+    passive checker marks its first step checked before the env has seen the action, refused or not.)
+    """
+    return snapshot(env.unwrapped)
 
 
 def _vector_state(venv):
-    return pickle.dumps((venv.solver.get_state(), venv.solver.params.copy(), venv._steps.copy(),
-                         [r.bit_generator.state for r in venv.np_randoms], venv._prev_done.copy()))
+    """The whole state of a vector env (or of the SB3 adapter and the vector env it holds)."""
+    return snapshot(venv)
+
+
+def _assert_unchanged(before, obj):
+    """Every leaf of ``obj``'s snapshot (of the unwrapped env for a gymnasium env) is as in ``before``; the
+    message names the paths that changed."""
+    diff = changes(before, snapshot(obj.unwrapped if isinstance(obj, gym.Env) else obj))
+    assert not diff, f"the rejected call changed {diff}"
+
+
+def _plant(monkeypatch, cls, write):
+    """Make ``cls.step`` call ``write(env)`` first: a step that writes before it validates its argument."""
+    step = cls.step
+
+    def planted(self, action):
+        write(self)
+        return step(self, action)
+
+    monkeypatch.setattr(cls, "step", planted)
+
+
+SINGLE_PLANTS = [
+    ("._last_u", lambda u: setattr(u, "_last_u", 0.75)),  # the attribute of issue 28
+    ("._a", lambda u: u._a.__setitem__(0, -0.25)),  # a scratch array, in place
+    ("._np_random.bit_generator.state", lambda u: u.np_random.normal()),  # a draw
+    (".solver._soa", lambda u: u.solver._soa.__setitem__((0, 0), np.nan)),  # a NaN deep in the solver
+    ("._scratch", lambda u: setattr(u, "_scratch", None)),  # a new attribute
+]
+
+
+@pytest.mark.parametrize(("path", "write"), SINGLE_PLANTS, ids=[p for p, _ in SINGLE_PLANTS])
+def test_the_snapshot_sees_a_single_env_write_before_a_refusal(monkeypatch, path, write):
+    """A step that writes ``path`` and then refuses a NaN action fails the comparison, which names ``path``
+    (the same refusal without the write changes nothing)."""
+    env = gym.make("FracVarOrderOscillator-v0")
+    env.reset(seed=1)
+    env.step(np.array([0.2], np.float32))
+    before = _single_state(env)
+    _expect(lambda: env.step(np.array([NAN], np.float32)), "action")
+    assert changes(before, _single_state(env)) == []
+    _plant(monkeypatch, FracVarOrderOscillatorEnv, write)
+    _expect(lambda: env.step(np.array([NAN], np.float32)), "action")
+    diff = changes(before, _single_state(env))
+    assert diff and all(p.startswith(path) for p in diff), diff
+    with pytest.raises(AssertionError, match=re.escape(path)):
+        _assert_unchanged(before, env)
+
+
+VECTOR_PLANTS = [
+    ("._u", lambda v: v._u.__setitem__(0, 0.5)),  # the array of issue 28, in place
+    ("._rngs[1].bit_generator.state", lambda v: v.np_randoms[1].uniform()),  # one env's generator
+    (".params[2]", lambda v: v.params.__setitem__(2, fe.OscillatorParams(eta=0.3))),  # a list entry
+    (".solver._soa", lambda v: v.solver._soa.__setitem__((3, 1), -0.0)),  # 0.0 -> -0.0: one bit
+]
+
+
+@pytest.mark.parametrize(("path", "write"), VECTOR_PLANTS, ids=[p for p, _ in VECTOR_PLANTS])
+def test_the_snapshot_sees_a_vector_env_write_before_a_refusal(monkeypatch, path, write):
+    """As for the single env: a write into the vector env before it refuses actions of the wrong shape."""
+    venv = _venv()
+    before = _vector_state(venv)
+    _expect(lambda: venv.step(np.zeros((2, 1))), "actions")
+    assert changes(before, _vector_state(venv)) == []
+    _plant(monkeypatch, type(venv), write)
+    _expect(lambda: venv.step(np.zeros((2, 1))), "actions")
+    diff = changes(before, _vector_state(venv))
+    assert diff and all(p.startswith(path) for p in diff), diff
+
+
+def test_the_snapshot_compares_arrays_bit_for_bit():
+    """NaN in the same places is no change; a NaN moved, a sign of zero, a dtype, a rebinding to a copy of a
+    shared array and a reordered list are."""
+    a = np.array([1.0, NAN, 0.0])
+    shared = np.arange(3.0)
+    base = {"a": a, "b": shared, "c": shared, "l": [1, 2.0]}
+    snap = snapshot(base)
+    assert changes(snap, snapshot({"a": a.copy(), "b": shared, "c": shared, "l": [1, 2.0]})) == []
+    assert changes(snap, snapshot({**base, "a": np.array([NAN, 1.0, 0.0])})) == ["['a']"]
+    assert changes(snap, snapshot({**base, "a": np.array([1.0, NAN, -0.0])})) == ["['a']"]
+    assert changes(snap, snapshot({**base, "a": a.astype(np.float32)})) == ["['a']"]
+    assert changes(snap, snapshot({**base, "c": shared.copy()})) == ["['c']"]
+    assert changes(snap, snapshot({**base, "l": [2.0, 1]})) == ["['l'][0]", "['l'][1]"]
 
 
 RESET = (
@@ -203,7 +299,7 @@ def test_single_reset_keeps_state(name, value):
         _expect(lambda: env.reset(seed=value), name)
     else:
         _expect(lambda: env.reset(options=value), name)
-    assert _single_state(env) == before
+    _assert_unchanged(before, env)
 
 
 STEP = [("action", v) for v in [*WRONG_TYPE, None, np.array([NAN], np.float32), np.array([INF]), np.array([-INF]),
@@ -217,7 +313,7 @@ def test_single_step_keeps_state(name, value):
         env.step(np.array([0.2], np.float32))
         before = _single_state(env)
         _expect(lambda env=env: env.step(value), name)
-        assert _single_state(env) == before
+        _assert_unchanged(before, env)
 
 
 def _venv(n=3, **kw):
@@ -234,7 +330,24 @@ VRESET = ([("options", {"x0": v}) for v in (np.zeros(2), np.zeros((3, 3)), np.fu
           + [("seed", v) for v in ([1, 2], [1, 2, "a"], -3, 2.5, "s")])
 
 
-@pytest.mark.parametrize(("name", "value"), VSTEP + VRESET, ids=_ids(VSTEP + VRESET))
+# Known writes before validation, listed here to flip to failures once fixed (strict): the vector env's step
+# clips the actions into its scratch array ``_a`` (envs.step.clip_actions(actions, self._a)) and only then
+# refuses a non-finite one, so ``_a`` holds the refused actions afterwards.
+WRITES_A_BEFORE_REFUSING = pytest.mark.xfail(
+    strict=True, raises=AssertionError,
+    reason="FracVarOrderOscillatorVectorEnv.step writes the clipped actions into its scratch array '_a' before it "
+    "refuses a non-finite action (issue 28: validation must precede every write)")
+
+
+def _non_finite_floats(value) -> bool:
+    return isinstance(value, np.ndarray) and value.dtype.kind == "f" and not np.all(np.isfinite(value))
+
+
+VECTOR_CASES = [pytest.param(k, v, id=i, marks=[WRITES_A_BEFORE_REFUSING] if _non_finite_floats(v) else [])
+                for (k, v), i in zip(VSTEP + VRESET, _ids(VSTEP + VRESET), strict=True)]
+
+
+@pytest.mark.parametrize(("name", "value"), VECTOR_CASES)
 def test_vector_entries_keep_state(name, value):
     venv = _venv()
     before = _vector_state(venv)
@@ -246,7 +359,7 @@ def test_vector_entries_keep_state(name, value):
         key = next(iter(value)) if isinstance(value, dict) and value else None
         names = {"x0": "options['x0']"}
         _expect(lambda: venv.reset(options=value), names.get(key, "options") if key != "w" else "options")
-    assert _vector_state(venv) == before
+    _assert_unchanged(before, venv)
 
 
 def test_vector_step_before_reset_is_refused():
@@ -316,9 +429,9 @@ BATCH_CALLS = (
 @pytest.mark.parametrize(("name", "call"), BATCH_CALLS, ids=[f"{k}-{i}" for i, (k, _) in enumerate(BATCH_CALLS)])
 def test_batch_solver_keeps_state(name, call):
     bs = _batch()
-    before = pickle.dumps((bs.get_state(), bs.params.copy()))
+    before = snapshot(bs)
     _expect(lambda: call(bs), name)
-    assert pickle.dumps((bs.get_state(), bs.params.copy())) == before
+    _assert_unchanged(before, bs)
 
 
 BATCH_MAKE = ([("num", v) for v in (0, -1, 2.5, "a")] + [("dt", v) for v in NONFINITE + [0.0, "a"]]
@@ -342,9 +455,9 @@ def test_am3_refuses_steps_it_does_not_resolve():
     _expect(lambda: gym.make("FracVarOrderPrecision-v0", scheme="am3", omega_n_range=(1.0, 60.0)), "substeps")
     bs = fe.BatchSolver("viscoelastic", 2, scheme="am3")
     bs.reset(0.1, 0.0)
-    before = pickle.dumps((bs.get_state(), bs.params.copy()))
+    before = snapshot(bs)
     _expect(lambda: bs.set_params([fe.OscillatorParams(omega_n=80.0)] * 2), "substeps")
-    assert pickle.dumps((bs.get_state(), bs.params.copy())) == before
+    _assert_unchanged(before, bs)
 
 
 SOLVER = ([("x0", lambda s, v=v: s.reset(v, 0.0)) for v in NONFINITE + ["a"]]
@@ -356,9 +469,9 @@ def test_solver_keeps_state(name, call):
     s = fe.Solver("viscoelastic")
     s.reset(0.1, 0.4)
     s.step(0.3)
-    before = s.get_state().tobytes()
+    before = snapshot(s)
     _expect(lambda: call(s), name)
-    assert s.get_state().tobytes() == before
+    _assert_unchanged(before, s)
 
 
 @pytest.mark.parametrize("q", [2.0, NAN, -0.5, "s"])
@@ -457,7 +570,7 @@ def test_pretrained_agent_refuses_wrong_observation_shapes():
 
 # ---------------------------------------------------------------- the SB3 adapter
 def _sb3_env(n=3):
-    pytest.importorskip("stable_baselines3")
+    need("stable_baselines3", "train")
     from fracdamp_env.envs.sb3 import make_sb3_vec_env
 
     env = make_sb3_vec_env("FracVarOrderOscillator-v0", num_envs=n, seed=5)
@@ -470,13 +583,21 @@ SB3_ACTIONS = [np.zeros((1, 3)), np.zeros((3, 2)), np.zeros(4), np.zeros((1, 1, 
                [[0.1], [0.2, 0.3], [0.0]], np.full((3, 1), NAN), np.array([0.1, INF, 0.0])]
 
 
-@pytest.mark.parametrize("value", SB3_ACTIONS, ids=[f"{i}-{_r(v)[:20]}" for i, v in enumerate(SB3_ACTIONS)])
+SB3_STORES_BEFORE_REFUSING = pytest.mark.xfail(
+    strict=True, raises=AssertionError,
+    reason="SB3VecEnv keeps the actions in '_actions' (step_async) and the vector env clips them into '_a' before "
+    "the vector env refuses a non-finite action (issue 28: validation must precede every write)")
+
+
+@pytest.mark.parametrize("value", [pytest.param(v, id=f"{i}-{_r(v)[:20]}",
+                                                marks=[SB3_STORES_BEFORE_REFUSING] if _non_finite_floats(v) else [])
+                                   for i, v in enumerate(SB3_ACTIONS)])
 def test_sb3_vec_env_refuses_bad_actions(value):
     """SB3VecEnv takes actions of shape (N, 1) or (N,) only (it reshaped (1, 3) into three actions)."""
     env = _sb3_env()
-    before = _vector_state(env.venv)
+    before = _vector_state(env)
     _expect(lambda: env.step(value), "actions")
-    assert _vector_state(env.venv) == before
+    _assert_unchanged(before, env)
     env.step(np.zeros(3))  # both shapes it accepts still step
     env.step(np.zeros((3, 1)))
 
@@ -491,9 +612,9 @@ SB3_OPTIONS = [("options", [{"x0": 0.1}, {}, {"x0": 0.3}]), ("options", [{"x0": 
 def test_sb3_vec_env_refuses_bad_options_and_keeps_the_set_ones(name, value):
     env = _sb3_env()
     env.set_options([{"x0": 0.1}, {"x0": 0.2}, {"x0": 0.3}])
-    before = _vector_state(env.venv)
+    before = _vector_state(env)
     _expect(lambda: env.set_options(value), name)
-    assert _vector_state(env.venv) == before
+    _assert_unchanged(before, env)
     np.testing.assert_array_equal(env.reset()[:, 0], np.array([0.1, 0.2, 0.3], np.float32))
 
 
