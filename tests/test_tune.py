@@ -169,7 +169,16 @@ def test_an_interrupted_sweep_resumes_without_rerunning_finished_trials(ray_env,
 
 
 def test_iqm_intervals_are_rliables_and_reproducible():
+    """The intervals are rliable's own: rliable's API called directly on the same scores with the same
+    bootstrap settings (500 replications; its StratifiedBootstrap draws from numpy's global generator,
+    seeded with 0 per algorithm, and arch's RandomState(0)) gives the same numbers, bit for bit; the IQM is
+    scipy's 25 % trimmed mean; a fixed seed gives the same table every run and leaves the global generator
+    as it was."""
     need("rliable")
+    import warnings
+
+    from rliable import library as rly
+    from rliable import metrics
     from scipy.stats import trim_mean
 
     from training.benchmark import iqm_intervals
@@ -181,6 +190,15 @@ def test_iqm_intervals_are_rliables_and_reproducible():
         iqm, lo, hi = got[algo]
         assert iqm == pytest.approx(trim_mean(m.ravel(), 0.25), rel=1e-12)
         assert lo < iqm < hi and hi - lo < 0.2
+        state = np.random.get_state()
+        np.random.seed(0)
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", FutureWarning)
+            point, ci = rly.get_interval_estimates({algo: m}, lambda x: np.array([metrics.aggregate_iqm(x)]),
+                                                   reps=500, random_state=np.random.RandomState(0))
+        np.random.set_state(state)
+        assert (iqm, lo, hi) == (point[algo][0], ci[algo][0, 0], ci[algo][1, 0])
+        assert iqm == metrics.aggregate_iqm(m)
     before = np.random.get_state()[1].copy()
     assert iqm_intervals(scores, reps=500) == got  # a fixed seed: the same table every run
     np.testing.assert_array_equal(np.random.get_state()[1], before)  # and the global generator left as it was
