@@ -18,7 +18,9 @@ N_EPISODES = {"FracVarOrderOscillator-v0": 3, "FracVarOrderPrecision-v0": 3, "Fr
 
 @pytest.mark.parametrize("env_id", ENV_IDS)
 def test_ordering_on_every_registered_id(env_id):
-    """On every evaluation episode: J_optimal <= J_LQR and J_PD < J_passive; S(passive) = 0, S(optimal) = 1.
+    """On every evaluation episode: J_optimal <= J_LQR and J_PD < J_passive; every controller's S in the
+    summary is the mean over the episodes of (J_passive - J) / (J_passive - J_optimal) of that episode's costs
+    (not the S of the mean costs, which is ``S_of_means``), so PD and LQR score in (0, 1].
 
     (FracVarOrderImpulse-v0 starts every episode from the same state, so one episode covers it.)
     """
@@ -27,8 +29,15 @@ def test_ordering_on_every_registered_id(env_id):
     assert np.all(jo <= jl), (jo, jl)
     assert np.all(jpd < jp), (jpd, jp)
     assert np.all(jo <= jpd)
+    assert np.all(jo < jp)  # a gap in every episode, so S is defined in each
+    for row in res.summary:
+        j = res.costs(row["controller"])
+        assert j.size == N_EPISODES[env_id]
+        assert row["S_mean"] == pytest.approx(np.mean((jp - j) / (jp - jo)), rel=1e-12, abs=1e-15), row
+        assert row["S_of_means"] == pytest.approx((jp.mean() - j.mean()) / (jp.mean() - jo.mean()), rel=1e-12,
+                                                  abs=1e-15), row
     S = {r["controller"]: r["S_mean"] for r in res.summary}
-    assert S["passive"] == 0.0 and S["optimal"] == pytest.approx(1.0)
+    assert 0.0 < S["pd"] <= 1.0 and 0.0 < S["lqr"] <= 1.0, S
     assert res.optimal_check["max_pg_norm"] < 1e-6
     assert res.optimal_check["plan_vs_env_cost_rel"] < 1e-9
 
