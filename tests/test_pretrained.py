@@ -1,11 +1,17 @@
-"""The shipped pretrained agents load fresh and reproduce the scores recorded with them."""
+"""The shipped pretrained agents load fresh and reproduce the scores recorded with them.
+
+To 0.001 in S, as the README quotes the held-out scores ("the same, to 0.001"), and 0.1 % in the return:
+the evaluation is deterministic, and on the machine that recorded them the scores reproduce to 2.2e-14 in S
+and 3.3e-16 in the return (measured for issue 28, every shipped agent).
+"""
 
 from __future__ import annotations
 
 import pytest
 import yaml
+from _extras import need
 
-pytest.importorskip("stable_baselines3")
+need("stable_baselines3", "train")
 
 from agents import make_controller  # noqa: E402
 from agents.pretrained import PRETRAINED_DIR, available, load_pretrained  # noqa: E402
@@ -39,8 +45,8 @@ def test_there_are_pretrained_groups():
 @pytest.mark.parametrize("key", list(_GROUPS), ids=lambda k: f"{k[0]}-{k[1]}ep-seed{k[2]}-"
                          + ",".join(f"{a}={b}" for a, b in sorted(yaml.safe_load(k[3]).items())))
 def test_pretrained_agents_reproduce_their_table_scores(key):
-    """Every shipped agent, loaded fresh, scores within 1% of what its yml records (one shared evaluation
-    per env id and configuration, so the groups spread over the test workers)."""
+    """Every shipped agent, loaded fresh, scores what its yml records, S to 0.001 and the return to 0.1 % (one
+    shared evaluation per env id and configuration, so the groups spread over the test workers)."""
     env_id, episodes, seed, _ = key
     entries = _GROUPS[key]
     agents = [(algo, load_pretrained(algo, env_id)) for algo, _ in entries]
@@ -48,8 +54,8 @@ def test_pretrained_agents_reproduce_their_table_scores(key):
                    env_kwargs=entries[0][1]["env_kwargs"], plot=False, progress=False, verbose=False)
     for algo, meta in entries:
         row = next(r for r in res.summary if r["controller"] == algo)
-        assert row["return_mean"] == pytest.approx(meta["evaluation"]["mean_return"], rel=0.01), algo
-        assert row["S_mean"] == pytest.approx(meta["evaluation"]["S"], rel=0.01, abs=0.005), algo
+        assert row["return_mean"] == pytest.approx(meta["evaluation"]["mean_return"], rel=1e-3, abs=0), algo
+        assert row["S_mean"] == pytest.approx(meta["evaluation"]["S"], rel=0, abs=1e-3), algo
 
 
 def test_factory_builds_pretrained_and_rejects_unknown():
@@ -81,15 +87,16 @@ def test_every_registered_id_ships_sac_td3_and_ppo():
 
 
 def test_shipped_flagship_agents_score_the_same_on_held_out_episodes():
-    """The flagship agents, chosen as the best of 3 seeds on the table episodes, score within 0.03 of S
-    on 20 episodes no training, validation or selection saw (seeds 500_000...), and that score reproduces."""
+    """The flagship agents, chosen as the best of 3 seeds on the table episodes, score the same S, to 0.001
+    as the README says, on 20 episodes no training, validation or selection saw (seeds 500_000...), and that
+    score reproduces to 0.001 (measured gaps: SAC 7e-5, TD3 3.8e-4, PPO 4.3e-4)."""
     from training.hyperparameters import HELDOUT_SEED
 
     agents, metas = [], {}
     for algo in ("sac", "td3", "ppo"):
         meta = yaml.safe_load((PRETRAINED_DIR / f"{algo}_{ENV}.yml").read_text())
         assert meta["heldout"]["seed"] == HELDOUT_SEED and meta["heldout"]["episodes"] == 20
-        assert abs(meta["heldout"]["S"] - meta["evaluation"]["S"]) <= 0.03, algo
+        assert abs(meta["heldout"]["S"] - meta["evaluation"]["S"]) <= 1e-3, algo
         assert meta["evaluation"]["S"] >= 0.95, algo
         metas[algo] = meta
         agents.append((algo, load_pretrained(algo, ENV)))
@@ -97,4 +104,5 @@ def test_shipped_flagship_agents_score_the_same_on_held_out_episodes():
                    verbose=False, env_kwargs={"observation": "default"})
     for algo, meta in metas.items():
         row = next(r for r in res.summary if r["controller"] == algo)
-        assert row["S_mean"] == pytest.approx(meta["heldout"]["S"], rel=0.01, abs=0.005), algo
+        assert row["S_mean"] == pytest.approx(meta["heldout"]["S"], rel=0, abs=1e-3), algo
+        assert row["return_mean"] == pytest.approx(meta["heldout"]["mean_return"], rel=1e-3, abs=0), algo
