@@ -4,8 +4,9 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from _extras import need
 
-pytest.importorskip("stable_baselines3")
+need("stable_baselines3", "train")
 
 from training.hyperparameters import load_hyperparams, split_hyperparams  # noqa: E402
 from training.train import parse_env_kwargs, train  # noqa: E402
