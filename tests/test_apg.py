@@ -8,8 +8,9 @@ import csv
 import numpy as np
 import pytest
 import yaml
+from _extras import need
 
-torch = pytest.importorskip("torch")
+torch = need("torch", "train")
 
 from agents.apg import APGAgent, apg_path, load_apg  # noqa: E402
 from agents.pretrained import PRETRAINED_DIR  # noqa: E402

@@ -15,8 +15,9 @@ import zipfile
 from pathlib import Path
 
 import pytest
+from _extras import need
 
-pytest.importorskip("stable_baselines3")
+need("stable_baselines3", "train")
 
 ROOT = Path(__file__).resolve().parents[1]
 SAC_ZIP = ROOT / "agents" / "pretrained" / "sac_FracVarOrderOscillator-v0.zip"

@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from _extras import need
 
 import fracdamp_env as fe
 from fracdamp_env.gradients.vjp import DIFFERENTIABLE, DIFFERENTIABLE_AM3, step_rows, step_vjp
@@ -200,7 +201,7 @@ def test_refusals_name_the_argument():
 
 @pytest.mark.parametrize("scheme", ["trapezoid", "am3"])
 def test_torch_step_passes_gradcheck_and_trains_a_force_by_backpropagation(scheme):
-    torch = pytest.importorskip("torch")
+    torch = need("torch", "train")
     from fracdamp_env.gradients.torch_plant import plant_step, split_state
 
     s, _ = _solver("viscoelastic", n=2, dt=0.02, scheme=scheme)
@@ -257,7 +258,7 @@ def test_identify_refuses_bad_records():
 def test_env_rollout_is_the_envs_step_and_its_gradient_is_exact():
     """The torch rollout reproduces the env's own rewards for the same actions, and the gradient of its return
     in a linear policy's gains matches central differences."""
-    torch = pytest.importorskip("torch")
+    torch = need("torch", "train")
     import gymnasium as gym
 
     from fracdamp_env.gradients.torch_plant import env_rollout
