@@ -222,7 +222,7 @@ SINGLE_PLANTS = [
     ("._last_u", lambda u: setattr(u, "_last_u", 0.75)),  # the attribute of issue 28
     ("._a", lambda u: u._a.__setitem__(0, -0.25)),  # a scratch array, in place
     ("._np_random.bit_generator.state", lambda u: u.np_random.normal()),  # a draw
-    (".solver._soa", lambda u: u.solver._soa.__setitem__((0, 0), np.nan)),  # a NaN deep in the solver
+    (".solver.", lambda u: u.solver.state.__setitem__((0, 1), np.nan)),  # a NaN deep in the solver (a view)
     ("._scratch", lambda u: setattr(u, "_scratch", None)),  # a new attribute
 ]
 
@@ -249,7 +249,7 @@ VECTOR_PLANTS = [
     ("._u", lambda v: v._u.__setitem__(0, 0.5)),  # the array of issue 28, in place
     ("._rngs[1].bit_generator.state", lambda v: v.np_randoms[1].uniform()),  # one env's generator
     (".params[2]", lambda v: v.params.__setitem__(2, fe.OscillatorParams(eta=0.3))),  # a list entry
-    (".solver._soa", lambda v: v.solver._soa.__setitem__((3, 1), -0.0)),  # 0.0 -> -0.0: one bit
+    (".solver.", lambda v: v.solver.state.__setitem__((1, 9), -0.0)),  # XP, 0.0 in a trapezoid: one bit
 ]
 
 
