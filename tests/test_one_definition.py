@@ -82,7 +82,8 @@ def controllers(**kwargs):
     env = gym.make("FracVarOrderOscillator-v0", **kwargs)
     env.reset(seed=3)
     lqr = LQRController(env)
-    pd = PDController(env)
+    pd = PDController(env)  # (its tuning resets the env to its training seeds)
+    env.reset(seed=3)
     plan = OptimalControl(env).plan()
     return {"lqr_K": lqr.K.ravel().tolist(), "pd": [pd.kp, pd.kd, pd.tuning["train_cost"]],
             "plan_cost": plan.cost, "plan_actions": plan.actions.tolist()}
