@@ -218,7 +218,7 @@ SINGLE_PLANTS = [
     ("._last_u", lambda u: setattr(u, "_last_u", 0.75)),  # the attribute of issue 28
     (".step_function.u", lambda u: u.step_function.u.__setitem__(0, -0.25)),  # the last control, in place
     ("._np_random.bit_generator.state", lambda u: u.np_random.normal()),  # a draw
-    (".solver._soa", lambda u: u.solver._soa.__setitem__((0, 0), np.nan)),  # a NaN deep in the solver
+    (".solver.", lambda u: u.solver.state.__setitem__((0, 1), np.nan)),  # a NaN deep in the solver (a view)
     ("._scratch", lambda u: setattr(u, "_scratch", None)),  # a new attribute
 ]
 
@@ -245,7 +245,7 @@ VECTOR_PLANTS = [
     (".step_function.u", lambda v: v.step_function.u.__setitem__(0, 0.5)),  # what was '_u' in issue 28
     ("._rngs[1].bit_generator.state", lambda v: v.np_randoms[1].uniform()),  # one env's generator
     (".params[2]", lambda v: v.params.__setitem__(2, fe.OscillatorParams(eta=0.3))),  # a list entry
-    (".solver._soa", lambda v: v.solver._soa.__setitem__((3, 1), -0.0)),  # 0.0 -> -0.0: one bit
+    (".solver.", lambda v: v.solver.state.__setitem__((1, 9), -0.0)),  # XP, 0.0 in a trapezoid: one bit
 ]
 
 
