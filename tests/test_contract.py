@@ -326,10 +326,6 @@ VRESET = ([("options", {"x0": v}) for v in (np.zeros(2), np.zeros((3, 3)), np.fu
           + [("seed", v) for v in ([1, 2], [1, 2, "a"], -3, 2.5, "s")])
 
 
-def _non_finite_floats(value) -> bool:
-    return isinstance(value, np.ndarray) and value.dtype.kind == "f" and not np.all(np.isfinite(value))
-
-
 VECTOR_CASES = [pytest.param(k, v, id=i)
                 for (k, v), i in zip(VSTEP + VRESET, _ids(VSTEP + VRESET), strict=True)]
 
@@ -570,15 +566,7 @@ SB3_ACTIONS = [np.zeros((1, 3)), np.zeros((3, 2)), np.zeros(4), np.zeros((1, 1, 
                [[0.1], [0.2, 0.3], [0.0]], np.full((3, 1), NAN), np.array([0.1, INF, 0.0])]
 
 
-SB3_STORES_BEFORE_REFUSING = pytest.mark.xfail(
-    strict=True, raises=AssertionError,
-    reason="SB3VecEnv keeps the actions in '_actions' (step_async) and the vector env clips them into '_a' before "
-    "the vector env refuses a non-finite action (issue 28: validation must precede every write)")
-
-
-@pytest.mark.parametrize("value", [pytest.param(v, id=f"{i}-{_r(v)[:20]}",
-                                                marks=[SB3_STORES_BEFORE_REFUSING] if _non_finite_floats(v) else [])
-                                   for i, v in enumerate(SB3_ACTIONS)])
+@pytest.mark.parametrize("value", [pytest.param(v, id=f"{i}-{_r(v)[:20]}") for i, v in enumerate(SB3_ACTIONS)])
 def test_sb3_vec_env_refuses_bad_actions(value):
     """SB3VecEnv takes actions of shape (N, 1) or (N,) only (it reshaped (1, 3) into three actions)."""
     env = _sb3_env()

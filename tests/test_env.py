@@ -11,6 +11,7 @@ import warnings
 import gymnasium as gym
 import numpy as np
 import pytest
+from _extras import need
 
 import fracdamp_env
 from fracdamp_env.envs import ENV_IDS, starts
@@ -373,7 +374,7 @@ def test_callable_forcing_and_law():
 
 
 def test_rgb_array_frame_changes_as_the_mass_moves():
-    pytest.importorskip("pygame")
+    need("pygame", "render")
     env = gym.make("FracVarOrderOscillator-v0", render_mode="rgb_array")
     env.reset(seed=0, options={"x0": -0.5, "v0": 0.0})
     f0 = env.render()
@@ -387,8 +388,8 @@ def test_rgb_array_frame_changes_as_the_mass_moves():
 
 
 def test_record_video(tmp_path):
-    pytest.importorskip("pygame")
-    pytest.importorskip("moviepy")
+    need("pygame", "render")
+    need("moviepy", "train")
     from gymnasium.wrappers import RecordVideo
 
     env = RecordVideo(gym.make("FracVarOrderOscillator-v0", render_mode="rgb_array"), str(tmp_path / "videos"),

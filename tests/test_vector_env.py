@@ -8,6 +8,7 @@ import warnings
 import gymnasium as gym
 import numpy as np
 import pytest
+from _extras import need
 from gymnasium.vector import AutoresetMode
 
 import fracdamp_env  # noqa: F401
@@ -114,7 +115,7 @@ def test_vector_api_spaces_autoreset_metadata():
 
 
 def test_vector_checks_and_render():
-    pytest.importorskip("pygame")
+    need("pygame", "render")
     with warnings.catch_warnings():
         warnings.simplefilter("error")
         venv = make_vec("FracVarOrderOscillator-v0", 3, render_mode="rgb_array")
@@ -127,7 +128,7 @@ def test_vector_checks_and_render():
 
 
 def test_sb3_adapter_and_ppo_smoke():
-    pytest.importorskip("stable_baselines3")
+    need("stable_baselines3", "train")
     from stable_baselines3 import PPO
     from stable_baselines3.common.vec_env import VecEnv
 

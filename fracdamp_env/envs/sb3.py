@@ -19,6 +19,7 @@ import numpy as np
 from gymnasium.vector import AutoresetMode
 
 from . import starts
+from .step import action_array
 from .vector import FracVarOrderOscillatorVectorEnv
 
 
@@ -123,17 +124,13 @@ def _make_class():
             return obs
 
         def step_async(self, actions: np.ndarray) -> None:
-            """Keep ``actions`` (shape (N, 1) or (N,)) for :meth:`step_wait`; TypeError / ValueError naming
-            'actions' otherwise (no reshape of another shape of N numbers)."""
+            """Keep ``actions`` (shape (N, 1) or (N,), finite) for :meth:`step_wait`; TypeError / ValueError naming
+            'actions' otherwise (no reshape of another shape of N numbers), checked before they are kept."""
             n = self.num_envs
-            try:
-                shape = np.shape(actions)
-                arr = np.asarray(actions, dtype=np.float32)
-            except (TypeError, ValueError):  # ragged nested sequences, strings
-                raise TypeError(f"'actions' must be an array of numbers of shape ({n}, 1), got {actions!r}") from None
-            if shape not in ((n, 1), (n,)):
-                raise ValueError(f"'actions' must have shape ({n}, 1) or ({n},), got shape {shape}")
-            self._actions = arr.reshape(n, 1)
+            a = action_array("actions", actions, ((n, 1), (n,)))
+            if not np.isfinite(a).all():
+                raise ValueError(f"'actions' must be finite, got {actions!r}")
+            self._actions = np.asarray(a, dtype=np.float32).reshape(n, 1)
 
         def step_wait(self):
             obs, rewards, terminated, truncated, info = self.venv.step(self._actions)
