@@ -26,7 +26,7 @@ the solver's sum-of-exponentials memory (:mod:`fracdamp_env.solver.memory`): on 
 
     Int_0^t k(t-s) e(s) ds = sum_j a r^j Phi_j + ab Phi_0 + beta (e_n + (1-q) e_{n-1}),
 
-with the weights (r, a, ab, beta) of :func:`fracdamp_env.kernel.special.coefs_at`, e linear
+with the weights (r, a, ab, beta) of :func:`fracdamp_env.kernel.special.order_coefs`, e linear
 between the samples e_n = e(t_n), the modes Phi_j(t_n) = Int_0^{t_{n-1}} e^{-omega_j (t_n - s)} e(s) ds
 advanced exactly by the nodes' (decay, coef_new, coef_old), Phi_0 the lumped zero-frequency mode
 (the trapezoidal integral of e up to t_{n-1}) and the last interval [t_{n-1}, t_n] integrated
@@ -63,8 +63,8 @@ import numpy as np
 from numba import njit
 from scipy.optimize import minimize
 
-from fracdamp_env.kernel.rows import step_batch
-from fracdamp_env.kernel.special import coefs_at
+from fracdamp_env.kernel.rows import scalar_rows_trapezoid
+from fracdamp_env.kernel.special import order_coefs
 from fracdamp_env.model.laws import MIN_ORDER
 from fracdamp_env.model.layout import V, X
 from fracdamp_env.solver.memory import MemoryNodes, make_nodes
@@ -103,7 +103,7 @@ def fo_prepare(mem, q, du, u0, lh, decay, cnew, cold, dt):
         return 0.0, 1.0
     if n == 0:
         return 0.0, 0.0
-    r, a, ab, _, beta = coefs_at(du, u0, lh, q)
+    r, a, ab, _, beta = order_coefs(du, u0, lh, q)
     acc = mem[MEM_HEAD + nm - 1]
     for j in range(nm - 2, -1, -1):
         acc = acc * r + mem[MEM_HEAD + j]
@@ -223,7 +223,7 @@ def _fopid_costs(states, params, law, f0, g, umax, aw, nsub, h, nodes, dt, fo, w
             a = min(1.0, max(-1.0, u / umax))
             act[i] = a
             force[i] = f0[n] + umax * a
-        step_batch(st, params, force, law, nsub, h, nodes, status)
+        scalar_rows_trapezoid(st, params, force, law, nsub, h, nodes, status)
         add_stage_costs(st, status, act, alive, cost, wx, wv, ca, dt, wn)
     return cost
 

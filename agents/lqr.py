@@ -12,7 +12,7 @@ sub-steps, force held) is an exactly linear map of the kernel state
 
     z_{n+1} = A z_n + B u_n.
 
-A and B are extracted by stepping the compiled kernel (``step_batch``) on unit vectors,
+A and B are extracted by stepping the compiled kernel (``scalar_rows_trapezoid``) on unit vectors,
 so the model is the simulator's discretisation, not an approximation of it. Two exact
 reductions follow:
 
@@ -51,7 +51,7 @@ import scipy.linalg as sla
 
 from fracdamp_env.envs.reward import quadratic_weights
 from fracdamp_env.kernel.orders import CONSTANT, order
-from fracdamp_env.kernel.rows import step_batch
+from fracdamp_env.kernel.rows import scalar_rows_trapezoid
 from fracdamp_env.kernel.special import singular
 from fracdamp_env.model.layout import N_SCALARS, OK, PHI, PHI0, QC, VI, YP, Q, R, T, V, X
 
@@ -114,7 +114,7 @@ def _step_row(plant: Plant, q: float, row: np.ndarray, force: float) -> np.ndarr
     p[QC] = q
     st = row.reshape(1, -1).copy()
     status = np.zeros(1, dtype=np.int64)
-    step_batch(st, p.reshape(1, -1), np.array([force]), CONSTANT, plant.substeps, plant.h, nd.arrays, status)
+    scalar_rows_trapezoid(st, p.reshape(1, -1), np.array([force]), CONSTANT, plant.substeps, plant.h, nd.arrays, status)
     if status[0] != OK:
         raise RuntimeError(f"kernel step failed with status {int(status[0])} while extracting the model")
     return st[0]

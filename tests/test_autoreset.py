@@ -102,3 +102,18 @@ def test_single_env_info_values_are_numpy_scalars():
     _, _, _, _, info2 = env.step(np.zeros(1, np.float32))
     for d in (info, info2):
         assert all(isinstance(v, np.float64) for k, v in d.items() if k != "termination"), d
+
+
+def test_single_env_info_keys_are_the_step_functions():
+    """The single env's literal info dict has exactly the keys of ``INFO_KEYS``, in order, with the values of the
+    vector env's info for the same episode."""
+    from fracdamp_env.envs.step import INFO_KEYS
+
+    env = gym.make(ENV_ID)
+    venv = gym.make_vec(ENV_ID, num_envs=1, vectorization_mode="vector_entry_point")
+    env.reset(seed=4)
+    venv.reset(seed=4)
+    _, _, _, _, info = env.step(np.array([0.3], np.float32))
+    _, _, _, _, vinfo = venv.step(np.array([[0.3]], np.float32))
+    assert tuple(info) == INFO_KEYS
+    assert all(info[k] == vinfo[k][0] for k in INFO_KEYS)

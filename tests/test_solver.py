@@ -82,7 +82,7 @@ def test_memory_kernel_accuracy():
 
 
 def _coefs_mpmath(q, h, u0, du):
-    """(r, a, ab, gi, beta) of ``kernel.special.step_coefs`` at the binary value q, to 30 digits."""
+    """(r, a, ab, gi, beta) of ``kernel.special.order_coefs_of`` at the binary value q, to 30 digits."""
     import mpmath as mp
 
     with mp.workdps(30):
@@ -100,13 +100,13 @@ def test_order_coefficients_match_special_functions(h, horizon, accuracy):
     within a few ulps of 30-digit references, relative, also where sin(pi q) vanishes."""
     from numba import njit
 
-    from fracdamp_env.kernel.special import step_coefs
+    from fracdamp_env.kernel.special import order_coefs_of
 
     @njit(error_model="numpy")
     def coefs(qpar, q):
         out = np.empty((5, q.size))
         for i in range(q.size):
-            out[0, i], out[1, i], out[2, i], out[3, i], out[4, i] = step_coefs(qpar, q[i])
+            out[0, i], out[1, i], out[2, i], out[3, i], out[4, i] = order_coefs_of(qpar, q[i])
         return out
 
     nodes = make_nodes(h, horizon, accuracy)
@@ -393,7 +393,7 @@ def test_secant_interpolation_of_the_step_is_at_rounding_level():
     from fracdamp_env import BatchSolver
     from fracdamp_env.kernel import am3, trapezoid
     from fracdamp_env.kernel.iteration import INTERP_DQ, secant_state
-    from fracdamp_env.kernel.special import coefs_at
+    from fracdamp_env.kernel.special import order_coefs
     from fracdamp_env.model.layout import Q
 
     for scheme in ("trapezoid", "am3"):
@@ -406,7 +406,7 @@ def test_secant_interpolation_of_the_step_is_at_rounding_level():
         nd = s.nodes
         f = 0.3
         scheme_mod = am3 if scheme == "am3" else trapezoid
-        gi0 = coefs_at(*nd.qpar, row[Q])[3]
+        gi0 = order_coefs(*nd.qpar, row[Q])[3]
         ctx, _, _ = scheme_mod.begin(row, p, f, s.h, nd.arrays, gi0, True)
 
         def solve(q, ctx=ctx, scheme_mod=scheme_mod):
@@ -439,10 +439,10 @@ def _mixed_batch(law, n, seed, scheme="trapezoid"):
 def test_batch_row_does_not_depend_on_its_neighbours_or_position(law, scheme):
     """A row stepped in a batch (vectorised loops), in a permuted batch, alone (the scalar path of
     small blocks), or through the row-major wrapper ends bit-identical; for am3 that wrapper is
-    ``step_batch_am3``, the row-by-row path, so the batch loops equal it bit for bit (and likewise
-    ``step_batch`` for the trapezoid)."""
+    ``scalar_rows_am3``, the row-by-row path, so the batch loops equal it bit for bit (and likewise
+    ``scalar_rows_trapezoid`` for the trapezoid)."""
     from fracdamp_env import BatchSolver
-    from fracdamp_env.kernel.rows import step_batch, step_batch_am3
+    from fracdamp_env.kernel.rows import scalar_rows_am3, scalar_rows_trapezoid
 
     n = 37  # not a multiple of the SIMD width: rows fall in vector bodies and remainders
     s, params, x0, v0, forces = _mixed_batch(law, n, 5, scheme)
@@ -456,7 +456,7 @@ def test_batch_row_does_not_depend_on_its_neighbours_or_position(law, scheme):
     for f in forces:
         assert not s.step(f).any()
         assert not sp.step(f[perm]).any()
-        (step_batch_am3 if scheme == "am3" else step_batch)(rowmajor, pr, f, s.law.code, s.substeps, s.h,
+        (scalar_rows_am3 if scheme == "am3" else scalar_rows_trapezoid)(rowmajor, pr, f, s.law.code, s.substeps, s.h,
                                                              nd.arrays, st)
         assert not st.any()
     np.testing.assert_array_equal(sp.state, s.state[perm])

@@ -13,7 +13,7 @@ from ..model.params import OscillatorParams
 from ..solver.batch import BatchSolver
 from ..util.validation import seed_value
 from . import starts, task_config
-from .step import FLAG_TERM, INFO_ROWS, RES_CODE, RES_REWARD, StepFunction
+from .step import FLAG_TERM, INFO_HI, INFO_LO, RES_CODE, RES_REWARD, StepFunction
 
 
 class FracVarOrderOscillatorEnv(gym.Env[np.ndarray, np.ndarray]):
@@ -227,7 +227,7 @@ class FracVarOrderOscillatorEnv(gym.Env[np.ndarray, np.ndarray]):
         self.params: OscillatorParams = cfg.nominal_params
         self.solver = BatchSolver(cfg.order_law, 1, self.params, dt=cfg.dt, substeps=cfg.substeps,
                                   horizon=cfg.horizon, accuracy=cfg.accuracy, scheme=cfg.scheme)
-        self.step_function = StepFunction(cfg, self.solver)  # the step of the vector env, N = 1
+        self.step_function = StepFunction(cfg, self.solver, vector=False)  # the step of the vector env, N = 1
         fn = self.step_function
         self.observation_space = spaces.Box(fn.low, fn.high, dtype=np.float32)
         self.action_space = spaces.Box(-1.0, 1.0, (1,), dtype=np.float32)
@@ -264,8 +264,11 @@ class FracVarOrderOscillatorEnv(gym.Env[np.ndarray, np.ndarray]):
         if self._needs_reset:
             raise ResetNeeded("Cannot call env.step() before calling env.reset()")
         fn = self.step_function
-        res = fn.prepare("action", action, ((1,),))  # checked before anything is drawn or stepped
-        obs, flags = fn.advance(res, self._not_done, self._noise())
+        a = fn.actions("action", action)
+        noisy = self.config.obs_noise_std > 0.0
+        if noisy:  # checked before the noise is drawn (else the compiled step checks it first)
+            fn.check_finite("action", a, action)
+        obs, res, flags = fn.advance("action", a, action, self._not_done, self._noise() if noisy else self._no_noise)
         info = _info(res)
         code = int(res[RES_CODE, 0])
         if code:
@@ -308,7 +311,8 @@ class FracVarOrderOscillatorEnv(gym.Env[np.ndarray, np.ndarray]):
 
 
 def _info(res: np.ndarray) -> dict:
-    """The single env's ``info`` from row 0 of a step's results: numpy float64 scalars by key
-    (:data:`.step.INFO_ROWS`)."""
-    col = res[:, 0]
-    return {key: col[row] for key, row in INFO_ROWS}
+    """The single env's ``info`` from column 0 of a step's results: numpy float64 scalars by key
+    (:data:`.step.INFO_KEYS`)."""
+    v = res[INFO_LO:INFO_HI, 0]  # a literal dict: 0.7 us against 0.9-1.8 for dict(zip(...)) or a comprehension
+    return {"t": v[0], "q": v[1], "force": v[2], "u": v[3], "derivative": v[4], "energy": v[5], "cost": v[6],
+            "penalty": v[7]}

@@ -30,27 +30,29 @@ import math
 import numpy as np
 from numba import njit, prange
 
-from ..kernel.block import step_block_am3, step_block_trapezoid
-from ..kernel.rows import SMALL_BATCH, step_columns_am3, step_columns_trapezoid
+from ..kernel.block import vector_columns_am3, vector_columns_trapezoid
+from ..kernel.rows import SMALL_BATCH, scalar_columns_am3, scalar_columns_trapezoid
 from ..kernel.special import caputo_derivative
 from ..model.laws import CALLABLE
-from ..model.layout import EP, FP, FPP, NON_FINITE, PHI, PHI0, RP, SP, VI, XP, YP, YPP, K, M, Q, R, T, V, X
+from ..model.layout import EP, FP, FPP, NODE_QPAR, NON_FINITE, PHI, PHI0, RP, SP, VI, XP, YP, YPP, K, M, Q, R, T, V, X
 from ..util.validation import real_array
 from .reward import stage_cost, termination_penalty
 from .task_config import N_FULL_SCALARS, OUT_OF_BOUNDS, EnvConfig, external_force
 
 # The constant vector of a step (:func:`step_constants`), by name.
 (C_WX, C_WV, C_RHO, C_DT, C_OMEGA, C_L, C_VLIM, C_FULL, C_AM3, C_HORIZON, C_WORST, C_MAX_STEPS, C_MAX_FORCE,
- C_LAW, C_NSUB, C_H) = range(16)
+ C_LAW, C_NSUB, C_H, C_HAS_F0) = range(17)
 
-# Rows of the float results of a step (:func:`after_step`): the reward, then the info arrays, then the
-# termination code and the clipped action.
-(RES_REWARD, RES_PENALTY, RES_T, RES_Q, RES_FORCE, RES_U, RES_DERIV, RES_ENERGY, RES_COST, RES_CODE,
- RES_A) = range(11)
-N_RES = 11
-INFO_ROWS = (("t", RES_T), ("q", RES_Q), ("force", RES_FORCE), ("u", RES_U), ("derivative", RES_DERIV),
-             ("energy", RES_ENERGY), ("cost", RES_COST), ("penalty", RES_PENALTY))
-"""The ``info`` keys of a step and the rows of the results that hold them."""
+# Rows of the float results of a step (:func:`after_step`): the reward, the info values (rows INFO_LO:INFO_HI,
+# in the order of INFO_KEYS), the termination code, the clipped action and the external force F0 (input).
+(RES_REWARD, RES_T, RES_Q, RES_FORCE, RES_U, RES_DERIV, RES_ENERGY, RES_COST, RES_PENALTY, RES_CODE, RES_A,
+ RES_F0) = range(12)
+N_RES = 12
+INFO_KEYS = ("t", "q", "force", "u", "derivative", "energy", "cost", "penalty")
+"""The ``info`` keys of a step: the rows RES_T..RES_PENALTY of the results, in this order."""
+INFO_LO, INFO_HI = RES_T, RES_PENALTY + 1
+INFO_ROWS = tuple(zip(INFO_KEYS, range(INFO_LO, INFO_HI), strict=True))
+"""(key, row of the results) of each ``info`` value."""
 # Rows of its flags: terminated, truncated, done (= terminated or truncated).
 FLAG_TERM, FLAG_TRUNC, FLAG_DONE = range(3)
 
@@ -59,32 +61,48 @@ def step_constants(config: EnvConfig, solver: object, max_episode_steps: int | N
     """The config and the solver's step as the constant vector of a step, read by name (``C_*``): the reward
     weights, dt, the reference omega, the bounds, the observation kind, the scheme, the horizon, the worst cost
     rate, the step limit (-1: none, the single env's TimeLimit truncates), max_force, the law code, the
-    sub-step count and size."""
+    sub-step count and size, and whether F0 is non-zero after t = 0 (a harmonic or callable forcing)."""
     return np.array([config.position_weight, config.velocity_weight, config.action_cost, config.dt,
                      config.omega_n, config.guide_length, config.velocity_limit,
                      1.0 if config.observation == "full" else 0.0, 1.0 if config.scheme == "am3" else 0.0,
                      config.horizon, config.worst_cost_rate,
                      -1.0 if max_episode_steps is None else float(max_episode_steps), config.max_force,
-                     float(solver.law.code), float(solver.substeps), solver.h])  # type: ignore[attr-defined]
+                     float(solver.law.code), float(solver.substeps), solver.h,  # type: ignore[attr-defined]
+                     1.0 if config.forcing.kind in ("harmonic", "callable") else 0.0])
 
 
-@njit(cache=True, error_model="numpy")
-def clip_into(a, out):
-    """out[i] = a[i] clipped to [-1, 1] for the flat array ``a``, or False (``out`` untouched) if any entry is
-    not finite: the check comes first, so a refused action writes nothing."""
-    for i in range(a.shape[0]):
-        if not math.isfinite(a[i]):
+@njit(inline="always", error_model="numpy")
+def _forces_into(actions, const, res, force, u, lo, hi):
+    """The clipped actions, the control u = max_force a and the total force F = F0 + u of rows lo:hi into
+    ``res[RES_A]``, ``u`` and ``force`` (F0 from ``res[RES_F0]`` when ``const[C_HAS_F0]``, else 0); False, with
+    nothing written, if an action is not finite: the check comes first, so a refused action writes nothing.
+    The one definition of the force of a step, F_n = F0(t_n + dt/2) + max_force a_n."""
+    for i in range(lo, hi):
+        if not math.isfinite(actions[i]):
             return False
-    for i in range(a.shape[0]):
-        x = a[i]
-        out[i] = -1.0 if x < -1.0 else (1.0 if x > 1.0 else x)
+    mf = const[C_MAX_FORCE]
+    f0 = const[C_HAS_F0] != 0.0
+    a_, f0_ = res[RES_A], res[RES_F0]
+    for i in range(lo, hi):
+        x = actions[i]
+        a = -1.0 if x < -1.0 else (1.0 if x > 1.0 else x)
+        a_[i] = a
+        ui = mf * a
+        u[i] = ui
+        force[i] = (f0_[i] if f0 else 0.0) + ui
     return True
+
+
+@njit(cache=True, nogil=True, error_model="numpy")
+def forces_into(actions, const, res, force, u):
+    """:func:`_forces_into` for all rows (the path of a Python order law or of several threads)."""
+    return _forces_into(actions, const, res, force, u, 0, actions.shape[0])
 
 
 def action_array(name: str, actions: object, shape: tuple[int, ...]) -> np.ndarray:
     """``actions`` as a float32/float64 array of one of the shapes ``shape`` (single env: (1,); vector env:
     (N, 1) or (N,)), flattened; TypeError naming ``name`` if they are not real numbers, ValueError for another
-    shape or a non-finite entry (checked by :func:`clip_into`). Nothing is written."""
+    shape (finiteness is checked by :func:`forces_into`). Nothing is written."""
     if isinstance(actions, np.ndarray) and actions.dtype in (np.float32, np.float64):
         a = actions
     else:
@@ -98,10 +116,10 @@ def action_array(name: str, actions: object, shape: tuple[int, ...]) -> np.ndarr
     return a.reshape(-1)
 
 
-def total_force(config: EnvConfig, t: np.ndarray, a: np.ndarray) -> np.ndarray:
-    """F_n = F0(t_n + dt/2) + a_n max_force (N) over arrays t (s) and clipped actions a: the one definition of
-    the force of a step (the envs, the controllers' rollouts and :mod:`fracdamp_env.gradients.torch_plant`)."""
-    return external_force(config.forcing, t + 0.5 * config.dt) + config.max_force * a
+def midpoint_external_force(config: EnvConfig, steps: np.ndarray) -> np.ndarray:
+    """F0(t_n + dt/2) (N) of the steps n = ``steps`` (t_n = n dt): the external part of the force of a step
+    (:func:`forces_into` adds max_force a)."""
+    return external_force(config.forcing, steps * config.dt + 0.5 * config.dt)
 
 
 def observation_bounds(config: EnvConfig, n_modes: int) -> tuple[np.ndarray, np.ndarray]:
@@ -299,21 +317,25 @@ def _compiled_step(am3: bool, block: bool):
     single env never compiles the batch loops, which take 45 s cold)."""
 
     @njit(cache=True, nogil=True, error_model="numpy")
-    def env_step(S, P, const, nodes, omega, status, noise, bounds, obs, res, flags, steps, done_before, force, u, lo,
-                 hi):
-        """The kernel's step of rows lo:hi under ``force``, then :func:`after_step` (see :func:`env_step`)."""
+    def env_step(S, P, actions, const, nodes, omega, status, noise, bounds, obs, res, flags, steps, done_before, force,
+                 u, lo, hi):
+        """:func:`_forces_into` (False, nothing written, for a non-finite action), the kernel's step of rows
+        lo:hi under the force, then :func:`after_step`; True."""
+        if not _forces_into(actions, const, res, force, u, lo, hi):
+            return False
         law, nsub, h = np.int64(const[C_LAW]), np.int64(const[C_NSUB]), const[C_H]
         if am3:
             if block:
-                step_block_am3(S, P, force, law, nsub, h, nodes, status, lo, hi)
+                vector_columns_am3(S, P, force, law, nsub, h, nodes, status, lo, hi)
             else:
-                step_columns_am3(S, P, force, law, nsub, h, nodes, status, lo, hi)
+                scalar_columns_am3(S, P, force, law, nsub, h, nodes, status, lo, hi)
         elif block:
-            step_block_trapezoid(S, P, force, law, nsub, h, nodes, status, lo, hi)
+            vector_columns_trapezoid(S, P, force, law, nsub, h, nodes, status, lo, hi)
         else:
-            step_columns_trapezoid(S, P, force, law, nsub, h, nodes, status, lo, hi)
-        after_step(S, P, status, const, omega, nodes[6], noise, bounds, obs, res, flags, steps, done_before,
+            scalar_columns_trapezoid(S, P, force, law, nsub, h, nodes, status, lo, hi)
+        after_step(S, P, status, const, omega, nodes[NODE_QPAR], noise, bounds, obs, res, flags, steps, done_before,
                    force, u, lo, hi)
+        return True
 
     return env_step
 
@@ -325,20 +347,22 @@ class StepFunction:
     """The step of N environments, defined once: the single env is the case N = 1, the vector env adds its
     autoreset on top.
 
-    A step is, per env i (the conventions of the module docstring): the action checked and clipped
-    (:func:`clip_into`), the force F = F0(t + dt/2) + max_force a (:func:`total_force`), the solver's step
-    under it, then :func:`after_step` (observation, cost, termination, penalty, reward, truncation and
-    the info values). For a named or constant order law on one thread these run as one compiled call
-    (:func:`env_step`: the kernel's row-by-row path for at most SMALL_BATCH rows, else its vectorised
-    loops); a Python order law or a batch on several threads goes through
-    :meth:`fracdamp_env.BatchSolver.step_unchecked`, which calls :func:`after_step` on each block.
+    A step is, per env i (the conventions of the module docstring): the action checked and clipped and the
+    force F = F0(t + dt/2) + max_force a (:func:`_forces_into`), the solver's step under it, then
+    :func:`after_step` (observation, cost, termination, penalty, reward, truncation and the info values).
+    For a named or constant order law on one thread these run as one compiled call (:func:`env_step`: the
+    kernel's row-by-row path for at most SMALL_BATCH rows, else its vectorised loops); a Python order law or
+    a batch on several threads goes through :meth:`fracdamp_env.BatchSolver.step_unchecked`, which calls
+    :func:`after_step` on each block.
 
     Attributes (one entry per env): ``steps`` the step counts since the last reset (int64), ``force`` and
     ``u`` the total and the control force of the last step (N); ``const`` the constant vector
-    (:func:`step_constants`), ``bounds`` the (2, dim) observation bounds.
+    (:func:`step_constants`), ``bounds`` the (2, dim) observation bounds. ``vector``: the actions of a
+    vector env, (N, 1) or (N,), else the single env's (1,).
     """
 
-    def __init__(self, config: EnvConfig, solver: object, max_episode_steps: int | None = None) -> None:
+    def __init__(self, config: EnvConfig, solver: object, max_episode_steps: int | None = None,
+                 vector: bool = True) -> None:
         n = solver.num  # type: ignore[attr-defined]
         self.config = config
         self.solver = solver
@@ -353,49 +377,53 @@ class StepFunction:
         self.force = np.zeros(n)
         self.u = np.zeros(n)
         self._has_f0 = config.forcing.kind in ("harmonic", "callable")
+        self._shapes = ((n, 1), (n,)) if vector else ((1,),)  # the vector env's actions, or the single env's
         self._compiled = None if solver.law.code == CALLABLE else (  # type: ignore[attr-defined]
             _ENV_STEPS[(config.scheme == "am3", n > SMALL_BATCH)])
 
-    def prepare(self, name: str, actions: object, shapes: tuple[tuple[int, ...], ...]) -> np.ndarray:
-        """A fresh results array (:data:`N_RES`, N) holding the checked, clipped actions in its row RES_A:
-        TypeError / ValueError naming ``name`` (the shape one of ``shapes``, finite real numbers). Nothing of
-        the env is written, so a refused step changes nothing."""
-        a = action_array(name, actions, shapes)
-        res = np.empty((N_RES, self.num))
-        if not clip_into(a, res[RES_A]):
-            raise ValueError(f"'{name}' must be finite, got {actions!r}")
-        return res
+    def actions(self, name: str, actions: object) -> np.ndarray:
+        """``actions`` as a flat float array (:func:`action_array`: (1,) for one env, (N, 1) or (N,) for N),
+        TypeError / ValueError naming ``name`` (finiteness is checked by :meth:`advance` or :meth:`check_finite`)."""
+        return action_array(name, actions, self._shapes)
 
-    def advance(self, res: np.ndarray, done_before: np.ndarray, noise: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """The step of all N envs with the actions of :meth:`prepare`'s ``res``: returns (observations (N, dim)
-        float32, flags (3, N) bool, rows FLAG_*) and fills the rows RES_* of ``res``. ``done_before`` (N,) bool:
-        envs whose step is ignored (reward 0, flags False; the vector env resets them after); ``noise`` (N, dim)
-        or (0, dim) for none."""
-        cfg = self.config
-        a = res[RES_A]
-        u, force = self.u, self.force
-        np.multiply(cfg.max_force, a, out=u)
-        if self._has_f0:
-            force[:] = total_force(cfg, self.steps * cfg.dt, a)
-        else:  # F0 = 0 for t > 0: the force of total_force, 0 + max_force a
-            np.add(0.0, u, out=force)
+    @staticmethod
+    def check_finite(name: str, a: np.ndarray, raw: object) -> None:
+        """ValueError naming ``name`` if the flat actions ``a`` (from :meth:`actions`) are not all finite: for
+        callers that draw from a generator (noise, an autoreset) before the step itself checks them."""
+        if not np.isfinite(a).all():
+            raise ValueError(f"'{name}' must be finite, got {raw!r}")
+
+    def advance(self, name: str, a: np.ndarray, raw: object, done_before: np.ndarray,
+                noise: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """The step of all N envs under the flat actions ``a`` (:meth:`actions`; ``raw`` as given, for the
+        error): returns (observations (N, dim) float32, results (N_RES, N), rows RES_*, flags (3, N) bool, rows
+        FLAG_*). ``done_before`` (N,) bool: envs whose step is ignored (reward 0, flags False; the vector env
+        resets them after); ``noise`` (N, dim) or (0, dim) for none. A non-finite action raises ValueError
+        naming ``name`` before anything is written."""
         n = self.num
+        res = np.empty((N_RES, n))
+        if self._has_f0:
+            res[RES_F0] = midpoint_external_force(self.config, self.steps)
         obs = np.empty((n, self.dim), np.float32)
         flags = np.empty((3, n), dtype=bool)
         s = self.solver
         S, P, status = s.state_columns, s.params_columns, s.last_status  # type: ignore[attr-defined]
         nodes = s.nodes  # type: ignore[attr-defined]
+        force, u = self.force, self.u
         if self._compiled is not None and s.next_step_threads() <= 1:  # type: ignore[attr-defined]
-            self._compiled(S, P, self.const, nodes.arrays, self.omega, status, noise, self.bounds, obs, res, flags,
-                           self.steps, done_before, force, u, 0, n)
-            return obs, flags
+            if not self._compiled(S, P, a, self.const, nodes.arrays, self.omega, status, noise, self.bounds, obs,
+                                  res, flags, self.steps, done_before, force, u, 0, n):
+                raise ValueError(f"'{name}' must be finite, got {raw!r}")
+            return obs, res, flags
+        if not forces_into(a, self.const, res, force, u):
+            raise ValueError(f"'{name}' must be finite, got {raw!r}")
         args = (S, P, status, self.const, self.omega, nodes.qpar, noise, self.bounds, obs, res, flags, self.steps,
                 done_before, force, u)
         # block by block: on numba's thread pool when the solver stepped the blocks there (after_blocks), else in
         # the thread that stepped each block (after)
         s.step_unchecked(force, after=lambda i, j: after_step(*args, i, j),  # type: ignore[attr-defined]
                          after_blocks=lambda edges: after_step_blocks(*args, edges))
-        return obs, flags
+        return obs, res, flags
 
     def observe_rows(self, rows: np.ndarray, noise: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """(observations (m, dim) float32, results (N_RES, m)) of the just reset ``rows`` (m of them): their step

@@ -239,7 +239,8 @@ class FracVarOrderOscillatorVectorEnv(VectorEnv):
                               "reset(options={'reset_mask': mask}) before the next step (autoreset_mode=DISABLED)")
         n = self.num_envs
         fn = self.step_function
-        res = fn.prepare("actions", actions, ((n, 1), (n,)))  # checked before anything is drawn or stepped
+        a = fn.actions("actions", actions)
+        fn.check_finite("actions", a, actions)  # before anything is drawn or stepped
         fn.const[C_MAX_STEPS] = -1.0 if self.max_episode_steps is None else float(self.max_episode_steps)
         next_step = mode == AutoresetMode.NEXT_STEP
         done_before = self._ended if next_step else self._never
@@ -249,7 +250,7 @@ class FracVarOrderOscillatorVectorEnv(VectorEnv):
             drawn = self._draw_starts(rows)
         active = np.flatnonzero(~done_before) if any_done else self._rows
         noise = self._noise(active)
-        obs, flags = fn.advance(res, done_before, noise)
+        obs, res, flags = fn.advance("actions", a, actions, done_before, noise)
         done = flags[FLAG_DONE]
         terminated = flags[FLAG_TERM]
         if any_done:

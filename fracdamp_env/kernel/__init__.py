@@ -16,9 +16,12 @@ Read in this order:
 * :mod:`.block`: the vectorised batch loops (the vector env), stage by stage;
 * :mod:`.threads`: several blocks on numba's thread pool.
 
-The entry points take the state as rows (:mod:`.rows` ``step_batch*``) or as columns (the
-column-major storage of :class:`fracdamp_env.BatchSolver`: ``step_columns_*``, ``step_block_*``,
-``step_blocks_*``), the law code, the sub-step count and size, and ``nodes``, the bundle of the
-memory nodes' arrays (:attr:`fracdamp_env.solver.memory.MemoryNodes.arrays`). Each is compiled on its
+The entry points are named by how they step and what they take: ``scalar_*`` one row at a time in
+scalars, ``vector_*`` the vectorised loops, ``threaded_*`` several blocks on threads; ``*_row`` one
+state row, ``*_rows`` a row-major batch (the controllers), ``*_columns`` columns lo:hi of the
+column-major storage of :class:`fracdamp_env.BatchSolver`; then the scheme. They take the law code,
+the sub-step count and size, and ``nodes``, the memory nodes' bundle: one (7, J) array whose rows are
+named by :data:`fracdamp_env.model.layout.NODE_DECAY` ... ``NODE_QPAR``
+(:attr:`fracdamp_env.solver.memory.MemoryNodes.arrays`). Each is compiled on its
 first call, so the single env never compiles the batch loops nor the other scheme.
 """

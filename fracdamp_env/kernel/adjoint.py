@@ -47,10 +47,10 @@ import math
 import numpy as np
 from numba import njit
 
-from ..model.layout import OK, QC, VI, YP, C, K, L, M, Q, R, T, V, X
+from ..model.layout import NODE_DECAY, NODE_NEW, NODE_OLD, OK, QC, VI, YP, C, K, L, M, Q, R, T, V, X
 from .am3_adjoint import substep_vjp_am3
 from .orders import CONSTANT, order_grad, order_grad_guide
-from .rows import step_batch, step_batch_am3
+from .rows import scalar_rows_am3, scalar_rows_trapezoid
 from .special import (
     last_interval_coefs,
     last_interval_dq,
@@ -78,7 +78,7 @@ def substep_vjp(pre, post, p, law, h, u0, du, nodes, lam, lpar):
     implicit function theorem), the step's reverse mode at a fixed order (``update_given_order_vjp``), the
     memory's (``memory_vjp``) and the mode advance's (``advance_modes_vjp``).
     """
-    decay, cnew, cold = nodes[0], nodes[1], nodes[2]
+    decay, cnew, cold = nodes[NODE_DECAY], nodes[NODE_NEW], nodes[NODE_OLD]
     m = p[M]
     k = p[K]
     c = p[C]
@@ -150,8 +150,8 @@ def rollout(state0, params, law, forces, nsub, h, nodes, traj, am3=False):
     """Step one row under the interval forces ``forces`` (N,), storing every sub-step row in ``traj``.
 
     ``traj`` has shape (N nsub + 1, ncols). Returns (status, n): status 0 and n = N on success, else the
-    kernel status and the interval that failed. Steps with the kernel's own ``step_batch`` (``step_batch_am3``
-    with ``am3``; one sub-step a call), so the rollout is the solver's.
+    kernel status and the interval that failed. Steps with the kernel's own ``scalar_rows_trapezoid``
+    (``scalar_rows_am3`` with ``am3``; one sub-step a call), so the rollout is the solver's.
     """
     n_steps = forces.shape[0]
     traj[0, :] = state0
@@ -165,9 +165,9 @@ def rollout(state0, params, law, forces, nsub, h, nodes, traj, am3=False):
             kk = n * nsub + s
             buf[0, :] = traj[kk]
             if am3:
-                step_batch_am3(buf, p2, force, law, 1, h, nodes, st)
+                scalar_rows_am3(buf, p2, force, law, 1, h, nodes, st)
             else:
-                step_batch(buf, p2, force, law, 1, h, nodes, st)
+                scalar_rows_trapezoid(buf, p2, force, law, 1, h, nodes, st)
             if st[0] != OK:
                 return st[0], n
             traj[kk + 1, :] = buf[0]

@@ -16,7 +16,7 @@ import math
 
 from numba import njit
 
-from ..model.layout import PHI, PHI0, QC, VI, YP, C, K, L, M, Q, R, T, V, X
+from ..model.layout import NODE_DECAY, NODE_NEW, NODE_OLD, PHI, PHI0, QC, VI, YP, C, K, L, M, Q, R, T, V, X
 from .orders import CONSTANT, order_grad_lane
 from .special import singular_integral, time_logs
 from .trapezoid import update_given_order_dq, update_given_order_vjp
@@ -104,7 +104,7 @@ def substep_vjp_block(pre, post, msum, dmsum, P, law, h, u0, du, nodes, lam, lpa
     :func:`.adjoint.substep_vjp`, as loops over rows that each write a few arrays (a loop that writes many
     does not vectorise: LLVM's alias checks).
     """
-    decay, cnew, cold = nodes[0], nodes[1], nodes[2]
+    decay, cnew, cold = nodes[NODE_DECAY], nodes[NODE_NEW], nodes[NODE_OLD]
     nm = lam.shape[0] - PHI
     lh = math.log(h)
     S_, r_, E_, dS_, dE_, P_, dP_, rp_ = w[0], w[1], w[2], w[3], w[4], w[5], w[6], w[7]

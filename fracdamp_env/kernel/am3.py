@@ -43,8 +43,34 @@ import math
 
 from numba import njit
 
-from ..model.layout import EP, FP, FPP, NS, PHI, PHI0, RP, SP, VI, XP, YP, YPP, C, K, M, Q, R, T, V, X
-from .special import mode_sum, singular_at, singular_integral, step_coefs, time_logs
+from ..model.layout import (
+    EP,
+    FP,
+    FPP,
+    NODE_DECAY,
+    NODE_QPAR,
+    NODE_QUAD0,
+    NODE_QUAD1,
+    NODE_QUAD2,
+    NS,
+    PHI,
+    PHI0,
+    RP,
+    SP,
+    VI,
+    XP,
+    YP,
+    YPP,
+    C,
+    K,
+    M,
+    Q,
+    R,
+    T,
+    V,
+    X,
+)
+from .special import mode_sum, order_coefs_of, singular_at, singular_integral, time_logs
 
 
 @njit(cache=True)
@@ -134,7 +160,7 @@ def am3_solve_lane(n, t, lt1, v0, y, ym1, jump, w, x0, base, m, k, c, h, q1, a, 
     """Candidate (x1, v1, r1) of an am3 step at t + h for the new order q1 (scalars of one row).
 
     (n, t, v0, y = y_n, ym1 = y_{n-1}) from the state, (lt1, jump, w, x0, base) from
-    :func:`am3_singular` and :func:`am3_start`, (a, ab, gi1, beta1) the coefficients of :func:`coefs_at` at q1 and
+    :func:`am3_singular` and :func:`am3_start`, (a, ab, gi1, beta1) the coefficients of :func:`order_coefs` at q1 and
     ``msum`` the mode sum at r = e^{q1 du} of the advanced modes (see :func:`am3_solve`
     for the step). Branch-free.
     """
@@ -164,7 +190,11 @@ def am3_setup(row, p, f, h, nodes):
     :mod:`.block`, so a row agrees with them bit for bit (the first interval is the
     quadratic through a line, :func:`am3_interval`, so the ``quad`` coefficients serve every step).
     """
-    decay, cnew, cold, quad0, quad1, quad2, qpar = nodes
+    decay = nodes[NODE_DECAY]
+    quad0 = nodes[NODE_QUAD0]
+    quad1 = nodes[NODE_QUAD1]
+    quad2 = nodes[NODE_QUAD2]
+    qpar = nodes[NODE_QPAR]
     m = p[M]
     n = row[NS]
     y1 = row[V] - row[VI]  # y_n and y_{n-1}, both 0 at n = 0 (the state of a reset)
@@ -173,7 +203,7 @@ def am3_setup(row, p, f, h, nodes):
     add_interval(row, decay, quad0, quad1, quad2, w1, w2, w3, y1, y2, y3)
     t = row[T]
     q0 = row[Q]
-    gi0 = step_coefs(qpar, q0)[3]
+    gi0 = order_coefs_of(qpar, q0)[3]
     lt, lt1, s0, s1q0, is0 = am3_singular(t, q0, row[VI], gi0, h, math.log(h))
     jump, w, x0, base, xp, vp = am3_start(n, row[X], row[V], row[VI], row[R], row[YP], row[XP], row[RP], row[SP],
                                           row[EP], row[FP], f, m, p[K], p[C], h, s0, s1q0, is0)
@@ -193,7 +223,7 @@ def am3_solve(row, p, h, qpar, c0, q1):
     (:func:`am3_solve_lane`).
     """
     n, t, lt, lt1, v0, y, ym1, jump, w, x0, base, s0 = c0
-    r, a, ab, gi1, beta1 = step_coefs(qpar, q1)
+    r, a, ab, gi1, beta1 = order_coefs_of(qpar, q1)
     x1, v1, r1 = am3_solve_lane(n, t, lt1, v0, y, ym1, jump, w, x0, base, p[M], p[K], p[C], h, q1, a, ab, gi1,
                                 beta1, mode_sum(row, r), row[PHI0])
     return x1, v1, r1, singular_at(t + h, q1, v0, gi1, lt1), gi1
@@ -226,7 +256,7 @@ def begin(row, p, f, h, nodes, gi0, first):
     ``gi0`` and ``first`` are not read: the am3 step takes its old-order coefficients from the row.
     """
     c0, xp, vp = am3_setup(row, p, f, h, nodes)
-    return (row, p, h, nodes[6], c0), xp, vp
+    return (row, p, h, nodes[NODE_QPAR], c0), xp, vp
 
 
 @njit(cache=True, error_model="numpy")

@@ -12,7 +12,7 @@ T, XI, VI and NS are constants of the step. With n = NS, t = T, v0 = VI, y = V -
    (n = 0: jump = 0, w = h/2, x0 = X + h/2 V, rest = h/2 g0 - c (is0 - w s1q0)), with the singular
    part s0 = S(t, q0), s1q0 = S(t + h, q0) and its step integral is0 at the old order q0 = Q, and
    base = m V + h f - w k x0 + rest;
-3. at the new order q1 (weights a, ab, r, beta1 of ``coefs_at``, g4 = beta1/(3 - q1)):
+3. at the new order q1 (weights a, ab, r, beta1 of ``order_coefs``, g4 = beta1/(3 - q1)):
    hist = a sum_j r^j Phi'_j + ab Phi0', cn = g4 (5 - q1)/2,
    ht = hist + cn (-v0 - jump h) + g4 (1 - q1) ((4 - q1) y - YP/2), extra = -c jump h^2 g4
    (n = 0: cn = beta1, ht = hist - beta1 v0, extra = 0), s1 = S(t + h, q1),
@@ -36,7 +36,34 @@ import math
 
 from numba import njit
 
-from ..model.layout import EP, FP, FPP, NS, PHI, PHI0, QC, RP, SP, VI, XP, YP, YPP, C, K, L, M, Q, R, T, V, X
+from ..model.layout import (
+    EP,
+    FP,
+    FPP,
+    NODE_DECAY,
+    NODE_QUAD0,
+    NODE_QUAD1,
+    NODE_QUAD2,
+    NS,
+    PHI,
+    PHI0,
+    QC,
+    RP,
+    SP,
+    VI,
+    XP,
+    YP,
+    YPP,
+    C,
+    K,
+    L,
+    M,
+    Q,
+    R,
+    T,
+    V,
+    X,
+)
 from .am3 import am3_interval
 from .orders import CONSTANT, order_grad, order_grad_guide
 from .special import (
@@ -64,7 +91,7 @@ def substep_vjp_am3(pre, post, p, law, h, u0, du, nodes, lam, lpar):
     Same contract as :func:`.adjoint.substep_vjp` (``lpar`` receives the parameter cotangents (M, K, C, L, QC));
     the equations are in the module docstring.
     """
-    decay, quad0, quad1, quad2 = nodes[0], nodes[3], nodes[4], nodes[5]
+    decay, quad0, quad1, quad2 = nodes[NODE_DECAY], nodes[NODE_QUAD0], nodes[NODE_QUAD1], nodes[NODE_QUAD2]
     m = p[M]
     k = p[K]
     c = p[C]

@@ -13,7 +13,34 @@ import math
 
 from numba import njit
 
-from ..model.layout import EP, FP, FPP, NS, PHI, PHI0, QC, RP, SP, VI, XP, YP, YPP, C, K, L, M, Q, R, T, V, X
+from ..model.layout import (
+    EP,
+    FP,
+    FPP,
+    NODE_DECAY,
+    NODE_QUAD0,
+    NODE_QUAD1,
+    NODE_QUAD2,
+    NS,
+    PHI,
+    PHI0,
+    QC,
+    RP,
+    SP,
+    VI,
+    XP,
+    YP,
+    YPP,
+    C,
+    K,
+    L,
+    M,
+    Q,
+    R,
+    T,
+    V,
+    X,
+)
 from .adjoint_block import order_weights, singular_integral_dq_lane, vdigamma
 from .am3 import am3_interval
 from .orders import CONSTANT, order_grad_lane
@@ -29,7 +56,7 @@ N_WORK_AM3 = 48
 def substep_vjp_block_am3(pre, post, msum, dmsum, P, law, h, u0, du, nodes, lam, lpar, lf, n, w):
     """Reverse mode of one am3 sub-step for rows 0:n: the contract of :func:`.adjoint_block.substep_vjp_block`
     (``w`` (:data:`N_WORK_AM3`, n))."""
-    decay, quad0, quad1, quad2 = nodes[0], nodes[3], nodes[4], nodes[5]
+    decay, quad0, quad1, quad2 = nodes[NODE_DECAY], nodes[NODE_QUAD0], nodes[NODE_QUAD1], nodes[NODE_QUAD2]
     nm = lam.shape[0] - PHI
     lh = math.log(h)
     (S_, r_, E_, dS_, dE_, dh_, psi1_, gi1_, beta_, dbeta_, lt_, l1p_, lt1_, psi0_, gi0_, s0_, s1q0_, is0_, s1_, ds1_,

@@ -1,6 +1,6 @@
 """The vectorised batch driver: a block of rows of the column-major storage, each stage one loop over rows.
 
-:func:`step_block_trapezoid` and :func:`step_block_am3` advance rows lo:hi of a column-major
+:func:`vector_columns_trapezoid` and :func:`vector_columns_am3` advance rows lo:hi of a column-major
 batch (``S``: the state with one column per oscillator, the layout of :mod:`fracdamp_env.model.layout`
 down the first axis; ``P`` the parameters likewise) by ``nsub`` steps. Every stage of a step is a
 loop over the block's rows, free of calls and (mostly) of branches, so that LLVM vectorises it
@@ -32,10 +32,7 @@ import math
 import numpy as np
 from numba import njit
 
-from ..model.layout import (
-    NON_FINITE,
-    OK,
-)
+from ..model.layout import NODE_QPAR, NON_FINITE, OK
 from . import am3 as am3_scheme
 from . import trapezoid
 from .block_work import (
@@ -109,7 +106,7 @@ from .block_work import (
 from .iteration import INTERP_DQ, Q_TOL, converged, law_value, measure_slope, next_order, secant_state, solve_order
 from .options import NO_REFCOUNT
 from .orders import law_rows
-from .special import coefs_at, singular_at
+from .special import order_coefs, singular_at
 
 
 @njit(cache=True, nogil=True, error_model="numpy")
@@ -146,7 +143,7 @@ def _scheme_stages(am3):
             lt1_, jump_, ww_, x0_, base_, s0_ = W[W_LT1], W[W_JUMP], W[W_WW], W[W_X0], W[W_BASE], W[W_S0]
             du, u0, lq = qpar[0], qpar[1], qpar[2]
             for i in range(n):
-                gi0_[i] = coefs_at(du, u0, lq, q_[i])[3]
+                gi0_[i] = order_coefs(du, u0, lq, q_[i])[3]
             # two loops: one that writes ten arrays does not vectorise (LLVM's alias checks)
             for i in range(n):  # S(t, q_n), S(t + h, q_n) into x0_, its integral into base_
                 lt_[i], lt1_[i], s0_[i], x0_[i], base_[i] = am3_scheme.am3_singular(t_[i], q_[i], vi_[i], gi0_[i], h,
@@ -257,7 +254,7 @@ def _scheme_stages(am3):
         """Stage 4: the rows still iterating (a few per thousand), one at a time from iterate 2 with the scalar
         iteration, continuing from the solves at iterates 1 (xs_ ...) and 0."""
         live, stat = I[I_LIVE], I[I_STAT]
-        qpar = nodes[6]
+        qpar = nodes[NODE_QPAR]
         for i in range(n):
             if live[i] == 0:
                 continue
@@ -352,12 +349,12 @@ def _step_block(S, P, force, law, nsub, h, nodes, status, lo, hi, am3):
         for i in range(n):
             dst[i] = src[i]
     B = views(S, P, force, lo, hi)
-    qpar = nodes[6]
+    qpar = nodes[NODE_QPAR]
     q_, qs_ = B[B_Q], B[B_QS]
     gi0_, slope_ = W[W_GI0], W[W_SLOPE]
     du, u0, lq = qpar[0], qpar[1], qpar[2]
     for i in range(n):
-        gi0_[i] = coefs_at(du, u0, lq, q_[i])[3]
+        gi0_[i] = order_coefs(du, u0, lq, q_[i])[3]
         slope_[i] = qs_[i]
     for sub in range(nsub):  # am3 is a constant here: numba keeps one of the branches
         if am3:
@@ -381,12 +378,12 @@ def _step_block(S, P, force, law, nsub, h, nodes, status, lo, hi, am3):
 
 
 @njit(cache=True, nogil=True, error_model="numpy")
-def step_block_trapezoid(S, P, force, law, nsub, h, nodes, status, lo, hi):
+def vector_columns_trapezoid(S, P, force, law, nsub, h, nodes, status, lo, hi):
     """Rows lo:hi of a column-major batch by ``nsub`` trapezoidal sub-steps in the batch loops."""
     _step_block(S, P, force, law, nsub, h, nodes, status, lo, hi, False)
 
 
 @njit(cache=True, nogil=True, error_model="numpy")
-def step_block_am3(S, P, force, law, nsub, h, nodes, status, lo, hi):
+def vector_columns_am3(S, P, force, law, nsub, h, nodes, status, lo, hi):
     """Rows lo:hi of a column-major batch by ``nsub`` am3 steps in the batch loops."""
     _step_block(S, P, force, law, nsub, h, nodes, status, lo, hi, True)

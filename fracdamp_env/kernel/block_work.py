@@ -12,10 +12,41 @@ from __future__ import annotations
 
 from numba import njit
 
-from ..model.layout import EP, FP, FPP, NS, PHI, PHI0, QC, QS, RP, SP, VI, XP, YP, YPP, C, K, L, M, Q, R, T, V, X
+from ..model.layout import (
+    EP,
+    FP,
+    FPP,
+    NODE_DECAY,
+    NODE_NEW,
+    NODE_OLD,
+    NODE_QPAR,
+    NODE_QUAD0,
+    NODE_QUAD1,
+    NODE_QUAD2,
+    NS,
+    PHI,
+    PHI0,
+    QC,
+    QS,
+    RP,
+    SP,
+    VI,
+    XP,
+    YP,
+    YPP,
+    C,
+    K,
+    L,
+    M,
+    Q,
+    R,
+    T,
+    V,
+    X,
+)
 from . import am3 as am3_scheme
 from . import trapezoid
-from .special import coefs_at
+from .special import order_coefs
 
 # Work rows of a block (one value per row): the start, iterates 0 (..A) and 1 (..S), the
 # interpolated state (..C), the result (..1); the last seven are am3's (:func:`.am3.am3_start`).
@@ -71,7 +102,13 @@ def solve_rows(S, lo, n, h, lh, W, B, out, advance, nodes, am3):
     with y_n = W[W_YN], y_{n-1} = the ``YP`` column (:func:`.trapezoid.advance_modes`), or with
     am3 also y3 = W[W_Y3] (:func:`.am3.add_interval` with the ``quad`` coefficients).
     """
-    decay, cnew, cold, quad0, quad1, quad2, qpar = nodes
+    decay = nodes[NODE_DECAY]
+    cnew = nodes[NODE_NEW]
+    cold = nodes[NODE_OLD]
+    quad0 = nodes[NODE_QUAD0]
+    quad1 = nodes[NODE_QUAD1]
+    quad2 = nodes[NODE_QUAD2]
+    qpar = nodes[NODE_QPAR]
     xo_, vo_, ro_, go_ = out
     yp_ = B[B_YP]
     nm = S.shape[0] - PHI
@@ -83,7 +120,7 @@ def solve_rows(S, lo, n, h, lh, W, B, out, advance, nodes, am3):
     sum_ = W[W_SUM]
     du, u0, lq = qpar[0], qpar[1], qpar[2]
     for i in range(n):
-        rr_[i], aa_[i], ab_[i], go_[i], be_[i] = coefs_at(du, u0, lq, q1_[i])
+        rr_[i], aa_[i], ab_[i], go_[i], be_[i] = order_coefs(du, u0, lq, q1_[i])
     if advance and am3:
         yn_ = W[W_YN]
         y3_ = W[W_Y3]

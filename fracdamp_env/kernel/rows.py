@@ -1,15 +1,15 @@
 """Row-by-row drivers: one oscillator at a time, in scalars.
 
-:func:`step_row_trapezoid` and :func:`step_row_am3` advance one state row by ``nsub`` steps of
+:func:`scalar_row_trapezoid` and :func:`scalar_row_am3` advance one state row by ``nsub`` steps of
 their scheme, solving each step's order with the scalar iteration :func:`.iteration.solve_order`.
 Their callers:
 
-* :func:`step_columns_trapezoid`, :func:`step_columns_am3`: rows lo:hi of the column-major
+* :func:`scalar_columns_trapezoid`, :func:`scalar_columns_am3`: rows lo:hi of the column-major
   storage of :class:`fracdamp_env.BatchSolver` (the single env: one row); the vectorised loops
   of :mod:`.block` would cost about 15 us per call whatever the block size, so blocks of at most
   :data:`SMALL_BATCH` rows take this path. The results are bit-identical to the batch loops: the
   same functions in the same order (tests/test_solver.py);
-* :func:`step_batch`, :func:`step_batch_am3`: a row-major batch (the controllers of ``agents/``);
+* :func:`scalar_rows_trapezoid`, :func:`scalar_rows_am3`: a row-major batch (the controllers of ``agents/``);
 * :func:`reset_rows`, :func:`derivative`: resets and D^q x.
 
 ``nodes`` is the bundle of the memory nodes' arrays, :attr:`fracdamp_env.solver.memory.MemoryNodes.arrays`:
@@ -23,11 +23,11 @@ import math
 import numpy as np
 from numba import njit
 
-from ..model.layout import OK, QC, QS, VI, XI, L, Q, R, T, V, X
+from ..model.layout import NODE_QPAR, OK, QC, QS, VI, XI, L, Q, R, T, V, X
 from . import am3, trapezoid
 from .iteration import law_value, solve_order
 from .orders import order
-from .special import caputo_derivative, coefs_at
+from .special import caputo_derivative, order_coefs
 
 SMALL_BATCH = 3
 """Blocks of at most this many rows are stepped row by row (about 5 us per row and step): the batch
@@ -43,9 +43,9 @@ def _step_row(begin, solve, commit, row, p, f, law, nsub, h, nodes):
     order, :func:`.iteration.solve_order`, ``commit``. (The Python path of callable laws,
     :func:`fracdamp_env.solver.python_law.step_row`, runs the same loop with a Python law.)
     """
-    qpar = nodes[6]
+    qpar = nodes[NODE_QPAR]
     lctx = (law, p[L], p[QC])
-    gi0 = coefs_at(qpar[0], qpar[1], qpar[2], row[Q])[3]
+    gi0 = order_coefs(qpar[0], qpar[1], qpar[2], row[Q])[3]
     slope = row[QS]
     st = OK
     for sub in range(nsub):
@@ -63,15 +63,15 @@ def _step_row(begin, solve, commit, row, p, f, law, nsub, h, nodes):
 
 
 @njit(cache=True, error_model="numpy")
-def step_row_trapezoid(row, p, f, law, nsub, h, nodes):
+def scalar_row_trapezoid(row, p, f, law, nsub, h, nodes):
     """Advance one state ``row`` (parameter row ``p``) by ``nsub`` trapezoidal sub-steps of size h under
     the force f. Returns the status; on failure the row is left part-way and the caller restores it."""
     return _step_row(trapezoid.begin, trapezoid.solve, trapezoid.commit, row, p, f, law, nsub, h, nodes)
 
 
 @njit(cache=True, error_model="numpy")
-def step_row_am3(row, p, f, law, nsub, h, nodes):
-    """:func:`step_row_trapezoid` with the am3 scheme."""
+def scalar_row_am3(row, p, f, law, nsub, h, nodes):
+    """:func:`scalar_row_trapezoid` with the am3 scheme."""
     return _step_row(am3.begin, am3.solve, am3.commit, row, p, f, law, nsub, h, nodes)
 
 
@@ -95,16 +95,16 @@ def _step_columns(step_one, S, P, force, law, nsub, h, nodes, status, lo, hi):
 
 
 @njit(cache=True, nogil=True, error_model="numpy")
-def step_columns_trapezoid(S, P, force, law, nsub, h, nodes, status, lo, hi):
+def scalar_columns_trapezoid(S, P, force, law, nsub, h, nodes, status, lo, hi):
     """Rows lo:hi of a column-major batch (S: state, P: parameters, one column per row) by ``nsub``
     trapezoidal sub-steps, one row at a time; a failed row keeps its state, ``status`` says why."""
-    _step_columns(step_row_trapezoid, S, P, force, law, nsub, h, nodes, status, lo, hi)
+    _step_columns(scalar_row_trapezoid, S, P, force, law, nsub, h, nodes, status, lo, hi)
 
 
 @njit(cache=True, nogil=True, error_model="numpy")
-def step_columns_am3(S, P, force, law, nsub, h, nodes, status, lo, hi):
-    """:func:`step_columns_trapezoid` with the am3 scheme."""
-    _step_columns(step_row_am3, S, P, force, law, nsub, h, nodes, status, lo, hi)
+def scalar_columns_am3(S, P, force, law, nsub, h, nodes, status, lo, hi):
+    """:func:`scalar_columns_trapezoid` with the am3 scheme."""
+    _step_columns(scalar_row_am3, S, P, force, law, nsub, h, nodes, status, lo, hi)
 
 
 @njit(inline="always", error_model="numpy")
@@ -120,17 +120,17 @@ def _step_batch(step_one, state, params, force, law, nsub, h, nodes, status):
 
 
 @njit(cache=True, nogil=True, error_model="numpy")
-def step_batch(state, params, force, law, nsub, h, nodes, status):
+def scalar_rows_trapezoid(state, params, force, law, nsub, h, nodes, status):
     """A row-major batch (state (N, N_SCALARS + J), params (N, N_PARAMS)) by ``nsub`` trapezoidal
     sub-steps; a failed row keeps its state and ``status`` says why (the controllers of ``agents/``,
     which step small batches of their own)."""
-    _step_batch(step_row_trapezoid, state, params, force, law, nsub, h, nodes, status)
+    _step_batch(scalar_row_trapezoid, state, params, force, law, nsub, h, nodes, status)
 
 
 @njit(cache=True, nogil=True, error_model="numpy")
-def step_batch_am3(state, params, force, law, nsub, h, nodes, status):
-    """:func:`step_batch` with the am3 scheme."""
-    _step_batch(step_row_am3, state, params, force, law, nsub, h, nodes, status)
+def scalar_rows_am3(state, params, force, law, nsub, h, nodes, status):
+    """:func:`scalar_rows_trapezoid` with the am3 scheme."""
+    _step_batch(scalar_row_am3, state, params, force, law, nsub, h, nodes, status)
 
 
 @njit(cache=True)

@@ -1,6 +1,6 @@
 """The functions of the order q and of time that a solver step needs, in compiled, vectorisable form.
 
-* :func:`coefs_at` / :func:`step_coefs`: the order-only coefficients of a step (the memory
+* :func:`order_coefs` / :func:`order_coefs_of`: the order-only coefficients of a step (the memory
   weights, 1/Gamma(3-q), the last interval's weight) from the memory nodes' parameters;
 * :func:`singular_at`, :func:`singular_integral`: the part v0 t^(1-q)/Gamma(2-q) of D^q x that the
   initial velocity contributes, and its exact time integral over a step;
@@ -26,12 +26,12 @@ _INV_PI = 1.0 / math.pi
 
 
 @njit(inline="always", error_model="numpy")
-def coefs_at(du, u0, lh, q):
+def order_coefs(du, u0, lh, q):
     """The order-only coefficients of a step at order q (0 < q <= 1), branch-free.
 
     Returns (r, a, ab, gi, beta) = (e^{q du}, sin(pi q)/pi du e^{q u0}, a / (e^{q du} - 1),
     1/Gamma(3-q), h^(1-q)/Gamma(3-q)) for the memory nodes' du, u0 and lh = log h
-    (``MemoryNodes.qpar``, :func:`step_coefs`): r is the Horner variable of the memory sum, a r^j the weight
+    (``MemoryNodes.qpar``, :func:`order_coefs_of`): r is the Horner variable of the memory sum, a r^j the weight
     of mode j, ab that of the lumped mode Phi_0, beta the weight of the last interval;
     at q = 1 the exact viscous values (1, 0, 0, 1, 1). Evaluated with the functions of
     :mod:`.vmath`, so a loop over rows vectorises; within 8 ulp of the
@@ -48,16 +48,16 @@ def coefs_at(du, u0, lh, q):
 
 
 @njit(inline="always", error_model="numpy")
-def step_coefs(qpar, q):
-    """:func:`coefs_at` with qpar = (du, u0, log h) (``MemoryNodes.qpar``)."""
-    return coefs_at(qpar[0], qpar[1], qpar[2], q)
+def order_coefs_of(qpar, q):
+    """:func:`order_coefs` with qpar = (du, u0, log h) (``MemoryNodes.qpar``)."""
+    return order_coefs(qpar[0], qpar[1], qpar[2], q)
 
 
 @njit(inline="always", error_model="numpy")
 def singular_at(t, q, v0, gi, lt):
     """D^q of the v0 t part of x, v0 t^(1-q)/Gamma(2-q) = v0 t^(1-q) (2-q) gi (v0 at q = 1, 0 at t = 0).
 
-    gi = 1/Gamma(3-q) (from :func:`step_coefs`) and lt = log t are given by the caller. Branch-free.
+    gi = 1/Gamma(3-q) (from :func:`order_coefs_of`) and lt = log t are given by the caller. Branch-free.
     """
     s = v0 * vexp((1.0 - q) * lt) * (2.0 - q) * gi if t > 0.0 else 0.0
     return v0 if q >= 1.0 else s
@@ -73,11 +73,11 @@ def singular(t, q, v0):
 def caputo_derivative(t, q, v0, r, qpar):
     """D^q x of a state row at its time t (s), in m/s^q: the singular part v0 t^(1-q)/Gamma(2-q) of the
     v0 t term plus the regular part ``r`` (the R column, carried by the memory). 1/Gamma(3-q) from
-    :func:`step_coefs` at the memory nodes' ``qpar``, so a loop over rows vectorises. The one definition of
+    :func:`order_coefs_of` at the memory nodes' ``qpar``, so a loop over rows vectorises. The one definition of
     D^q x of the solver (:meth:`fracdamp_env.BatchSolver.derivative`) and of the envs' ``info["derivative"]``
     and full observation; the reference method of :mod:`fracdamp_env.reference.direct` keeps its own
     (:func:`singular`, the special functions direct), being an independent check."""
-    gi = step_coefs(qpar, q)[3]
+    gi = order_coefs_of(qpar, q)[3]
     return singular_at(t, q, v0, gi, vlog(t) if t > 0.0 else 0.0) + r
 
 
@@ -108,7 +108,7 @@ def singular_integral(t, h, lh, q, v0, gi, lt, l1p):
 
 @njit(cache=True)
 def last_interval_coefs(q, h):
-    """(gi, beta) = (1/Gamma(3-q), h^(1-q)/Gamma(3-q)) of :func:`step_coefs`, from the special functions."""
+    """(gi, beta) = (1/Gamma(3-q), h^(1-q)/Gamma(3-q)) of :func:`order_coefs_of`, from the special functions."""
     gi = 1.0 / math.gamma(3.0 - q)
     if q >= 1.0:
         return gi, 1.0
@@ -160,7 +160,7 @@ def singular_integral_dq(t, h, q, v0):
 def memory_weights_dq(row, q, du, u0):
     """(S, r, E, dhist): the memory part of D^q w at order q < 1 as S (sum_j r^j Phi_j + E Phi_0), and its q-derivative.
 
-    S = sin(pi q)/pi du e^{q u0}, r = e^{q du}, E = 1/expm1(q du) (the weights of :func:`coefs_at`:
+    S = sin(pi q)/pi du e^{q u0}, r = e^{q du}, E = 1/expm1(q du) (the weights of :func:`order_coefs`:
     a = S, ab = S E), from the special functions directly, for the adjoint of
     :mod:`agents.optimal`; dhist = dS/dq P + S dP/dq with P the bracket.
     """

@@ -10,18 +10,18 @@ from __future__ import annotations
 
 from numba import njit, prange
 
-from .block import step_block_am3, step_block_trapezoid
+from .block import vector_columns_am3, vector_columns_trapezoid
 
 
 @njit(cache=True, parallel=True, nogil=True)
-def step_blocks_trapezoid(S, P, force, law, nsub, h, nodes, status, bounds):
-    """:func:`.block.step_block_trapezoid` on every block bounds[b]:bounds[b+1], in parallel."""
+def threaded_columns_trapezoid(S, P, force, law, nsub, h, nodes, status, bounds):
+    """:func:`.block.vector_columns_trapezoid` on every block bounds[b]:bounds[b+1], in parallel."""
     for b in prange(bounds.shape[0] - 1):
-        step_block_trapezoid(S, P, force, law, nsub, h, nodes, status, bounds[b], bounds[b + 1])
+        vector_columns_trapezoid(S, P, force, law, nsub, h, nodes, status, bounds[b], bounds[b + 1])
 
 
 @njit(cache=True, parallel=True, nogil=True)
-def step_blocks_am3(S, P, force, law, nsub, h, nodes, status, bounds):
-    """:func:`.block.step_block_am3` on every block bounds[b]:bounds[b+1], in parallel."""
+def threaded_columns_am3(S, P, force, law, nsub, h, nodes, status, bounds):
+    """:func:`.block.vector_columns_am3` on every block bounds[b]:bounds[b+1], in parallel."""
     for b in prange(bounds.shape[0] - 1):
-        step_block_am3(S, P, force, law, nsub, h, nodes, status, bounds[b], bounds[b + 1])
+        vector_columns_am3(S, P, force, law, nsub, h, nodes, status, bounds[b], bounds[b + 1])

@@ -44,7 +44,7 @@ again (the step is smooth in q, so this is exact to rounding; the law at the
 interpolated state must still agree to 1e-13). The special functions of q that a step
 needs (1/Gamma(3-q), h^(1-q), sin(pi q), e^{q u}) are evaluated by branch-free
 polynomial and exponential routines that vectorise over a batch, accurate to a few
-ulps (:func:`fracdamp_env.kernel.special.coefs_at`, :mod:`fracdamp_env.kernel.vmath`). A control
+ulps (:func:`fracdamp_env.kernel.special.order_coefs`, :mod:`fracdamp_env.kernel.vmath`). A control
 interval ``dt`` is split into ``substeps`` equal steps h = dt / substeps; the
 defaults (4 sub-steps, 40-50 memory modes) keep max |x - x_exact| <= 1e-5 over the
 paper's horizon (see ``python -m benchmarks.accuracy``).
@@ -56,8 +56,25 @@ import math
 
 from numba import njit
 
-from ..model.layout import PHI, PHI0, VI, YP, C, K, M, Q, R, T, V, X
-from .special import coefs_at, last_interval_coefs, mode_sum, singular_at, singular_integral, time_logs
+from ..model.layout import (
+    NODE_DECAY,
+    NODE_NEW,
+    NODE_OLD,
+    NODE_QPAR,
+    PHI,
+    PHI0,
+    VI,
+    YP,
+    C,
+    K,
+    M,
+    Q,
+    R,
+    T,
+    V,
+    X,
+)
+from .special import last_interval_coefs, mode_sum, order_coefs, singular_at, singular_integral, time_logs
 
 
 @njit(cache=True)
@@ -184,7 +201,7 @@ def solve_lane(m, k, c, h, lh, f, t, x, v, v0, r_old, lt, l1p, i0, q1, a, ab, gi
     """Candidate (x1, v1, r1) at t + h for the new order q1 (scalars of one row).
 
     ``msum`` = sum_j r^j Phi_j of the advanced modes at r = e^{q1 du}, (a, ab, gi1, beta)
-    the coefficients of :func:`coefs_at` at q1: the memory part of D^{q1} w is
+    the coefficients of :func:`order_coefs` at q1: the memory part of D^{q1} w is
     a msum + ab Phi_0 (zero at q1 = 1, where a = ab = 0). Branch-free.
     """
     i1 = singular_integral(t, h, lh, q1, v0, gi1, lt, l1p)
@@ -195,7 +212,10 @@ def solve_lane(m, k, c, h, lh, f, t, x, v, v0, r_old, lt, l1p, i0, q1, a, ab, gi
 def begin(row, p, f, h, nodes, gi0, first):
     """Start a sub-step of one row (order q0 = row[Q], gi0 = 1/Gamma(3-q0)): advance the modes, then
     :func:`predict`. Returns (ctx, xp, vp): the context of :func:`solve` and the predicted state."""
-    decay, cnew, cold, quad0, quad1, quad2, qpar = nodes
+    decay = nodes[NODE_DECAY]
+    cnew = nodes[NODE_NEW]
+    cold = nodes[NODE_OLD]
+    qpar = nodes[NODE_QPAR]
     advance_modes(row, h, decay, cnew, cold)
     lh = math.log(h)
     lt, l1p, i0, xp, vp = predict(row[T], row[X], row[V], row[VI], row[YP], row[R], row[Q], gi0, f, p[M], p[K],
@@ -211,7 +231,7 @@ def solve(ctx, q1):
     sum is the same Horner sum either way (:func:`mode_sum`).
     """
     row, m, k, c, h, lh, f, lt, l1p, i0, qpar = ctx
-    r, a, ab, gi1, beta = coefs_at(qpar[0], qpar[1], qpar[2], q1)
+    r, a, ab, gi1, beta = order_coefs(qpar[0], qpar[1], qpar[2], q1)
     x1, v1, r1 = solve_lane(m, k, c, h, lh, f, row[T], row[X], row[V], row[VI], row[R], lt, l1p, i0, q1, a, ab, gi1,
                             beta, mode_sum(row, r), row[PHI0])
     return x1, v1, r1, gi1

@@ -15,7 +15,7 @@ from numba import njit
 from ..model.layout import OK, PHI, Q
 from .adjoint_block import substep_vjp_block
 from .am3_adjoint_block import N_WORK_AM3, substep_vjp_block_am3
-from .block import step_block_am3, step_block_trapezoid
+from .block import vector_columns_am3, vector_columns_trapezoid
 from .vmath import vexp
 
 
@@ -96,9 +96,9 @@ def _driver(am3):
         traj[0] = S[:PHI, :n]
         for s in range(nsub):
             if am3:
-                step_block_am3(S, P, F, law, 1, h, nodes, st, 0, n)
+                vector_columns_am3(S, P, F, law, 1, h, nodes, st, 0, n)
             else:
-                step_block_trapezoid(S, P, F, law, 1, h, nodes, st, 0, n)
+                vector_columns_trapezoid(S, P, F, law, 1, h, nodes, st, 0, n)
             for i in range(n):
                 if st[i] != OK and status[i] == OK:
                     status[i] = st[i]
@@ -138,7 +138,8 @@ def interval_vjp_block(states, params, forces, law, nsub, h, u0, du, nodes, cot,
     these sizes (reused by the caller across calls: a fresh 3 MB ``traj`` costs its page faults each time).
     The rows are moved to the column-major layout of :mod:`.block`; the forward pass keeps, per sub-step, the
     scalar columns and the two mode sums the reverse needs (:func:`mode_sums`), not the modes. ``am3`` selects
-    the scheme's compiled driver (:func:`.block.step_block_am3` and :func:`.am3_adjoint_block.substep_vjp_block_am3`,
+    the scheme's compiled driver (:func:`.block.vector_columns_am3` and
+    :func:`.am3_adjoint_block.substep_vjp_block_am3`,
     or the trapezoid's).
     """
     fn = interval_vjp_block_am3 if am3 else interval_vjp_block_trapezoid

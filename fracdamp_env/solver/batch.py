@@ -33,10 +33,10 @@ from collections.abc import Callable
 
 import numpy as np
 
-from ..kernel.block import step_block_am3, step_block_trapezoid
+from ..kernel.block import vector_columns_am3, vector_columns_trapezoid
 from ..kernel.block_work import soa_pad
-from ..kernel.rows import SMALL_BATCH, derivative, reset_rows, step_columns_am3, step_columns_trapezoid
-from ..kernel.threads import step_blocks_am3, step_blocks_trapezoid
+from ..kernel.rows import SMALL_BATCH, derivative, reset_rows, scalar_columns_am3, scalar_columns_trapezoid
+from ..kernel.threads import threaded_columns_am3, threaded_columns_trapezoid
 from ..model.laws import CALLABLE, LeftGuideError, OrderRangeError, make_law
 from ..model.layout import LEFT_GUIDE, N_PARAMS, N_SCALARS, OK, ORDER_RANGE, PHI0, VI, XI, Q, T, V, X
 from ..model.params import MAX_SUBSTEPS, OscillatorParams, check_am3_step, check_scheme, default_substeps
@@ -46,8 +46,8 @@ from .memory import MemoryNodes, make_nodes
 from .python_law import step_python_law
 from .trajectory import status_error
 
-_KERNELS = {"trapezoid": (step_columns_trapezoid, step_block_trapezoid, step_blocks_trapezoid),
-            "am3": (step_columns_am3, step_block_am3, step_blocks_am3)}
+_KERNELS = {"trapezoid": (scalar_columns_trapezoid, vector_columns_trapezoid, threaded_columns_trapezoid),
+            "am3": (scalar_columns_am3, vector_columns_am3, threaded_columns_am3)}
 """Per scheme, the compiled steppers of a block: row by row, the vectorised loops, several blocks on threads."""
 
 

@@ -58,7 +58,7 @@ class MemoryNodes:
             + quad[0, j] y_n + quad[1, j] y_{n-1} + quad[2, j] y_{n-2}, exact for y
             quadratic through the three values.
         qpar: (du, u0, log h) as a float64 array, from which the compiled kernel
-            evaluates the order-only coefficients of a step (:func:`fracdamp_env.kernel.special.coefs_at`).
+            evaluates the order-only coefficients of a step (:func:`fracdamp_env.kernel.special.order_coefs`).
     """
 
     h: float
@@ -73,9 +73,17 @@ class MemoryNodes:
     qpar: np.ndarray
 
     @functools.cached_property
-    def arrays(self) -> tuple[np.ndarray, ...]:
-        """The bundle the compiled steppers take: (decay, coef_new, coef_old, quad0, quad1, quad2, qpar)."""
-        return (self.decay, self.coef_new, self.coef_old, *self.quad, self.qpar)
+    def arrays(self) -> np.ndarray:
+        """The bundle the compiled steppers take: one (7, J) float64 array whose rows are named by
+        :data:`fracdamp_env.model.layout.NODE_DECAY` ... ``NODE_QPAR`` (decay, coef_new, coef_old, the three
+        quad arrays, and qpar in the first three entries of the last row). One array, not a tuple of seven:
+        numba unboxes it in one go (a tuple of seven arrays cost about 0.8 us more per compiled call)."""
+        j = self.n_modes
+        out = np.zeros((7, j))
+        for row, a in enumerate((self.decay, self.coef_new, self.coef_old, *self.quad)):
+            out[row] = a
+        out[6, :3] = self.qpar
+        return out
 
     @property
     def n_modes(self) -> int:
@@ -142,6 +150,8 @@ def make_nodes(h: float, horizon: float, accuracy: str = "default") -> MemoryNod
     if du > 1.4:  # the kernel's expm1(q du) is accurate for q du <= 1.4 (kernel.vmath.vexpm1)
         raise ValueError(f"node spacing du must be <= 1.4, got {du!r} (accuracy preset {accuracy!r})")
     qpar = np.array([du, u0, math.log(h)])
+    if n < 3:  # the bundle's last row holds qpar (3 entries); never reached by the presets' ranges
+        raise ValueError(f"the memory needs at least 3 modes, got {n} (h = {h!r}, horizon = {horizon!r})")
     return MemoryNodes(h, horizon, du, u0, omega, decay, coef_new, coef_old, quad, qpar)
 
 

@@ -17,9 +17,9 @@ import numpy as np
 
 from ..kernel import am3, trapezoid
 from ..kernel.iteration import solve_order
-from ..kernel.special import coefs_at
+from ..kernel.special import order_coefs
 from ..model.laws import LeftGuideError, OrderLaw, OrderRangeError
-from ..model.layout import LEFT_GUIDE, OK, ORDER_RANGE, QS, Q
+from ..model.layout import LEFT_GUIDE, NODE_QPAR, OK, ORDER_RANGE, QS, Q
 
 
 def callable_law_value(law: OrderLaw, x: float, v: float) -> tuple[float, int]:
@@ -38,8 +38,8 @@ def callable_law_value(law: OrderLaw, x: float, v: float) -> tuple[float, int]:
 def step_row(scheme: Any, row: np.ndarray, p: np.ndarray, f: float, law: OrderLaw, nsub: int, h: float,
              nodes: tuple) -> int:
     """Advance one state ``row`` by ``nsub`` steps of ``scheme`` (a kernel scheme module); returns the status."""
-    qpar = nodes[6]
-    gi0 = coefs_at(qpar[0], qpar[1], qpar[2], row[Q])[3]
+    qpar = nodes[NODE_QPAR]
+    gi0 = order_coefs(qpar[0], qpar[1], qpar[2], row[Q])[3]
     slope = row[QS]
     st = OK
     for sub in range(nsub):
