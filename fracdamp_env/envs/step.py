@@ -436,8 +436,14 @@ class StepFunction:
         m = rows.size
         obs = np.empty((m, self.dim), np.float32)
         res = np.zeros((N_RES, m))
-        observe_copy(s.state[rows], s.params[rows], self.const, self.omega,  # type: ignore[attr-defined]
-                     s.nodes.qpar, noise, self.bounds, obs, res)  # type: ignore[attr-defined]
+        if m == self.num and (m == 1 or np.array_equal(rows, np.arange(m))):
+            # every row, in order: observed in place on the solver's columns, with the step's own compiled
+            # observe (the single env's reset then compiles nothing of its own: 7.5 s of a cold first step)
+            observe(s.state_columns, s.params_columns, np.zeros(m, np.int64), self.const,  # type: ignore
+                    self.omega, s.nodes.qpar, noise, self.bounds, obs, res, 0, m)  # type: ignore[attr-defined]
+        else:
+            observe_copy(s.state[rows], s.params[rows], self.const, self.omega,  # type: ignore[attr-defined]
+                         s.nodes.qpar, noise, self.bounds, obs, res)  # type: ignore[attr-defined]
         res[RES_COST] = 0.0  # no step, no cost
         res[RES_CODE] = 0.0
         res[RES_Q] = s.state[rows, Q]  # type: ignore[attr-defined]
