@@ -264,7 +264,9 @@ class FracVarOrderOscillatorEnv(gym.Env[np.ndarray, np.ndarray]):
         if self._needs_reset:
             raise ResetNeeded("Cannot call env.step() before calling env.reset()")
         fn = self.step_function
-        a = fn.actions("action", action)
+        # the common case without a call: a float32/float64 array of shape (1,); anything else is checked there
+        a = action if (type(action) is np.ndarray and action.shape == (1,) and action.dtype.char in "fd") else (
+            fn.actions("action", action))
         noisy = self.config.obs_noise_std > 0.0
         if noisy:  # checked before the noise is drawn (else the compiled step checks it first)
             fn.check_finite("action", a, action)

@@ -380,6 +380,9 @@ class StepFunction:
         self._shapes = ((n, 1), (n,)) if vector else ((1,),)  # the vector env's actions, or the single env's
         self._compiled = None if solver.law.code == CALLABLE else (  # type: ignore[attr-defined]
             _ENV_STEPS[(config.scheme == "am3", n > SMALL_BATCH)])
+        # the solver's arrays, which it never re-binds (its state is copied into them): read once, not per step
+        self._S, self._P = solver.state_columns, solver.params_columns  # type: ignore[attr-defined]
+        self._status, self._nodes = solver.last_status, solver.nodes.arrays  # type: ignore[attr-defined]
 
     def actions(self, name: str, actions: object) -> np.ndarray:
         """``actions`` as a flat float array (:func:`action_array`: (1,) for one env, (N, 1) or (N,) for N),
@@ -407,14 +410,15 @@ class StepFunction:
         obs = np.empty((n, self.dim), np.float32)
         flags = np.empty((3, n), dtype=bool)
         s = self.solver
-        S, P, status = s.state_columns, s.params_columns, s.last_status  # type: ignore[attr-defined]
-        nodes = s.nodes  # type: ignore[attr-defined]
         force, u = self.force, self.u
-        if self._compiled is not None and s.next_step_threads() <= 1:  # type: ignore[attr-defined]
-            if not self._compiled(S, P, a, self.const, nodes.arrays, self.omega, status, noise, self.bounds, obs,
-                                  res, flags, self.steps, done_before, force, u, 0, n):
+        if self._compiled is not None and (n < s.parallel_min_rows  # type: ignore[attr-defined]
+                                           or s.next_step_threads() <= 1):  # type: ignore[attr-defined]
+            if not self._compiled(self._S, self._P, a, self.const, self._nodes, self.omega, self._status, noise,
+                                  self.bounds, obs, res, flags, self.steps, done_before, force, u, 0, n):
                 raise ValueError(f"'{name}' must be finite, got {raw!r}")
             return obs, res, flags
+        S, P, status = self._S, self._P, self._status
+        nodes = s.nodes  # type: ignore[attr-defined]
         if not forces_into(a, self.const, res, force, u):
             raise ValueError(f"'{name}' must be finite, got {raw!r}")
         args = (S, P, status, self.const, self.omega, nodes.qpar, noise, self.bounds, obs, res, flags, self.steps,
