@@ -23,16 +23,23 @@ from .solver.trajectory import NoConvergenceError, NonFiniteStateError, Trajecto
 
 
 def _guard_caches() -> None:
-    """Drop numba's cached machine code of this package if any of its sources changed (:mod:`.util.cache`)."""
+    """Drop numba's cached machine code of this package if any of its sources changed (:mod:`.util.cache`).
+
+    Every module of the kernel is guarded, found by listing the package (a hand-kept list had missed
+    the batch-layout adjoint's modules, whose caches could then outlive an edit of a function they inline),
+    and the modules outside it that compile functions of their own."""
+    import importlib
+    import pkgutil
     from pathlib import Path
 
+    from . import kernel
     from .envs import reward, step
     from .gradients import identify, vjp
-    from .kernel import adjoint, am3, block, iteration, orders, rows, special, threads, trapezoid
     from .util import cache
 
-    modules = [adjoint, am3, block, iteration, orders, rows, special, threads, trapezoid, step, reward, vjp, identify]
-    cache.guard("fracdamp_env", modules, [Path(__file__).parent])
+    kernel_modules = [importlib.import_module(f"{kernel.__name__}.{m.name}")
+                      for m in pkgutil.iter_modules(kernel.__path__)]
+    cache.guard("fracdamp_env", [*kernel_modules, step, reward, vjp, identify], [Path(__file__).parent])
 
 
 _guard_caches()
