@@ -60,6 +60,10 @@ class Plant:
         forcing: known external force F0(t_n + dt/2) (N) on each of the ``horizon`` steps.
         scheme: the solver's scheme, ``"trapezoid"`` or ``"am3"``. The optimal control and the MPC step and
             differentiate it; the PD's, FOPID's and LQR's tuning models step the trapezoid whatever it is.
+        delay: the env's actuator delay d (``action_delay``, control steps): the action decided at step n acts
+            on step n + d; the actions a_n of the cost and the plans above are the ones that *act* on step n.
+        pending: the actions already given that act on the first steps (at most ``delay``, clipped), fixed in
+            every plan; empty without a delay.
     """
 
     law_code: int
@@ -74,6 +78,8 @@ class Plant:
     omega_n: float = 2.0
     forcing: np.ndarray = field(default_factory=lambda: np.zeros(DEFAULT_HORIZON))
     scheme: str = "trapezoid"
+    delay: int = 0
+    pending: np.ndarray = field(default_factory=lambda: np.zeros(0))
 
     @property
     def h(self) -> float:
@@ -171,7 +177,8 @@ def plant_from_env(env: Any, horizon: int | None = None) -> Plant:
     (law, parameter row of the episode, nodes, step sizes) and
     ``env.unwrapped.external_force(t)``; the forcing array starts at the solver's
     current time t, with F0 taken at the step mid-points t + n dt + dt/2. ``horizon``
-    defaults to the steps left in the episode.
+    defaults to the steps left in the episode. With an actuator delay the plant carries it and the
+    env's pending actions (:attr:`Plant.delay`, :attr:`Plant.pending`).
     """
     u = env.unwrapped
     cfg = u.config
@@ -183,9 +190,13 @@ def plant_from_env(env: Any, horizon: int | None = None) -> Plant:
     ts = t + solver.dt * (np.arange(horizon) + 0.5)
     f0 = np.array([float(u.external_force(ti)) for ti in ts])
     wn = float(getattr(cfg, "omega_n", math.sqrt(solver.params[0, K] / solver.params[0, M])))
-    return plant_from_solver(solver, 0, horizon=horizon, forcing=f0, max_force=cfg.max_force,
-                             position_weight=cfg.position_weight, velocity_weight=cfg.velocity_weight,
-                             action_cost=cfg.action_cost, omega_n=wn)
+    plant = plant_from_solver(solver, 0, horizon=horizon, forcing=f0, max_force=cfg.max_force,
+                              position_weight=cfg.position_weight, velocity_weight=cfg.velocity_weight,
+                              action_cost=cfg.action_cost, omega_n=wn)
+    delay = int(getattr(cfg, "action_delay", 0))
+    if not delay:
+        return plant
+    return plant.with_(delay=delay, pending=np.asarray(u.pending_actions, dtype=np.float64)[:horizon].copy())
 
 
 class Controller:

@@ -49,6 +49,22 @@ def add_stage_costs(st, status, act, alive, cost, wx, wv, ca, dt, wn):
         cost[i] += stage_cost(st[i, X], st[i, V], act[i], wx, wv, ca, dt, wn)
 
 
+@njit(cache=True)
+def delayed_actions(queue, act):
+    """An actuator delay of d = ``queue.shape[1]`` steps on a batch of rows: ``act`` (the actions just decided)
+    becomes the actions that act now (the oldest of each row's queue, oldest first, zeros at the start) and
+    joins the queue. Nothing happens for d = 0. Shared by the PD's and the FOPID's tuning rollouts."""
+    d = queue.shape[1]
+    if d == 0:
+        return
+    for i in range(act.shape[0]):
+        a = act[i]
+        act[i] = queue[i, 0]
+        for k in range(d - 1):
+            queue[i, k] = queue[i, k + 1]
+        queue[i, d - 1] = a
+
+
 class PassiveController(Controller):
     """u = 0: the uncontrolled oscillator (observation ignored)."""
 
@@ -60,8 +76,9 @@ class PassiveController(Controller):
 
 
 @njit(cache=True)
-def _pd_costs(states, params, law, f0, kp, kd, umax, nsub, h, nodes, dt, wx, wv, ca, wn):
-    """Episode cost of u = sat(-kp x - kd v) for every row of ``states`` (copied, not changed)."""
+def _pd_costs(states, params, law, f0, kp, kd, umax, nsub, h, nodes, dt, wx, wv, ca, wn, delay):
+    """Episode cost of u = sat(-kp x - kd v) for every row of ``states`` (copied, not changed); ``f0`` (rows,
+    steps) the external force of each row's steps, ``delay`` the actuator delay in steps."""
     st = states.copy()
     nrow = st.shape[0]
     cost = np.zeros(nrow)
@@ -69,34 +86,59 @@ def _pd_costs(states, params, law, f0, kp, kd, umax, nsub, h, nodes, dt, wx, wv,
     force = np.empty(nrow)
     act = np.empty(nrow)
     status = np.zeros(nrow, dtype=np.int64)
-    for n in range(f0.shape[0]):
+    queue = np.zeros((nrow, delay))
+    for n in range(f0.shape[1]):
         for i in range(nrow):
             a = (-kp * st[i, X] - kd * st[i, V]) / umax
-            a = min(1.0, max(-1.0, a))
-            act[i] = a
-            force[i] = f0[n] + umax * a
+            act[i] = min(1.0, max(-1.0, a))
+        delayed_actions(queue, act)
+        for i in range(nrow):
+            force[i] = f0[i, n] + umax * act[i]
         scalar_rows_trapezoid(st, params, force, law, nsub, h, nodes, status)
         add_stage_costs(st, status, act, alive, cost, wx, wv, ca, dt, wn)
     return cost
 
 
-def pd_episode_costs(plant: Plant, states: np.ndarray, params: np.ndarray, kp: float, kd: float) -> np.ndarray:
-    """Episode costs J of the saturated PD law from each solver row of ``states`` (rows of ``params``)."""
-    return _pd_costs(np.ascontiguousarray(states), np.ascontiguousarray(params), plant.law_code, plant.forcing,
-                     float(kp), float(kd), plant.max_force, plant.substeps, plant.h, plant.nodes.arrays, plant.dt,
-                     plant.position_weight, plant.velocity_weight, plant.action_cost, plant.omega_n)
+def pd_episode_costs(plant: Plant, states: np.ndarray, params: np.ndarray, kp: float, kd: float,
+                     forcing: np.ndarray | None = None) -> np.ndarray:
+    """Episode costs J of the saturated PD law from each solver row of ``states`` (rows of ``params``), under the
+    plant's actuator delay; ``forcing`` (rows, steps): each episode's external force (default: the plant's, for
+    every row; a random ground motion differs between episodes, :func:`training_episodes`)."""
+    return _pd_costs(np.ascontiguousarray(states), np.ascontiguousarray(params), plant.law_code,
+                     episode_forcing(plant, len(states), forcing), float(kp), float(kd), plant.max_force,
+                     plant.substeps, plant.h, plant.nodes.arrays, plant.dt, plant.position_weight,
+                     plant.velocity_weight, plant.action_cost, plant.omega_n, int(plant.delay))
+
+
+def episode_forcing(plant: Plant, n_rows: int, forcing: np.ndarray | None) -> np.ndarray:
+    """The external force (rows, steps) of a batch of episodes: ``forcing`` checked, or the plant's on every row."""
+    if forcing is None:
+        return np.ascontiguousarray(np.tile(plant.forcing, (n_rows, 1)))
+    f = np.ascontiguousarray(forcing, dtype=np.float64)
+    if f.shape != (n_rows, plant.horizon):
+        raise ValueError(f"'forcing' must have shape {(n_rows, plant.horizon)}, got {f.shape}")
+    return f
 
 
 def training_set(env: Any, n: int, seed_base: int = TRAIN_SEED_BASE) -> tuple[np.ndarray, np.ndarray, list[int]]:
     """Initial solver rows and parameter rows of ``n`` episodes reset with seeds seed_base + i."""
+    states, params, _, seeds = training_episodes(env, n, seed_base)
+    return states, params, seeds
+
+
+def training_episodes(env: Any, n: int, seed_base: int = TRAIN_SEED_BASE
+                      ) -> tuple[np.ndarray, np.ndarray, np.ndarray, list[int]]:
+    """(initial solver rows, parameter rows, external forces (n, steps) F0(t_k + dt/2), seeds) of ``n`` episodes
+    reset with seeds seed_base + i: what the tuning of a memoryless law replays."""
     seeds = [seed_base + i for i in range(n)]
-    rows, params = [], []
+    rows, params, forcing = [], [], []
     for s in seeds:
         env.reset(seed=s)
         solver = env.unwrapped.solver
         rows.append(solver.state[0].copy())
         params.append(solver.params[0].copy())
-    return np.array(rows), np.array(params), seeds
+        forcing.append(plant_from_env(env).forcing)
+    return np.array(rows), np.array(params), np.array(forcing), seeds
 
 
 class PDController(Controller):
@@ -147,12 +189,12 @@ class PDController(Controller):
         """Minimise the mean training-episode cost over (k_p, k_d) by Nelder-Mead; returns the gains."""
         if n_train < 1:
             raise ValueError(f"'n_train' must be >= 1, got {n_train!r}")
-        states, params, seeds = training_set(env, n_train, seed_base)
+        states, params, forcing, seeds = training_episodes(env, n_train, seed_base)
         plant = plant_from_env(env)
         self.train_seeds = seeds
 
         def mean_cost(k: np.ndarray) -> float:
-            return float(np.mean(pd_episode_costs(plant, states, params, k[0], k[1])))
+            return float(np.mean(pd_episode_costs(plant, states, params, k[0], k[1], forcing)))
 
         res = minimize(mean_cost, np.asarray(x0, dtype=float), method="Nelder-Mead",
                        options={"xatol": 1e-4, "fatol": 1e-10, "maxiter": 400})

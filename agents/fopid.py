@@ -70,7 +70,14 @@ from fracdamp_env.model.layout import V, X
 from fracdamp_env.solver.memory import MemoryNodes, make_nodes
 
 from .base import Controller, Plant, check_env, check_observation, episode_horizon, plant_from_env
-from .classical import TRAIN_SEED_BASE, PDController, add_stage_costs, training_set
+from .classical import (
+    TRAIN_SEED_BASE,
+    PDController,
+    add_stage_costs,
+    delayed_actions,
+    episode_forcing,
+    training_episodes,
+)
 
 INTEGER_SNAP = MIN_ORDER
 """An order within this of 1 is taken as 1 (the kernel sum's weights are 0/0 at q = 0)."""
@@ -205,8 +212,9 @@ def fopid_actions(mx, mv, obs, g, umax, aw, du, u0, lh, decay, cnew, cold, dt):
 
 
 @njit(cache=True)
-def _fopid_costs(states, params, law, f0, g, umax, aw, nsub, h, nodes, dt, fo, wx, wv, ca, wn):
-    """Episode cost of the saturated FOPID from every row of ``states`` (copied, not changed)."""
+def _fopid_costs(states, params, law, f0, g, umax, aw, nsub, h, nodes, dt, fo, wx, wv, ca, wn, delay):
+    """Episode cost of the saturated FOPID from every row of ``states`` (copied, not changed); ``f0`` (rows,
+    steps) each row's external force, ``delay`` the actuator delay in steps."""
     du, u0, lh, decay, cnew, cold = fo
     st = states.copy()
     nrow = st.shape[0]
@@ -217,12 +225,14 @@ def _fopid_costs(states, params, law, f0, g, umax, aw, nsub, h, nodes, dt, fo, w
     force = np.empty(nrow)
     act = np.empty(nrow)
     status = np.zeros(nrow, dtype=np.int64)
-    for n in range(f0.shape[0]):
+    queue = np.zeros((nrow, delay))
+    for n in range(f0.shape[1]):
         for i in range(nrow):
             u = fopid_force(mx[i], mv[i], st[i, X], st[i, V], g, umax, aw, du, u0, lh, decay, cnew, cold, dt)
-            a = min(1.0, max(-1.0, u / umax))
-            act[i] = a
-            force[i] = f0[n] + umax * a
+            act[i] = min(1.0, max(-1.0, u / umax))
+        delayed_actions(queue, act)
+        for i in range(nrow):
+            force[i] = f0[i, n] + umax * act[i]
         scalar_rows_trapezoid(st, params, force, law, nsub, h, nodes, status)
         add_stage_costs(st, status, act, alive, cost, wx, wv, ca, dt, wn)
     return cost
@@ -306,19 +316,22 @@ class FOPIDController(Controller):
         self._mx = np.zeros((rows, width))
         self._mv = np.zeros((rows, width))
 
-    def costs(self, plant: Plant, states: np.ndarray, params: np.ndarray, gains: np.ndarray) -> np.ndarray:
-        """Episode costs J of the FOPID with ``gains`` from each solver row of ``states`` (compiled closed loop)."""
+    def costs(self, plant: Plant, states: np.ndarray, params: np.ndarray, gains: np.ndarray,
+              forcing: np.ndarray | None = None) -> np.ndarray:
+        """Episode costs J of the FOPID with ``gains`` from each solver row of ``states`` (compiled closed loop,
+        under the plant's actuator delay; ``forcing`` (rows, steps) as in :func:`agents.classical.pd_episode_costs`)."""
         return _fopid_costs(np.ascontiguousarray(states), np.ascontiguousarray(params), plant.law_code,
-                            plant.forcing, np.asarray(gains, dtype=np.float64), plant.max_force, self.anti_windup,
-                            plant.substeps, plant.h, plant.nodes.arrays, plant.dt, self.fo, plant.position_weight,
-                            plant.velocity_weight, plant.action_cost, plant.omega_n)
+                            episode_forcing(plant, len(states), forcing), np.asarray(gains, dtype=np.float64),
+                            plant.max_force, self.anti_windup, plant.substeps, plant.h, plant.nodes.arrays, plant.dt,
+                            self.fo, plant.position_weight, plant.velocity_weight, plant.action_cost, plant.omega_n,
+                            int(plant.delay))
 
     def tune(self, env: Any, *, n_train: int = 16, seed_base: int = TRAIN_SEED_BASE,
              max_iter: int = 1000) -> np.ndarray:
         """Minimise the mean training J over (k_p, k_i, k_d, lambda, mu) from the tuned PD; returns the gains."""
         t0 = time.perf_counter()
         pd = PDController(env, n_train=n_train, seed_base=seed_base)
-        states, params, seeds = training_set(env, n_train, seed_base)
+        states, params, forcing, seeds = training_episodes(env, n_train, seed_base)
         plant = plant_from_env(env)
         self.train_seeds = seeds
         lo, hi = ORDER_RANGE
@@ -327,7 +340,7 @@ class FOPIDController(Controller):
             return np.array([z[0], z[1], z[2], min(hi, max(lo, z[3])), min(hi, max(lo, z[4]))])
 
         def mean_cost(z: np.ndarray) -> float:
-            return float(np.mean(self.costs(plant, states, params, clipped(z))))
+            return float(np.mean(self.costs(plant, states, params, clipped(z), forcing)))
 
         start = np.array([pd.kp, 0.0, pd.kd, 0.5, 1.0])
         n_iter = 0

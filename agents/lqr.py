@@ -172,6 +172,36 @@ def dlqr_post_step(model: LinearModel, plant: Plant) -> tuple[np.ndarray, np.nda
     return K, P
 
 
+def dlqr_delayed(model: LinearModel, plant: Plant) -> np.ndarray:
+    """Gain K (1, d + D) of the env's cost on the model with an actuator delay of D = ``plant.delay`` steps:
+    u_n = -K (z_n, f_1 .. f_D), f_1 the pending force that acts now, f_D the last one given.
+
+    The state is augmented by the pending forces: z_{n+1} = A z_n + B f_1, f_k <- f_{k+1}, f_D <- u_n. The stage
+    cost of z_{n+1} is a quadratic form of the augmented state (Q = M' Qz M with M = [A, B, 0]); each force's cost
+    r u^2 is charged when it is decided (R = r) instead of when it acts, which changes no infinite-horizon sum.
+    """
+    A, B = model.A, model.B
+    d, D = model.dim, int(plant.delay)
+    qx, qv, qa = quadratic_weights(plant.position_weight, plant.velocity_weight, plant.action_cost, plant.dt,
+                                   plant.omega_n)
+    Qz = np.zeros((d, d))
+    Qz[0, 0] = qx
+    Qz[1, 1] = qv
+    Aa = np.zeros((d + D, d + D))
+    Aa[:d, :d] = A
+    Aa[:d, d] = B[:, 0]
+    for k in range(D - 1):
+        Aa[d + k, d + k + 1] = 1.0
+    Ba = np.zeros((d + D, 1))
+    Ba[-1, 0] = 1.0
+    Mz = Aa[:d]  # the augmented state to z_{n+1}
+    Q = Mz.T @ Qz @ Mz
+    Q = 0.5 * (Q + Q.T)
+    R = np.array([[qa / plant.max_force**2]])
+    P = sla.solve_discrete_are(Aa, Ba, Q, R)
+    return np.linalg.solve(R + Ba.T @ P @ Ba, Ba.T @ P @ Aa)
+
+
 def equilibrium_order(plant: Plant) -> float:
     """q* = q(0, 0): the order law at the equilibrium (the constant for a constant law)."""
     q, st = order(plant.law_code, plant.params, 0.0, 0.0)
@@ -184,7 +214,8 @@ class LQRController(Controller):
     """Saturated discrete LQR u = sat(-K z) on the solver's linear model at a frozen order.
 
     The state z is read from ``env.unwrapped.solver`` (see the module docstring), not
-    from the observation. The gain is designed for the episode's parameters and cached
+    from the observation; with an actuator delay it is completed by the pending forces
+    (:func:`dlqr_delayed`). The gain is designed for the episode's parameters and cached
     per parameter row.
 
     Args:
@@ -206,10 +237,10 @@ class LQRController(Controller):
         plant = plant_from_env(self.env, horizon=1) if plant is None else plant
         q = equilibrium_order(plant) if self._q is None else float(self._q)
         key = (tuple(plant.params.tolist()), q, plant.dt, plant.substeps, plant.max_force, plant.action_cost,
-               plant.position_weight, plant.velocity_weight, plant.omega_n)
+               plant.position_weight, plant.velocity_weight, plant.omega_n, plant.delay)
         if key not in self._cache:
             model = linear_model(plant, q)
-            K, _ = dlqr_post_step(model, plant)
+            K = dlqr_delayed(model, plant) if plant.delay else dlqr_post_step(model, plant)[0]
             self._cache[key] = (model, K)
         self.model, self.K = self._cache[key]
         self.plant = plant
@@ -235,6 +266,8 @@ class LQRController(Controller):
         if not np.array_equal(solver.params[0], self.plant.params):
             self.design()
         z = self.model_state(row, self.plant, self.model)
+        if self.plant.delay:  # the pending forces complete the state (dlqr_delayed)
+            z = np.concatenate([z, self.plant.max_force * self.env.unwrapped.pending_actions])
         u = -float(self.K[0] @ z)
         return np.array([np.clip(u / self.plant.max_force, -1.0, 1.0)])
 

@@ -94,6 +94,18 @@ def _positive_int(name: str, value: object) -> int:
     return int(value)
 
 
+def causal_ground_forecast(env: Any, n: int) -> np.ndarray:
+    """The MPC's forecast of a random ground motion's force F0 = -m a_g over its next ``n`` steps, from the present
+    alone: -m a_g(t_n) (the measured ground acceleration, ``env.unwrapped.ground_acceleration``) on the first step,
+    then 0, the process's mean (its correlation time 1 / (zeta_g omega_g), 0.11 s on the seismic task, is about two
+    control steps). It never reads the episode's record: only the optimal control is clairvoyant."""
+    u = env.unwrapped
+    f = np.zeros(n)
+    if n:
+        f[0] = -u.config.mass * u.ground_acceleration
+    return f
+
+
 class MPCController(Controller):
     """Receding-horizon optimal control over H steps from the true solver state, warm-started.
 
@@ -163,6 +175,8 @@ class MPCController(Controller):
         if n <= 0:
             return np.zeros(1)
         plant = plant_from_env(self.env, horizon=n)
+        if self.env.unwrapped.config.forcing.kind == "seismic":
+            plant = plant.with_(forcing=causal_ground_forecast(self.env, n))
         with single_blas_thread():
             res = solve_episode(plant, state0, self._warm_start(n_now, n), max_iter=self.max_iter,
                                 pgtol=self.pgtol)
@@ -172,7 +186,8 @@ class MPCController(Controller):
         self._next_step = n_now + 1
         self.decision_times.append(time.perf_counter() - t0)
         self.n_iters.append(res.n_iter)
-        return np.array([res.actions[0]])
+        d = plant.delay  # the plan's a_k act on step now + k; the action given now acts d steps later
+        return np.array([res.actions[d]]) if d < n else np.zeros(1)
 
     def settings(self) -> dict[str, float]:
         """H (steps), k (iterations per decision) and the mean wall-clock per decision so far (ms)."""

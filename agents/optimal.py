@@ -176,6 +176,9 @@ def solve_episode(
             list of them; the best local optimum is kept.
         max_iter: L-BFGS-B iteration limit per start.
         pgtol: stop when the projected gradient max-norm is below this.
+
+    With an actuator delay the first actions are the plant's pending ones (:attr:`agents.base.Plant.pending`),
+    held fixed (bounds of zero width): the plan's a_n is the action that acts on step n.
     """
     n = plant.horizon
     starts = list(a0) if isinstance(a0, (list, tuple)) else [a0]
@@ -184,17 +187,25 @@ def solve_episode(
     if n == 0:
         return OptimalPlan(np.zeros(0), 0.0, 0.0, 0, 0, True, "empty horizon", (0.0,))
     prob = EpisodeProblem(plant, state0)
+    fixed = np.asarray(plant.pending, dtype=np.float64)[:n]  # an actuator delay's actions already given
+    bounds = [(float(f), float(f)) for f in fixed] + [(-1.0, 1.0)] * (n - fixed.size)
+    if fixed.size == n:  # nothing left to choose: the delay's pending actions fill the horizon
+        J = prob.cost(fixed)
+        return OptimalPlan(fixed.copy(), J, 0.0, 0, 1, True, "every action fixed by the delay", (J,))
     best = None
     costs = []
     n_iter = 0
     n_random = 0
     for st in starts:
         start = _start_point(st, n, seed + n_random)
+        start[:fixed.size] = fixed
         n_random += isinstance(st, str) and st == "random"
-        res = minimize(prob.value_and_grad, start, jac=True, method="L-BFGS-B", bounds=[(-1.0, 1.0)] * n,
+        res = minimize(prob.value_and_grad, start, jac=True, method="L-BFGS-B", bounds=bounds,
                        options={"maxiter": max_iter, "maxcor": 30, "ftol": 1e-15, "gtol": pgtol, "maxls": 40})
         a = np.clip(res.x, -1.0, 1.0)
+        a[:fixed.size] = fixed
         J, g = prob.value_and_grad(a)
+        g[:fixed.size] = 0.0  # fixed, so not a direction of the problem
         costs.append(J)
         n_iter += int(res.nit)
         if best is None or J < best[1]:
@@ -260,8 +271,8 @@ class OptimalControl(Controller):
         fresh = n_now == 0 and (self._state0 is None or not np.array_equal(row, self._state0))
         if self._plan is None or fresh or n_now < self._first_step:
             self.plan()
-        i = n_now - self._first_step
-        plan = self._plan
+        i = n_now - self._first_step + int(getattr(self.env.unwrapped.config, "action_delay", 0))
+        plan = self._plan  # its a_n act on step n: with a delay d the action given now is the plan's a_{now+d}
         if plan is None or i >= plan.actions.size:
             return np.zeros(1)
         return np.array([plan.actions[i]])

@@ -61,7 +61,7 @@ def test_make_with_module_prefix_and_spec():
     assert (cfg.eta, cfg.dt, cfg.horizon, cfg.substeps, cfg.amplitude_range) == (0.05, 0.05, 10.0, 20, (0.2, 0.5))
     assert env.action_space == gym.spaces.Box(-1.0, 1.0, (1,), np.float32)
     assert set(ENV_IDS) == {"FracVarOrderOscillator-v0", "FracVarOrderPrecision-v0", "FracVarOrderImpulse-v0",
-                            "FracVarOrderHarmonic-v0"}
+                            "FracVarOrderHarmonic-v0", "FracVarOrderSeismic-v0"}
     for env_id in ENV_IDS:
         spec = gym.spec(env_id)
         cfg = gym.make(env_id).unwrapped.config
@@ -146,7 +146,8 @@ def test_pickle_and_deepcopy_mid_episode(observation):
 
 @pytest.mark.parametrize("env_id", ENV_IDS)
 def test_env_equals_simulate(env_id):
-    """A fixed action sequence through the env gives simulate's trajectory with the same total forces."""
+    """A fixed action sequence through the env gives simulate's trajectory with the same total forces (the force
+    of the action given ``action_delay`` steps before, plus F0 at the step's midpoint)."""
     env = gym.make(env_id)
     u = env.unwrapped
     cfg = u.config
@@ -163,7 +164,8 @@ def test_env_equals_simulate(env_id):
         vs.append(u.solver.v[0])
         qs.append(info["q"])
         forces.append(info["force"])
-        a = float(np.clip(actions[i, 0], -1, 1))
+        d = cfg.action_delay  # the action that acts was given d steps ago (0 before)
+        a = float(np.clip(actions[i - d, 0], -1, 1)) if i >= d else 0.0
         assert info["force"] == u.external_force(i * cfg.dt + 0.5 * cfg.dt) + cfg.max_force * a
     traj = fracdamp_env.simulate(cfg.order_law, eta=cfg.eta, omega_n=cfg.omega_n, mass=cfg.mass,
                                  guide_length=cfg.guide_length, x0=x0, v0=v0, t_final=n * cfg.dt, dt=cfg.dt,

@@ -17,6 +17,8 @@ seeds are refused). Per controller the harness reports mean +- std over episodes
   the undamped oscillation with the initial energy); mean over the episodes that settle,
   with the count of those;
 * peak |x| (m), RMS and max |u| (N) of the control force u = a max_force;
+* on a seismic task, the structural-control criteria (:func:`structural_criteria`): peak and RMS
+  relative displacement and peak absolute acceleration, each relative to the passive structure;
 * S = (J_passive - J) / (J_passive - J_optimal): 0 for doing nothing, 1 for the
   per-episode optimum. S is computed per episode and averaged (mean +- std over
   episodes); "S of means" (ratio of mean costs) is given too. The two references are
@@ -77,6 +79,7 @@ class EpisodeRecord:
     ret: float
     terminated: bool
     metrics: dict[str, float] = field(default_factory=dict)
+    acc: np.ndarray | None = None  # the seismic task's absolute acceleration at t_1..t_N (m/s^2), else None
 
 
 @dataclass
@@ -178,6 +181,8 @@ def rollout(env: Any, label: str, ctrl: Any, episode: int, seed: int) -> Episode
     cfg = u_env.config
     shape = env.action_space.shape
     xs, vs, qs, us = [solver.x[0]], [solver.v[0]], [solver.q[0]], []
+    seismic = cfg.forcing.kind == "seismic"
+    acc: list[float] = []
     cost = ret = 0.0
     terminated = False
     state = None
@@ -193,14 +198,39 @@ def rollout(env: Any, label: str, ctrl: Any, episode: int, seed: int) -> Episode
         xs.append(solver.x[0])
         vs.append(solver.v[0])
         qs.append(solver.q[0])
+        if seismic:
+            acc.append(absolute_acceleration(u_env.params, solver.x[0], info))
         if terminated or truncated:
             break
     n = len(us)
     t = cfg.dt * np.arange(n + 1)
     rec = EpisodeRecord(label, episode, seed, t, np.array(xs), np.array(vs), np.array(qs), np.array(us), cost, ret,
-                        bool(terminated))
+                        bool(terminated), acc=np.array(acc) if seismic else None)
     rec.metrics = _metrics(rec, cfg.dt, float(u_env.params.omega_n))
     return rec
+
+
+def absolute_acceleration(params: Any, x: float, info: dict) -> float:
+    """The absolute acceleration x'' + a_g (m/s^2) of the mass just after a step (t_{n+1}, the force of the step
+    still acting): m x'' = F - c D^q x - k x with F = info["force"] and D^q x = info["derivative"], and
+    a_g = info["ground_acceleration"] of the step, so that with F = -m a_g + u it is (u - c D^q x - k x) / m,
+    the acceleration a building's floor feels."""
+    m, k, c = params.mass, params.stiffness, params.damping
+    return float((info["force"] - c * info["derivative"] - k * x) / m + info["ground_acceleration"])
+
+
+def structural_criteria(records: list[EpisodeRecord]) -> None:
+    """The structural-control criteria of a seismic task into each record's metrics: peak and RMS relative
+    displacement and peak absolute acceleration (``peak_x``, ``rms_x``, ``peak_acc``) and each of them relative to
+    the passive structure's in the same episode (``*_rel``); the peak control force is ``max_u``."""
+    passive = {r.episode: r for r in records if r.controller == "passive"}
+    for r in records:
+        r.metrics["rms_x"] = float(np.sqrt(np.mean(r.x[1:] ** 2)))
+        r.metrics["peak_acc"] = float(np.max(np.abs(r.acc))) if r.acc is not None and r.acc.size else math.nan
+    for r in records:
+        p = passive[r.episode].metrics
+        for k in ("peak_x", "rms_x", "peak_acc"):
+            r.metrics[f"{k}_rel"] = r.metrics[k] / p[k] if p[k] > 0 else math.nan
 
 
 def settling_time(t: np.ndarray, x: np.ndarray, band: float) -> float:
@@ -307,6 +337,8 @@ def evaluate(
         for r in records:
             gap = jp[r.episode] - jo[r.episode]
             r.metrics["S"] = (jp[r.episode] - r.cost) / gap if gap > 0 else math.nan
+        if records and records[0].acc is not None:
+            structural_criteria(records)
         summary = summarise(labels, records)
         episodes = [{"controller": r.controller, "episode": r.episode, "seed": r.seed,
                      "terminated": r.terminated, **r.metrics} for r in records]

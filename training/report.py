@@ -10,6 +10,10 @@ from typing import Any
 import numpy as np
 
 METRICS = ("return", "J", "ISE", "IAE", "ITAE", "t_s", "peak_x", "rms_u", "max_u", "S")
+STRUCTURAL = ("peak_x_rel", "rms_x_rel", "peak_acc_rel", "peak_x", "rms_x", "peak_acc", "max_u")
+"""The structural-control criteria of a seismic task (:func:`training.evaluate.structural_criteria`): peak and
+RMS relative displacement and peak absolute acceleration, each relative to the passive structure in the same
+episode (then averaged), their absolute values (m, m, m/s^2) and the peak control force (N)."""
 
 
 def _fmt(m: float, s: float, digits: int = 4) -> str:
@@ -30,7 +34,7 @@ def summarise(labels: list[str], records: list[Any]) -> list[dict[str, Any]]:
     for lab in labels:
         recs = [r for r in records if r.controller == lab]
         row: dict[str, Any] = {"controller": lab, "episodes": len(recs)}
-        for k in METRICS:
+        for k in METRICS + tuple(m for m in STRUCTURAL[:-1] if recs and m in recs[0].metrics and m not in METRICS):
             vals = np.array([r.metrics[k] for r in recs], dtype=float)
             ok = vals[np.isfinite(vals)]
             row[f"{k}_mean"] = float(np.mean(ok)) if ok.size else math.nan
@@ -57,6 +61,14 @@ def _table(env_id: str, summary: list[dict[str, Any]], n: int, seeds: list[int])
             f"| {_fmt(r['t_s_mean'], r['t_s_std'])} | {r['settled']}/{r['episodes']} "
             f"| {_fmt(r['peak_x_mean'], r['peak_x_std'])} | {_fmt(r['rms_u_mean'], r['rms_u_std'])} "
             f"| {_fmt(r['max_u_mean'], r['max_u_std'])} |")
+    if summary and "peak_acc_rel_mean" in summary[0]:
+        lines += ["", "Structural criteria (the seismic task): each relative to the passive structure in the same "
+                  "episode, then averaged; absolute values beside.", "",
+                  "| controller | peak x / passive | RMS x / passive | peak abs. acceleration / passive "
+                  "| peak abs x [m] | RMS x [m] | peak abs. acceleration [m/s^2] | peak abs u [N] |", "|" + "---|" * 8]
+        for r in summary:
+            lines.append("| " + r["controller"] + " | " + " | ".join(_fmt(r[f"{k}_mean"], r[f"{k}_std"], 3)
+                                                                  for k in STRUCTURAL) + " |")
     return "\n".join(lines)
 
 

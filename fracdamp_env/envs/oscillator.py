@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 from typing import Any
 
 import gymnasium as gym
@@ -13,7 +14,7 @@ from ..model.params import OscillatorParams
 from ..solver.batch import BatchSolver
 from ..util.validation import seed_value
 from . import starts, task_config
-from .step import FLAG_TERM, INFO_HI, INFO_LO, RES_CODE, RES_REWARD, StepFunction
+from .step import FLAG_TERM, INFO_HI, INFO_LO, RES_CODE, RES_F0, RES_REWARD, StepFunction
 
 
 class FracVarOrderOscillatorEnv(gym.Env[np.ndarray, np.ndarray]):
@@ -50,6 +51,7 @@ class FracVarOrderOscillatorEnv(gym.Env[np.ndarray, np.ndarray]):
     | `FracVarOrderPrecision-v0`  | viscoelast. | 0.5  | none            | box, see below      | 0.01, 6  |
     | `FracVarOrderImpulse-v0`    | visc.-visco.| 0.5  | 1 N s at t = 0  | rest, v0 = 1/m      | 0.05, 6  |
     | `FracVarOrderHarmonic-v0`   | viscoelast. | 0.5  | 0.5 sin(3 t) N  | amplitude 0.2-0.5 m | 0.05, 10 |
+    | `FracVarOrderSeismic-v0`    | viscoelast. | 0.05 | ground motion   | rest                | 0.05, 20 |
 
     (laws: viscoelastic, viscous-viscoelastic; dt, the control interval, and T, the episode's
     duration ``horizon``, in s.)
@@ -66,6 +68,11 @@ class FracVarOrderOscillatorEnv(gym.Env[np.ndarray, np.ndarray]):
     The paper's case 1 is ``gym.make("FracVarOrderPrecision-v0", x0_range=0.0, v0_range=1.0)``
     (dt = 0.01 s over 6 s); case 2 is ``gym.make("FracVarOrderImpulse-v0", dt=0.01,
     max_episode_steps=600)``.
+
+    The seismic task shakes the light damper's structure with a random Kanai-Tajimi ground
+    acceleration a_g drawn every episode (F0 = -m a_g, x relative to the ground;
+    :mod:`.ground_motion`), its actuator acting one decision late (``action_delay=1``) and its
+    sensors noisy (``obs_noise_std=0.01``); its observation appends a_g(t_n) (below).
 
     ## Action Space
 
@@ -108,6 +115,12 @@ class FracVarOrderOscillatorEnv(gym.Env[np.ndarray, np.ndarray]):
     singular part S and its change E (2 vlim max(1, 10 T)), and the total forces of the
     last two solver steps (max_force plus the harmonic amplitude, unbounded for a
     callable forcing; N).
+
+    With ``forcing="seismic"`` the present ground acceleration a_g(t_n) (m/s^2, bound 10
+    ``ground_rms``) follows the default observation (shape (4,)); the full observation appends
+    a_g(t_n) and the ground filter's state (x_f, x_f') scaled by sigma_g / s
+    (:func:`.ground_motion.draw_record`) after its other entries, then the pending actions of an
+    ``action_delay``. These entries get no observation noise.
 
     where T is the ``horizon`` and Phi_j = int_0^{t-h} exp(-omega_j (t - s)) (v(s) - v0) ds
     (omega_j: ``env.unwrapped.solver.nodes.omega``); omega_j Phi_j is a weighted average
@@ -174,7 +187,11 @@ class FracVarOrderOscillatorEnv(gym.Env[np.ndarray, np.ndarray]):
     * `dt`: control interval in s (default 0.01; the flagship 0.05).
     * `max_force`: actuator force at |a| = 1 in N (default 1.0).
     * `position_weight`, `velocity_weight`, `action_cost`: w_x, w_v, rho (1, 1, 0.1).
-    * `forcing`: None (default), ``"impulse"``, ``"harmonic"`` or a callable F0(t) in N.
+    * `forcing`: None (default), ``"impulse"``, ``"harmonic"``, ``"seismic"`` or a callable F0(t) in N.
+    * `ground_frequency`, `ground_damping`, `ground_rms`, `ground_envelope`: the seismic forcing's
+      omega_g in rad/s (15.6), zeta_g (0.6), RMS ground acceleration sigma_g in m/s^2 (0.5; the
+      registered task 1.0) and envelope (t_rise s, t_strong s, decay 1/s) ((2, 8, 0.5));
+      ``info["ground_acceleration"]`` is the a_g(t_n + dt/2) (m/s^2) of each step.
     * `impulse`: impulse magnitude in N s for ``forcing="impulse"`` (default 1.0).
     * `forcing_amplitude`, `forcing_frequency`, `forcing_phase`: A in N (0.5), Omega in
       rad/s (default: omega_n) and phi in rad (0) of F0 = A sin(Omega t + phi).
@@ -197,8 +214,11 @@ class FracVarOrderOscillatorEnv(gym.Env[np.ndarray, np.ndarray]):
       is refused, see :data:`fracdamp_env.model.params.MEMORY_LIMIT`).
     * `scheme`: ``"trapezoid"`` (default) or ``"am3"``, the solver's time stepping (third
       order, about 1.4x faster at the same accuracy; see :class:`fracdamp_env.BatchSolver`).
-      The ``"optimal"`` controller of ``agents`` refuses am3 envs: its gradients are those
-      of the trapezoidal step.
+    * `action_delay`: actuator delay d in whole control steps (default 0): the action given at step
+      n acts on [t_{n+d}, t_{n+d+1}), the first d steps of an episode apply a = 0, and the cost's
+      rho a^2 and ``info["u"]`` are of the action that acts. With ``observation="full"`` the d
+      pending actions (clipped, oldest first, in [-1, 1], without observation noise) follow the
+      other entries, so the observation stays Markov; ``env.unwrapped.pending_actions`` holds them.
     * `render_mode`: None, ``"rgb_array"`` or ``"human"`` (pygame, the ``render`` extra).
 
     Invalid arguments raise ValueError (TypeError for a wrong type) naming the argument
@@ -231,7 +251,7 @@ class FracVarOrderOscillatorEnv(gym.Env[np.ndarray, np.ndarray]):
         fn = self.step_function
         self.observation_space = spaces.Box(fn.low, fn.high, dtype=np.float32)
         self.action_space = spaces.Box(-1.0, 1.0, (1,), dtype=np.float32)
-        self._no_noise = np.zeros((0, fn.dim))
+        self._no_noise = np.zeros((0, fn.noise_dim))
         self._not_done = np.zeros(1, dtype=bool)
         self._row0 = np.zeros(1, dtype=np.int64)
         self._needs_reset = True
@@ -239,9 +259,28 @@ class FracVarOrderOscillatorEnv(gym.Env[np.ndarray, np.ndarray]):
         self.render_fps = self.metadata["render_fps"]
 
     # ------------------------------------------------------------------ API
+    @property
+    def pending_actions(self) -> np.ndarray:
+        """The clipped actions given but not yet acting (``action_delay`` of them, oldest first; zeros after a
+        reset): the next step applies the first."""
+        return self.step_function.pending[0].copy()
+
     def external_force(self, t: float) -> float:
-        """The external force F0(t) in N at time t in s (0 for t > 0 with an impulse forcing)."""
+        """The external force F0(t) in N at time t in s (0 for t > 0 with an impulse forcing; with the seismic
+        forcing -m a_g(t_n + dt/2) of this episode's ground motion on the control step [t_n, t_n + dt) holding t,
+        0 beyond the horizon)."""
+        if self.config.forcing.kind == "seismic":
+            fn = self.step_function
+            n = min(max(int(math.floor(float(t) / self.config.dt)), 0), fn.ground_steps)
+            return float(-self.config.mass * fn.record[0, n, 0])
         return float(task_config.external_force(self.config.forcing, float(t)))
+
+    @property
+    def ground_acceleration(self) -> float:
+        """The seismic task's present ground acceleration a_g(t_n) in m/s^2 (what the observation shows; 0 without a
+        seismic forcing)."""
+        fn = self.step_function
+        return float(fn.ground_row(1)[0]) if fn.ground is not None else 0.0
 
     def reset(self, *, seed: int | None = None, options: dict | None = None) -> tuple[np.ndarray, dict]:
         cfg = self.config
@@ -250,6 +289,8 @@ class FracVarOrderOscillatorEnv(gym.Env[np.ndarray, np.ndarray]):
         super().reset(seed=seed)
         self.params = starts.sample_params(cfg, self.np_random)
         x0, v0 = starts.initial_state(cfg, self.np_random, self.params, opts)
+        if self.step_function.ground is not None:  # the episode's ground motion, drawn after the start
+            self.step_function.set_ground(self._row0, self.step_function.draw_ground([self.np_random]))
         self.solver.set_params([self.params])
         if self.solver.reset(x0, v0)[0] != 0:
             raise self.solver.law.start_error(x0, v0)
@@ -272,6 +313,8 @@ class FracVarOrderOscillatorEnv(gym.Env[np.ndarray, np.ndarray]):
             fn.check_finite("action", a, action)
         obs, res, flags = fn.advance("action", a, action, self._not_done, self._noise() if noisy else self._no_noise)
         info = _info(res)
+        if fn.ground is not None:
+            info["ground_acceleration"] = -res[RES_F0, 0] / self.config.mass  # a_g(t_n + dt/2) of the step
         code = int(res[RES_CODE, 0])
         if code:
             info["termination"] = task_config.TERMINATION_REASONS[code]
@@ -304,7 +347,7 @@ class FracVarOrderOscillatorEnv(gym.Env[np.ndarray, np.ndarray]):
     def _noise(self) -> np.ndarray:
         """This step's observation noise, (1, dim) drawn from ``np_random`` (or none)."""
         std = self.config.obs_noise_std
-        return self.np_random.normal(0.0, std, size=(1, self.step_function.dim)) if std > 0.0 else self._no_noise
+        return self.np_random.normal(0.0, std, size=(1, self.step_function.noise_dim)) if std > 0.0 else self._no_noise
 
     def __getstate__(self) -> dict:
         state = self.__dict__.copy()

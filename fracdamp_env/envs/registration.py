@@ -33,6 +33,14 @@ ENV_KWARGS: dict[str, dict] = {
     "FracVarOrderHarmonic-v0": {"order_law": "viscoelastic", "eta": 0.5, "forcing": "harmonic",
                                 "forcing_amplitude": 0.5, "forcing_frequency": 3.0, "forcing_phase": 0.0,
                                 "dt": 0.05, "horizon": 10.0, "amplitude_range": (0.2, 0.5)},
+    # Vibration control under random ground motion: the flagship's light damper as one structural mode (period
+    # pi s, a tall building's first mode) at rest, shaken by a Kanai-Tajimi ground acceleration on firm soil
+    # (omega_g = 15.6 rad/s, zeta_g = 0.6) of RMS 1 m/s^2 in the strong phase (PGA about 0.3 g), drawn every
+    # episode; the actuator acts one decision (0.05 s) late and the sensors have 1 cm (1 cm/s) noise. 20 s.
+    "FracVarOrderSeismic-v0": {"order_law": "viscoelastic", "eta": 0.05, "forcing": "seismic",
+                               "ground_frequency": 15.6, "ground_damping": 0.6, "ground_rms": 1.0,
+                               "ground_envelope": (2.0, 8.0, 0.5), "x0_range": 0.0, "v0_range": 0.0,
+                               "dt": 0.05, "horizon": 20.0, "action_delay": 1, "obs_noise_std": 0.01},
 }
 ENV_IDS = tuple(ENV_KWARGS)
 

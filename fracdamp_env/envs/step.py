@@ -36,6 +36,7 @@ from ..kernel.special import caputo_derivative
 from ..model.laws import CALLABLE
 from ..model.layout import EP, FP, FPP, NODE_QPAR, NON_FINITE, PHI, PHI0, RP, SP, VI, XP, YP, YPP, K, M, Q, R, T, V, X
 from ..util.validation import real_array
+from .ground_motion import draw_record, ground_bounds
 from .reward import stage_cost, termination_penalty
 from .task_config import N_FULL_SCALARS, OUT_OF_BOUNDS, EnvConfig, external_force
 
@@ -68,7 +69,7 @@ def step_constants(config: EnvConfig, solver: object, max_episode_steps: int | N
                      config.horizon, config.worst_cost_rate,
                      -1.0 if max_episode_steps is None else float(max_episode_steps), config.max_force,
                      float(solver.law.code), float(solver.substeps), solver.h,  # type: ignore[attr-defined]
-                     1.0 if config.forcing.kind in ("harmonic", "callable") else 0.0])
+                     1.0 if config.forcing.kind in ("harmonic", "callable", "seismic") else 0.0])
 
 
 @njit(inline="always", error_model="numpy")
@@ -134,7 +135,7 @@ def observation_bounds(config: EnvConfig, n_modes: int) -> tuple[np.ndarray, np.
         high = np.concatenate([[L, vl, 1.0, dmax, tmax, vl, vl, 2.0 * vl * tmax], np.full(n_modes, 2.0 * vl)])
         if config.scheme == "am3":
             fmax = config.max_force + (abs(config.forcing.amplitude) if config.forcing.kind == "harmonic" else 0.0)
-            if config.forcing.kind == "callable":
+            if config.forcing.kind in ("callable", "seismic"):
                 fmax = math.inf
             high = np.concatenate([high, [L, dmax, vl, dmax, dmax, fmax, fmax]])
         low = -high
@@ -369,11 +370,30 @@ class StepFunction:
         self.num = n
         self.const = step_constants(config, solver, max_episode_steps)
         low, high = observation_bounds(config, solver.nodes.n_modes)  # type: ignore[attr-defined]
+        self.bounds = np.stack([low, high]).astype(np.float64)  # the compiled observation's (no pending actions)
+        self.noise_dim = low.size
+        self.delay = config.action_delay
+        self.pending = np.zeros((n, self.delay))  # the actions still to act, oldest first (action_delay)
+        self._show_pending = self.delay > 0 and config.observation == "full"
+        self.ground = config.forcing.ground  # a seismic task's ground motion, else None
+        self.ground_steps = int(round(config.horizon / config.dt))
+        # per env and step: a_g(t_n + dt/2), a_g(t_n), the scaled filter state at t_n (ground_motion.draw_record);
+        # one more row of zeros for the steps beyond the horizon
+        self.record = np.zeros((n, self.ground_steps + 1 if self.ground is not None else 0, 4))
+        self._ground_cols = slice(1, 2) if config.observation == "default" else slice(1, 4)
+        if self.ground is not None:
+            gb = ground_bounds(self.ground, config.dt)[self._ground_cols].astype(np.float32)
+            low, high = np.concatenate([low, -gb]), np.concatenate([high, gb])
+        if self._show_pending:
+            low = np.concatenate([low, np.full(self.delay, -1.0, np.float32)])
+            high = np.concatenate([high, np.ones(self.delay, np.float32)])
+        self._extras = self.ground is not None or self._show_pending
+        self._slow = self._extras or self.delay > 0  # the step does more than the solver's part
         self.low, self.high = low, high
-        self.bounds = np.stack([low, high]).astype(np.float64)
         self.dim = low.size
         self.omega = solver.nodes.omega  # type: ignore[attr-defined]
         self.steps = np.zeros(n, dtype=np.int64)
+        self._rows_all = np.arange(n)
         self.force = np.zeros(n)
         self.u = np.zeros(n)
         self._has_f0 = config.forcing.kind in ("harmonic", "callable")
@@ -403,11 +423,29 @@ class StepFunction:
         FLAG_*). ``done_before`` (N,) bool: envs whose step is ignored (reward 0, flags False; the vector env
         resets them after); ``noise`` (N, dim) or (0, dim) for none. A non-finite action raises ValueError
         naming ``name`` before anything is written."""
+        if not self._slow:
+            return self._advance_now(name, a, raw, done_before, noise)
+        acting = a
+        if self.delay:  # the oldest pending action acts (clipped when it was given), ``a`` joins the queue
+            self.check_finite(name, a, raw)
+            acting = self.pending[:, 0].copy()
+        obs, res, flags = self._advance_now(name, acting, raw, done_before, noise)
+        if self.delay:
+            new = np.clip(a, -1.0, 1.0)
+            self.pending[:, :-1] = self.pending[:, 1:]
+            self.pending[:, -1] = new
+        return self._with_extras(obs, self._rows_all), res, flags
+
+    def _advance_now(self, name: str, a: np.ndarray, raw: object, done_before: np.ndarray,
+                     noise: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """:meth:`advance` of the solver's part: the step under the actions ``a`` themselves."""
         n = self.num
         res = np.empty((N_RES, n))
-        if self._has_f0:
+        if self.ground is not None:
+            res[RES_F0] = -self.config.mass * self.ground_row(0)
+        elif self._has_f0:
             res[RES_F0] = midpoint_external_force(self.config, self.steps)
-        obs = np.empty((n, self.dim), np.float32)
+        obs = np.empty((n, self.noise_dim), np.float32)
         flags = np.empty((3, n), dtype=bool)
         s = self.solver
         force, u = self.force, self.u
@@ -429,6 +467,38 @@ class StepFunction:
                          after_blocks=lambda edges: after_step_blocks(*args, edges))
         return obs, res, flags
 
+    def ground_row(self, col: int, rows: np.ndarray | None = None) -> np.ndarray:
+        """Column ``col`` of each env's ground-motion record at its current step (:func:`draw_record`'s columns:
+        0 the plant's a_g(t_n + dt/2), 1 the observed a_g(t_n)); zeros beyond the horizon."""
+        rows = self._rows_all if rows is None else rows
+        return self.record[rows, np.minimum(self.steps[rows], self.ground_steps), col]
+
+    def draw_ground(self, rngs: list) -> np.ndarray:
+        """The ground-motion records (len(rngs), steps + 1, 4) of a reset, one per generator of ``rngs`` (drawn
+        after the start's draws); stored by :meth:`set_ground`."""
+        out = np.zeros((len(rngs), self.ground_steps + 1, 4))
+        for k, rng in enumerate(rngs):
+            out[k, :-1] = draw_record(self.ground, rng, self.config.dt, self.ground_steps)  # type: ignore[arg-type]
+        return out
+
+    def set_ground(self, rows: np.ndarray, records: np.ndarray) -> None:
+        """Store the records of :meth:`draw_ground` for ``rows``."""
+        self.record[rows] = records
+
+    def _with_extras(self, obs: np.ndarray, rows: np.ndarray) -> np.ndarray:
+        """The observations ``obs`` of ``rows`` with what follows the solver's entries: the seismic task's ground
+        motion at t_n (a_g, and with the full observation the filter state), then, in the full observation, the
+        pending actions of a delay; without noise (the sensors' noise is on the solver's entries), clipped."""
+        if not self._extras:
+            return obs
+        parts = [obs]
+        if self.ground is not None:
+            rec = self.record[rows, np.minimum(self.steps[rows], self.ground_steps)]
+            parts.append(rec[:, self._ground_cols].astype(np.float32))
+        if self._show_pending:
+            parts.append(self.pending[rows].astype(np.float32))
+        return np.clip(np.concatenate(parts, axis=1), self.low, self.high)
+
     def observe_rows(self, rows: np.ndarray, noise: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """(observations (m, dim) float32, results (N_RES, m)) of the just reset ``rows`` (m of them): their step
         counts, forces and controls set to 0, the info values of a reset (cost and penalty 0, no action).
@@ -437,8 +507,9 @@ class StepFunction:
         self.steps[rows] = 0
         self.u[rows] = 0.0
         self.force[rows] = 0.0
+        self.pending[rows] = 0.0
         m = rows.size
-        obs = np.empty((m, self.dim), np.float32)
+        obs = np.empty((m, self.noise_dim), np.float32)
         res = np.zeros((N_RES, m))
         if m == self.num and (m == 1 or np.array_equal(rows, np.arange(m))):
             # every row, in order: observed in place on the solver's columns, with the step's own compiled
@@ -451,4 +522,4 @@ class StepFunction:
         res[RES_COST] = 0.0  # no step, no cost
         res[RES_CODE] = 0.0
         res[RES_Q] = s.state[rows, Q]  # type: ignore[attr-defined]
-        return obs, res
+        return self._with_extras(obs, rows), res

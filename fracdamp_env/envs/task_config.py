@@ -26,6 +26,7 @@ from ..model.params import (
     warn_coarse_substeps,
 )
 from ..util.validation import finite, non_negative, positive, positive_int
+from .ground_motion import GroundMotion
 from .reward import ACTION_COST, POSITION_WEIGHT, VELOCITY_WEIGHT, worst_cost_rate
 
 MAX_EPISODE_STEPS = 600
@@ -39,7 +40,7 @@ TERMINATION_REASONS = {**STATUS_MESSAGES, OUT_OF_BOUNDS: "out_of_bounds"}
 """info["termination"] for each termination code (0 = not terminated)."""
 
 OBSERVATIONS = ("default", "full")
-FORCINGS = ("none", "impulse", "harmonic")
+FORCINGS = ("none", "impulse", "harmonic", "seismic")
 N_FULL_SCALARS = 8
 """Number of scalar entries of the "full" observation before the J scaled memory modes."""
 N_AM3_EXTRAS = 7
@@ -54,14 +55,16 @@ class Forcing:
 
     Attributes:
         kind: ``"none"``, ``"impulse"`` (F0 = impulse * delta(t), applied as the initial
-            velocity impulse / mass), ``"harmonic"`` (F0 = amplitude sin(frequency t + phase))
-            or ``"callable"`` (F0 = func(t)).
+            velocity impulse / mass), ``"harmonic"`` (F0 = amplitude sin(frequency t + phase)),
+            ``"seismic"`` (F0 = -m a_g(t), a random ground motion drawn every episode,
+            :mod:`.ground_motion`) or ``"callable"`` (F0 = func(t)).
         amplitude: harmonic amplitude A (N).
         frequency: harmonic angular frequency Omega (rad/s).
         phase: harmonic phase phi (rad).
         impulse: impulse magnitude (N s).
         func: the user's F0(t) for ``kind == "callable"``.
         limit: the largest |F0| (N) a callable may return (:func:`force_limit`).
+        ground: the :class:`.ground_motion.GroundMotion` of ``kind == "seismic"``, else None.
     """
 
     kind: str = "none"
@@ -71,6 +74,7 @@ class Forcing:
     impulse: float = 1.0
     func: Callable[[float], float] | None = field(default=None, compare=False)
     limit: float = math.inf
+    ground: GroundMotion | None = None
 
 
 VELOCITY_LIMIT_FACTOR = 1e6
@@ -97,7 +101,10 @@ def _callable_force(forcing: Forcing, t: float) -> float:
 
 
 def external_force(forcing: Forcing, t: np.ndarray | float) -> np.ndarray | float:
-    """F0(t) in N for a scalar or an array of times t (s); the impulse contributes 0 for t >= 0."""
+    """F0(t) in N for a scalar or an array of times t (s); the impulse contributes 0 for t >= 0. A seismic
+    forcing is a record drawn per episode: ask the env (``env.unwrapped.external_force``)."""
+    if forcing.kind == "seismic":
+        raise ValueError("a 'seismic' forcing is drawn per episode: F0(t) is the env's external_force(t)")
     if forcing.kind == "harmonic":
         if isinstance(t, float):
             return forcing.amplitude * math.sin(forcing.frequency * t + forcing.phase)
@@ -175,8 +182,10 @@ class EnvConfig:
             for am3 on the paper's plant).
         accuracy: solver memory preset (``"default"`` or ``"fine"``).
         scheme: solver time-stepping scheme, ``"trapezoid"`` (default) or ``"am3"``
-            (third order, ~1.4x faster at the same accuracy; the ``"optimal"``
-            controller, which differentiates the trapezoidal step, refuses it).
+            (third order, ~1.4x faster at the same accuracy).
+        action_delay: actuator delay in whole control steps d (default 0): the action given at step n
+            is applied on the interval [t_{n+d}, t_{n+d+1}); the d pending actions (zeros after a
+            reset) are appended to the ``"full"`` observation.
     """
 
     order_law: object
@@ -202,6 +211,7 @@ class EnvConfig:
     substeps: int
     accuracy: str
     scheme: str
+    action_delay: int = 0
 
     @property
     def nominal_params(self) -> OscillatorParams:
@@ -215,13 +225,29 @@ class EnvConfig:
                                self.velocity_limit, self.omega_n)
 
 
+def _ground(frequency: object, damping: object, rms: object, envelope: object) -> GroundMotion:
+    """The validated :class:`.ground_motion.GroundMotion` of the ``ground_*`` kwargs."""
+    try:
+        rise_raw, strong_raw, decay_raw = envelope  # type: ignore[misc]
+    except (TypeError, ValueError):
+        raise ValueError(f"'ground_envelope' must be (t_rise, t_strong, decay), got {envelope!r}") from None
+    rise, strong = positive("ground_envelope", rise_raw), positive("ground_envelope", strong_raw)
+    decay = positive("ground_envelope", decay_raw)
+    if strong < rise:
+        raise ValueError(f"'ground_envelope' must have t_rise <= t_strong, got {envelope!r}")
+    return GroundMotion(positive("ground_frequency", frequency), positive("ground_damping", damping),
+                        positive("ground_rms", rms), rise, strong, decay)
+
+
 def _forcing(forcing: object, amplitude: object, frequency: object, phase: object, impulse: object,
-             params: OscillatorParams) -> Forcing:
-    """The validated :class:`Forcing` of the ``forcing*`` and ``impulse`` kwargs."""
+             params: OscillatorParams, ground: tuple = ()) -> Forcing:
+    """The validated :class:`Forcing` of the ``forcing*``, ``impulse`` and ``ground_*`` kwargs."""
     if forcing is None or (isinstance(forcing, str) and forcing == "none"):
         return Forcing("none")
     if callable(forcing):
         return Forcing("callable", func=forcing, limit=force_limit(params))  # type: ignore[arg-type]
+    if isinstance(forcing, str) and forcing == "seismic":
+        return Forcing("seismic", ground=_ground(*ground))
     if isinstance(forcing, str) and forcing in FORCINGS:
         freq = params.omega_n if frequency is None else positive("forcing_frequency", frequency)
         return Forcing(forcing, amplitude=finite("forcing_amplitude", amplitude), frequency=freq,
@@ -299,6 +325,10 @@ def make_config(
     forcing_frequency: float | None = None,
     forcing_phase: float = 0.0,
     impulse: float = 1.0,
+    ground_frequency: float = 15.6,
+    ground_damping: float = 0.6,
+    ground_rms: float = 0.5,
+    ground_envelope: tuple = (2.0, 8.0, 0.5),
     observation: str = "default",
     obs_noise_std: float = 0.0,
     eta_range: object = None,
@@ -311,12 +341,16 @@ def make_config(
     substeps: int | None = None,
     accuracy: str = "default",
     scheme: str = "trapezoid",
+    action_delay: int = 0,
 ) -> EnvConfig:
     """Validate the environment kwargs and build the :class:`EnvConfig` (see its attributes).
 
     ``forcing`` is None / ``"none"``, ``"impulse"`` (magnitude ``impulse``, N s),
     ``"harmonic"`` (``forcing_amplitude`` N, ``forcing_frequency`` rad/s defaulting to
-    ``omega_n``, ``forcing_phase`` rad) or a callable F0(t) -> N. Range kwargs accept
+    ``omega_n``, ``forcing_phase`` rad), ``"seismic"`` (F0 = -m a_g, the ground motion of
+    :mod:`.ground_motion`: ``ground_frequency`` omega_g rad/s, ``ground_damping`` zeta_g,
+    ``ground_rms`` sigma_g m/s^2, ``ground_envelope`` (t_rise s, t_strong s, decay 1/s)) or a
+    callable F0(t) -> N. Range kwargs accept
     None, a number (a fixed value) or a pair (low, high). The start is drawn either from
     ``x0_range`` x ``v0_range`` (defaults (-0.5, 0.5) m and (-1, 1) m/s) or, with
     ``amplitude_range``, as an amplitude and a uniform phase; giving both is an error.
@@ -335,7 +369,8 @@ def make_config(
                          f"{VELOCITY_LIMIT_FACTOR * params.omega_n * params.guide_length:.3g} m/s, a million times the "
                          "speed of the undamped oscillation that reaches the end of the guide: the observation bounds "
                          "and the worst cost rate would leave the floating-point range")
-    frc = _forcing(forcing, forcing_amplitude, forcing_frequency, forcing_phase, impulse, params)
+    frc = _forcing(forcing, forcing_amplitude, forcing_frequency, forcing_phase, impulse, params,
+                   (ground_frequency, ground_damping, ground_rms, ground_envelope))
     if observation not in OBSERVATIONS:
         raise ValueError(f"'observation' must be one of {OBSERVATIONS}, got {observation!r}")
     L = params.guide_length
@@ -366,6 +401,7 @@ def make_config(
         if abs(f) > limit:
             raise ValueError(f"'{name}' = {f!r} N is beyond {limit:.3g} N, a million times the spring's force k L at "
                              "the end of the guide: the states and rewards would leave the floating-point range")
+    delay = _action_delay(action_delay, dt, horizon)
     weights = (non_negative("position_weight", position_weight), non_negative("velocity_weight", velocity_weight),
                non_negative("action_cost", action_cost))
     worst = worst_cost_rate(*weights, L, velocity_limit, params.omega_n)
@@ -396,4 +432,19 @@ def make_config(
         substeps=substeps,
         accuracy=accuracy,
         scheme=scheme,
+        action_delay=delay,
     )
+
+
+def _action_delay(action_delay: object, dt: float, horizon: float) -> int:
+    """``action_delay`` as a non-negative int of control steps shorter than the episode, or TypeError /
+    ValueError naming it."""
+    if isinstance(action_delay, bool) or not isinstance(action_delay, (numbers.Integral, np.integer)):
+        raise TypeError(f"'action_delay' must be a non-negative int (control steps), got {action_delay!r}")
+    d = int(action_delay)
+    if d < 0:
+        raise ValueError(f"'action_delay' must be >= 0 control steps, got {action_delay!r}")
+    if d * dt >= horizon:
+        raise ValueError(f"'action_delay' = {d!r} steps of dt = {dt!r} s is not shorter than the horizon "
+                         f"{horizon!r} s: no action would ever act")
+    return d

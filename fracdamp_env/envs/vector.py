@@ -14,7 +14,18 @@ from gymnasium.vector.utils import batch_space
 from ..solver.batch import BatchSolver
 from ..util.validation import positive_int, seed_value
 from . import starts, task_config
-from .step import C_MAX_STEPS, FLAG_DONE, FLAG_TERM, FLAG_TRUNC, INFO_ROWS, N_RES, RES_CODE, RES_REWARD, StepFunction
+from .step import (
+    C_MAX_STEPS,
+    FLAG_DONE,
+    FLAG_TERM,
+    FLAG_TRUNC,
+    INFO_ROWS,
+    N_RES,
+    RES_CODE,
+    RES_F0,
+    RES_REWARD,
+    StepFunction,
+)
 
 
 class FracVarOrderOscillatorVectorEnv(VectorEnv):
@@ -90,7 +101,7 @@ class FracVarOrderOscillatorVectorEnv(VectorEnv):
         self._never = np.zeros(n, dtype=bool)
         self._never.setflags(write=False)
         self._obs = np.zeros((n, fn.dim), np.float32)  # the last observations (a masked reset keeps the others)
-        self._no_noise = np.zeros((0, fn.dim))
+        self._no_noise = np.zeros((0, fn.noise_dim))
         self._ones = np.ones(n, dtype=bool)
         self._ones.setflags(write=False)  # the info masks of every step: read-only, so no caller can change them
         self._no_term = np.full(n, "", dtype=object)
@@ -116,6 +127,11 @@ class FracVarOrderOscillatorVectorEnv(VectorEnv):
         self.metadata = {**type(self).metadata, "autoreset_mode": mode}
         self._ended[:] = False
         self._needs_reset = True
+
+    @property
+    def pending_actions(self) -> np.ndarray:
+        """(N, action_delay) clipped actions given but not yet acting, oldest first (zeros after a reset)."""
+        return self.step_function.pending.copy()
 
     # ------------------------------------------------------------------ seeding
     @property
@@ -143,10 +159,12 @@ class FracVarOrderOscillatorVectorEnv(VectorEnv):
         self._np_random, self._np_random_seed = seeding.np_random(seeds[0])
 
     # ------------------------------------------------------------------ reset / step
-    def _draw_starts(self, rows: np.ndarray, options: dict | None = None) -> tuple[list, np.ndarray, np.ndarray]:
-        """Draw the parameters and initial states of ``rows`` from their own generators, changing nothing else.
+    def _draw_starts(self, rows: np.ndarray, options: dict | None = None) -> tuple:
+        """Draw the parameters, initial states and (the seismic task) ground motions of ``rows`` from their own
+        generators, changing nothing else.
 
-        Returns (params, x0, v0). If a draw raises (a callable law undefined at the drawn start), the
+        Returns (params, x0, v0, ground records or None). If a draw raises (a callable law undefined at the drawn
+        start), the
         generators of ``rows`` are put back as they were, so a refused reset or step has changed nothing.
         """
         cfg = self.config
@@ -171,10 +189,15 @@ class FracVarOrderOscillatorVectorEnv(VectorEnv):
             for i, st in zip(rows, saved, strict=True):
                 rngs[i].bit_generator.state = st
             raise
-        return plist, x0, v0
+        fn = self.step_function
+        ground = fn.draw_ground([rngs[i] for i in rows]) if fn.ground is not None else None
+        return plist, x0, v0, ground
 
-    def _apply_starts(self, rows: np.ndarray, plist: list, x0: np.ndarray, v0: np.ndarray) -> None:
+    def _apply_starts(self, rows: np.ndarray, plist: list, x0: np.ndarray, v0: np.ndarray,
+                      ground: np.ndarray | None = None) -> None:
         """Reset ``rows`` to the starts of :meth:`_draw_starts`."""
+        if ground is not None:
+            self.step_function.set_ground(rows, ground)
         for k, i in enumerate(rows):
             self.params[i] = plist[k]
         self.solver.set_params(plist, rows)
@@ -187,7 +210,7 @@ class FracVarOrderOscillatorVectorEnv(VectorEnv):
         std = self.config.obs_noise_std
         if std <= 0.0:
             return self._no_noise
-        dim = self.step_function.dim
+        dim = self.step_function.noise_dim
         noise = np.zeros((self.num_envs, dim))
         rngs = self.np_randoms
         for i in rows:
@@ -281,11 +304,15 @@ class FracVarOrderOscillatorVectorEnv(VectorEnv):
 
     def _info(self, res: np.ndarray, mask: np.ndarray, terminated: np.ndarray | None = None) -> dict[str, Any]:
         """The info dict from the rows of ``res`` (:data:`.step.INFO_ROWS`), each with the mask ``_key``, and
-        ``termination`` (str, "" where not terminated) with its mask ``_termination``."""
+        ``termination`` (str, "" where not terminated) with its mask ``_termination``; the seismic task adds
+        ``ground_acceleration``, a_g(t_n + dt/2) of the step (0 at a reset)."""
         info: dict[str, Any] = {}
         for key, row in INFO_ROWS:
             info[key] = res[row]
             info["_" + key] = mask
+        if self.step_function.ground is not None:
+            info["ground_acceleration"] = -res[RES_F0] / self.config.mass
+            info["_ground_acceleration"] = mask
         if terminated is None or not terminated.any():
             info["termination"] = self._no_term.copy()
             info["_termination"] = np.zeros(self.num_envs, dtype=bool)

@@ -33,3 +33,5 @@ FracVarOrderHarmonic-v0:
 FracVarOrderPrecision-v0:
   <<: *ppo_default            # S = 0.725 (search; "full": -1.40)
   gamma: 0.995
+FracVarOrderSeismic-v0:
+  <<: *ppo_default            # not searched: the flagship's entry (the same plant and dt)

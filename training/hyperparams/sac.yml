@@ -33,3 +33,5 @@ FracVarOrderPrecision-v0:
   gamma: 0.995
   env_kwargs:
     observation: full
+FracVarOrderSeismic-v0:
+  <<: *sac_default            # not searched: the flagship's entry (the same plant and dt)
