@@ -1,0 +1,199 @@
+"""Statistics over the whole suite (issue 27, item 5): rliable's aggregate IQM of S over every (id, training seed,
+episode) with its stratified-bootstrap interval, performance profiles, and the probability of improvement of each
+agent over each classical controller (the ``tune`` extra).
+
+    python -m training.suite [--dir docs/benchmark] [--out docs/benchmark]
+
+reads the per-episode scores ``<dir>/<env_id>_episodes.csv`` that :mod:`training.benchmark` writes for every id
+(columns ``env_id, algo, seed, episode, S``; one row per controller or training seed and evaluation episode) and
+writes ``<out>/suite.md``, ``<out>/suite.csv`` and the figure ``<out>/suite.png``.
+
+The scores follow rliable (Agarwal et al., 2021): S is already normalised per episode (0 passive, 1 the
+clairvoyant optimum), so the episodes of every id are the *tasks* of rliable, a matrix (runs, tasks) per
+algorithm with the training seeds as runs (a classical controller is one deterministic run). The IQM pools every
+entry; the bootstrap resamples the runs within each task (stratified), 50,000 times from a generator seeded with
+0. The probability of improvement P(X > Y) is, per task, the Mann-Whitney probability that a run of X scores above
+a run of Y (ties half), averaged over the tasks; an id missing from one of the two is left out of their pair.
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import math
+import warnings
+from collections.abc import Sequence
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from .iqm import IQM_REPS
+
+CLASSICAL = ("passive", "pd", "fopid", "lqr", "mpc", "optimal")
+PROFILE_TAUS = np.linspace(0.0, 1.0, 41)
+"""The thresholds tau of the performance profiles: the fraction of (run, task) scores with S > tau."""
+
+
+def read_episode_scores(folder: str | Path) -> list[dict[str, Any]]:
+    """The rows of every ``<folder>/*_episodes.csv`` (env_id, algo, seed, episode, S), S as float, seed as str."""
+    rows: list[dict[str, Any]] = []
+    for path in sorted(Path(folder).glob("*_episodes.csv")):
+        with path.open() as f:
+            for r in csv.DictReader(f):
+                rows.append({"env_id": r["env_id"], "algo": r["algo"], "seed": r["seed"],
+                             "episode": int(r["episode"]), "S": float(r["S"])})
+    return rows
+
+
+def score_matrices(rows: list[dict[str, Any]]) -> tuple[dict[str, np.ndarray], dict[str, list[tuple[str, int]]]]:
+    """Per algorithm, the (runs, tasks) matrix of S and the (env_id, episode) of each task column.
+
+    An algorithm's runs are its training seeds (one run for a classical controller); its tasks are the
+    (env_id, episode) pairs it was scored on, in sorted order. Every run must have scored every task
+    (ValueError otherwise), so that the rows of the matrix are complete."""
+    by_algo: dict[str, dict[str, dict[tuple[str, int], float]]] = {}
+    for r in rows:
+        if not math.isfinite(r["S"]):
+            raise ValueError(f"S of {r['algo']!r} seed {r['seed']!r} on {r['env_id']} episode {r['episode']} is "
+                             f"not finite: {r['S']!r}")
+        by_algo.setdefault(r["algo"], {}).setdefault(str(r["seed"]), {})[(r["env_id"], r["episode"])] = r["S"]
+    mats: dict[str, np.ndarray] = {}
+    tasks: dict[str, list[tuple[str, int]]] = {}
+    for algo, runs in by_algo.items():
+        cols = sorted(set().union(*[set(d) for d in runs.values()]))
+        for seed, d in runs.items():
+            if set(d) != set(cols):
+                raise ValueError(f"run {seed!r} of {algo!r} lacks the tasks {sorted(set(cols) - set(d))[:3]!r}")
+        mats[algo] = np.array([[runs[s][c] for c in cols] for s in sorted(runs)])
+        tasks[algo] = cols
+    return mats, tasks
+
+
+def _seeded(fn: Any) -> Any:
+    """``fn()`` with numpy's global generator seeded with 0 (rliable 1.2 draws its bootstrap indices there) and
+    put back afterwards; arch's FutureWarning about ``random_state`` silenced."""
+    state = np.random.get_state()
+    try:
+        np.random.seed(0)
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", FutureWarning)
+            return fn()
+    finally:
+        np.random.set_state(state)
+
+
+def suite_statistics(rows: list[dict[str, Any]], reps: int = IQM_REPS) -> dict[str, Any]:
+    """The suite's statistics from the per-episode scores ``rows`` (see the module docstring).
+
+    Returns ``{"iqm": {algo: (IQM, low, high)}, "profiles": {algo: (fractions, low, high)} over
+    :data:`PROFILE_TAUS`, "improvement": {(agent, classical): (P, low, high)}, "tasks": {algo: n_tasks},
+    "runs": {algo: n_runs}, "ids": {algo: [env ids]}}``; the agents are the algorithms not in
+    :data:`CLASSICAL`."""
+    try:
+        from rliable import library as rly
+        from rliable import metrics
+    except ImportError as exc:
+        raise ImportError("training.suite needs rliable: pip install -e '.[tune]'") from exc
+    mats, tasks = score_matrices(rows)
+    out: dict[str, Any] = {"iqm": {}, "profiles": {}, "improvement": {},
+                           "tasks": {a: m.shape[1] for a, m in mats.items()},
+                           "runs": {a: m.shape[0] for a, m in mats.items()},
+                           "ids": {a: sorted({t[0] for t in tasks[a]}) for a in mats}}
+    for algo, m in mats.items():
+        point, ci = _seeded(lambda m=m, algo=algo: rly.get_interval_estimates(
+            {algo: m}, lambda x: np.array([metrics.aggregate_iqm(x)]), reps=int(reps),
+            random_state=np.random.RandomState(0)))
+        out["iqm"][algo] = (float(point[algo][0]), float(ci[algo][0, 0]), float(ci[algo][1, 0]))
+        prof, prof_ci = _seeded(lambda m=m, algo=algo: rly.create_performance_profile(
+            {algo: m}, PROFILE_TAUS, reps=min(int(reps), 2000)))
+        out["profiles"][algo] = (prof[algo], prof_ci[algo][0], prof_ci[algo][1])
+    agents = [a for a in mats if a not in CLASSICAL]
+    for agent in agents:
+        for ref in (c for c in CLASSICAL if c in mats and c not in ("passive", "optimal")):
+            common = sorted(set(tasks[agent]) & set(tasks[ref]))
+            if not common:
+                continue
+            x = mats[agent][:, [tasks[agent].index(t) for t in common]]
+            y = mats[ref][:, [tasks[ref].index(t) for t in common]]
+            point, ci = _seeded(lambda x=x, y=y: rly.get_interval_estimates(
+                {"pair": (x, y)}, lambda a, b: np.array([metrics.probability_of_improvement(a, b)]),
+                reps=min(int(reps), 2000), random_state=np.random.RandomState(0)))
+            out["improvement"][(agent, ref)] = (float(point["pair"][0]), float(ci["pair"][0, 0]),
+                                                float(ci["pair"][1, 0]))
+    return out
+
+
+def write_suite(stats: dict[str, Any], out: str | Path) -> dict[str, Path]:
+    """``<out>/suite.md`` (the tables), ``suite.csv`` (IQM rows) and ``suite.png`` (IQM intervals and performance
+    profiles, rliable's plots)."""
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    algos = list(stats["iqm"])
+    lines = ["# The suite: statistics over every task", "",
+             "rliable over every (id, training seed, evaluation episode): S per episode (0 passive, 1 the clairvoyant "
+             "optimum), the IQM with its 95 % stratified-bootstrap interval (runs resampled within each task, 50,000 "
+             "times), and the probability that a run of the agent scores above the classical controller's on a task, "
+             "averaged over the tasks both were scored on (`python -m training.suite`).", "",
+             "| controller | IQM of S | 95 % interval | runs | tasks (episodes) | ids |", "|---|---|---|---|---|---|"]
+    for a in algos:
+        p, lo, hi = stats["iqm"][a]
+        lines.append(f"| {a} | {p:.3f} | [{lo:.3f}, {hi:.3f}] | {stats['runs'][a]} | {stats['tasks'][a]} | "
+                     f"{len(stats['ids'][a])} |")
+    if stats["improvement"]:
+        lines += ["", "| P(agent > controller) | value | 95 % interval |", "|---|---|---|"]
+        for (agent, ref), (p, lo, hi) in stats["improvement"].items():
+            lines.append(f"| {agent} > {ref} | {p:.3f} | [{lo:.3f}, {hi:.3f}] |")
+    paths = {"markdown": out / "suite.md", "csv": out / "suite.csv", "png": out / "suite.png"}
+    paths["markdown"].write_text("\n".join(lines) + "\n")
+    with paths["csv"].open("w", newline="") as f:
+        w = csv.writer(f)
+        w.writerow(["algo", "S_IQM", "S_IQM_low", "S_IQM_high", "runs", "tasks"])
+        for a in algos:
+            w.writerow([a, *stats["iqm"][a], stats["runs"][a], stats["tasks"][a]])
+    _plot(stats, paths["png"])
+    return paths
+
+
+def _plot(stats: dict[str, Any], path: Path) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    algos = [a for a in stats["iqm"] if a != "passive"]
+    fig, (ax1, ax2) = plt.subplots(1, 2, figsize=(11, 0.45 * len(algos) + 2.2))
+    for k, a in enumerate(algos):
+        p, lo, hi = stats["iqm"][a]
+        ax1.plot([lo, hi], [k, k], lw=6, alpha=0.5)
+        ax1.plot([p], [k], "k|", ms=14)
+    ax1.set_yticks(range(len(algos)), algos)
+    ax1.set_xlabel("IQM of S over every id, seed and episode (95 % CI)")
+    for a in algos:
+        frac, lo, hi = stats["profiles"][a]
+        ax2.plot(PROFILE_TAUS, frac, label=a)
+        ax2.fill_between(PROFILE_TAUS, lo, hi, alpha=0.15)
+    ax2.set_xlabel("tau")
+    ax2.set_ylabel("fraction of scores with S > tau")
+    ax2.legend(fontsize=7, ncol=2)
+    fig.tight_layout()
+    fig.savefig(path, dpi=90)
+    plt.close(fig)
+
+
+def main(argv: Sequence[str] | None = None) -> dict[str, Path]:
+    """The command line of the module docstring."""
+    p = argparse.ArgumentParser(prog="python -m training.suite", description=__doc__.split("\n\n")[0])
+    p.add_argument("--dir", default="docs/benchmark", help="folder of the <env_id>_episodes.csv files")
+    p.add_argument("--out", default=None, help="output folder (default: --dir)")
+    a = p.parse_args(argv)
+    rows = read_episode_scores(a.dir)
+    if not rows:
+        p.error(f"no *_episodes.csv in {a.dir!r}: run python -m training.benchmark first")
+    paths = write_suite(suite_statistics(rows), a.out or a.dir)
+    print(paths["markdown"].read_text())
+    return paths
+
+
+if __name__ == "__main__":
+    main()
