@@ -45,6 +45,7 @@ TUNED: dict[str, tuple[float, int]] = {
     "FracVarOrderHarmonic-v0": (3.0, 3),
     "FracVarOrderImpulse-v0": (2.0, 3),
     "FracVarOrderPrecision-v0": (1.5, 3),
+    "FracVarOrderMemory-v0": (3.0, 3),  # the horizon of the memory-gap measurement (docs/tasks.md), not the grid's
 }
 DEFAULT_HORIZON_S = 2.0  # other ids
 DEFAULT_MAX_ITER = 3  # L-BFGS-B iterations per decision

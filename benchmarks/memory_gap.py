@@ -67,6 +67,7 @@ SQRT_PI = math.sqrt(math.pi)
 # "horizon" (seconds; the solver's memory nodes) and "max_episode_steps" (the TimeLimit) together.
 CANDIDATES: dict[str, tuple[str, dict[str, Any]]] = {
     "precision": ("FracVarOrderPrecision-v0", {}),
+    "memory": ("FracVarOrderMemory-v0", {}),  # the chosen visco-etasqrtpi-F3, as registered
     "flagship": ("FracVarOrderOscillator-v0", {}),
     # The flagship's starts, decisions and 10 s episodes with a heavier damper, the order law, the actuator:
     "visco-eta0.2": ("FracVarOrderOscillator-v0", {"eta": 0.2}),

@@ -61,7 +61,7 @@ def test_make_with_module_prefix_and_spec():
     assert (cfg.eta, cfg.dt, cfg.horizon, cfg.substeps, cfg.amplitude_range) == (0.05, 0.05, 10.0, 20, (0.2, 0.5))
     assert env.action_space == gym.spaces.Box(-1.0, 1.0, (1,), np.float32)
     assert set(ENV_IDS) == {"FracVarOrderOscillator-v0", "FracVarOrderPrecision-v0", "FracVarOrderImpulse-v0",
-                            "FracVarOrderHarmonic-v0"}
+                            "FracVarOrderHarmonic-v0", "FracVarOrderMemory-v0"}
     for env_id in ENV_IDS:
         spec = gym.spec(env_id)
         cfg = gym.make(env_id).unwrapped.config

@@ -13,7 +13,7 @@ from fracdamp_env.envs import ENV_IDS
 from training.evaluate import EpisodeRecord, _metrics, evaluate, settling_time
 
 N_EPISODES = {"FracVarOrderOscillator-v0": 3, "FracVarOrderPrecision-v0": 3, "FracVarOrderImpulse-v0": 1,
-              "FracVarOrderHarmonic-v0": 3}
+              "FracVarOrderHarmonic-v0": 3, "FracVarOrderMemory-v0": 1}  # (the memory task: one, to save time)
 
 
 @pytest.mark.parametrize("env_id", ENV_IDS)

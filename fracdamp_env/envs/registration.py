@@ -9,6 +9,8 @@ posed as it is: ``docs/tasks.md``.
 
 from __future__ import annotations
 
+import math
+
 from gymnasium.envs.registration import register, registry
 
 ENTRY_POINT = "fracdamp_env.envs.oscillator:FracVarOrderOscillatorEnv"
@@ -33,6 +35,11 @@ ENV_KWARGS: dict[str, dict] = {
     "FracVarOrderHarmonic-v0": {"order_law": "viscoelastic", "eta": 0.5, "forcing": "harmonic",
                                 "forcing_amplitude": 0.5, "forcing_frequency": 3.0, "forcing_phase": 0.0,
                                 "dt": 0.05, "horizon": 10.0, "amplitude_range": (0.2, 0.5)},
+    # The memory task: the paper's heaviest damper (eta = sqrt(pi), section 6) with a 3 N actuator, otherwise
+    # the flagship. The damper's history decides the control: the LQR / MPC on the full solver state beat the
+    # best tuned memoryless feedback of (x, v, q) by 0.15-0.17 in S (benchmarks/memory_gap.py, docs/tasks.md).
+    "FracVarOrderMemory-v0": {"order_law": "viscoelastic", "eta": math.sqrt(math.pi), "max_force": 3.0,
+                              "dt": 0.05, "horizon": 10.0, "amplitude_range": (0.2, 0.5)},
 }
 ENV_IDS = tuple(ENV_KWARGS)
 

@@ -33,3 +33,5 @@ FracVarOrderHarmonic-v0:
 FracVarOrderPrecision-v0:
   <<: *ppo_default            # S = 0.725 (search; "full": -1.40)
   gamma: 0.995
+FracVarOrderMemory-v0:
+  <<: *ppo_default            # the memory task: the flagship's entry (not searched); the ladder's first rung

@@ -33,3 +33,5 @@ FracVarOrderPrecision-v0:
   gamma: 0.995
   env_kwargs:
     observation: full
+FracVarOrderMemory-v0:
+  <<: *sac_default            # the memory task: the flagship's entry (not searched)

@@ -28,3 +28,5 @@ FracVarOrderHarmonic-v0:
     observation: full
 FracVarOrderPrecision-v0:
   <<: *td3_default            # S = 0.215 (search; "full": -3.38)
+FracVarOrderMemory-v0:
+  <<: *td3_default            # the memory task: the flagship's entry (not searched)
