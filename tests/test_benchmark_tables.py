@@ -1,12 +1,13 @@
 """The benchmark table says when a task is one deterministic episode (issue 27, item 4): its "held-out" seeds
-give that same episode again, so the table must not call them unseen."""
+give that same episode again, so the table must not call them unseen; and the shipped seed is chosen on the
+validation episodes, never on the table's (issue 27, item 4), which the table says."""
 
 from __future__ import annotations
 
 import pytest
 
 import fracdamp_env  # noqa: F401
-from training.benchmark import _write_table, deterministic_task
+from training.benchmark import _write_table, deterministic_task, select_seed
 
 
 @pytest.mark.parametrize(("env_id", "kwargs", "one"), [
@@ -23,7 +24,7 @@ def test_table_wording_follows_the_task(tmp_path):
     row = {"algo": "sac", "env_id": "", "return_mean": -0.1, "return_std": 0.0, "S_mean": 0.9, "S_std": 0.0,
            "S_per_seed": "0.900", "timesteps": 10, "wall_clock_s": 1.0, "seeds": 1, "S_IQM": "", "S_IQM_low": "",
            "S_IQM_high": ""}
-    best = {"sac": {"seed": 0, "S": 0.9}}
+    best = {"sac": {"seed": 0, "S": 0.9, "S_validation": 0.8}}
     held = {"sac": {"S": 0.9, "mean_return": -0.1}}
     for env_id, one in (("FracVarOrderImpulse-v0", True), ("FracVarOrderOscillator-v0", False)):
         _write_table(tmp_path, env_id, [dict(row, env_id=env_id)], best, held, 20, {})
@@ -31,3 +32,19 @@ def test_table_wording_follows_the_task(tmp_path):
         assert ("one deterministic episode" in text) is one
         assert ("no unseen episodes" in text) is one
         assert ("which no training, validation, search or selection used" in text) is not one
+        assert "the best mean S on the validation episodes" in text and "seeds 10000..10019" in text
+        assert "| sac | 0 | 0.800 | 0.900 | 0.900 | +0.000 |" in text
+
+
+def test_the_shipped_seed_is_the_best_on_validation_not_on_the_table():
+    """select_seed sees only the validation scores: a seed best on the table episodes but not on validation
+    is not shipped; equals go to the first; bad input is refused by name."""
+    table_s = [0.99, 0.80, 0.90]  # what the old rule (argmax on the table episodes) would have picked: seed 0
+    validation_s = [0.70, 0.95, 0.95]
+    assert select_seed([0, 1, 2], validation_s) == 1
+    assert select_seed([0, 1, 2], validation_s) != max(range(3), key=table_s.__getitem__)
+    assert select_seed([7], [0.1]) == 0
+    for seeds, scores, name in (([], [], "seeds"), ([0, 1], [0.5], "validation_s"),
+                                ([0, 1], [0.5, float("nan")], "validation_s")):
+        with pytest.raises(ValueError, match=name):
+            select_seed(seeds, scores)

@@ -13,9 +13,9 @@ seeds 0..19 (:mod:`training.evaluate`), and writes
   wall-clock | seeds, where the RL rows give mean ± std over training seeds of each seed's
   mean over the episodes, the classical rows mean ± std over the episodes, and
   S = (J_passive − J)/(J_passive − J_optimal) per episode, averaged over the episodes; then
-  the shipped (best-of-seeds) agent of each algorithm on the same table episodes and on 20
-  held-out episodes (seeds 500_000..., never used in training, selection or the table;
-  :data:`training.hyperparameters.HELDOUT_SEED`);
+  the shipped agent of each algorithm (the seed chosen on the validation episodes, below) on the
+  validation episodes, the same table episodes and 20 held-out episodes (seeds 500_000..., never
+  used in training, selection or the table; :data:`training.hyperparameters.HELDOUT_SEED`);
 * ``<out>/<env_id>_learning_curves.png``: S on the validation episodes (seeds 10_000...,
   replayed at every checkpoint) against timesteps, mean over seeds with the min..max band,
   and the PD and LQR controllers' S on the same episodes as horizontal lines;
@@ -32,8 +32,13 @@ machine's cores; with ``--address`` (or ``RAY_ADDRESS``) on that running cluster
 pure function of (algorithm, id, seed, configuration), with one torch thread as in the sequential
 path, so the tables are the same but for the wall-clock column (docs/tuning.md).
 
-``--update-pretrained`` copies the best seed of each algorithm (by S on the table episodes)
-to ``agents/pretrained/`` with a yml that records its configuration and both scores. An
+The shipped seed of each algorithm is chosen on the validation episodes, never on the reported ones
+(issue 27, item 4): every seed's final model (the saved one: the last, or the validation-best
+checkpoint where ``select_best`` is set) is re-evaluated on ``episodes`` validation episodes (seeds
+10_000..., :data:`training.hyperparameters.VALIDATION_SEED_BASE`, the episodes the training runs'
+validation replays) and the seed with the best mean S there is shipped (:func:`select_seed`).
+``--update-pretrained`` copies that seed of each algorithm to ``agents/pretrained/`` with a yml that
+records its configuration and its three scores (validation, table, held-out). An
 entry ``sac+lqr`` is a residual SAC on top of the LQR (:mod:`agents.residual`); ``--reuse``
 evaluates runs already trained under ``<runs-dir>/models`` (train them in parallel with
 ``python -m training.train --save-dir <runs-dir>/models``).
@@ -53,7 +58,7 @@ import gymnasium as gym
 import numpy as np
 import yaml
 
-from .hyperparameters import EVAL_SEED, HELDOUT_SEED, validation_seeds
+from .hyperparameters import EVAL_SEED, HELDOUT_SEED, VALIDATION_SEED_BASE, validation_seeds
 from .iqm import IQM_REPS, iqm_intervals, plot_iqm  # noqa: F401  (IQM_REPS, iqm_intervals: public here too)
 from .train import DEFAULT_ENV, train
 
@@ -61,8 +66,29 @@ CLASSICAL = ("passive", "pd", "fopid", "lqr", "mpc", "optimal")
 REFERENCES = ("passive", "pd", "lqr", "optimal")  # the learning curves' lines (validation_references)
 
 
+SELECTION = "the best mean S on the validation episodes"
+"""How the benchmark chooses the shipped seed of each algorithm (:func:`select_seed`)."""
+
+
 def _row(summary: list[dict[str, Any]], label: str) -> dict[str, Any]:
     return next(r for r in summary if r["controller"] == label)
+
+
+def select_seed(seeds: list[int] | tuple[int, ...], validation_s: list[float] | np.ndarray) -> int:
+    """The index of the seed to ship: the best mean S on the validation episodes (the first of equals).
+
+    ``validation_s[i]`` is seed ``seeds[i]``'s mean S on the validation episodes; the scores on the
+    table's (evaluation) episodes take no part. ValueError naming the argument for no seeds, a length
+    mismatch or a score that is not a finite number.
+    """
+    if len(seeds) == 0:
+        raise ValueError("'seeds' must name at least one seed")
+    s = np.asarray(validation_s, dtype=np.float64)
+    if s.shape != (len(seeds),):
+        raise ValueError(f"'validation_s' must hold one score per seed ({len(seeds)}), got shape {s.shape}")
+    if not np.all(np.isfinite(s)):
+        raise ValueError(f"'validation_s' must be finite numbers, got {s.tolist()}")
+    return int(np.argmax(s))
 
 
 def train_run(label: str, env_id: str, seed: int, env_kwargs: dict | None, timesteps: int | None,
@@ -169,7 +195,7 @@ def benchmark(env_id: str = DEFAULT_ENV, algos: tuple[str, ...] = ("sac", "td3",
 
     def agent(r: dict[str, Any]) -> Any:
         return load_model(r["algo"], r["dir"] / "model.zip", r["dir"] / "obs_norm.json",
-                          residual=r["info"].get("residual"))
+                          residual=r["info"].get("residual"), frame_stack=r["info"].get("frame_stack"))
 
     def run_kwargs(rs: list[dict[str, Any]]) -> dict:
         kw = {yaml.safe_dump(r["info"]["env_kwargs"]) for r in rs}
@@ -183,6 +209,7 @@ def benchmark(env_id: str = DEFAULT_ENV, algos: tuple[str, ...] = ("sac", "td3",
     for label, rs in runs.items():
         groups.setdefault(yaml.safe_dump(run_kwargs(rs)), []).append(label)
     summary: list[dict[str, Any]] = []
+    validation: list[dict[str, Any]] = []
     episode_s: dict[str, list[float]] = {}
     check: dict[str, float] = {}
     for k, (kw_text, labels) in enumerate(groups.items()):
@@ -195,6 +222,10 @@ def benchmark(env_id: str = DEFAULT_ENV, algos: tuple[str, ...] = ("sac", "td3",
         for e in res.episodes:
             episode_s.setdefault(e["controller"], []).append(float(e["S"]))
         check = check or res.optimal_check
+        # the choice of the shipped seeds: the same models on the validation episodes (passive and optimal added)
+        agents = [(f"{a}-s{r['seed']}", agent(r)) for a in labels for r in runs[a]]
+        validation += evaluate(env_id, agents, n_episodes=episodes, seed=VALIDATION_SEED_BASE, env_kwargs=kw,
+                               out_dir=None, plot=False, verbose=False, progress=False).summary
     rows: list[dict[str, Any]] = []
     for lab in CLASSICAL:
         r = _row(summary, lab)
@@ -206,8 +237,9 @@ def benchmark(env_id: str = DEFAULT_ENV, algos: tuple[str, ...] = ("sac", "td3",
     for algo, rs in runs.items():
         rets = np.array([_row(summary, f"{algo}-s{r['seed']}")["return_mean"] for r in rs])
         ss = np.array([_row(summary, f"{algo}-s{r['seed']}")["S_mean"] for r in rs])
-        k = int(np.argmax(ss))
-        best[algo] = {**rs[k], "S": float(ss[k]), "return": float(rets[k])}
+        vs = np.array([_row(validation, f"{algo}-s{r['seed']}")["S_mean"] for r in rs])
+        k = select_seed([r["seed"] for r in rs], vs)
+        best[algo] = {**rs[k], "S": float(ss[k]), "return": float(rets[k]), "S_validation": float(vs[k])}
         rows.append({"algo": algo, "env_id": env_id, "return_mean": float(rets.mean()), "return_std": float(rets.std()),
                      "S_mean": float(ss.mean()), "S_std": float(ss.std()),
                      "S_per_seed": " ".join(f"{s:.3f}" for s in ss),
@@ -232,6 +264,9 @@ def benchmark(env_id: str = DEFAULT_ENV, algos: tuple[str, ...] = ("sac", "td3",
                 shutil.copy(norm, stem.with_suffix(".obs_norm.json"))
             meta = {"algo": b["algo"], "env_id": env_id, "seed": b["seed"], "residual": b["info"].get("residual"),
                     "env_kwargs": b["info"]["env_kwargs"], "config": b["info"],
+                    "selection": f"the seed with {SELECTION} (seeds {VALIDATION_SEED_BASE}..."
+                                 f"{VALIDATION_SEED_BASE + episodes - 1})",
+                    "validation": {"episodes": episodes, "seed": VALIDATION_SEED_BASE, "S": b["S_validation"]},
                     "evaluation": {"episodes": episodes, "seed": EVAL_SEED, "mean_return": b["return"], "S": b["S"]},
                     "heldout": {"episodes": episodes, "seed": HELDOUT_SEED, **heldout[algo]}}
             stem.with_suffix(".yml").write_text(yaml.safe_dump(meta, sort_keys=False))
@@ -240,7 +275,7 @@ def benchmark(env_id: str = DEFAULT_ENV, algos: tuple[str, ...] = ("sac", "td3",
 
 def _heldout(env_id: str, best: dict[str, dict[str, Any]], runs: dict[str, list[dict[str, Any]]], episodes: int,
              agent: Any) -> dict[str, dict[str, float]]:
-    """S and mean return of each shipped (best-seed) agent on the held-out episodes (seeds HELDOUT_SEED...)."""
+    """S and mean return of each shipped agent (chosen on validation) on the held-out episodes (HELDOUT_SEED...)."""
     from .evaluate import evaluate
 
     out: dict[str, dict[str, float]] = {}
@@ -291,12 +326,16 @@ def _write_table(out: Path, env_id: str, rows: list[dict[str, Any]], best: dict[
             "has no unseen episodes, so the column repeats the table" if one else
             f"{episodes} held-out episodes (seeds {HELDOUT_SEED}..{HELDOUT_SEED + episodes - 1}), which no "
             "training, validation, search or selection used")
-    lines += ["", f"Shipped agents (the best seed of each algorithm on the table episodes) on those episodes and on "
-              f"{held}:", "",
-              "| algo | seed | S, table episodes | S, held-out episodes | difference |", "|---|---|---|---|---|"]
+    val = f"seeds {VALIDATION_SEED_BASE}..{VALIDATION_SEED_BASE + episodes - 1}"
+    lines += ["", f"Shipped agents: of each algorithm the seed with {SELECTION} ({episodes} episodes, {val}, "
+              "the final models re-evaluated; the table's episodes take no part in the choice), on those, on the "
+              f"table episodes and on {held}:", "",
+              "| algo | seed | S, validation episodes | S, table episodes | S, held-out episodes | "
+              "held-out − table |", "|---|---|---|---|---|---|"]
     for algo, b in best.items():
         h = heldout[algo]["S"]
-        lines.append(f"| {algo} | {b['seed']} | {b['S']:.3f} | {h:.3f} | {h - b['S']:+.3f} |")
+        lines.append(f"| {algo} | {b['seed']} | {b['S_validation']:.3f} | {b['S']:.3f} | {h:.3f} "
+                     f"| {h - b['S']:+.3f} |")
     if check:
         lines += ["", "Optimal-control convergence: " + ", ".join(f"{k} = {v:.3g}" for k, v in check.items())]
     (out / f"{env_id}.md").write_text("\n".join(lines) + "\n")
