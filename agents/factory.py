@@ -2,7 +2,8 @@
 
 ``"passive"``, ``"pd"``, ``"lqr"``, ``"optimal"``, ``"fopid"``, ``"mpc"``, and the pretrained RL agents of
 ``agents/pretrained/`` (``"sac"``, ``"td3"``, ``"ppo"``, ... and the residual ones shipped there,
-``"sac+lqr"``), and the APG policies there (``"apg"``, :mod:`agents.apg`). Adding a controller is one entry::
+``"sac+lqr"``; ``"recurrentppo"``, an LSTM policy), and the APG policies there (``"apg"``,
+:mod:`agents.apg`). Adding a controller is one entry::
 
     register_controller("mine", lambda env, **kw: MyController(env, **kw))
 """
@@ -30,8 +31,9 @@ def _pretrained(algo: str) -> Builder:
             raise ValueError(f"pretrained {algo!r} is chosen by the env id: make 'env' with gym.make(id, ...); "
                              f"this {type(env.unwrapped).__name__} has no spec")
         agent = load_pretrained(algo, env.spec.id)
-        model = getattr(getattr(agent, "policy", agent), "model", None)
-        want = getattr(getattr(model, "observation_space", None), "shape", None)
+        # (the agent's own space: one frame of a frame-stacking agent, the model's otherwise)
+        inner = getattr(agent, "policy", agent)
+        want = getattr(getattr(inner, "observation_space", None), "shape", None)
         if want is not None and env.observation_space.shape != want:
             raise ValueError(
                 f"pretrained {algo!r} expects observations of shape {want}, the env gives "
@@ -73,7 +75,7 @@ _SHIPPED: dict[str, Builder] = {
     "fopid": FOPIDController,
     "mpc": MPCController,
     # RL agents: the pretrained models of agents/pretrained/ (needs the ``train`` extra).
-    **{algo: _pretrained(algo) for algo in ("sac", "td3", "ppo", "a2c", "ddpg", "tqc")},
+    **{algo: _pretrained(algo) for algo in ("sac", "td3", "ppo", "a2c", "ddpg", "tqc", "recurrentppo")},
     # analytic policy gradients through the plant (training/apg.py): agents/pretrained/apg_<id>.pt
     "apg": _apg,
 }

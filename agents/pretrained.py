@@ -6,6 +6,12 @@ VecNormalize (mean, var, epsilon, clip), and ``<label>_<env_id>.yml`` with the r
 training configuration, the ``env_kwargs`` it expects (e.g. ``observation: full``) and its
 evaluation score. ``label`` is the SB3 algorithm name, or ``<algo>+<base>`` for a
 residual agent on top of a classical controller (:mod:`agents.residual`).
+
+Agents with memory: a ``recurrentppo`` model (sb3-contrib's RecurrentPPO, an LSTM policy) carries its
+LSTM state through SB3's ``predict(obs, state, episode_start)``, which :func:`training.evaluate.rollout`
+threads through an episode; an agent trained on ``frame_stack: k`` stacked observations (RL Zoo's key,
+SB3's ``VecFrameStack``) stacks the env's observations itself (:class:`PretrainedAgent`), so both play the
+plain env of the id.
 """
 
 from __future__ import annotations
@@ -17,8 +23,9 @@ from typing import Any
 import numpy as np
 
 PRETRAINED_DIR = Path(__file__).with_name("pretrained")
-ALGOS = ("sac", "td3", "ppo", "a2c", "ddpg", "tqc")
-"""The Stable-Baselines3 (and sb3-contrib) algorithms a pretrained agent or a training run may use."""
+ALGOS = ("sac", "td3", "ppo", "a2c", "ddpg", "tqc", "recurrentppo")
+"""The Stable-Baselines3 (and sb3-contrib) algorithms a pretrained agent or a training run may use
+(``recurrentppo``: sb3-contrib's RecurrentPPO, RL Zoo's ``ppo_lstm``)."""
 
 
 def algo_class(algo: str):
@@ -29,6 +36,10 @@ def algo_class(algo: str):
         from sb3_contrib import TQC
 
         return TQC
+    if algo == "recurrentppo":
+        from sb3_contrib import RecurrentPPO
+
+        return RecurrentPPO
     import stable_baselines3 as sb3
 
     return {"sac": sb3.SAC, "td3": sb3.TD3, "ppo": sb3.PPO, "a2c": sb3.A2C, "ddpg": sb3.DDPG}[algo]
@@ -54,11 +65,43 @@ class PretrainedAgent:
     Attributes:
         model: the SB3 algorithm instance.
         obs_norm: dict with mean, var, epsilon, clip (or None).
+        frame_stack: k when the model was trained on the last k observations stacked (SB3's
+            ``VecFrameStack`` after ``VecNormalize``, RL Zoo's ``frame_stack`` key), else None. The agent then
+            takes the env's single observations and stacks their normalised values itself, oldest first,
+            with zeros before the episode's first observation (Gymnasium's
+            ``FrameStackObservation(env, k, padding_type="zero")``, flattened); the frames restart at
+            :meth:`reset` and where ``episode_start`` is true.
     """
 
-    def __init__(self, model: Any, obs_norm: dict | None = None) -> None:
+    def __init__(self, model: Any, obs_norm: dict | None = None, frame_stack: int | None = None) -> None:
+        import numbers
+
+        if frame_stack is not None and (isinstance(frame_stack, bool) or not isinstance(frame_stack, numbers.Integral)
+                                        or frame_stack < 1):
+            raise ValueError(f"'frame_stack' must be an integer >= 1 or None, got {frame_stack!r}")
+        shape = getattr(getattr(model, "observation_space", None), "shape", None)
+        k = None if frame_stack is None or int(frame_stack) == 1 else int(frame_stack)
+        if k is not None and (shape is None or len(shape) != 1 or shape[0] % k):
+            raise ValueError(f"'frame_stack' = {k} does not divide the model's observation shape {shape}")
         self.model = model
         self.obs_norm = obs_norm
+        self.frame_stack = k
+        self._frames: np.ndarray | None = None
+
+    @property
+    def observation_space(self) -> Any:
+        """The space of one env observation the agent takes (the model's, or one frame of it when stacking)."""
+        space = self.model.observation_space
+        if self.frame_stack is None:
+            return space
+        import gymnasium as gym
+
+        n = space.shape[0] // self.frame_stack
+        return gym.spaces.Box(space.low[-n:], space.high[-n:], dtype=space.dtype)
+
+    def reset(self) -> None:
+        """Forget the stacked frames (the next observation starts an episode)."""
+        self._frames = None
 
     def normalize(self, obs: np.ndarray) -> np.ndarray:
         """Apply the training-time observation normalisation (identity without one)."""
@@ -68,15 +111,32 @@ class PretrainedAgent:
         z = (np.asarray(obs, dtype=np.float64) - n["mean"]) / np.sqrt(n["var"] + n["epsilon"])
         return np.clip(z, -n["clip"], n["clip"]).astype(np.float32)
 
+    def _stacked(self, obs: np.ndarray, episode_start: Any) -> np.ndarray:
+        """The last ``frame_stack`` normalised observations, (k n,) or (rows, k n), with ``obs`` the newest."""
+        batch = obs.ndim == 2
+        rows = np.atleast_2d(obs).astype(np.float32)
+        n = rows.shape[1]
+        if self._frames is None or self._frames.shape[0] != rows.shape[0]:
+            self._frames = np.zeros((rows.shape[0], n * self.frame_stack), dtype=np.float32)
+        elif episode_start is not None:
+            start = np.broadcast_to(np.asarray(episode_start, dtype=bool).reshape(-1), (rows.shape[0],))
+            self._frames[start] = 0.0
+        self._frames = np.roll(self._frames, -n, axis=1)
+        self._frames[:, -n:] = rows
+        return self._frames.copy() if batch else self._frames[0].copy()
+
     def predict(self, observation, state=None, episode_start=None, deterministic: bool = True):
-        """Action in [-1, 1] for ``observation``; same signature and return as SB3's predict.
+        """Action in [-1, 1] for ``observation``; same signature and return as SB3's predict (a recurrent
+        model's LSTM state goes in ``state`` and comes back with the action).
 
         ValueError / TypeError naming 'observation' for a non-numeric or non-finite one, or one whose
-        shape is neither the model's observation shape nor a batch of them.
+        shape is neither the agent's observation shape nor a batch of them.
         """
         from .base import check_observation, observation_shape
 
-        obs = self.normalize(check_observation(observation, observation_shape(self.model)))
+        obs = self.normalize(check_observation(observation, observation_shape(self)))
+        if self.frame_stack is not None:
+            obs = self._stacked(np.asarray(obs), episode_start)
         return self.model.predict(obs, state=state, episode_start=episode_start,
                                   deterministic=deterministic)
 
@@ -107,9 +167,11 @@ def load_obs_norm(path: Path) -> dict | None:
     return {"mean": np.asarray(d["mean"]), "var": np.asarray(d["var"]), "epsilon": d["epsilon"], "clip": d["clip"]}
 
 
-_POLICY_FAMILY = {"sac": "sac", "td3": "td3", "ddpg": "td3", "ppo": "common", "a2c": "common", "tqc": "tqc"}
-"""Algorithm -> the package of its policy class in a saved zip (``stable_baselines3.<family>.policies``):
-DDPG saves TD3's policy, PPO and A2C the common ActorCriticPolicy, so those pairs are told apart only by SB3."""
+_POLICY_FAMILY = {"sac": "sac", "td3": "td3", "ddpg": "td3", "ppo": "common", "a2c": "common", "tqc": "tqc",
+                  "recurrentppo": "common.recurrent"}
+"""Algorithm -> the package of its policy class in a saved zip (``stable_baselines3.<family>.policies``,
+``sb3_contrib.common.recurrent.policies``): DDPG saves TD3's policy, PPO and A2C the common ActorCriticPolicy,
+so those pairs are told apart only by SB3."""
 
 
 def check_model_zip(zip_path: str | Path, algo: str | None = None, name: str = "'zip_path'") -> Path:
@@ -139,7 +201,7 @@ def check_model_zip(zip_path: str | Path, algo: str | None = None, name: str = "
     if algo is not None:
         if algo not in ALGOS:
             raise ValueError(f"'algo' must be one of {ALGOS}, got {algo!r}")
-        family = module.split(".")[1] if module.count(".") >= 1 else module
+        family = ".".join(module.split(".")[1:-1]) if module.count(".") >= 2 else module
         if family != _POLICY_FAMILY[algo]:
             saved = [a for a, f in _POLICY_FAMILY.items() if f == family]
             raise ValueError(f"{label} holds a {module} policy ({' or '.join(saved) or 'unknown algorithm'}), "
@@ -147,9 +209,11 @@ def check_model_zip(zip_path: str | Path, algo: str | None = None, name: str = "
     return path
 
 
-def load_model(algo: str, zip_path: Path, obs_norm_path: Path | None = None, residual: dict | None = None):
+def load_model(algo: str, zip_path: Path, obs_norm_path: Path | None = None, residual: dict | None = None,
+               frame_stack: int | None = None):
     """Load an SB3 model zip (CPU) and its optional observation normalisation (``obs_norm.json``, or the
-    ``vecnormalize.pkl`` of an SB3 or RL-Zoo run).
+    ``vecnormalize.pkl`` of an SB3 or RL-Zoo run); ``frame_stack``: the k of a model trained on k stacked
+    observations (:class:`PretrainedAgent`; ValueError naming it unless it divides the model's input).
 
     The zip is checked first (:func:`check_model_zip`: it exists as given, is SB3's, of ``algo``).
     With ``residual = {"base": name, "scale": s}`` the policy is wrapped in
@@ -157,7 +221,7 @@ def load_model(algo: str, zip_path: Path, obs_norm_path: Path | None = None, res
     """
     cls = algo_class(algo)
     model = cls.load(str(check_model_zip(zip_path, algo)), device="cpu")
-    agent = PretrainedAgent(model, load_obs_norm(obs_norm_path) if obs_norm_path else None)
+    agent = PretrainedAgent(model, load_obs_norm(obs_norm_path) if obs_norm_path else None, frame_stack)
     if residual:
         from .residual import ResidualAgent
 
@@ -179,4 +243,4 @@ def load_pretrained(algo: str, env_id: str) -> PretrainedAgent:
 
         meta = yaml.safe_load(meta_path.read_text()) or {}
     return load_model(meta.get("algo", algo.partition("+")[0]), path, path.with_suffix(".obs_norm.json"),
-                      residual=meta.get("residual"))
+                      residual=meta.get("residual"), frame_stack=(meta.get("config") or {}).get("frame_stack"))

@@ -6,8 +6,9 @@ training/hyperparams/<algo>.yml`` reads them as they are). ``policy_kwargs`` is 
 (never a string to ``eval``); an ``activation_fn`` is given by name ("tanh", "relu", "elu",
 "leaky_relu"). Keys that are not SB3 constructor arguments, as in RL Zoo: ``n_timesteps``,
 ``n_envs``, ``normalize`` (VecNormalize of observations and rewards), ``noise_type``/``noise_std``
-(action noise for TD3/DDPG), ``env_kwargs`` (``gym.make`` keyword arguments the agent is trained
-and evaluated with; the command line's ``--env-kwargs`` override them).
+(action noise for TD3/DDPG), ``frame_stack`` (the policy sees the last k observations, SB3's
+``VecFrameStack`` after ``VecNormalize``, as RL Zoo applies it), ``env_kwargs`` (``gym.make`` keyword
+arguments the agent is trained and evaluated with; the command line's ``--env-kwargs`` override them).
 
 What only this project reads lives in ``training/hyperparams/project.yml`` (rl_zoo3 would pass
 it to the model constructor): keyed by the file's stem, then env id or ``default``,
@@ -52,10 +53,11 @@ def validation_seeds(n: int) -> list[int]:
 def train_env_seed(seed: int) -> int:
     """The seed of the first training env of a run with seed ``seed`` (:data:`TRAIN_SEED_BASE`)."""
     return TRAIN_SEED_BASE + 1000 * int(seed)
-ON_POLICY = ("ppo", "a2c")
+ON_POLICY = ("ppo", "a2c", "recurrentppo")
 PROJECT_KEYS = ("residual_scale", "residual_repeat", "eval_freq", "eval_episodes", "select_best")
 """Keys of ``project.yml``: read by :func:`training.train.train`, unknown to rl_zoo3."""
-_META_KEYS = ("n_timesteps", "n_envs", "normalize", "noise_type", "noise_std", "env_kwargs", *PROJECT_KEYS)
+_META_KEYS = ("n_timesteps", "n_envs", "normalize", "noise_type", "noise_std", "frame_stack", "env_kwargs",
+              *PROJECT_KEYS)
 
 
 def hyperparams_file(algo: str, residual: str | None = None) -> Path:
@@ -165,14 +167,14 @@ def seed_arg(name: str, value: object) -> int:
 def check_meta(meta: dict[str, Any]) -> dict[str, Any]:
     """The non-SB3 keys of an entry (:data:`_META_KEYS`), type-checked; TypeError / ValueError naming the key.
 
-    Counts (``n_timesteps``, ``n_envs``, ``eval_freq``, ``eval_episodes``, ``residual_repeat``) are
-    integers >= 1, ``residual_scale`` and ``noise_std`` finite numbers > 0, ``select_best`` a bool
+    Counts (``n_timesteps``, ``n_envs``, ``eval_freq``, ``eval_episodes``, ``residual_repeat``,
+    ``frame_stack``) are integers >= 1, ``residual_scale`` and ``noise_std`` finite numbers > 0, ``select_best`` a bool
     and ``env_kwargs`` a mapping with string keys.
     """
     from fracdamp_env.util.validation import positive
 
     out = dict(meta)
-    for key in ("n_timesteps", "n_envs", "eval_freq", "eval_episodes", "residual_repeat"):
+    for key in ("n_timesteps", "n_envs", "eval_freq", "eval_episodes", "residual_repeat", "frame_stack"):
         if key in out:
             out[key] = count(key, out[key])
     for key in ("residual_scale", "noise_std"):

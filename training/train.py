@@ -86,14 +86,17 @@ def check_env_kwargs(env_id: str, env_kwargs: dict[str, Any]) -> None:
 
 
 def make_vec_env(algo: str, env_id: str, env_kwargs: dict, n_envs: int, seed: int, normalize: bool,
-                 gamma: float, training: bool = True, residual: dict | None = None):
+                 gamma: float, training: bool = True, residual: dict | None = None, frame_stack: int | None = None):
     """The training (or evaluation) VecEnv: native vector env for on-policy algorithms.
 
     With ``residual = {"base": name, "scale": s}`` every env is wrapped in
-    :class:`agents.residual.ResidualActionWrapper` (single envs, DummyVecEnv).
+    :class:`agents.residual.ResidualActionWrapper` (single envs, DummyVecEnv). With ``frame_stack = k`` > 1
+    the (normalised) observations are stacked by SB3's ``VecFrameStack`` on top, as RL Zoo stacks them: the
+    policy sees the last k, zeros before an episode's first (:class:`agents.pretrained.PretrainedAgent`
+    replays the same stacking on a single env).
     """
     from stable_baselines3.common.env_util import make_vec_env as sb3_make_vec_env
-    from stable_baselines3.common.vec_env import VecMonitor, VecNormalize
+    from stable_baselines3.common.vec_env import VecFrameStack, VecMonitor, VecNormalize
 
     import fracdamp_env  # noqa: F401  (registers the ids)
 
@@ -110,6 +113,8 @@ def make_vec_env(algo: str, env_id: str, env_kwargs: dict, n_envs: int, seed: in
         venv = sb3_make_vec_env(env_id, n_envs=n_envs, seed=seed, env_kwargs=env_kwargs)
     if normalize:
         venv = VecNormalize(venv, gamma=gamma, training=training, norm_reward=training)
+    if frame_stack is not None and frame_stack > 1:
+        venv = VecFrameStack(venv, int(frame_stack))
     return venv
 
 
@@ -179,11 +184,13 @@ def train(
     label = algo if res is None else f"{algo}+{residual}"
     run_dir = Path(save_dir) / f"{label}_{env_id}_s{seed}"
 
-    venv = make_vec_env(algo, env_id, env_kwargs, n, train_env_seed(seed), normalize, gamma, residual=res)
+    stack = plan["frame_stack"]
+    venv = make_vec_env(algo, env_id, env_kwargs, n, train_env_seed(seed), normalize, gamma, residual=res,
+                        frame_stack=stack)
     eval_env = None
     try:
         eval_env = make_vec_env(algo, env_id, env_kwargs, 1, VALIDATION_SEED_BASE, normalize, gamma, training=False,
-                                residual=res)
+                                residual=res, frame_stack=stack)
         tb = None
         if log_dir is not None:
             try:
@@ -203,8 +210,8 @@ def train(
 
                 torch.set_num_threads(int(torch_threads))
             cls = algo_class(algo)
-            model = cls(kwargs.pop("policy", "MlpPolicy"), venv, seed=seed, verbose=verbose, tensorboard_log=tb,
-                        device="cpu", **kwargs)
+            policy = kwargs.pop("policy", "MlpLstmPolicy" if algo == "recurrentppo" else "MlpPolicy")
+            model = cls(policy, venv, seed=seed, verbose=verbose, tensorboard_log=tb, device="cpu", **kwargs)
             # SB3 seeds the env with the model's seed (set_random_seed), which would make the first training
             # episode evaluation episode `seed`; the training envs start from their own seeds instead.
             venv.seed(train_env_seed(seed))
@@ -214,7 +221,7 @@ def train(
                         tb_log_name=f"{label}_{env_id}_s{seed}")
             wall = time.perf_counter() - t0
             selected = _save_run(model, venv, callback, run_dir, normalize)
-            info = _run_info(algo, res, env_id, env_kwargs, seed, total, n, normalize, raw, wall, selected)
+            info = _run_info(algo, res, env_id, env_kwargs, seed, total, n, normalize, raw, wall, selected, stack)
             info = json.loads(json.dumps(info, default=str))  # plain data (torch's version is a str subclass)
             (run_dir / "config.yml").write_text(yaml.safe_dump(info, sort_keys=False))
     finally:
@@ -282,7 +289,7 @@ def resolve_run(
 ) -> dict[str, Any]:
     """The checked settings of a :func:`train` run, before any work: the hyperparameters (``raw``, the SB3
     ``kwargs``), ``env_kwargs``, ``seed``, ``timesteps``, ``n_envs``, ``eval_freq``, ``eval_episodes``,
-    ``select_best``, ``normalize`` and ``residual``.
+    ``select_best``, ``normalize``, ``residual`` and ``frame_stack`` (None: one observation).
 
     Arguments override the yml entry. TypeError / ValueError naming the argument (or the yml key) for
     an unknown algorithm, a seed outside [0, 2**32 - 1], a count < 1 (a negative ``eval_freq``
@@ -313,6 +320,7 @@ def resolve_run(
         "eval_freq": given.get("eval_freq", meta.get("eval_freq", 5000)),
         "eval_episodes": given.get("eval_episodes", meta.get("eval_episodes", 5)),
         "select_best": bool(meta.get("select_best", False)), "residual": res,
+        "frame_stack": meta["frame_stack"] if meta.get("frame_stack", 1) > 1 else None,
     }
 
 
@@ -349,10 +357,13 @@ def _save_run(model: Any, venv: Any, callback: Any, run_dir: Path, normalize: bo
     the validation, that one replaces the last. Returns the chosen step (None: the last)."""
     model.save(run_dir / "model.zip")
     if normalize:
+        from stable_baselines3.common.vec_env import unwrap_vec_normalize
+
         from agents.pretrained import save_obs_norm
 
-        venv.save(str(run_dir / "vecnormalize.pkl"))
-        save_obs_norm(venv, run_dir / "obs_norm.json")
+        vn = unwrap_vec_normalize(venv)  # (under a VecFrameStack when stacking)
+        vn.save(str(run_dir / "vecnormalize.pkl"))
+        save_obs_norm(vn, run_dir / "obs_norm.json")
     if callback.best_dir is None or callback.best_timestep is None:
         return None
     import shutil
@@ -363,7 +374,8 @@ def _save_run(model: Any, venv: Any, callback: Any, run_dir: Path, normalize: bo
 
 
 def _run_info(algo: str, res: dict | None, env_id: str, env_kwargs: dict, seed: int, total: int, n: int,
-              normalize: bool, raw: dict, wall: float, selected: int | None) -> dict[str, Any]:
+              normalize: bool, raw: dict, wall: float, selected: int | None,
+              frame_stack: int | None = None) -> dict[str, Any]:
     """What ``config.yml`` records of a run (everything needed to reproduce it)."""
     import stable_baselines3
     import torch
@@ -377,6 +389,7 @@ def _run_info(algo: str, res: dict | None, env_id: str, env_kwargs: dict, seed: 
         "timesteps": total,
         "n_envs": n,
         "normalize": normalize,
+        "frame_stack": frame_stack,
         "hyperparams": raw,
         "wall_clock_s": round(wall, 1),
         "selected_timestep": selected,
@@ -451,7 +464,8 @@ def main(argv: list[str] | None = None) -> None:
 
         from .evaluate import evaluate
 
-        agent = load_model(args.algo, run_dir / "model.zip", run_dir / "obs_norm.json", residual=info["residual"])
+        agent = load_model(args.algo, run_dir / "model.zip", run_dir / "obs_norm.json", residual=info["residual"],
+                           frame_stack=info.get("frame_stack"))
         label = args.algo if args.residual is None else f"{args.algo}+{args.residual}"
         evaluate(args.env, ["passive", "pd", "lqr", "optimal", (label, agent)], n_episodes=args.eval_episodes,
                  env_kwargs=info["env_kwargs"], out_dir=run_dir / "evaluation")

@@ -20,8 +20,9 @@ def validation_callback_class():
         """Every ``eval_freq`` calls, play the validation episodes ``reset(seed=s)`` for s in ``seeds``.
 
         The policy acts deterministically on the validation env (with the training env's
-        observation normalisation, rewards raw), so every checkpoint is scored on the same
-        episodes. ``log_path/evaluations.npz`` gets ``timesteps``, ``results`` (returns, one
+        observation normalisation, rewards raw; a recurrent policy with its LSTM state carried from the
+        episode's start), so every checkpoint is scored on the same episodes.
+        ``log_path/evaluations.npz`` gets ``timesteps``, ``results`` (returns, one
         column per seed) and ``ep_lengths``, as SB3's EvalCallback writes them. With
         ``best_dir`` the checkpoint with the best mean return is saved there (model and
         normalisation) and its step kept in ``best_timestep``.
@@ -46,8 +47,10 @@ def validation_callback_class():
             env.seed(seed)
             obs = env.reset()
             total, n = 0.0, 0
-            while True:
-                action, _ = self.model.predict(obs, deterministic=True)
+            state, start = None, np.ones((1,), dtype=bool)
+            while True:  # (a recurrent policy's LSTM state is carried through the episode)
+                action, state = self.model.predict(obs, state=state, episode_start=start, deterministic=True)
+                start = np.zeros((1,), dtype=bool)
                 obs, reward, done, _ = env.step(action)
                 total += float(reward[0])
                 n += 1

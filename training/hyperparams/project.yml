@@ -26,6 +26,10 @@ ppo:
     eval_episodes: 1
   FracVarOrderHarmonic-v0:
     eval_freq: 20000
+recurrentppo:
+  default:
+    eval_freq: 10000
+    eval_episodes: 5
 sac_lqr:
   default:
     residual_scale: 0.3
