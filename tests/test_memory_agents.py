@@ -105,3 +105,25 @@ def test_recurrent_ppo_state_is_carried_by_harness_and_validation(tmp_path):
     cb.init_callback(agent.model)
     ret, n = cb._episode(10_000)
     assert n == 40 and ret == pytest.approx(harness.ret, rel=1e-6, abs=0)
+
+
+def test_ladder_rungs_and_gap_fraction():
+    """benchmarks/ladder.py: each rung changes one thing on top of the yml entry; the fraction of the gap
+    closed is 0 at the memoryless law and 1 at the full-state controller; bad input is refused by name."""
+    from benchmarks.ladder import RUNGS, gap_closed, rung_overrides
+    from training.train import resolve_run
+
+    assert list(RUNGS) == ["mlp", "framestack", "recurrent", "full"]
+    plans = {r: resolve_run(RUNGS[r][0], ENV, hyperparams=rung_overrides(r, 4)) for r in RUNGS}
+    assert plans["framestack"]["frame_stack"] == 4 and plans["mlp"]["frame_stack"] is None
+    assert plans["full"]["env_kwargs"] == {"observation": "full"} == {**plans["mlp"]["env_kwargs"],
+                                                                       "observation": "full"}
+    assert {r: p["timesteps"] for r, p in plans.items()} == dict.fromkeys(RUNGS, plans["mlp"]["timesteps"])
+    same = ("n_steps", "batch_size", "gamma", "learning_rate", "n_epochs", "clip_range", "gae_lambda")
+    assert all(plans[r]["kwargs"][k] == plans["mlp"]["kwargs"][k] for r in RUNGS for k in same)
+    assert gap_closed(0.8, 0.8, 1.0) == 0.0 and gap_closed(1.0, 0.8, 1.0) == 1.0
+    assert gap_closed(0.9, 0.8, 1.0) == pytest.approx(0.5)
+    with pytest.raises(ValueError, match="s_full_state"):
+        gap_closed(0.9, 0.8, 0.8)
+    with pytest.raises(ValueError, match="rung"):
+        rung_overrides("lstm")
