@@ -102,6 +102,10 @@ CASES = [
     ("benchmarks.soak", ["--steps", "-10"], "--steps"),
     ("benchmarks.soak", ["--num-envs", "0"], "--num-envs"),
     ("benchmarks.soak", ["--seed", "-1"], "--seed"),
+    ("benchmarks.ladder", ["--rungs", "mlp", "lstm"], "--rungs"),
+    ("benchmarks.ladder", ["--seeds", "1", "1"], "--seeds"),
+    ("benchmarks.ladder", ["--frame-stack", "0"], "--frame-stack"),
+    ("benchmarks.ladder", ["--env", "NoSuchEnv-v0"], "--env"),
 ]
 
 
