@@ -23,6 +23,8 @@ def run(algo: str, env_id: str, *, episodes: int = 1, seed: int = 0, video_dir: 
     ``algo`` (:func:`agents.pretrained.check_model_zip`).
     """
     import gymnasium as gym
+    import numpy as np
+    import yaml
 
     import fracdamp_env  # noqa: F401
     from agents.pretrained import ALGOS, check_model_zip, load_model, load_pretrained
@@ -35,8 +37,12 @@ def run(algo: str, env_id: str, *, episodes: int = 1, seed: int = 0, video_dir: 
         raise ValueError(f"'algo' must be one of {ALGOS}, got {algo!r}")
     if model_path is not None:
         check_model_zip(model_path, algo, "'model_path'")
-    agent = load_pretrained(algo, env_id) if model_path is None else load_model(
-        algo, Path(model_path), Path(model_path).with_name("obs_norm.json"))
+    if model_path is None:
+        agent = load_pretrained(algo, env_id)
+    else:  # a run folder of training.train: its config.yml says whether the policy saw stacked observations
+        cfg = Path(model_path).with_name("config.yml")
+        stack = (yaml.safe_load(cfg.read_text()) or {}).get("frame_stack") if cfg.exists() else None
+        agent = load_model(algo, Path(model_path), Path(model_path).with_name("obs_norm.json"), frame_stack=stack)
     env = gym.make(env_id, render_mode="rgb_array" if video_dir else "human")
     if video_dir:
         env = gym.wrappers.RecordVideo(env, video_dir, episode_trigger=lambda i: True, name_prefix=f"{algo}-{env_id}")
@@ -44,8 +50,12 @@ def run(algo: str, env_id: str, *, episodes: int = 1, seed: int = 0, video_dir: 
     for ep in range(episodes):
         obs, _ = env.reset(seed=seed + ep)
         done, total = False, 0.0
+        state, start = None, np.array([True])  # (a recurrent policy's LSTM state, carried through the episode)
+        if hasattr(agent, "reset"):
+            agent.reset()
         while not done:
-            action, _ = agent.predict(obs, deterministic=True)
+            action, state = agent.predict(obs, state=state, episode_start=start, deterministic=True)
+            start = np.array([False])
             obs, r, term, trunc, _ = env.step(action)
             total += float(r)
             done = term or trunc
