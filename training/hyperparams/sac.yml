@@ -33,5 +33,7 @@ FracVarOrderPrecision-v0:
   gamma: 0.995
   env_kwargs:
     observation: full
+FracVarOrderMemory-v0:
+  <<: *sac_default            # the memory task: the flagship's entry (not searched)
 FracVarOrderSeismic-v0:
   <<: *sac_default            # not searched: the flagship's entry (the same plant and dt)

@@ -28,5 +28,7 @@ FracVarOrderHarmonic-v0:
     observation: full
 FracVarOrderPrecision-v0:
   <<: *td3_default            # S = 0.215 (search; "full": -3.38)
+FracVarOrderMemory-v0:
+  <<: *td3_default            # the memory task: the flagship's entry (not searched)
 FracVarOrderSeismic-v0:
   <<: *td3_default            # not searched: the flagship's entry (the same plant and dt)
