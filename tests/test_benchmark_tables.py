@@ -48,3 +48,31 @@ def test_the_shipped_seed_is_the_best_on_validation_not_on_the_table():
                                 ([0, 1], [0.5, float("nan")], "validation_s")):
         with pytest.raises(ValueError, match=name):
             select_seed(seeds, scores)
+
+
+def test_the_episode_scores_file_is_what_the_suite_reads(tmp_path):
+    """write_episode_scores names each row's algorithm and training seed (none for a classical controller), and
+    training.suite reads them back exactly."""
+    pytest.importorskip("rliable")
+    from training.benchmark import write_episode_scores
+    from training.suite import read_episode_scores
+
+    eps = [{"controller": "pd", "episode": 0, "S": 0.91}, {"controller": "sac-s2", "episode": 0, "S": 0.1 + 0.2},
+           {"controller": "sac+lqr-s10", "episode": 1, "S": -0.25}]
+    write_episode_scores(tmp_path, "X-v0", eps)
+    rows = read_episode_scores(tmp_path)
+    assert rows == [{"env_id": "X-v0", "algo": "pd", "seed": "", "episode": 0, "S": 0.91},
+                    {"env_id": "X-v0", "algo": "sac", "seed": "2", "episode": 0, "S": 0.1 + 0.2},
+                    {"env_id": "X-v0", "algo": "sac+lqr", "seed": "10", "episode": 1, "S": -0.25}]
+
+
+def test_the_seismic_table_carries_the_structural_criteria(tmp_path):
+    row = {"algo": "pd", "env_id": "", "return_mean": -0.1, "return_std": 0.0, "S_mean": 0.9, "S_std": 0.0,
+           "S_per_seed": "", "timesteps": "", "wall_clock_s": "", "seeds": "", "S_IQM": "", "S_IQM_low": "",
+           "S_IQM_high": ""}
+    st = [{"algo": "pd", "peak_x_rel": 0.5, "rms_x_rel": 0.4, "peak_acc_rel": 0.9, "peak_x": 0.1, "rms_x": 0.05,
+           "peak_acc": 2.0, "max_u": 0.7}]
+    _write_table(tmp_path, "FracVarOrderSeismic-v0", [dict(row, env_id="FracVarOrderSeismic-v0")], {}, {}, 20, {},
+                 st)
+    text = (tmp_path / "FracVarOrderSeismic-v0.md").read_text()
+    assert "| pd | 0.500 | 0.400 | 0.900 | 0.100 | 0.050 | 2.000 | 0.700 |" in text

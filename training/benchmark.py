@@ -21,6 +21,11 @@ seeds 0..19 (:mod:`training.evaluate`), and writes
   and the PD and LQR controllers' S on the same episodes as horizontal lines;
 * ``<out>/<env_id>_trajectories.png``: x(t), q(t), u(t) of evaluation episode 0 for every
   controller (the shipped agent of each algorithm);
+* ``<out>/<env_id>_episodes.csv``: the per-episode S of every classical controller and every training seed
+  on the table episodes (:func:`write_episode_scores`); with ``--env all``, :mod:`training.suite` pools
+  those of every id into ``<out>/suite.md``, ``suite.csv`` and ``suite.png`` (IQM over the suite,
+  performance profiles, probability of improvement over each classical controller) and the whole
+  benchmark's wall-clock is printed; on a seismic task the table adds the structural criteria;
 * ``<out>/<env_id>_iqm.png``: the interquartile mean of S per algorithm with its 95 %
   stratified-bootstrap confidence interval (``rliable``, the ``tune`` extra; also in the table):
   the scores are the per-episode S of every (training seed, evaluation episode), the episodes
@@ -51,6 +56,7 @@ import csv
 import os
 import platform
 import shutil
+import time
 from pathlib import Path
 from typing import Any
 
@@ -211,6 +217,7 @@ def benchmark(env_id: str = DEFAULT_ENV, algos: tuple[str, ...] = ("sac", "td3",
     summary: list[dict[str, Any]] = []
     validation: list[dict[str, Any]] = []
     episode_s: dict[str, list[float]] = {}
+    episode_rows: list[dict[str, Any]] = []
     check: dict[str, float] = {}
     for k, (kw_text, labels) in enumerate(groups.items()):
         kw = yaml.safe_load(kw_text)
@@ -221,6 +228,8 @@ def benchmark(env_id: str = DEFAULT_ENV, algos: tuple[str, ...] = ("sac", "td3",
         summary += [r for r in res.summary if k == 0 or r["controller"] not in CLASSICAL]
         for e in res.episodes:
             episode_s.setdefault(e["controller"], []).append(float(e["S"]))
+            if k == 0 or e["controller"] not in CLASSICAL:
+                episode_rows.append(e)
         check = check or res.optimal_check
         # the choice of the shipped seeds: the same models on the validation episodes (passive and optimal added)
         agents = [(f"{a}-s{r['seed']}", agent(r)) for a in labels for r in runs[a]]
@@ -248,7 +257,8 @@ def benchmark(env_id: str = DEFAULT_ENV, algos: tuple[str, ...] = ("sac", "td3",
                      "S_IQM": iqm[algo][0], "S_IQM_low": iqm[algo][1], "S_IQM_high": iqm[algo][2]})
     heldout = _heldout(env_id, best, runs, episodes, agent)
     out.mkdir(parents=True, exist_ok=True)  # (made once there is something to write: a failed run leaves none)
-    _write_table(out, env_id, rows, best, heldout, episodes, check)
+    _write_table(out, env_id, rows, best, heldout, episodes, check, _structural(summary, runs))
+    write_episode_scores(out, env_id, episode_rows)
     _plot_curves(out, env_id, runs)
     plot_iqm(out, env_id, iqm, len(seeds), episodes)
     _plot_trajectories(out, env_id, best, runs, agent)
@@ -271,6 +281,34 @@ def benchmark(env_id: str = DEFAULT_ENV, algos: tuple[str, ...] = ("sac", "td3",
                     "heldout": {"episodes": episodes, "seed": HELDOUT_SEED, **heldout[algo]}}
             stem.with_suffix(".yml").write_text(yaml.safe_dump(meta, sort_keys=False))
     return rows
+
+
+def write_episode_scores(out: Path, env_id: str, episodes: list[dict[str, Any]]) -> Path:
+    """``<out>/<env_id>_episodes.csv``: env_id, algo, seed, episode, S of every classical controller (seed empty)
+    and every training seed of every algorithm on the table episodes, what :mod:`training.suite` pools."""
+    path = out / f"{env_id}_episodes.csv"
+    with open(path, "w", newline="") as fh:
+        w = csv.writer(fh)
+        w.writerow(["env_id", "algo", "seed", "episode", "S"])
+        for e in episodes:
+            lab = e["controller"]
+            algo, sep, seed = lab.rpartition("-s") if lab not in CLASSICAL else (lab, "", "")
+            w.writerow([env_id, algo if sep else lab, seed, e["episode"], repr(float(e["S"]))])
+    return path
+
+
+def _structural(summary: list[dict[str, Any]], runs: dict[str, list[dict[str, Any]]]) -> list[dict[str, Any]]:
+    """The seismic task's structural criteria per classical controller and per algorithm (mean over its seeds of
+    each seed's mean over the episodes); empty for the other tasks."""
+    from .report import STRUCTURAL
+
+    if not summary or "peak_acc_rel_mean" not in summary[0]:
+        return []
+    out = [{"algo": lab, **{k: _row(summary, lab)[f"{k}_mean"] for k in STRUCTURAL}} for lab in CLASSICAL]
+    for algo, rs in runs.items():
+        out.append({"algo": algo, **{k: float(np.mean([_row(summary, f"{algo}-s{r['seed']}")[f"{k}_mean"]
+                                                       for r in rs])) for k in STRUCTURAL}})
+    return out
 
 
 def _heldout(env_id: str, best: dict[str, dict[str, Any]], runs: dict[str, list[dict[str, Any]]], episodes: int,
@@ -304,7 +342,8 @@ def deterministic_task(env_id: str, env_kwargs: dict | None = None) -> bool:
 
 
 def _write_table(out: Path, env_id: str, rows: list[dict[str, Any]], best: dict[str, dict[str, Any]],
-                 heldout: dict[str, dict[str, float]], episodes: int, check: dict[str, float]) -> None:
+                 heldout: dict[str, dict[str, float]], episodes: int, check: dict[str, float],
+                 structural: list[dict[str, Any]] | None = None) -> None:
     one = deterministic_task(env_id)
     what = (f"one deterministic episode (every seed gives the same start and the plant has no noise), scored as "
             f"the {episodes} evaluation episodes (seeds {EVAL_SEED}..{EVAL_SEED + episodes - 1})" if one else
@@ -336,6 +375,15 @@ def _write_table(out: Path, env_id: str, rows: list[dict[str, Any]], best: dict[
         h = heldout[algo]["S"]
         lines.append(f"| {algo} | {b['seed']} | {b['S_validation']:.3f} | {b['S']:.3f} | {h:.3f} "
                      f"| {h - b['S']:+.3f} |")
+    if structural:
+        lines += ["", "Structural criteria on the table episodes, each relative to the passive structure in the same "
+                  "episode, then averaged (RL rows: mean over seeds); the optimum is clairvoyant:", "",
+                  "| algo | peak drift / passive | RMS drift / passive | peak abs. acceleration / passive "
+                  "| peak drift [m] | RMS drift [m] | peak abs. acceleration [m/s^2] | peak force [N] |",
+                  "|---|---|---|---|---|---|---|---|"]
+        for r in structural:
+            lines.append(f"| {r['algo']} | {r['peak_x_rel']:.3f} | {r['rms_x_rel']:.3f} | {r['peak_acc_rel']:.3f} "
+                         f"| {r['peak_x']:.3f} | {r['rms_x']:.3f} | {r['peak_acc']:.3f} | {r['max_u']:.3f} |")
     if check:
         lines += ["", "Optimal-control convergence: " + ", ".join(f"{k} = {v:.3g}" for k, v in check.items())]
     (out / f"{env_id}.md").write_text("\n".join(lines) + "\n")
@@ -443,10 +491,16 @@ def main(argv: list[str] | None = None) -> None:
     ids = list(ENV_IDS) if a.env == ["all"] else a.env
     for env_id in ids:
         preflight(ap, None, check_benchmark_args, env_id, tuple(a.algos), tuple(a.seeds), a.timesteps, a.episodes)
+    t0 = time.perf_counter()
     for env_id in ids:
         benchmark(env_id, tuple(a.algos), tuple(a.seeds), timesteps=a.timesteps, episodes=a.episodes, out=a.out,
                   runs_dir=a.runs_dir, update_pretrained=a.update_pretrained, reuse=a.reuse, use_ray=a.ray,
                   address=a.address)
+    if a.env == ["all"]:  # the statistics over the suite, from every id's per-episode scores
+        from .suite import read_episode_scores, suite_statistics, write_suite
+
+        write_suite(suite_statistics(read_episode_scores(a.out)), a.out)
+        print(f"the whole benchmark: {time.perf_counter() - t0:.0f} s on {len(os.sched_getaffinity(0))} cores")
 
 
 if __name__ == "__main__":
