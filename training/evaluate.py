@@ -80,6 +80,7 @@ class EpisodeRecord:
     terminated: bool
     metrics: dict[str, float] = field(default_factory=dict)
     acc: np.ndarray | None = None  # the seismic task's absolute acceleration at t_1..t_N (m/s^2), else None
+    ground: np.ndarray | None = None  # the seismic task's ground acceleration of each step (m/s^2), else None
 
 
 @dataclass
@@ -183,6 +184,7 @@ def rollout(env: Any, label: str, ctrl: Any, episode: int, seed: int) -> Episode
     xs, vs, qs, us = [solver.x[0]], [solver.v[0]], [solver.q[0]], []
     seismic = cfg.forcing.kind == "seismic"
     acc: list[float] = []
+    ground: list[float] = []
     cost = ret = 0.0
     terminated = False
     state = None
@@ -200,12 +202,14 @@ def rollout(env: Any, label: str, ctrl: Any, episode: int, seed: int) -> Episode
         qs.append(solver.q[0])
         if seismic:
             acc.append(absolute_acceleration(u_env.params, solver.x[0], info))
+            ground.append(float(info["ground_acceleration"]))
         if terminated or truncated:
             break
     n = len(us)
     t = cfg.dt * np.arange(n + 1)
     rec = EpisodeRecord(label, episode, seed, t, np.array(xs), np.array(vs), np.array(qs), np.array(us), cost, ret,
-                        bool(terminated), acc=np.array(acc) if seismic else None)
+                        bool(terminated), acc=np.array(acc) if seismic else None,
+                        ground=np.array(ground) if seismic else None)
     rec.metrics = _metrics(rec, cfg.dt, float(u_env.params.omega_n))
     return rec
 

@@ -73,24 +73,35 @@ def _table(env_id: str, summary: list[dict[str, Any]], n: int, seeds: list[int])
 
 
 def plot_trajectories(env_id: str, records: list[Any], labels: list[str], path: Path) -> None:
-    """x(t), q(t) and u(t) of episode 0 for every controller, to ``path`` (PNG)."""
+    """x(t), q(t) and u(t) of episode 0 for every controller, to ``path`` (PNG); on a seismic task the ground
+    acceleration a_g of the episode above them and the absolute acceleration below."""
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    fig, axes = plt.subplots(3, 1, figsize=(8, 8), sharex=True)
+    first = next(r for r in records if r.episode == 0)
+    seismic = getattr(first, "ground", None) is not None
+    fig, axes = plt.subplots(5 if seismic else 3, 1, figsize=(8, 12 if seismic else 8), sharex=True)
+    if seismic:
+        axes[0].step(first.t[:-1], first.ground, where="post", color="0.3")
+        axes[0].set_ylabel("a_g [m/s²]")
+    main = axes[1:4] if seismic else axes
     for lab in labels:
         rec = next(r for r in records if r.controller == lab and r.episode == 0)
-        axes[0].plot(rec.t, rec.x, label=lab)
-        axes[1].plot(rec.t, rec.q, label=lab)
-        axes[2].step(rec.t[:-1], rec.u, where="post", label=lab)
-    axes[0].set_ylabel("x [m]")
-    axes[1].set_ylabel("q")
-    axes[2].set_ylabel("u [N]")
-    axes[2].set_xlabel("t [s]")
+        main[0].plot(rec.t, rec.x, label=lab)
+        main[1].plot(rec.t, rec.q, label=lab)
+        main[2].step(rec.t[:-1], rec.u, where="post", label=lab)
+        if seismic:
+            axes[4].plot(rec.t[1:], rec.acc, label=lab, lw=0.8)
+    main[0].set_ylabel("x [m]" + (" (relative to the ground)" if seismic else ""))
+    main[1].set_ylabel("q")
+    main[2].set_ylabel("u [N]")
+    if seismic:
+        axes[4].set_ylabel("x'' + a_g [m/s²]")
+    axes[-1].set_xlabel("t [s]")
     axes[0].set_title(f"{env_id}, episode 0 (seed {records[0].seed})")
-    axes[0].legend(loc="upper right")
+    main[0].legend(loc="upper right", fontsize=7)
     for ax in axes:
         ax.grid(alpha=0.3)
     fig.tight_layout()
