@@ -1,0 +1,62 @@
+algo: ppo
+env_id: FracVarOrderMemory-v0
+seed: 0
+residual: null
+env_kwargs: &id001
+  observation: default
+config:
+  algo: ppo
+  residual: null
+  env_id: FracVarOrderMemory-v0
+  env_kwargs: *id001
+  seed: 0
+  timesteps: 200000
+  n_envs: 16
+  normalize: true
+  frame_stack: null
+  hyperparams:
+    n_timesteps: 200000
+    n_envs: 16
+    env_kwargs:
+      observation: default
+    policy: MlpPolicy
+    normalize: true
+    n_steps: 256
+    batch_size: 512
+    gae_lambda: 0.95
+    gamma: 0.99
+    n_epochs: 10
+    ent_coef: 0.0
+    learning_rate: 0.001
+    clip_range: 0.2
+    use_sde: true
+    sde_sample_freq: 4
+    policy_kwargs:
+      net_arch:
+      - 64
+      - 64
+      log_std_init: -1.0
+    eval_freq: 10000
+    eval_episodes: 5
+  wall_clock_s: 59.0
+  selected_timestep: null
+  versions:
+    stable_baselines3: 2.9.2
+    torch: 2.13.0+cpu
+    python: 3.11.7
+  machine: x86_64, 2 CPU cores
+selection: the seed with the best mean S on the validation episodes (seeds 10000...10019)
+validation:
+  episodes: 20
+  seed: 10000
+  S: 0.6134761185045433
+evaluation:
+  episodes: 20
+  seed: 0
+  mean_return: -0.11478130220089558
+  S: 0.6983969548619595
+heldout:
+  episodes: 20
+  seed: 500000
+  mean_return: -0.0936332114138525
+  S: 0.66764769432303

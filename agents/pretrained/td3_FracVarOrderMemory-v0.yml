@@ -1,0 +1,60 @@
+algo: td3
+env_id: FracVarOrderMemory-v0
+seed: 1
+residual: null
+env_kwargs: &id001
+  observation: default
+config:
+  algo: td3
+  residual: null
+  env_id: FracVarOrderMemory-v0
+  env_kwargs: *id001
+  seed: 1
+  timesteps: 20000
+  n_envs: 1
+  normalize: true
+  frame_stack: null
+  hyperparams:
+    n_timesteps: 20000
+    env_kwargs:
+      observation: default
+    normalize: true
+    policy: MlpPolicy
+    learning_rate: 0.001
+    buffer_size: 100000
+    batch_size: 256
+    gamma: 0.99
+    tau: 0.005
+    train_freq: 1
+    gradient_steps: 1
+    learning_starts: 1000
+    noise_type: normal
+    noise_std: 0.1
+    policy_kwargs:
+      net_arch:
+      - 64
+      - 64
+    eval_freq: 2000
+    eval_episodes: 5
+  wall_clock_s: 109.3
+  selected_timestep: null
+  versions:
+    stable_baselines3: 2.9.2
+    torch: 2.13.0+cpu
+    python: 3.11.7
+  machine: x86_64, 2 CPU cores
+selection: the seed with the best mean S on the validation episodes (seeds 10000...10019)
+validation:
+  episodes: 20
+  seed: 10000
+  S: 0.8262121568388954
+evaluation:
+  episodes: 20
+  seed: 0
+  mean_return: -0.10431939228660954
+  S: 0.8619688886788064
+heldout:
+  episodes: 20
+  seed: 500000
+  mean_return: -0.0844533938189623
+  S: 0.8638506812766733
