@@ -12,9 +12,13 @@ optimal controllers on the evaluation episodes, residual agents (``--residual``)
 validation on fixed episodes with ``select_best`` (``training/hyperparams/project.yml``), the
 native vector env for on-policy algorithms and training envs seeded apart from the
 evaluation episodes. Off-policy
-algorithms train on SB3's DummyVecEnv; on-policy ones (PPO, A2C) on the native vector env
-through the SB3 adapter. Periodic evaluation (EvalCallback), TensorBoard logs under
-``--log-dir``, a progress bar, and the model saved with its resolved ``config.yml``
+algorithms train on SB3's DummyVecEnv; on-policy ones (PPO, A2C, RecurrentPPO) on the native vector env
+through the SB3 adapter. Policies with memory: ``--algo recurrentppo`` (sb3-contrib's RecurrentPPO, an
+LSTM policy, ``training/hyperparams/recurrentppo.yml``) and the RL-Zoo key ``frame_stack: k`` in an entry
+(the last k normalised observations, SB3's ``VecFrameStack``; the run's ``config.yml`` records it, and
+:func:`agents.pretrained.load_model` replays the stacking on the plain env).
+Periodic evaluation (EvalCallback), TensorBoard logs under ``--log-dir``, a progress bar, and
+the model saved with its resolved ``config.yml``
 (and ``vecnormalize.pkl`` + ``obs_norm.json`` when used) under
 ``--save-dir/<algo>_<env_id>_s<seed>/``; then the agent is evaluated with
 ``training.evaluate`` against the passive, PD, LQR and optimal controllers on the same
