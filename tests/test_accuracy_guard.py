@@ -94,12 +94,25 @@ def test_the_env_at_high_natural_frequency_follows_the_exact_solution():
     assert env.unwrapped.config.substeps > 4
 
 
+PAPER_PLANT_IDS = ("FracVarOrderOscillator-v0", "FracVarOrderPrecision-v0", "FracVarOrderImpulse-v0",
+                   "FracVarOrderHarmonic-v0", "FracVarOrderSeismic-v0")
+"""The ids on the paper's plant with eta <= 0.5, which the rule must leave at their 2.5 ms steps."""
+
+
 def test_the_registered_tasks_keep_their_steps():
-    """The rule gives the paper's plant its 2.5 ms steps, so no registered number changes."""
+    """The rule gives the paper's plant its 2.5 ms steps, so no registered number changes; a heavier damper
+    (the memory task, eta = sqrt(pi)) gets finer steps, never coarser ones."""
+    assert set(PAPER_PLANT_IDS) <= set(ENV_IDS)
     for env_id in ENV_IDS:
         cfg = gym.make(env_id).unwrapped.config
-        assert cfg.substeps == default_substeps("trapezoid", ENV_KWARGS[env_id]["dt"]), env_id
-        assert gym.make(env_id, eta_range=(0.3, 0.7)).unwrapped.config.substeps == cfg.substeps
+        default = default_substeps("trapezoid", ENV_KWARGS[env_id]["dt"])
+        if env_id in PAPER_PLANT_IDS:
+            assert cfg.substeps == default, env_id
+            if cfg.horizon <= 10.0:  # (over the seismic task's 20 s the rule refines a heavier range's steps)
+                assert gym.make(env_id, eta_range=(0.3, 0.7)).unwrapped.config.substeps == cfg.substeps
+        else:
+            assert cfg.substeps > default, env_id
+    assert gym.make("FracVarOrderMemory-v0").unwrapped.config.substeps == 34
 
 
 def test_range_corners_and_the_memory_limit_are_refused_at_make():
