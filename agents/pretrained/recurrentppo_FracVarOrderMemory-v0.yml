@@ -1,0 +1,64 @@
+algo: recurrentppo
+env_id: FracVarOrderMemory-v0
+seed: 2
+residual: null
+env_kwargs: &id001
+  observation: default
+config:
+  algo: recurrentppo
+  residual: null
+  env_id: FracVarOrderMemory-v0
+  env_kwargs: *id001
+  seed: 2
+  timesteps: 200000
+  n_envs: 16
+  normalize: true
+  frame_stack: null
+  hyperparams:
+    n_timesteps: 200000
+    n_envs: 16
+    env_kwargs:
+      observation: default
+    policy: MlpLstmPolicy
+    normalize: true
+    n_steps: 256
+    batch_size: 512
+    gae_lambda: 0.95
+    gamma: 0.99
+    n_epochs: 10
+    ent_coef: 0.0
+    learning_rate: 0.001
+    clip_range: 0.2
+    use_sde: true
+    sde_sample_freq: 4
+    policy_kwargs:
+      net_arch:
+      - 64
+      - 64
+      log_std_init: -1.0
+      lstm_hidden_size: 64
+    eval_freq: 10000
+    eval_episodes: 5
+  wall_clock_s: 836.7
+  selected_timestep: null
+  versions:
+    stable_baselines3: 2.9.2
+    torch: 2.13.0+cpu
+    python: 3.11.7
+  machine: x86_64, 2 CPU cores
+selection: the seed with the best mean S on the validation episodes (seeds 10000...10019;
+  benchmarks/ladder.py)
+validation:
+  episodes: 20
+  seed: 10000
+  S: 0.5795057976604863
+evaluation:
+  episodes: 20
+  seed: 0
+  mean_return: -0.10650632299650682
+  S: 0.5476784467534646
+heldout:
+  episodes: 20
+  seed: 500000
+  mean_return: -0.08547848830108964
+  S: 0.7865763004121277
