@@ -219,7 +219,7 @@ def _ship(env_id: str, run: dict[str, Any], row: dict[str, Any], episodes: int) 
         shutil.copy(run["dir"] / "obs_norm.json", stem.with_suffix(".obs_norm.json"))
     meta = {"algo": run["algo"], "env_id": env_id, "seed": run["seed"], "residual": None,
             "env_kwargs": kw, "config": run["info"],
-            "selection": f"the seed with {SELECTION} (seeds {VALIDATION_SEED_BASE}..."
+            "selection": f"the seed with {SELECTION} (seeds {VALIDATION_SEED_BASE}.."
                          f"{VALIDATION_SEED_BASE + episodes - 1}; benchmarks/ladder.py)",
             "validation": {"episodes": episodes, "seed": VALIDATION_SEED_BASE, "S": row["S_validation"]},
             **res}

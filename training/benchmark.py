@@ -264,7 +264,7 @@ def benchmark(env_id: str = DEFAULT_ENV, algos: tuple[str, ...] = ("sac", "td3",
                 shutil.copy(norm, stem.with_suffix(".obs_norm.json"))
             meta = {"algo": b["algo"], "env_id": env_id, "seed": b["seed"], "residual": b["info"].get("residual"),
                     "env_kwargs": b["info"]["env_kwargs"], "config": b["info"],
-                    "selection": f"the seed with {SELECTION} (seeds {VALIDATION_SEED_BASE}..."
+                    "selection": f"the seed with {SELECTION} (seeds {VALIDATION_SEED_BASE}.."
                                  f"{VALIDATION_SEED_BASE + episodes - 1})",
                     "validation": {"episodes": episodes, "seed": VALIDATION_SEED_BASE, "S": b["S_validation"]},
                     "evaluation": {"episodes": episodes, "seed": EVAL_SEED, "mean_return": b["return"], "S": b["S"]},

@@ -46,7 +46,7 @@ config:
     torch: 2.13.0+cpu
     python: 3.11.7
   machine: x86_64, 2 CPU cores
-selection: the seed with the best mean S on the validation episodes (seeds 10000...10019;
+selection: the seed with the best mean S on the validation episodes (seeds 10000..10019;
   benchmarks/ladder.py)
 validation:
   episodes: 20
