@@ -95,9 +95,14 @@ def test_the_env_at_high_natural_frequency_follows_the_exact_solution():
 
 
 def test_the_registered_tasks_keep_their_steps():
-    """The rule gives the paper's plant its 2.5 ms steps, so no registered number changes."""
+    """The rule gives the paper's plant its 2.5 ms steps, so no number of the ids registered before it changes;
+    the memory task, registered after, with the paper's heaviest damper (eta = sqrt(pi)), takes the finer steps
+    the rule resolves for it: 34 per 0.05 s (the steps its classical gap and its benchmark were measured with)."""
     for env_id in ENV_IDS:
         cfg = gym.make(env_id).unwrapped.config
+        if env_id == "FracVarOrderMemory-v0":
+            assert cfg.substeps == 34, cfg.substeps
+            continue
         assert cfg.substeps == default_substeps("trapezoid", ENV_KWARGS[env_id]["dt"]), env_id
         assert gym.make(env_id, eta_range=(0.3, 0.7)).unwrapped.config.substeps == cfg.substeps
 
