@@ -51,6 +51,7 @@ class FracVarOrderOscillatorEnv(gym.Env[np.ndarray, np.ndarray]):
     | `FracVarOrderPrecision-v0`  | viscoelast. | 0.5  | none            | box, see below      | 0.01, 6  |
     | `FracVarOrderImpulse-v0`    | visc.-visco.| 0.5  | 1 N s at t = 0  | rest, v0 = 1/m      | 0.05, 6  |
     | `FracVarOrderHarmonic-v0`   | viscoelast. | 0.5  | 0.5 sin(3 t) N  | amplitude 0.2-0.5 m | 0.05, 10 |
+    | `FracVarOrderMemory-v0`     | viscoelast. | 1.77 | none (3 N act.) | amplitude 0.2-0.5 m | 0.05, 10 |
     | `FracVarOrderSeismic-v0`    | viscoelast. | 0.05 | ground motion   | rest                | 0.05, 20 |
 
     (laws: viscoelastic, viscous-viscoelastic; dt, the control interval, and T, the episode's
