@@ -64,11 +64,10 @@ import gymnasium as gym
 import numpy as np
 import yaml
 
-from .hyperparameters import EVAL_SEED, HELDOUT_SEED, VALIDATION_SEED_BASE, validation_seeds
+from .hyperparameters import CLASSICAL, EVAL_SEED, HELDOUT_SEED, VALIDATION_SEED_BASE, validation_seeds
 from .iqm import IQM_REPS, iqm_intervals, plot_iqm  # noqa: F401  (IQM_REPS, iqm_intervals: public here too)
 from .train import DEFAULT_ENV, train
 
-CLASSICAL = ("passive", "pd", "fopid", "lqr", "mpc", "optimal")
 REFERENCES = ("passive", "pd", "lqr", "optimal")  # the learning curves' lines (validation_references)
 
 

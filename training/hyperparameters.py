@@ -44,6 +44,10 @@ HELDOUT_SEED = 500_000
 """Held-out episodes no agent saw in training, selection or the tables (500_000...; tests/test_pretrained.py).
 The PD tuning uses seeds from 1_000_000 (agents.classical.TRAIN_SEED_BASE)."""
 
+CLASSICAL = ("passive", "pd", "fopid", "lqr", "mpc", "optimal")
+"""The classical controllers of every benchmark table (``agents.make_controller`` names), in the tables' order;
+the other rows are agents (:mod:`training.benchmark`, :mod:`training.suite`)."""
+
 
 def validation_seeds(n: int) -> list[int]:
     """The seeds of the ``n`` validation episodes (:data:`VALIDATION_SEED_BASE` on)."""

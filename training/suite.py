@@ -28,9 +28,9 @@ from typing import Any
 
 import numpy as np
 
+from .hyperparameters import CLASSICAL
 from .iqm import IQM_REPS
 
-CLASSICAL = ("passive", "pd", "fopid", "lqr", "mpc", "optimal")
 PROFILE_TAUS = np.linspace(0.0, 1.0, 41)
 """The thresholds tau of the performance profiles: the fraction of (run, task) scores with S > tau."""
 
@@ -89,7 +89,7 @@ def suite_statistics(rows: list[dict[str, Any]], reps: int = IQM_REPS) -> dict[s
     Returns ``{"iqm": {algo: (IQM, low, high)}, "profiles": {algo: (fractions, low, high)} over
     :data:`PROFILE_TAUS`, "improvement": {(agent, classical): (P, low, high)}, "tasks": {algo: n_tasks},
     "runs": {algo: n_runs}, "ids": {algo: [env ids]}}``; the agents are the algorithms not in
-    :data:`CLASSICAL`."""
+    :data:`training.hyperparameters.CLASSICAL`."""
     try:
         from rliable import library as rly
         from rliable import metrics

@@ -103,8 +103,44 @@ def draw_record(motion: GroundMotion, rng: np.random.Generator, dt: float, n_ste
 def ground_bounds(motion: GroundMotion, dt: float) -> np.ndarray:
     """Observation bounds (+-) of :func:`draw_record`'s four columns: ten standard deviations of the stationary
     strong phase (a_g: 10 sigma_g; the filter state: 10 sigma_g sqrt(P_kk) / s), which a Gaussian never reaches."""
-    _, _, _, s = filter_matrices(motion.frequency, motion.damping, 0.5 * dt)
-    Ad, Bd, _, _ = filter_matrices(motion.frequency, motion.damping, 0.5 * dt)
+    Ad, Bd, _, s = filter_matrices(motion.frequency, motion.damping, 0.5 * dt)
     P = sla.solve_discrete_lyapunov(Ad, np.outer(Bd, Bd))
     sd = motion.rms / s * np.sqrt(np.diag(P))
     return 10.0 * np.array([motion.rms, motion.rms, sd[0], sd[1]])
+
+
+class GroundRecords:
+    """The ground-motion records of N envs, one per episode (:func:`draw_record`'s columns per control step, and a
+    last row of zeros for the steps beyond the horizon), read at each env's step count.
+
+    Args:
+        motion: the ground motion's parameters.
+        num: the number of envs.
+        dt: the control interval (s).
+        horizon: the episode's duration (s): the record has round(horizon / dt) steps.
+        observation: the env's observation kind: ``"default"`` shows a_g(t_n), ``"full"`` also the filter state.
+    """
+
+    def __init__(self, motion: GroundMotion, num: int, dt: float, horizon: float, observation: str) -> None:
+        self.motion = motion
+        self.dt = dt
+        self.n_steps = int(round(horizon / dt))
+        self.record = np.zeros((num, self.n_steps + 1, 4))
+        self.shown = slice(1, 2) if observation == "default" else slice(1, 4)  # the observed columns
+        self.bounds = ground_bounds(motion, dt)[self.shown].astype(np.float32)
+
+    def at(self, rows: np.ndarray, steps: np.ndarray) -> np.ndarray:
+        """The records' rows (len(rows), 4) of ``rows`` at their step counts ``steps`` (zeros beyond the horizon)."""
+        return self.record[rows, np.minimum(steps, self.n_steps)]
+
+    def draw(self, rngs: list) -> np.ndarray:
+        """The records (len(rngs), steps + 1, 4) of a reset, one per generator of ``rngs`` (drawn after the start's
+        draws); stored by :meth:`set`."""
+        out = np.zeros((len(rngs), self.n_steps + 1, 4))
+        for k, rng in enumerate(rngs):
+            out[k, :-1] = draw_record(self.motion, rng, self.dt, self.n_steps)
+        return out
+
+    def set(self, rows: np.ndarray, records: np.ndarray) -> None:
+        """Store the records of :meth:`draw` for ``rows``."""
+        self.record[rows] = records

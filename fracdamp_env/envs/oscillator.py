@@ -271,9 +271,8 @@ class FracVarOrderOscillatorEnv(gym.Env[np.ndarray, np.ndarray]):
         forcing -m a_g(t_n + dt/2) of this episode's ground motion on the control step [t_n, t_n + dt) holding t,
         0 beyond the horizon)."""
         if self.config.forcing.kind == "seismic":
-            fn = self.step_function
-            n = min(max(int(math.floor(float(t) / self.config.dt)), 0), fn.ground_steps)
-            return float(-self.config.mass * fn.record[0, n, 0])
+            n = max(int(math.floor(float(t) / self.config.dt)), 0)
+            return float(-self.config.mass * self.step_function.ground.at(self._row0, np.array([n]))[0, 0])
         return float(task_config.external_force(self.config.forcing, float(t)))
 
     @property
@@ -291,7 +290,7 @@ class FracVarOrderOscillatorEnv(gym.Env[np.ndarray, np.ndarray]):
         self.params = starts.sample_params(cfg, self.np_random)
         x0, v0 = starts.initial_state(cfg, self.np_random, self.params, opts)
         if self.step_function.ground is not None:  # the episode's ground motion, drawn after the start
-            self.step_function.set_ground(self._row0, self.step_function.draw_ground([self.np_random]))
+            self.step_function.ground.set(self._row0, self.step_function.ground.draw([self.np_random]))
         self.solver.set_params([self.params])
         if self.solver.reset(x0, v0)[0] != 0:
             raise self.solver.law.start_error(x0, v0)

@@ -36,7 +36,7 @@ from ..kernel.special import caputo_derivative
 from ..model.laws import CALLABLE
 from ..model.layout import EP, FP, FPP, NODE_QPAR, NON_FINITE, PHI, PHI0, RP, SP, VI, XP, YP, YPP, K, M, Q, R, T, V, X
 from ..util.validation import real_array
-from .ground_motion import draw_record, ground_bounds
+from .ground_motion import GroundRecords
 from .reward import stage_cost, termination_penalty
 from .task_config import N_FULL_SCALARS, OUT_OF_BOUNDS, EnvConfig, external_force
 
@@ -375,14 +375,12 @@ class StepFunction:
         self.delay = config.action_delay
         self.pending = np.zeros((n, self.delay))  # the actions still to act, oldest first (action_delay)
         self._show_pending = self.delay > 0 and config.observation == "full"
-        self.ground = config.forcing.ground  # a seismic task's ground motion, else None
-        self.ground_steps = int(round(config.horizon / config.dt))
-        # per env and step: a_g(t_n + dt/2), a_g(t_n), the scaled filter state at t_n (ground_motion.draw_record);
-        # one more row of zeros for the steps beyond the horizon
-        self.record = np.zeros((n, self.ground_steps + 1 if self.ground is not None else 0, 4))
-        self._ground_cols = slice(1, 2) if config.observation == "default" else slice(1, 4)
+        motion = config.forcing.ground
+        # a seismic task's per-episode ground motions, else None
+        self.ground = None if motion is None else GroundRecords(motion, n, config.dt, config.horizon,
+                                                                 config.observation)
         if self.ground is not None:
-            gb = ground_bounds(self.ground, config.dt)[self._ground_cols].astype(np.float32)
+            gb = self.ground.bounds
             low, high = np.concatenate([low, -gb]), np.concatenate([high, gb])
         if self._show_pending:
             low = np.concatenate([low, np.full(self.delay, -1.0, np.float32)])
@@ -468,22 +466,15 @@ class StepFunction:
         return obs, res, flags
 
     def ground_row(self, col: int, rows: np.ndarray | None = None) -> np.ndarray:
-        """Column ``col`` of each env's ground-motion record at its current step (:func:`draw_record`'s columns:
-        0 the plant's a_g(t_n + dt/2), 1 the observed a_g(t_n)); zeros beyond the horizon."""
+        """Column ``col`` of each env's ground-motion record at its current step (:func:`.ground_motion.draw_record`'s
+        columns: 0 the plant's a_g(t_n + dt/2), 1 the observed a_g(t_n)); zeros beyond the horizon."""
         rows = self._rows_all if rows is None else rows
-        return self.record[rows, np.minimum(self.steps[rows], self.ground_steps), col]
+        return self.ground.at(rows, self.steps[rows])[:, col]  # type: ignore[union-attr]
 
-    def draw_ground(self, rngs: list) -> np.ndarray:
-        """The ground-motion records (len(rngs), steps + 1, 4) of a reset, one per generator of ``rngs`` (drawn
-        after the start's draws); stored by :meth:`set_ground`."""
-        out = np.zeros((len(rngs), self.ground_steps + 1, 4))
-        for k, rng in enumerate(rngs):
-            out[k, :-1] = draw_record(self.ground, rng, self.config.dt, self.ground_steps)  # type: ignore[arg-type]
-        return out
-
-    def set_ground(self, rows: np.ndarray, records: np.ndarray) -> None:
-        """Store the records of :meth:`draw_ground` for ``rows``."""
-        self.record[rows] = records
+    @property
+    def record(self) -> np.ndarray:
+        """The ground-motion records (N, steps + 1, 4) of a seismic task (:class:`.ground_motion.GroundRecords`)."""
+        return self.ground.record  # type: ignore[union-attr]
 
     def _with_extras(self, obs: np.ndarray, rows: np.ndarray) -> np.ndarray:
         """The observations ``obs`` of ``rows`` with what follows the solver's entries: the seismic task's ground
@@ -493,8 +484,7 @@ class StepFunction:
             return obs
         parts = [obs]
         if self.ground is not None:
-            rec = self.record[rows, np.minimum(self.steps[rows], self.ground_steps)]
-            parts.append(rec[:, self._ground_cols].astype(np.float32))
+            parts.append(self.ground.at(rows, self.steps[rows])[:, self.ground.shown].astype(np.float32))
         if self._show_pending:
             parts.append(self.pending[rows].astype(np.float32))
         return np.clip(np.concatenate(parts, axis=1), self.low, self.high)

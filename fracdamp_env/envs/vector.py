@@ -190,14 +190,14 @@ class FracVarOrderOscillatorVectorEnv(VectorEnv):
                 rngs[i].bit_generator.state = st
             raise
         fn = self.step_function
-        ground = fn.draw_ground([rngs[i] for i in rows]) if fn.ground is not None else None
+        ground = fn.ground.draw([rngs[i] for i in rows]) if fn.ground is not None else None
         return plist, x0, v0, ground
 
     def _apply_starts(self, rows: np.ndarray, plist: list, x0: np.ndarray, v0: np.ndarray,
                       ground: np.ndarray | None = None) -> None:
         """Reset ``rows`` to the starts of :meth:`_draw_starts`."""
         if ground is not None:
-            self.step_function.set_ground(rows, ground)
+            self.step_function.ground.set(rows, ground)
         for k, i in enumerate(rows):
             self.params[i] = plist[k]
         self.solver.set_params(plist, rows)
