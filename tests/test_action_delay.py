@@ -139,7 +139,8 @@ def _episode_cost(env, ctrl, seed):
 def test_the_controllers_model_the_delay():
     """The optimal plan holds the pending actions fixed and its cost is the delayed env's episode cost; the PD's
     tuning model is the delayed env's closed loop; the LQR on the state completed by the pending forces beats the
-    same LQR that ignores the delay; a delay never helps the optimum."""
+    same LQR that ignores the delay (3 episodes); on this episode the delayed optimum costs more than the
+    undelayed one."""
     from agents import make_controller
     from agents.base import plant_from_env
     from agents.classical import pd_episode_costs, training_episodes
