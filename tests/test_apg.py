@@ -101,12 +101,14 @@ def test_the_shipped_flagship_policy_reproduces_its_recorded_scores():
 
     from agents import make_controller
     from training.evaluate import evaluate
+    from training.references import stored_optimal_costs
 
     meta = yaml.safe_load((PRETRAINED_DIR / f"apg_{ENV}.yml").read_text())
     check = meta["check"]
     agent = make_controller("apg", gym.make(ENV, **meta["env_kwargs"]))
     res = evaluate(ENV, [("apg", agent)], n_episodes=check["episodes"], seed=check["seed"], out_dir=None,
-                   env_kwargs=meta["env_kwargs"], plot=False, progress=False, verbose=False)
+                   env_kwargs=meta["env_kwargs"], plot=False, progress=False, verbose=False,
+                   optimal_costs=stored_optimal_costs(ENV, check["seed"], check["episodes"], meta["env_kwargs"]))
     row = next(r for r in res.summary if r["controller"] == "apg")
     assert row["return_mean"] == pytest.approx(check["mean_return"], rel=0.01)
     assert row["S_mean"] == pytest.approx(check["S"], rel=0.01, abs=0.005)
@@ -128,7 +130,15 @@ def test_bad_input_is_refused_by_name(tmp_path):
         resolve_apg(ENV, hyperparams={"net_arch": [0]})
     with pytest.raises(ValueError, match="'env_kwargs'"):
         resolve_apg(ENV, env_kwargs={"observation": "full"})
+    with pytest.raises(ValueError, match="action_delay=2: env_rollout applies each action at once"):
+        resolve_apg(ENV, env_kwargs={"action_delay": 2})  # the rollout would silently act at once
     conf = tmp_path / "apg.yml"
+    conf.write_text(yaml.safe_dump({"FracVarOrderSeismic-v0": {}}))
+    with pytest.raises(ValueError, match="action_delay=1"):
+        resolve_apg("FracVarOrderSeismic-v0", conf_file=conf)
+    conf.write_text(yaml.safe_dump({"FracVarOrderSeismic-v0": {"env_kwargs": {"action_delay": 0}}}))
+    with pytest.raises(ValueError, match="forcing='seismic'"):
+        resolve_apg("FracVarOrderSeismic-v0", conf_file=conf)
     conf.write_text(yaml.safe_dump({ENV: {"batch_size": 4, "gamma": 0.99}}))
     with pytest.raises(ValueError, match="gamma"):
         resolve_apg(ENV, conf_file=conf)
@@ -138,6 +148,18 @@ def test_bad_input_is_refused_by_name(tmp_path):
     conf.write_text(yaml.safe_dump({ENV: {"batch_size": 0}}))
     with pytest.raises(ValueError, match="'batch_size'"):
         resolve_apg(ENV, conf_file=conf)
+
+
+def test_the_benchmark_runs_apg_where_it_applies_and_says_where_not():
+    from training.benchmark import apg_unavailable, check_benchmark_args
+
+    assert apg_unavailable(ENV) is None and apg_unavailable("FracVarOrderMemory-v0") is None
+    assert "no entry" in apg_unavailable("FracVarOrderSeismic-v0")
+    with pytest.raises(ValueError, match="'algos' entry 'apg' cannot run on FracVarOrderSeismic-v0"):
+        check_benchmark_args("FracVarOrderSeismic-v0", ("ppo", "apg"), (0,), None, 1)
+    with pytest.raises(ValueError, match="'algos' entries"):
+        check_benchmark_args(ENV, ("apg+lqr",), (0,), None, 1)
+    check_benchmark_args(ENV, ("sac", "apg"), (0,), None, 1)
 
 
 def test_the_command_line_refuses_bad_apg_flags_before_any_work(tmp_path, monkeypatch, capsys):

@@ -3,6 +3,10 @@
 To 0.001 in S, as the README quotes the held-out scores ("the same, to 0.001"), and 0.1 % in the return:
 the evaluation is deterministic, and on the machine that recorded them the scores reproduce to 2.2e-14 in S
 and 3.3e-16 in the return (measured for issue 28, every shipped agent).
+
+The agents and the passive structure are rerun; the optimal control's cost of each episode, which S also
+needs, is the one the benchmark stored (``agents/pretrained/optimal_costs.yml``, :mod:`training.references`),
+not planned again: ``tests/test_references.py`` checks those stored costs against a fresh plan.
 """
 
 from __future__ import annotations
@@ -16,6 +20,7 @@ need("stable_baselines3", "train")
 from agents import make_controller  # noqa: E402
 from agents.pretrained import PRETRAINED_DIR, available, load_pretrained  # noqa: E402
 from training.evaluate import evaluate  # noqa: E402
+from training.references import stored_optimal_costs  # noqa: E402
 
 ENV = "FracVarOrderOscillator-v0"
 
@@ -50,8 +55,9 @@ def test_pretrained_agents_reproduce_their_table_scores(key):
     env_id, episodes, seed, _ = key
     entries = _GROUPS[key]
     agents = [(algo, load_pretrained(algo, env_id)) for algo, _ in entries]
-    res = evaluate(env_id, agents, n_episodes=episodes, seed=seed, out_dir=None,
-                   env_kwargs=entries[0][1]["env_kwargs"], plot=False, progress=False, verbose=False)
+    kw = entries[0][1]["env_kwargs"]
+    res = evaluate(env_id, agents, n_episodes=episodes, seed=seed, out_dir=None, env_kwargs=kw, plot=False,
+                   progress=False, verbose=False, optimal_costs=stored_optimal_costs(env_id, seed, episodes, kw))
     for algo, meta in entries:
         row = next(r for r in res.summary if r["controller"] == algo)
         assert row["return_mean"] == pytest.approx(meta["evaluation"]["mean_return"], rel=1e-3, abs=0), algo
@@ -87,7 +93,7 @@ def test_every_registered_id_ships_sac_td3_and_ppo():
 
 
 def test_shipped_flagship_agents_score_the_same_on_held_out_episodes():
-    """The flagship agents, chosen as the best of 3 seeds on the table episodes, score the same S, to 0.001
+    """The flagship agents, chosen as the best of 3 seeds on the validation episodes, score the same S, to 0.001
     as the README says, on 20 episodes no training, validation or selection saw (seeds 500_000...), and that
     score reproduces to 0.001 (measured gaps: SAC 7e-5, TD3 3.8e-4, PPO 4.3e-4)."""
     from training.hyperparameters import HELDOUT_SEED
@@ -100,8 +106,9 @@ def test_shipped_flagship_agents_score_the_same_on_held_out_episodes():
         assert meta["evaluation"]["S"] >= 0.95, algo
         metas[algo] = meta
         agents.append((algo, load_pretrained(algo, ENV)))
+    kw = {"observation": "default"}
     res = evaluate(ENV, agents, n_episodes=20, seed=HELDOUT_SEED, out_dir=None, plot=False, progress=False,
-                   verbose=False, env_kwargs={"observation": "default"})
+                   verbose=False, env_kwargs=kw, optimal_costs=stored_optimal_costs(ENV, HELDOUT_SEED, 20, kw))
     for algo, meta in metas.items():
         row = next(r for r in res.summary if r["controller"] == algo)
         assert row["S_mean"] == pytest.approx(meta["heldout"]["S"], rel=0, abs=1e-3), algo

@@ -106,6 +106,20 @@ def load_apg_hyperparams(env_id: str, conf_file: str | Path | None = None) -> di
     return check_apg_hyperparams(read_zoo_entry(conf_file if conf_file is not None else APG_FILE, env_id))
 
 
+def _unsupported_task(env_id: str, env_kwargs: dict) -> str | None:
+    """Why the env ``gym.make(env_id, **env_kwargs)`` cannot be differentiated, or None."""
+    import gymnasium as gym
+
+    import fracdamp_env  # noqa: F401  (registers the ids)
+    from fracdamp_env.gradients.torch_plant import rollout_unsupported
+
+    env = gym.make(env_id, **env_kwargs)
+    try:
+        return rollout_unsupported(env.unwrapped.config)
+    finally:
+        env.close()
+
+
 def episode_steps(env_id: str, env_kwargs: dict | None = None) -> int:
     """Decisions in one episode of ``env_id``: its registered TimeLimit (``horizon / dt`` steps)."""
     import gymnasium as gym
@@ -139,7 +153,9 @@ def resolve_apg(env_id: str, *, seed: int = 0, timesteps: int | None = None, bat
 
     Arguments override the file's entry; TypeError / ValueError naming the argument (a seed outside
     [0, 2**32 - 1], a non-positive ``timesteps``, ``batch_size`` or ``horizon``, a horizon longer than the
-    episode, an unknown key, an observation other than the default one).
+    episode, an unknown key, an observation other than the default one, a task the differentiable rollout
+    cannot follow: an actuator delay or a seismic record, see
+    :func:`fracdamp_env.gradients.torch_plant.rollout_unsupported`).
     """
     seed = seed_arg("seed", seed)
     given = {"n_timesteps": timesteps, "batch_size": batch_size, "horizon": horizon}
@@ -155,6 +171,9 @@ def resolve_apg(env_id: str, *, seed: int = 0, timesteps: int | None = None, bat
     if kw.get("observation", "default") != "default":
         raise ValueError(f"'env_kwargs' sets observation={kw['observation']!r}: APG observes (x, v, q), the "
                          "default observation (clock features: 'clock_frequencies')")
+    unsupported = _unsupported_task(env_id, kw)
+    if unsupported:
+        raise ValueError(f"'env_id' = {env_id!r} with env_kwargs {kw!r} {unsupported}")
     n_ep = episode_steps(env_id, kw)
     steps = n_ep if hp["horizon"] is None else hp["horizon"]
     if steps > n_ep:

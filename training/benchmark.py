@@ -144,8 +144,11 @@ def check_benchmark_args(env_id: str, algos: tuple[str, ...], seeds: tuple[int, 
             raise ValueError(f"'{name}' must be a non-empty sequence without repeats, got {values!r}")
     for label in algos:
         algo, plus, base = str(label).partition("+")
-        if algo not in ALGOS or (plus and base not in available_controllers()):
-            raise ValueError(f"'algos' entries must be one of {ALGOS} or <algo>+<controller>, got {label!r}")
+        if label != "apg" and (algo not in ALGOS or (plus and base not in available_controllers())):
+            raise ValueError(f"'algos' entries must be one of {(*ALGOS, 'apg')} or <algo>+<controller>, "
+                             f"got {label!r}")
+        if label == "apg" and apg_unavailable(env_id):
+            raise ValueError(f"'algos' entry 'apg' cannot run on {env_id}: {apg_unavailable(env_id)}")
     for s in seeds:
         seed_arg("seeds", s)
     if timesteps is not None:
@@ -167,9 +170,11 @@ def benchmark(env_id: str = DEFAULT_ENV, algos: tuple[str, ...] = ("sac", "td3",
     under ``<runs_dir>/models/`` is evaluated without retraining. With ``use_ray`` (or an
     ``address``) the runs to train are Ray tasks (:func:`train_run`), the rest is the same.
     """
+    from agents.apg import apg_path, load_apg
     from agents.pretrained import PRETRAINED_DIR, load_model
 
     from .evaluate import evaluate
+    from .references import optimal_costs_of, store_optimal_costs
 
     check_benchmark_args(env_id, algos, seeds, timesteps, episodes, address)
     out = Path(out)
@@ -179,7 +184,8 @@ def benchmark(env_id: str = DEFAULT_ENV, algos: tuple[str, ...] = ("sac", "td3",
     for label in algos:
         for seed in seeds:
             run_dir = models / f"{label}_{env_id}_s{seed}"
-            if reuse and (run_dir / "model.zip").exists() and (run_dir / "config.yml").exists():
+            model_file = run_dir / ("model.pt" if label == "apg" else "model.zip")
+            if reuse and model_file.exists() and (run_dir / "config.yml").exists():
                 done[label, seed] = run_dir, yaml.safe_load((run_dir / "config.yml").read_text())
                 print(f"{label} seed {seed}: reusing {run_dir}", flush=True)
             else:
@@ -199,6 +205,8 @@ def benchmark(env_id: str = DEFAULT_ENV, algos: tuple[str, ...] = ("sac", "td3",
                                                "algo": label.partition("+")[0]})
 
     def agent(r: dict[str, Any]) -> Any:
+        if r["algo"] == "apg":
+            return load_apg(r["dir"] / "model.pt")
         return load_model(r["algo"], r["dir"] / "model.zip", r["dir"] / "obs_norm.json",
                           residual=r["info"].get("residual"), frame_stack=r["info"].get("frame_stack"))
 
@@ -218,12 +226,17 @@ def benchmark(env_id: str = DEFAULT_ENV, algos: tuple[str, ...] = ("sac", "td3",
     episode_s: dict[str, list[float]] = {}
     episode_rows: list[dict[str, Any]] = []
     check: dict[str, float] = {}
+    # J_optimal per block of episodes (first seed, the kwargs that change the plant or the task): planned once,
+    # then passed to the other evaluations of the same episodes (the optimal control reads neither the observation
+    # nor the agent)
+    opt_costs: dict[tuple[int, str], list[float]] = {}
     for k, (kw_text, labels) in enumerate(groups.items()):
         kw = yaml.safe_load(kw_text)
         agents = [(f"{a}-s{r['seed']}", agent(r)) for a in labels for r in runs[a]]
         res = evaluate(env_id, [*(CLASSICAL if k == 0 else ()), *agents], n_episodes=episodes, seed=EVAL_SEED,
-                       env_kwargs=kw,
+                       env_kwargs=kw, optimal_costs=opt_costs.get(cost_key(EVAL_SEED, kw)),
                        out_dir=None, plot=False, verbose=False, progress=False)
+        opt_costs.setdefault(cost_key(EVAL_SEED, kw), optimal_costs_of(res.records))
         summary += [r for r in res.summary if k == 0 or r["controller"] not in CLASSICAL]
         for e in res.episodes:
             episode_s.setdefault(e["controller"], []).append(float(e["S"]))
@@ -232,8 +245,11 @@ def benchmark(env_id: str = DEFAULT_ENV, algos: tuple[str, ...] = ("sac", "td3",
         check = check or res.optimal_check
         # the choice of the shipped seeds: the same models on the validation episodes (passive and optimal added)
         agents = [(f"{a}-s{r['seed']}", agent(r)) for a in labels for r in runs[a]]
-        validation += evaluate(env_id, agents, n_episodes=episodes, seed=VALIDATION_SEED_BASE, env_kwargs=kw,
-                               out_dir=None, plot=False, verbose=False, progress=False).summary
+        res = evaluate(env_id, agents, n_episodes=episodes, seed=VALIDATION_SEED_BASE, env_kwargs=kw,
+                       optimal_costs=opt_costs.get(cost_key(VALIDATION_SEED_BASE, kw)), out_dir=None, plot=False,
+                       verbose=False, progress=False)
+        opt_costs.setdefault(cost_key(VALIDATION_SEED_BASE, kw), optimal_costs_of(res.records))
+        validation += res.summary
     rows: list[dict[str, Any]] = []
     for lab in CLASSICAL:
         r = _row(summary, lab)
@@ -254,7 +270,7 @@ def benchmark(env_id: str = DEFAULT_ENV, algos: tuple[str, ...] = ("sac", "td3",
                      "timesteps": rs[0]["info"]["timesteps"],
                      "wall_clock_s": float(np.mean([r["info"]["wall_clock_s"] for r in rs])), "seeds": len(rs),
                      "S_IQM": iqm[algo][0], "S_IQM_low": iqm[algo][1], "S_IQM_high": iqm[algo][2]})
-    heldout = _heldout(env_id, best, runs, episodes, agent)
+    heldout = _heldout(env_id, best, runs, episodes, agent, opt_costs)
     out.mkdir(parents=True, exist_ok=True)  # (made once there is something to write: a failed run leaves none)
     _write_table(out, env_id, rows, best, heldout, episodes, check, _structural(summary, runs))
     write_episode_scores(out, env_id, episode_rows)
@@ -263,14 +279,20 @@ def benchmark(env_id: str = DEFAULT_ENV, algos: tuple[str, ...] = ("sac", "td3",
     _plot_trajectories(out, env_id, best, runs, agent)
     if update_pretrained:
         PRETRAINED_DIR.mkdir(exist_ok=True)
+        for (first, kw_text), costs in opt_costs.items():  # what tests/test_pretrained.py scores agents against
+            if kw_text == cost_key(first, None)[1]:  # the registered task's plant (not a variant of it)
+                store_optimal_costs(env_id, first, costs)
         for algo, b in best.items():
             stem = PRETRAINED_DIR / f"{algo}_{env_id}"
-            for suffix in (".zip", ".obs_norm.json"):
-                stem.with_suffix(suffix).unlink(missing_ok=True)
-            shutil.copy(b["dir"] / "model.zip", stem.with_suffix(".zip"))
-            norm = b["dir"] / "obs_norm.json"
-            if norm.exists():
-                shutil.copy(norm, stem.with_suffix(".obs_norm.json"))
+            if algo == "apg":  # a torch policy file (agents.apg), not an SB3 zip
+                shutil.copy(b["dir"] / "model.pt", apg_path(env_id))
+            else:
+                for suffix in (".zip", ".obs_norm.json"):
+                    stem.with_suffix(suffix).unlink(missing_ok=True)
+                shutil.copy(b["dir"] / "model.zip", stem.with_suffix(".zip"))
+                norm = b["dir"] / "obs_norm.json"
+                if norm.exists():
+                    shutil.copy(norm, stem.with_suffix(".obs_norm.json"))
             meta = {"algo": b["algo"], "env_id": env_id, "seed": b["seed"], "residual": b["info"].get("residual"),
                     "env_kwargs": b["info"]["env_kwargs"], "config": b["info"],
                     "selection": f"the seed with {SELECTION} (seeds {VALIDATION_SEED_BASE}.."
@@ -278,6 +300,13 @@ def benchmark(env_id: str = DEFAULT_ENV, algos: tuple[str, ...] = ("sac", "td3",
                     "validation": {"episodes": episodes, "seed": VALIDATION_SEED_BASE, "S": b["S_validation"]},
                     "evaluation": {"episodes": episodes, "seed": EVAL_SEED, "mean_return": b["return"], "S": b["S"]},
                     "heldout": {"episodes": episodes, "seed": HELDOUT_SEED, **heldout[algo]}}
+            if algo == "apg":  # the first episodes' scores, which tests/test_apg.py replays
+                from .apg import CHECK_EPISODES
+
+                first = [e for e in episode_rows if e["controller"] == f"apg-s{b['seed']}"][:CHECK_EPISODES]
+                meta["check"] = {"episodes": len(first), "seed": EVAL_SEED,
+                                 "mean_return": float(np.mean([e["return"] for e in first])),
+                                 "S": float(np.mean([e["S"] for e in first]))}
             stem.with_suffix(".yml").write_text(yaml.safe_dump(meta, sort_keys=False))
     return rows
 
@@ -310,15 +339,42 @@ def _structural(summary: list[dict[str, Any]], runs: dict[str, list[dict[str, An
     return out
 
 
+def apg_unavailable(env_id: str) -> str | None:
+    """Why analytic policy gradients (:mod:`training.apg`) cannot train on ``env_id``, or None when they can: it
+    needs an entry in ``training/hyperparams/apg.yml`` and a plant :func:`fracdamp_env.gradients.env_rollout`
+    differentiates (no actuator delay, no seismic record)."""
+    from .apg import resolve_apg
+
+    try:
+        resolve_apg(env_id)
+    except (ValueError, TypeError) as exc:
+        return str(exc)
+    return None
+
+
+def cost_key(seed: int, env_kwargs: dict | None) -> tuple[int, str]:
+    """The key of a block of episodes' optimal costs: its first seed and the ``gym.make`` keywords that change
+    the plant or the task (those of :data:`training.references.COST_NEUTRAL_KWARGS` left out)."""
+    from .references import COST_NEUTRAL_KWARGS
+
+    return int(seed), yaml.safe_dump({k: v for k, v in sorted((env_kwargs or {}).items())
+                                      if k not in COST_NEUTRAL_KWARGS})
+
+
 def _heldout(env_id: str, best: dict[str, dict[str, Any]], runs: dict[str, list[dict[str, Any]]], episodes: int,
-             agent: Any) -> dict[str, dict[str, float]]:
-    """S and mean return of each shipped agent (chosen on validation) on the held-out episodes (HELDOUT_SEED...)."""
+             agent: Any, opt_costs: dict[int, list[float]]) -> dict[str, dict[str, float]]:
+    """S and mean return of each shipped agent (chosen on validation) on the held-out episodes (HELDOUT_SEED...);
+    the optimal costs of those episodes are planned once, into ``opt_costs`` (:func:`cost_key`)."""
     from .evaluate import evaluate
+    from .references import optimal_costs_of
 
     out: dict[str, dict[str, float]] = {}
     for algo, b in best.items():
         res = evaluate(env_id, [(algo, agent(b))], n_episodes=episodes, seed=HELDOUT_SEED,
-                       env_kwargs=b["info"]["env_kwargs"], out_dir=None, plot=False, verbose=False, progress=False)
+                       env_kwargs=b["info"]["env_kwargs"],
+                       optimal_costs=opt_costs.get(cost_key(HELDOUT_SEED, b["info"]["env_kwargs"])),
+                       out_dir=None, plot=False, verbose=False, progress=False)
+        opt_costs.setdefault(cost_key(HELDOUT_SEED, b["info"]["env_kwargs"]), optimal_costs_of(res.records))
         r = _row(res.summary, algo)
         out[algo] = {"mean_return": float(r["return_mean"]), "S": float(r["S_mean"])}
     return out
@@ -488,11 +544,18 @@ def main(argv: list[str] | None = None) -> None:
         if len(set(values)) != len(values):
             ap.error(f"argument {flag}: repeated entries: {values}")
     ids = list(ENV_IDS) if a.env == ["all"] else a.env
+    algos = {env_id: tuple(a.algos) for env_id in ids}
+    if a.env == ["all"] and "apg" in a.algos:  # every id: APG where it applies, said where it does not
+        for env_id in ids:
+            why = apg_unavailable(env_id)
+            if why:
+                algos[env_id] = tuple(x for x in a.algos if x != "apg")
+                print(f"{env_id}: no apg ({why})", flush=True)
     for env_id in ids:
-        preflight(ap, None, check_benchmark_args, env_id, tuple(a.algos), tuple(a.seeds), a.timesteps, a.episodes)
+        preflight(ap, None, check_benchmark_args, env_id, algos[env_id], tuple(a.seeds), a.timesteps, a.episodes)
     t0 = time.perf_counter()
     for env_id in ids:
-        benchmark(env_id, tuple(a.algos), tuple(a.seeds), timesteps=a.timesteps, episodes=a.episodes, out=a.out,
+        benchmark(env_id, algos[env_id], tuple(a.seeds), timesteps=a.timesteps, episodes=a.episodes, out=a.out,
                   runs_dir=a.runs_dir, update_pretrained=a.update_pretrained, reuse=a.reuse, use_ray=a.ray,
                   address=a.address)
     if a.env == ["all"]:  # the statistics over the suite, from every id's per-episode scores

@@ -123,12 +123,15 @@ def controller_name(text: str) -> str:
 
 
 def agent_label(text: str) -> str:
-    """An SB3 algorithm name or ``<algo>+<base>`` (a residual agent on a registered controller)."""
+    """An SB3 algorithm name, ``apg`` (analytic policy gradients, :mod:`training.apg`) or ``<algo>+<base>`` (a
+    residual agent on a registered controller)."""
     from agents.pretrained import ALGOS
 
+    if text == "apg":
+        return text
     algo, plus, base = text.partition("+")
     if algo not in ALGOS:
-        _fail(f"must be one of {', '.join(ALGOS)} or <algo>+<controller>, got {text!r}")
+        _fail(f"must be one of {', '.join(ALGOS)}, apg or <algo>+<controller>, got {text!r}")
     if plus:
         controller_name(base)
     return text

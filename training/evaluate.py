@@ -49,7 +49,7 @@ import numpy as np
 import fracdamp_env  # noqa: F401  (registers the ids)
 from agents import make_controller
 from agents.base import check_action
-from fracdamp_env.util.validation import seed_value
+from fracdamp_env.util.validation import finite, seed_value
 from training.report import report_markdown, summarise, write_outputs
 
 DEFAULT_CONTROLLERS = ("passive", "pd", "lqr", "optimal")
@@ -142,8 +142,10 @@ def _check_controller_names(controllers: object) -> None:
             raise ValueError(f"unknown controller {item!r}; registered: {', '.join(available_controllers())}")
 
 
-def build_controllers(controllers: object, env: Any) -> dict[str, Any]:
-    """Names -> made controllers; (label, controller) pairs and mappings are bound to ``env``."""
+def build_controllers(controllers: object, env: Any, references: tuple[str, ...] = ("passive", "optimal")
+                      ) -> dict[str, Any]:
+    """Names -> made controllers; (label, controller) pairs and mappings are bound to ``env``; the
+    ``references`` missing from them are added."""
     if isinstance(controllers, str):
         controllers = [controllers]
     items = list(controllers.items()) if isinstance(controllers, Mapping) else list(controllers)  # type: ignore[union-attr]
@@ -166,7 +168,7 @@ def build_controllers(controllers: object, env: Any) -> dict[str, Any]:
         elif hasattr(ctrl, "bind"):
             ctrl.bind(env)
         out[label] = ctrl
-    for ref in ("passive", "optimal"):
+    for ref in references:
         if ref not in out:
             out[ref] = make_controller(ref, env)
     return out
@@ -265,6 +267,27 @@ def _metrics(rec: EpisodeRecord, dt: float, omega_n: float) -> dict[str, float]:
     }
 
 
+def _check_optimal_costs(costs: Sequence[float] | None, n_episodes: int, controllers: object) -> list[float] | None:
+    """``optimal_costs`` as a list of ``n_episodes`` finite costs > 0, or None; TypeError / ValueError naming it
+    for another length or a bad cost, or when the controllers also name "optimal"."""
+    if costs is None:
+        return None
+    if isinstance(costs, np.ndarray) and costs.ndim == 1:
+        costs = costs.tolist()
+    if isinstance(costs, (str, bytes)) or not isinstance(costs, Sequence):
+        raise TypeError(f"'optimal_costs' must be a sequence of costs, one per episode, got {costs!r}")
+    vals = [finite("optimal_costs", c) for c in costs]
+    if len(vals) != n_episodes or not all(c > 0 for c in vals):
+        raise ValueError(f"'optimal_costs' must hold {n_episodes} costs > 0 (one per episode), got {list(costs)!r}")
+    names = [controllers] if isinstance(controllers, str) else (
+        list(controllers) if isinstance(controllers, Mapping) else [c if isinstance(c, str) else c[0]
+                                                                   for c in controllers])
+    if "optimal" in names:
+        raise ValueError("'optimal_costs' replaces the optimal control's plans: do not also list 'optimal' in "
+                         "'controllers'")
+    return vals
+
+
 def _optimal_check(ctrl: Any, records: list[EpisodeRecord], label: str) -> dict[str, float]:
     """Convergence evidence of the optimal-control plans (see the module docstring)."""
     plans = getattr(ctrl, "plans", None)
@@ -290,6 +313,7 @@ def evaluate(
     plot: bool = True,
     progress: bool = True,
     verbose: bool = True,
+    optimal_costs: Sequence[float] | None = None,
 ) -> EvaluationResult:
     """Run ``controllers`` on episodes ``reset(seed=seed + i)``, i < n_episodes, of ``env_id``.
 
@@ -306,6 +330,9 @@ def evaluate(
         plot: write ``trajectories.png``.
         progress: show a tqdm progress bar.
         verbose: print the markdown table.
+        optimal_costs: J_optimal of each episode, computed before (:mod:`training.references`): the
+            optimal control is then not planned again (S uses these costs) and has no row; "optimal" must
+            not be among ``controllers``.
 
     Raises:
         ValueError / TypeError for an unknown id, a bad episode count, or a controller
@@ -318,10 +345,11 @@ def evaluate(
     seed = int(seed_value("seed", seed))  # (>= 0, as env.reset takes: refused here, not after the PD tuning)
     seeds = [seed + i for i in range(n_episodes)]
     _check_controller_names(controllers)
+    stored = _check_optimal_costs(optimal_costs, n_episodes, controllers)
     t_start = time.perf_counter()
     env = gym.make(env_id, **(env_kwargs or {}))
     try:
-        ctrls = build_controllers(controllers, env)
+        ctrls = build_controllers(controllers, env, ("passive",) if stored else ("passive", "optimal"))
         for lab, c in ctrls.items():
             overlap = set(getattr(c, "train_seeds", ())) & set(seeds)
             if overlap:
@@ -337,7 +365,8 @@ def evaluate(
                 bar.update()
         bar.close()
         jp = {r.episode: r.cost for r in records if r.controller == "passive"}
-        jo = {r.episode: r.cost for r in records if r.controller == "optimal"}
+        jo = dict(enumerate(stored)) if stored else {r.episode: r.cost for r in records
+                                                      if r.controller == "optimal"}
         for r in records:
             gap = jp[r.episode] - jo[r.episode]
             r.metrics["S"] = (jp[r.episode] - r.cost) / gap if gap > 0 else math.nan
@@ -346,7 +375,7 @@ def evaluate(
         summary = summarise(labels, records)
         episodes = [{"controller": r.controller, "episode": r.episode, "seed": r.seed,
                      "terminated": r.terminated, **r.metrics} for r in records]
-        opt = _optimal_check(ctrls["optimal"], records, "optimal")
+        opt = _optimal_check(ctrls["optimal"], records, "optimal") if "optimal" in ctrls else {}
         gains = {lab: c.gains() for lab, c in ctrls.items() if callable(getattr(c, "gains", None))}
     finally:
         env.close()

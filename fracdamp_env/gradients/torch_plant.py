@@ -120,6 +120,19 @@ def split_state(solver: Any) -> tuple[torch.Tensor, torch.Tensor]:
             torch.from_numpy(rows[:, const_columns(rows.shape[1], solver.scheme)].copy()))
 
 
+def rollout_unsupported(cfg: Any) -> str | None:
+    """Why :func:`env_rollout` cannot differentiate the task of the env config ``cfg``, or None: it applies each
+    action at once (an ``action_delay`` would need the pending actions in the rollout) and computes F0 from the
+    forcing's formula (a ``"seismic"`` record is drawn per episode by the env)."""
+    if cfg.action_delay:
+        return (f"has action_delay={cfg.action_delay}: env_rollout applies each action at once; a delayed "
+                "actuator is not differentiated (use action_delay=0)")
+    if cfg.forcing.kind == "seismic":
+        return ("has forcing='seismic': env_rollout computes F0 from the forcing's formula, and a seismic record "
+                "is drawn per episode by the env; it is not differentiated")
+    return None
+
+
 def env_rollout(venv: Any, policy: Any, steps: int, *, seed: int | None = None,
                 options: dict | None = None) -> tuple[torch.Tensor, dict[str, torch.Tensor]]:
     """A differentiable rollout of the native vector env ``venv`` under a torch ``policy``: the env's own step
@@ -149,6 +162,9 @@ def env_rollout(venv: Any, policy: Any, steps: int, *, seed: int | None = None,
     if cfg.observation != "default":
         raise ValueError(f"'venv' has observation={cfg.observation!r}: env_rollout observes (x, v, q), the "
                          "default observation")
+    why = rollout_unsupported(cfg)
+    if why:
+        raise ValueError(f"'venv' {why}")
     venv.reset(seed=seed, options=options)
     cols = diff_columns(solver.state.shape[1], solver.scheme)
     ix, iv, iq = cols.index(X), cols.index(V), cols.index(Q)

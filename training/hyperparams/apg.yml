@@ -27,3 +27,5 @@ FracVarOrderPrecision-v0:
   <<: *apg_default
   n_timesteps: 1536000        # 80 iterations of 32 episodes x 600 steps (dt = 0.01 s)
   validation_freq: 96000      # every 5 iterations
+FracVarOrderMemory-v0:
+  <<: *apg_default            # the flagship's entry, not searched: a memoryless policy on (x, v, q)
