@@ -23,6 +23,9 @@ import numpy as np
 
 import fracdamp_env  # noqa: F401  (registers the ids)
 
+TARGETS = {"FracVarOrderOscillator-v0": 1.2, "FracVarOrderPrecision-v0": 1.0}
+"""The ratio to Pendulum-v1's step each id is held to (issue 28); other ids have none."""
+
 
 def time_steps(env_id: str, steps: int, **kwargs: object) -> float:
     """Mean seconds per env.step over ``steps`` steps with a fixed action (resets not timed)."""
@@ -65,7 +68,8 @@ def main(argv: list[str] | None = None) -> dict[str, float]:
     tf, tp = min(frac), min(pend)
     print(f"{args.env} env.step: {tf * 1e6:7.2f} us  (default accuracy, best of {args.repeats})")
     print(f"Pendulum-v1 env.step: {tp * 1e6:7.2f} us")
-    print(f"ratio {args.env} / Pendulum: {tf / tp:.3f}  (target <= 1.0)")
+    target = f"  (target <= {TARGETS[args.env]})" if args.env in TARGETS else ""
+    print(f"ratio {args.env} / Pendulum: {tf / tp:.3f}{target}")
     return {"frac_us": tf * 1e6, "pendulum_us": tp * 1e6, "ratio": tf / tp}
 
 

@@ -43,8 +43,13 @@ checkpoint where ``select_best`` is set) is re-evaluated on ``episodes`` validat
 10_000..., :data:`training.hyperparameters.VALIDATION_SEED_BASE`, the episodes the training runs'
 validation replays) and the seed with the best mean S there is shipped (:func:`select_seed`).
 ``--update-pretrained`` copies that seed of each algorithm to ``agents/pretrained/`` with a yml that
-records its configuration and its three scores (validation, table, held-out). An
-entry ``sac+lqr`` is a residual SAC on top of the LQR (:mod:`agents.residual`); ``--reuse``
+records its configuration and its three scores (validation, table, held-out), and the optimal control's
+cost of every episode of those three blocks goes to ``agents/pretrained/optimal_costs.yml``
+(:mod:`training.references`): each block is planned once per run of the benchmark, and the pretrained tests
+score against it without planning again. An entry ``sac+lqr`` is a residual SAC on top of the LQR
+(:mod:`agents.residual`); ``apg`` trains by analytic policy gradients through the plant (:mod:`training.apg`,
+its policy shipped as ``agents/pretrained/apg_<env_id>.pt``) on the ids it can differentiate
+(:func:`apg_unavailable`: with ``--env all`` it is left out, with a printed reason, where not); ``--reuse``
 evaluates runs already trained under ``<runs-dir>/models`` (train them in parallel with
 ``python -m training.train --save-dir <runs-dir>/models``).
 """
