@@ -305,9 +305,10 @@ class FracVarOrderOscillatorEnv(gym.Env[np.ndarray, np.ndarray]):
         if self._needs_reset:
             raise ResetNeeded("Cannot call env.step() before calling env.reset()")
         fn = self.step_function
-        # the common case without a call: a float32/float64 array of shape (1,); anything else is checked there
-        a = action if (type(action) is np.ndarray and action.shape == (1,) and action.dtype.char in "fd") else (
-            fn.actions("action", action))
+        # the common case without a call: a native float32/float64 array of shape (1,); anything else (another
+        # byte order included, which the compiled step cannot read) is checked and converted there
+        a = action if (type(action) is np.ndarray and action.shape == (1,)
+                       and (action.dtype is _F32 or action.dtype is _F64)) else fn.actions("action", action)
         noisy = self.config.obs_noise_std > 0.0
         if noisy:  # checked before the noise is drawn (else the compiled step checks it first)
             fn.check_finite("action", a, action)
@@ -353,6 +354,10 @@ class FracVarOrderOscillatorEnv(gym.Env[np.ndarray, np.ndarray]):
         state = self.__dict__.copy()
         state["_renderer"] = None  # pygame surfaces do not pickle; a new one is made on demand
         return state
+
+
+_F32, _F64 = np.dtype(np.float32), np.dtype(np.float64)
+"""The native float dtypes (numpy's singletons: an identity test is the cheapest check of the step's fast path)."""
 
 
 def _info(res: np.ndarray) -> dict:

@@ -26,6 +26,7 @@ Conventions (per environment i, control step n, t_n = n dt):
 from __future__ import annotations
 
 import math
+from typing import Any
 
 import numpy as np
 from numba import njit, prange
@@ -255,7 +256,8 @@ def observe_copy(state, params, const, omega, qpar, noise, bounds, obs, res):
         for c in range(params.shape[1]):
             P[c, i] = params[i, c]
     res[RES_A, :] = 0.0
-    observe(S, P, np.zeros(n, np.int64), const, omega, qpar, noise, bounds, obs, res, 0, n)
+    lo = np.int64(0)  # not the literal 0, which would compile a second observe
+    observe(S, P, np.zeros(n, np.int64), const, omega, qpar, noise, bounds, obs, res, lo, n)
 
 
 @njit(cache=True, nogil=True, error_model="numpy")
@@ -401,6 +403,28 @@ class StepFunction:
         # the solver's arrays, which it never re-binds (its state is copied into them): read once, not per step
         self._S, self._P = solver.state_columns, solver.params_columns  # type: ignore[attr-defined]
         self._status, self._nodes = solver.last_status, solver.nodes.arrays  # type: ignore[attr-defined]
+        # the single env's compiled overload per action dtype, called without numba's dispatch (:meth:`_entry`)
+        self._single = not vector
+        self._entries: dict[np.dtype, Any] = {}
+
+    def __getstate__(self) -> dict:
+        state = self.__dict__.copy()
+        state["_entries"] = {}  # compiled entry points do not pickle; found again on the first step
+        return state
+
+    def _entry(self, a: np.ndarray, noise: np.ndarray, obs: np.ndarray, res: np.ndarray, flags: np.ndarray,
+               done_before: np.ndarray) -> None:
+        """Remember the entry point of the compiled overload that the single env's step just ran, for actions of
+        ``a``'s dtype: numba's dispatch types all 18 arguments on every call (about 1.5 us of a 10 us step), and
+        in the single env only the action's dtype can change between steps (the other arguments are this
+        object's own arrays, allocated once with fixed dtypes and layouts, and the step's fresh outputs). Kept
+        only for a native, aligned float array whose types are exactly those of the overload found."""
+        disp = self._compiled
+        args = (self._S, self._P, a, self.const, self._nodes, self.omega, self._status, noise, self.bounds, obs, res,
+                flags, self.steps, done_before, self.force, self.u, 0, self.num)
+        cres = disp.overloads.get(tuple(disp.typeof_pyval(x) for x in args))  # type: ignore[union-attr]
+        if cres is not None and a.dtype.isnative and a.flags.aligned:
+            self._entries[a.dtype] = cres.entry_point
 
     def actions(self, name: str, actions: object) -> np.ndarray:
         """``actions`` as a flat float array (:func:`action_array`: (1,) for one env, (N, 1) or (N,) for N),
@@ -449,9 +473,13 @@ class StepFunction:
         force, u = self.force, self.u
         if self._compiled is not None and (n < s.parallel_min_rows  # type: ignore[attr-defined]
                                            or s.next_step_threads() <= 1):  # type: ignore[attr-defined]
-            if not self._compiled(self._S, self._P, a, self.const, self._nodes, self.omega, self._status, noise,
-                                  self.bounds, obs, res, flags, self.steps, done_before, force, u, 0, n):
+            entry = self._entries.get(a.dtype) if self._single and a.flags.aligned else None
+            call = self._compiled if entry is None else entry
+            if not call(self._S, self._P, a, self.const, self._nodes, self.omega, self._status, noise, self.bounds, obs,
+                        res, flags, self.steps, done_before, force, u, 0, n):
                 raise ValueError(f"'{name}' must be finite, got {raw!r}")
+            if entry is None and self._single:
+                self._entry(a, noise, obs, res, flags, done_before)
             return obs, res, flags
         S, P, status = self._S, self._P, self._status
         nodes = s.nodes  # type: ignore[attr-defined]

@@ -98,8 +98,8 @@ class FracVarOrderOscillatorVectorEnv(VectorEnv):
         self.action_space = batch_space(self.single_action_space, n)
         self._rngs: list[np.random.Generator] | None = None
         self._ended = np.zeros(n, dtype=bool)  # envs whose episode ended in the last step and are not reset yet
-        self._never = np.zeros(n, dtype=bool)
-        self._never.setflags(write=False)
+        self._never = np.zeros(n, dtype=bool)  # (writable, as _ended: a read-only array is another type to numba,
+        # and the compiled step would be compiled twice)
         self._obs = np.zeros((n, fn.dim), np.float32)  # the last observations (a masked reset keeps the others)
         self._no_noise = np.zeros((0, fn.noise_dim))
         self._ones = np.ones(n, dtype=bool)

@@ -39,7 +39,8 @@ OMEGA_GRID = 33
 def _loss_grad(state0, params, law, forces, nsub, h, u0, du, nodes, xmeas, traj, lpar, with_grad):
     """J = 1/2 sum_n (x_n - xmeas_n)^2 over the record and, if ``with_grad``, its parameter cotangents in
     ``lpar``; NaN if the plant fails (the law leaves its domain)."""
-    st, _ = rollout(state0, params, law, forces, nsub, h, nodes, traj)
+    trapezoid = np.bool_(False)  # the am3 flag as a value: omitted or literal, it would compile second copies
+    st, _ = rollout(state0, params, law, forces, nsub, h, nodes, traj, trapezoid)
     if st != 0:
         return math.nan
     n_steps = forces.shape[0]
@@ -52,7 +53,7 @@ def _loss_grad(state0, params, law, forces, nsub, h, u0, du, nodes, xmeas, traj,
         lpar[:] = 0.0
         for n in range(n_steps - 1, -1, -1):
             lam[X] += traj[(n + 1) * nsub, X] - xmeas[n + 1]
-            interval_vjp(traj, n, params, law, nsub, h, u0, du, nodes, lam, lpar)
+            interval_vjp(traj, n, params, law, nsub, h, u0, du, nodes, lam, lpar, trapezoid)
     return loss
 
 

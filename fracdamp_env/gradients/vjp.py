@@ -93,6 +93,7 @@ def _rows_vjp(states, params, law, forces, nsub, h, u0, du, nodes, cot, out_stat
     f = np.empty(1)
     lam = np.empty(ncols)
     lpar = np.empty(N_PARAM_GRADS)
+    zero = np.int64(0)  # not the literal 0, which would compile a second interval_vjp
     for i in range(n):
         f[0] = forces[i]
         st, _ = rollout(states[i], params[i], law, f, nsub, h, nodes, traj, am3)
@@ -106,7 +107,7 @@ def _rows_vjp(states, params, law, forces, nsub, h, u0, du, nodes, cot, out_stat
         after[i, :] = traj[nsub]
         lam[:] = cot[i]
         lpar[:] = 0.0
-        out_force[i] = interval_vjp(traj, 0, params[i], law, nsub, h, u0, du, nodes, lam, lpar, am3)
+        out_force[i] = interval_vjp(traj, zero, params[i], law, nsub, h, u0, du, nodes, lam, lpar, am3)
         out_state[i, :] = lam
         out_par[i, :] = lpar
 

@@ -159,15 +159,16 @@ def rollout(state0, params, law, forces, nsub, h, nodes, traj, am3=False):
     p2 = params.reshape(1, params.shape[0])
     force = np.empty(1)
     st = np.zeros(1, dtype=np.int64)
+    one = np.int64(1)  # not the literal 1: a literal would compile a second copy of the row kernels
     for n in range(n_steps):
         force[0] = forces[n]
         for s in range(nsub):
             kk = n * nsub + s
             buf[0, :] = traj[kk]
             if am3:
-                scalar_rows_am3(buf, p2, force, law, 1, h, nodes, st)
+                scalar_rows_am3(buf, p2, force, law, one, h, nodes, st)
             else:
-                scalar_rows_trapezoid(buf, p2, force, law, 1, h, nodes, st)
+                scalar_rows_trapezoid(buf, p2, force, law, one, h, nodes, st)
             if st[0] != OK:
                 return st[0], n
             traj[kk + 1, :] = buf[0]

@@ -94,11 +94,14 @@ def _driver(am3):
             for i in range(n):
                 lpar[c, i] = 0.0
         traj[0] = S[:PHI, :n]
+        # int64 values, not the literals 1 and 0: numba compiles a call with a literal argument as a separate
+        # specialisation, here a second copy of the whole batch loop (about 45 s cold per scheme)
+        one, zero = np.int64(1), np.int64(0)
         for s in range(nsub):
             if am3:
-                vector_columns_am3(S, P, F, law, 1, h, nodes, st, 0, n)
+                vector_columns_am3(S, P, F, law, one, h, nodes, st, zero, n)
             else:
-                vector_columns_trapezoid(S, P, F, law, 1, h, nodes, st, 0, n)
+                vector_columns_trapezoid(S, P, F, law, one, h, nodes, st, zero, n)
             for i in range(n):
                 if st[i] != OK and status[i] == OK:
                     status[i] = st[i]
