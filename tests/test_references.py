@@ -68,6 +68,7 @@ def test_s_against_stored_costs_is_the_full_evaluations(tmp_path):
     assert "optimal" not in row and set(row) == {"pd", "passive"}
     for lab in ("pd", "passive"):
         assert row[lab]["S_mean"] == ref[lab]["S_mean"] and row[lab]["return_mean"] == ref[lab]["return_mean"]
+        assert row[lab]["S_of_means"] == ref[lab]["S_of_means"]  # the stored costs' mean, not a missing row's
     assert [e["S"] for e in fast.episodes if e["controller"] == "pd"] == \
         [e["S"] for e in full.episodes if e["controller"] == "pd"]
 

@@ -372,7 +372,7 @@ def evaluate(
             r.metrics["S"] = (jp[r.episode] - r.cost) / gap if gap > 0 else math.nan
         if records and records[0].acc is not None:
             structural_criteria(records)
-        summary = summarise(labels, records)
+        summary = summarise(labels, records, stored)
         episodes = [{"controller": r.controller, "episode": r.episode, "seed": r.seed,
                      "terminated": r.terminated, **r.metrics} for r in records]
         opt = _optimal_check(ctrls["optimal"], records, "optimal") if "optimal" in ctrls else {}

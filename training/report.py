@@ -25,12 +25,12 @@ def _fmt(m: float, s: float, digits: int = 4) -> str:
     return f"{m:.{digits}g} ± {s:.2g}"
 
 
-def summarise(labels: list[str], records: list[Any]) -> list[dict[str, Any]]:
+def summarise(labels: list[str], records: list[Any], optimal_costs: list[float] | None = None) -> list[dict[str, Any]]:
     """One row per controller: mean and std over its episodes of every metric, settled and terminated counts,
-    and the S of the mean costs."""
+    and the S of the mean costs (against the optimal control's records, or its stored ``optimal_costs``)."""
     rows = []
     jp = np.mean([r.cost for r in records if r.controller == "passive"])
-    jo = np.mean([r.cost for r in records if r.controller == "optimal"])
+    jo = np.mean(optimal_costs if optimal_costs else [r.cost for r in records if r.controller == "optimal"])
     for lab in labels:
         recs = [r for r in records if r.controller == lab]
         row: dict[str, Any] = {"controller": lab, "episodes": len(recs)}
