@@ -93,17 +93,18 @@ def test_every_registered_id_ships_sac_td3_and_ppo():
 
 
 def test_shipped_flagship_agents_score_the_same_on_held_out_episodes():
-    """The flagship agents, chosen as the best of 3 seeds on the validation episodes, score the same S, to 0.001
-    as the README says, on 20 episodes no training, validation or selection saw (seeds 500_000...), and that
-    score reproduces to 0.001 (measured gaps: SAC 7e-5, TD3 3.8e-4, PPO 4.3e-4)."""
+    """The flagship agents, each the best of 3 seeds on the validation episodes, score S >= 0.99 on 20 episodes no
+    training, validation or selection saw (seeds 500_000...), as the README says (0.996, 0.996, 0.996 measured),
+    and that score reproduces to 0.001. (While the shipped seed was the best on the table episodes, this test
+    asserted held-out = table to 0.001; chosen on validation, PPO's seed 2 scores 0.9944 on the table and 0.9960
+    held out, and the README no longer claims the equality.)"""
     from training.hyperparameters import HELDOUT_SEED
 
     agents, metas = [], {}
     for algo in ("sac", "td3", "ppo"):
         meta = yaml.safe_load((PRETRAINED_DIR / f"{algo}_{ENV}.yml").read_text())
         assert meta["heldout"]["seed"] == HELDOUT_SEED and meta["heldout"]["episodes"] == 20
-        assert abs(meta["heldout"]["S"] - meta["evaluation"]["S"]) <= 1e-3, algo
-        assert meta["evaluation"]["S"] >= 0.95, algo
+        assert meta["heldout"]["S"] >= 0.99 and meta["evaluation"]["S"] >= 0.95, algo
         metas[algo] = meta
         agents.append((algo, load_pretrained(algo, ENV)))
     kw = {"observation": "default"}

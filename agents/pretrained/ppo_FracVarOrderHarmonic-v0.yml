@@ -13,6 +13,7 @@ config:
   timesteps: 400000
   n_envs: 16
   normalize: true
+  frame_stack: null
   hyperparams:
     n_timesteps: 400000
     n_envs: 16
@@ -37,20 +38,25 @@ config:
       log_std_init: -1.0
     eval_freq: 20000
     eval_episodes: 5
-  wall_clock_s: 72.6
+  wall_clock_s: 47.4
   selected_timestep: null
   versions:
     stable_baselines3: 2.9.2
     torch: 2.13.0+cpu
     python: 3.11.7
   machine: x86_64, 2 CPU cores
+selection: the seed with the best mean S on the validation episodes (seeds 10000..10019)
+validation:
+  episodes: 20
+  seed: 10000
+  S: 0.8876036745450605
 evaluation:
   episodes: 20
   seed: 0
   mean_return: -0.1679156321101703
-  S: 0.8827246916392426
+  S: 0.8827246916392422
 heldout:
   episodes: 20
   seed: 500000
   mean_return: -0.14792350315843666
-  S: 0.8909403006964034
+  S: 0.8909403006964032

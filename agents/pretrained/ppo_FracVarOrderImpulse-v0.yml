@@ -13,6 +13,7 @@ config:
   timesteps: 200000
   n_envs: 16
   normalize: true
+  frame_stack: null
   hyperparams:
     n_timesteps: 200000
     n_envs: 16
@@ -37,20 +38,25 @@ config:
       log_std_init: -1.0
     eval_freq: 10000
     eval_episodes: 1
-  wall_clock_s: 24.9
+  wall_clock_s: 19.6
   selected_timestep: null
   versions:
     stable_baselines3: 2.9.2
     torch: 2.13.0+cpu
     python: 3.11.7
   machine: x86_64, 2 CPU cores
+selection: the seed with the best mean S on the validation episodes (seeds 10000..10019)
+validation:
+  episodes: 20
+  seed: 10000
+  S: 0.9916774718142308
 evaluation:
   episodes: 20
   seed: 0
-  mean_return: -0.1154341760069024
-  S: 0.9916774718142278
+  mean_return: -0.11543417600690216
+  S: 0.9916774718142308
 heldout:
   episodes: 20
   seed: 500000
-  mean_return: -0.1154341760069024
-  S: 0.9916774718142278
+  mean_return: -0.11543417600690216
+  S: 0.9916774718142308

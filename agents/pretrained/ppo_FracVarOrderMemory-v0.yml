@@ -38,7 +38,7 @@ config:
       log_std_init: -1.0
     eval_freq: 10000
     eval_episodes: 5
-  wall_clock_s: 59.0
+  wall_clock_s: 35.2
   selected_timestep: null
   versions:
     stable_baselines3: 2.9.2

@@ -1,6 +1,6 @@
 algo: ppo
 env_id: FracVarOrderOscillator-v0
-seed: 0
+seed: 2
 residual: null
 env_kwargs: &id001
   observation: default
@@ -9,10 +9,11 @@ config:
   residual: null
   env_id: FracVarOrderOscillator-v0
   env_kwargs: *id001
-  seed: 0
+  seed: 2
   timesteps: 200000
   n_envs: 16
   normalize: true
+  frame_stack: null
   hyperparams:
     n_timesteps: 200000
     n_envs: 16
@@ -37,20 +38,25 @@ config:
       log_std_init: -1.0
     eval_freq: 10000
     eval_episodes: 5
-  wall_clock_s: 34.3
+  wall_clock_s: 30.8
   selected_timestep: null
   versions:
     stable_baselines3: 2.9.2
     torch: 2.13.0+cpu
     python: 3.11.7
   machine: x86_64, 2 CPU cores
+selection: the seed with the best mean S on the validation episodes (seeds 10000..10019)
+validation:
+  episodes: 20
+  seed: 10000
+  S: 0.9963283204133921
 evaluation:
   episodes: 20
   seed: 0
-  mean_return: -0.1399468724200828
-  S: 0.9959799064793469
+  mean_return: -0.14050569163234844
+  S: 0.9943535319069167
 heldout:
   episodes: 20
   seed: 500000
-  mean_return: -0.10718584118902268
-  S: 0.9955540543343278
+  mean_return: -0.10713391554016163
+  S: 0.9959409000579557

@@ -1,6 +1,6 @@
 algo: ppo
 env_id: FracVarOrderPrecision-v0
-seed: 2
+seed: 0
 residual: null
 env_kwargs: &id001
   observation: default
@@ -9,10 +9,11 @@ config:
   residual: null
   env_id: FracVarOrderPrecision-v0
   env_kwargs: *id001
-  seed: 2
+  seed: 0
   timesteps: 200000
   n_envs: 16
   normalize: true
+  frame_stack: null
   hyperparams:
     n_timesteps: 200000
     n_envs: 16
@@ -37,20 +38,25 @@ config:
       log_std_init: -1.0
     eval_freq: 10000
     eval_episodes: 5
-  wall_clock_s: 50.1
+  wall_clock_s: 49.7
   selected_timestep: null
   versions:
     stable_baselines3: 2.9.2
     torch: 2.13.0+cpu
     python: 3.11.7
   machine: x86_64, 2 CPU cores
+selection: the seed with the best mean S on the validation episodes (seeds 10000..10019)
+validation:
+  episodes: 20
+  seed: 10000
+  S: 0.2813865193520123
 evaluation:
   episodes: 20
   seed: 0
-  mean_return: -0.09486568449428408
-  S: 0.522096300952942
+  mean_return: -0.09545873688002038
+  S: 0.4906982081856749
 heldout:
   episodes: 20
   seed: 500000
-  mean_return: -0.1074965692817714
-  S: 0.37417693833716503
+  mean_return: -0.10659236689256987
+  S: 0.5531226193072757

@@ -13,6 +13,7 @@ config:
   timesteps: 200000
   n_envs: 16
   normalize: true
+  frame_stack: null
   hyperparams:
     n_timesteps: 200000
     n_envs: 16
@@ -37,14 +38,14 @@ config:
       log_std_init: -1.0
     eval_freq: 10000
     eval_episodes: 5
-  wall_clock_s: 102.4
+  wall_clock_s: 47.7
   selected_timestep: null
   versions:
     stable_baselines3: 2.9.2
     torch: 2.13.0+cpu
     python: 3.11.7
   machine: x86_64, 2 CPU cores
-selection: the seed with the best mean S on the validation episodes (seeds 10000...10019)
+selection: the seed with the best mean S on the validation episodes (seeds 10000..10019)
 validation:
   episodes: 20
   seed: 10000

@@ -13,6 +13,7 @@ config:
   timesteps: 20000
   n_envs: 1
   normalize: true
+  frame_stack: null
   hyperparams:
     n_timesteps: 20000
     env_kwargs:
@@ -34,20 +35,25 @@ config:
       - 64
     eval_freq: 2000
     eval_episodes: 5
-  wall_clock_s: 142.8
+  wall_clock_s: 329.2
   selected_timestep: null
   versions:
     stable_baselines3: 2.9.2
     torch: 2.13.0+cpu
     python: 3.11.7
   machine: x86_64, 2 CPU cores
+selection: the seed with the best mean S on the validation episodes (seeds 10000..10019)
+validation:
+  episodes: 20
+  seed: 10000
+  S: 0.9119960232362005
 evaluation:
   episodes: 20
   seed: 0
   mean_return: -0.1662218046946725
-  S: 0.9065650168248137
+  S: 0.9065650168248132
 heldout:
   episodes: 20
   seed: 500000
   mean_return: -0.14663879282271414
-  S: 0.908466507220402
+  S: 0.9084665072204018

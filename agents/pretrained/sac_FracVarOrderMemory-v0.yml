@@ -35,7 +35,7 @@ config:
       - 64
     eval_freq: 2000
     eval_episodes: 5
-  wall_clock_s: 170.5
+  wall_clock_s: 237.4
   selected_timestep: null
   versions:
     stable_baselines3: 2.9.2

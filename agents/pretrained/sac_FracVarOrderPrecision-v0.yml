@@ -13,6 +13,7 @@ config:
   timesteps: 20000
   n_envs: 1
   normalize: true
+  frame_stack: null
   hyperparams:
     n_timesteps: 20000
     env_kwargs:
@@ -34,20 +35,25 @@ config:
       - 64
     eval_freq: 2000
     eval_episodes: 5
-  wall_clock_s: 190.1
+  wall_clock_s: 240.5
   selected_timestep: null
   versions:
     stable_baselines3: 2.9.2
     torch: 2.13.0+cpu
     python: 3.11.7
   machine: x86_64, 2 CPU cores
+selection: the seed with the best mean S on the validation episodes (seeds 10000..10019)
+validation:
+  episodes: 20
+  seed: 10000
+  S: 0.8590906305397183
 evaluation:
   episodes: 20
   seed: 0
-  mean_return: -0.09235746004365641
-  S: 0.8350426984583572
+  mean_return: -0.09235746004365608
+  S: 0.8350426984583679
 heldout:
   episodes: 20
   seed: 500000
-  mean_return: -0.1042280830658224
-  S: 0.8134863098679521
+  mean_return: -0.10422808306582229
+  S: 0.8134863098679533

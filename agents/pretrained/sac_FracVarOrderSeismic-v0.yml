@@ -35,14 +35,14 @@ config:
       - 64
     eval_freq: 2000
     eval_episodes: 5
-  wall_clock_s: 201.2
+  wall_clock_s: 298.7
   selected_timestep: null
   versions:
     stable_baselines3: 2.9.2
     torch: 2.13.0+cpu
     python: 3.11.7
   machine: x86_64, 2 CPU cores
-selection: the seed with the best mean S on the validation episodes (seeds 10000...10019)
+selection: the seed with the best mean S on the validation episodes (seeds 10000..10019)
 validation:
   episodes: 20
   seed: 10000

@@ -13,6 +13,7 @@ config:
   timesteps: 40000
   n_envs: 1
   normalize: true
+  frame_stack: null
   hyperparams:
     n_timesteps: 40000
     env_kwargs:
@@ -35,20 +36,25 @@ config:
       - 64
     eval_freq: 4000
     eval_episodes: 5
-  wall_clock_s: 189.5
+  wall_clock_s: 321.0
   selected_timestep: null
   versions:
     stable_baselines3: 2.9.2
     torch: 2.13.0+cpu
     python: 3.11.7
   machine: x86_64, 2 CPU cores
+selection: the seed with the best mean S on the validation episodes (seeds 10000..10019)
+validation:
+  episodes: 20
+  seed: 10000
+  S: 0.9236588466805576
 evaluation:
   episodes: 20
   seed: 0
   mean_return: -0.16493030832082894
-  S: 0.9225230675980048
+  S: 0.9225230675980043
 heldout:
   episodes: 20
   seed: 500000
   mean_return: -0.14506558532984815
-  S: 0.9276230007586458
+  S: 0.9276230007586455

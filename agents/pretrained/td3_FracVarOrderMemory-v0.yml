@@ -36,7 +36,7 @@ config:
       - 64
     eval_freq: 2000
     eval_episodes: 5
-  wall_clock_s: 109.3
+  wall_clock_s: 74.4
   selected_timestep: null
   versions:
     stable_baselines3: 2.9.2

@@ -13,6 +13,7 @@ config:
   timesteps: 20000
   n_envs: 1
   normalize: true
+  frame_stack: null
   hyperparams:
     n_timesteps: 20000
     env_kwargs:
@@ -35,20 +36,25 @@ config:
       - 64
     eval_freq: 2000
     eval_episodes: 5
-  wall_clock_s: 85.7
+  wall_clock_s: 101.7
   selected_timestep: null
   versions:
     stable_baselines3: 2.9.2
     torch: 2.13.0+cpu
     python: 3.11.7
   machine: x86_64, 2 CPU cores
+selection: the seed with the best mean S on the validation episodes (seeds 10000..10019)
+validation:
+  episodes: 20
+  seed: 10000
+  S: 0.9951742288564642
 evaluation:
   episodes: 20
   seed: 0
   mean_return: -0.1399635408400311
-  S: 0.9951656189734122
+  S: 0.9951656189734125
 heldout:
   episodes: 20
   seed: 500000
   mean_return: -0.10687766691069864
-  S: 0.9955472082887656
+  S: 0.9955472082887654

@@ -13,6 +13,7 @@ config:
   timesteps: 20000
   n_envs: 1
   normalize: true
+  frame_stack: null
   hyperparams:
     n_timesteps: 20000
     env_kwargs:
@@ -35,14 +36,14 @@ config:
       - 64
     eval_freq: 2000
     eval_episodes: 5
-  wall_clock_s: 180.7
+  wall_clock_s: 199.2
   selected_timestep: null
   versions:
     stable_baselines3: 2.9.2
     torch: 2.13.0+cpu
     python: 3.11.7
   machine: x86_64, 2 CPU cores
-selection: the seed with the best mean S on the validation episodes (seeds 10000...10019)
+selection: the seed with the best mean S on the validation episodes (seeds 10000..10019)
 validation:
   episodes: 20
   seed: 10000
