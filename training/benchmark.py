@@ -152,8 +152,9 @@ def check_benchmark_args(env_id: str, algos: tuple[str, ...], seeds: tuple[int, 
         if label != "apg" and (algo not in ALGOS or (plus and base not in available_controllers())):
             raise ValueError(f"'algos' entries must be one of {(*ALGOS, 'apg')} or <algo>+<controller>, "
                              f"got {label!r}")
-        if label == "apg" and apg_unavailable(env_id):
-            raise ValueError(f"'algos' entry 'apg' cannot run on {env_id}: {apg_unavailable(env_id)}")
+        why = apg_unavailable(env_id) if label == "apg" else None
+        if why:
+            raise ValueError(f"'algos' entry 'apg' cannot run on {env_id}: {why}")
     for s in seeds:
         seed_arg("seeds", s)
     if timesteps is not None:
@@ -178,8 +179,7 @@ def benchmark(env_id: str = DEFAULT_ENV, algos: tuple[str, ...] = ("sac", "td3",
     from agents.apg import apg_path, load_apg
     from agents.pretrained import PRETRAINED_DIR, load_model
 
-    from .evaluate import evaluate
-    from .references import optimal_costs_of, store_optimal_costs
+    from .references import store_optimal_costs
 
     check_benchmark_args(env_id, algos, seeds, timesteps, episodes, address)
     out = Path(out)
@@ -238,10 +238,7 @@ def benchmark(env_id: str = DEFAULT_ENV, algos: tuple[str, ...] = ("sac", "td3",
     for k, (kw_text, labels) in enumerate(groups.items()):
         kw = yaml.safe_load(kw_text)
         agents = [(f"{a}-s{r['seed']}", agent(r)) for a in labels for r in runs[a]]
-        res = evaluate(env_id, [*(CLASSICAL if k == 0 else ()), *agents], n_episodes=episodes, seed=EVAL_SEED,
-                       env_kwargs=kw, optimal_costs=opt_costs.get(cost_key(EVAL_SEED, kw)),
-                       out_dir=None, plot=False, verbose=False, progress=False)
-        opt_costs.setdefault(cost_key(EVAL_SEED, kw), optimal_costs_of(res.records))
+        res = evaluate_block(env_id, [*(CLASSICAL if k == 0 else ()), *agents], EVAL_SEED, episodes, kw, opt_costs)
         summary += [r for r in res.summary if k == 0 or r["controller"] not in CLASSICAL]
         for e in res.episodes:
             episode_s.setdefault(e["controller"], []).append(float(e["S"]))
@@ -250,11 +247,7 @@ def benchmark(env_id: str = DEFAULT_ENV, algos: tuple[str, ...] = ("sac", "td3",
         check = check or res.optimal_check
         # the choice of the shipped seeds: the same models on the validation episodes (passive and optimal added)
         agents = [(f"{a}-s{r['seed']}", agent(r)) for a in labels for r in runs[a]]
-        res = evaluate(env_id, agents, n_episodes=episodes, seed=VALIDATION_SEED_BASE, env_kwargs=kw,
-                       optimal_costs=opt_costs.get(cost_key(VALIDATION_SEED_BASE, kw)), out_dir=None, plot=False,
-                       verbose=False, progress=False)
-        opt_costs.setdefault(cost_key(VALIDATION_SEED_BASE, kw), optimal_costs_of(res.records))
-        validation += res.summary
+        validation += evaluate_block(env_id, agents, VALIDATION_SEED_BASE, episodes, kw, opt_costs).summary
     rows: list[dict[str, Any]] = []
     for lab in CLASSICAL:
         r = _row(summary, lab)
@@ -357,6 +350,22 @@ def apg_unavailable(env_id: str) -> str | None:
     return None
 
 
+def evaluate_block(env_id: str, controllers: list, seed: int, episodes: int, env_kwargs: dict | None,
+                   opt_costs: dict[tuple[int, str], list[float]]) -> Any:
+    """:func:`training.evaluate.evaluate` of ``controllers`` on the ``episodes`` episodes from ``seed``, the optimal
+    control planned only where ``opt_costs`` lacks the block's costs (:func:`cost_key`), which are then kept there
+    for the other evaluations of the same episodes."""
+    from .evaluate import evaluate
+    from .references import optimal_costs_of
+
+    key = cost_key(seed, env_kwargs)
+    res = evaluate(env_id, controllers, n_episodes=episodes, seed=seed, env_kwargs=env_kwargs,
+                   optimal_costs=opt_costs.get(key), out_dir=None, plot=False, verbose=False, progress=False)
+    if key not in opt_costs:
+        opt_costs[key] = optimal_costs_of(res.records)
+    return res
+
+
 def cost_key(seed: int, env_kwargs: dict | None) -> tuple[int, str]:
     """The key of a block of episodes' optimal costs: its first seed and the ``gym.make`` keywords that change
     the plant or the task (those of :data:`training.references.COST_NEUTRAL_KWARGS` left out)."""
@@ -367,19 +376,12 @@ def cost_key(seed: int, env_kwargs: dict | None) -> tuple[int, str]:
 
 
 def _heldout(env_id: str, best: dict[str, dict[str, Any]], runs: dict[str, list[dict[str, Any]]], episodes: int,
-             agent: Any, opt_costs: dict[int, list[float]]) -> dict[str, dict[str, float]]:
+             agent: Any, opt_costs: dict[tuple[int, str], list[float]]) -> dict[str, dict[str, float]]:
     """S and mean return of each shipped agent (chosen on validation) on the held-out episodes (HELDOUT_SEED...);
-    the optimal costs of those episodes are planned once, into ``opt_costs`` (:func:`cost_key`)."""
-    from .evaluate import evaluate
-    from .references import optimal_costs_of
-
+    the optimal costs of those episodes are planned once (:func:`evaluate_block`)."""
     out: dict[str, dict[str, float]] = {}
     for algo, b in best.items():
-        res = evaluate(env_id, [(algo, agent(b))], n_episodes=episodes, seed=HELDOUT_SEED,
-                       env_kwargs=b["info"]["env_kwargs"],
-                       optimal_costs=opt_costs.get(cost_key(HELDOUT_SEED, b["info"]["env_kwargs"])),
-                       out_dir=None, plot=False, verbose=False, progress=False)
-        opt_costs.setdefault(cost_key(HELDOUT_SEED, b["info"]["env_kwargs"]), optimal_costs_of(res.records))
+        res = evaluate_block(env_id, [(algo, agent(b))], HELDOUT_SEED, episodes, b["info"]["env_kwargs"], opt_costs)
         r = _row(res.summary, algo)
         out[algo] = {"mean_return": float(r["return_mean"]), "S": float(r["S_mean"])}
     return out
