@@ -62,3 +62,38 @@ def test_an_incomplete_run_is_refused():
     bad[0]["S"] = float("nan")
     with pytest.raises(ValueError, match="not finite"):
         score_matrices(bad)
+
+
+def test_the_vectorised_improvement_bootstrap_is_rliables_statistic_and_resampling():
+    """Each replicate is rliable's probability_of_improvement of runs drawn within each task, and the replicates
+    have the distribution of rliable's StratifiedIndependentBootstrap (mean and spread, Monte-Carlo tolerance)."""
+    from rliable import library as rly
+    from rliable import metrics
+
+    from training.suite import improvement_interval, improvement_samples
+
+    rng = np.random.default_rng(3)
+    x = rng.uniform(0.4, 1.0, size=(3, 12))
+    y = rng.uniform(0.3, 0.9, size=(2, 12))
+    y[:, 0] = x[0, 0]  # a tie counts one half
+    # replicate 0 rebuilt from the same generator's draws: exactly rliable's statistic on that resample
+    g = np.random.default_rng(0)
+    ix, iy = g.integers(3, size=(1, 3, 12)), g.integers(2, size=(1, 2, 12))
+    cols = np.arange(12)
+    expect = metrics.probability_of_improvement(x[ix[0], cols], y[iy[0], cols])
+    assert improvement_samples(x, y, reps=1)[0] == pytest.approx(expect, abs=1e-15)
+    ours = improvement_samples(x, y, reps=20_000)
+    state = np.random.get_state()
+    try:
+        np.random.seed(1)
+        bs = rly.StratifiedIndependentBootstrap(x, y)
+        theirs = bs.apply(lambda a, b: metrics.probability_of_improvement(a, b), 600).ravel()
+    finally:
+        np.random.set_state(state)
+    se = theirs.std() / np.sqrt(theirs.size)
+    assert abs(ours.mean() - theirs.mean()) < 5 * se
+    assert ours.std() == pytest.approx(theirs.std(), rel=0.15)
+    low, high = improvement_interval(x, y, reps=20_000)
+    assert low < metrics.probability_of_improvement(x, y) < high
+    with pytest.raises(ValueError, match="same tasks"):
+        improvement_samples(x, y[:, :5], reps=10)

@@ -13,7 +13,9 @@ clairvoyant optimum), so the episodes of every id are the *tasks* of rliable, a 
 algorithm with the training seeds as runs (a classical controller is one deterministic run). The IQM pools every
 entry; the bootstrap resamples the runs within each task (stratified), 50,000 times from a generator seeded with
 0. The probability of improvement P(X > Y) is, per task, the Mann-Whitney probability that a run of X scores above
-a run of Y (ties half), averaged over the tasks; an id missing from one of the two is left out of their pair.
+a run of Y (ties half), averaged over the tasks; an id missing from one of the two is left out of their pair. Its
+interval resamples the runs of X and of Y independently within each task (rliable's stratified independent
+bootstrap), as many times, vectorised here (:func:`improvement_samples`).
 """
 
 from __future__ import annotations
@@ -83,6 +85,44 @@ def _seeded(fn: Any) -> Any:
         np.random.set_state(state)
 
 
+def improvement_samples(x: np.ndarray, y: np.ndarray, reps: int, seed: int = 0) -> np.ndarray:
+    """``reps`` bootstrap replicates of the probability of improvement P(X > Y) of the (runs, tasks) matrices
+    ``x`` and ``y`` (same tasks, any numbers of runs), vectorised.
+
+    The resampling is rliable's ``StratifiedIndependentBootstrap``: in every replicate the runs of ``x`` and,
+    independently, those of ``y`` are drawn with replacement within each task; the statistic is rliable's
+    ``probability_of_improvement``, per task the Mann-Whitney fraction of (run of X, run of Y) pairs with X above
+    (ties half), averaged over the tasks. rliable evaluates it with one scipy call per task and replicate (about
+    85 ms per replicate on 120 tasks here, 45 min for the suite's 16 pairs at 2000 replicates); this draws every
+    replicate's indices at once from ``numpy.random.default_rng(seed)`` and compares the arrays directly, so the
+    replicates are not rliable's random numbers but have the same distribution (``tests/test_suite.py``)."""
+    x = np.asarray(x, dtype=float)
+    y = np.asarray(y, dtype=float)
+    if x.ndim != 2 or y.ndim != 2 or x.shape[1] != y.shape[1] or x.size == 0 or y.size == 0:
+        raise ValueError(f"'x' and 'y' must be (runs, tasks) matrices with the same tasks, got {x.shape} and {y.shape}")
+    if int(reps) < 1:
+        raise ValueError(f"'reps' must be >= 1, got {reps!r}")
+    rng = np.random.default_rng(seed)
+    (n_x, n_tasks), n_y = x.shape, y.shape[0]
+    cols = np.arange(n_tasks)
+    out = np.empty(int(reps))
+    chunk = max(1, 4_000_000 // (n_x * n_y * n_tasks))
+    for start in range(0, int(reps), chunk):
+        r = min(chunk, int(reps) - start)
+        xb = x[rng.integers(n_x, size=(r, n_x, n_tasks)), cols]  # (r, runs of X, tasks)
+        yb = y[rng.integers(n_y, size=(r, n_y, n_tasks)), cols]
+        d = xb[:, :, None, :] - yb[:, None, :, :]
+        out[start:start + r] = ((d > 0) + 0.5 * (d == 0)).mean(axis=(1, 2, 3))
+    return out
+
+
+def improvement_interval(x: np.ndarray, y: np.ndarray, reps: int, size: float = 0.95) -> tuple[float, float]:
+    """The percentile interval (rliable's default method) of :func:`improvement_samples` of coverage ``size``."""
+    s = improvement_samples(x, y, reps)
+    low, high = np.percentile(s, [50.0 * (1.0 - size), 50.0 * (1.0 + size)])
+    return float(low), float(high)
+
+
 def suite_statistics(rows: list[dict[str, Any]], reps: int = IQM_REPS) -> dict[str, Any]:
     """The suite's statistics from the per-episode scores ``rows`` (see the module docstring).
 
@@ -116,11 +156,9 @@ def suite_statistics(rows: list[dict[str, Any]], reps: int = IQM_REPS) -> dict[s
                 continue
             x = mats[agent][:, [tasks[agent].index(t) for t in common]]
             y = mats[ref][:, [tasks[ref].index(t) for t in common]]
-            point, ci = _seeded(lambda x=x, y=y: rly.get_interval_estimates(
-                {"pair": (x, y)}, lambda a, b: np.array([metrics.probability_of_improvement(a, b)]),
-                reps=min(int(reps), 2000), random_state=np.random.RandomState(0)))
-            out["improvement"][(agent, ref)] = (float(point["pair"][0]), float(ci["pair"][0, 0]),
-                                                float(ci["pair"][1, 0]))
+            point = float(metrics.probability_of_improvement(x, y))
+            low, high = improvement_interval(x, y, reps=int(reps))
+            out["improvement"][(agent, ref)] = (point, low, high)
     return out
 
 
@@ -134,7 +172,12 @@ def write_suite(stats: dict[str, Any], out: str | Path) -> dict[str, Path]:
              "rliable over every (id, training seed, evaluation episode): S per episode (0 passive, 1 the clairvoyant "
              "optimum), the IQM with its 95 % stratified-bootstrap interval (runs resampled within each task, 50,000 "
              "times), and the probability that a run of the agent scores above the classical controller's on a task, "
-             "averaged over the tasks both were scored on (`python -m training.suite`).", "",
+             "averaged over the tasks both were scored on, with its interval from the runs of both resampled "
+             "independently within each task, as many times (`python -m training.suite`).", "",
+             "A classical controller is one deterministic run, so its interval has no width: the intervals are "
+             "the spread over training seeds, not over episodes. An algorithm scored on fewer ids (the `ids` "
+             "column) is pooled over other tasks than the rest; compare it through P(agent > controller), which "
+             "uses only the tasks both have.", "",
              "| controller | IQM of S | 95 % interval | runs | tasks (episodes) | ids |", "|---|---|---|---|---|---|"]
     for a in algos:
         p, lo, hi = stats["iqm"][a]
