@@ -138,7 +138,8 @@ def step_vjp(solver: object, force: object, cotangent: object, state: object = N
     check_differentiable(solver)
     n = solver.num  # type: ignore[attr-defined]
     ncols = solver.state.shape[1]  # type: ignore[attr-defined]
-    states = solver.get_state() if state is None else finite_array("state", state, (n, ncols))  # type: ignore
+    # the solver's state is read, never written (the kernels copy it into their work arrays)
+    states = solver.state if state is None else finite_array("state", state, (n, ncols))  # type: ignore
     forces = as_array("force", force, (n,))
     cot = finite_array("cotangent", cotangent, (n, ncols))
     out = vjp_arrays(solver, states, forces, cot)
@@ -187,7 +188,8 @@ def _block_vjp(solver: object, states: np.ndarray, forces: np.ndarray, cot: np.n
     if getattr(_WORK, "key", None) != key:
         _WORK.key, _WORK.arrays = key, workspace(n, ncols, nsub, soa_pad(n))
     nd = solver.nodes  # type: ignore[attr-defined]
-    interval_vjp_block(np.ascontiguousarray(states), np.ascontiguousarray(params, dtype=np.float64),
+    # column-major inputs: for the solver's own state and parameters (views of its column storage) a row copy
+    interval_vjp_block(np.ascontiguousarray(states.T), np.ascontiguousarray(params.T, dtype=np.float64),
                        np.ascontiguousarray(forces), solver.law.code, nsub, solver.h, nd.u0, nd.du,  # type: ignore
                        nd.arrays, np.ascontiguousarray(cot), out_state, out_par, out_force, status, after,
                        solver.scheme == "am3", _WORK.arrays)  # type: ignore[attr-defined]
@@ -199,7 +201,8 @@ def step_rows(solver: object, force: object, state: object = None) -> tuple[np.n
     check_differentiable(solver)
     n = solver.num  # type: ignore[attr-defined]
     ncols = solver.state.shape[1]  # type: ignore[attr-defined]
-    states = solver.get_state() if state is None else finite_array("state", state, (n, ncols))  # type: ignore
+    # the solver's state is read, never written (the kernels copy it into their work arrays)
+    states = solver.state if state is None else finite_array("state", state, (n, ncols))  # type: ignore
     forces = as_array("force", force, (n,))
     return forward_arrays(solver, states, forces)
 

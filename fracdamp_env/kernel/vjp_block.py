@@ -54,6 +54,16 @@ def to_columns(rows, cols, n):
 
 
 @njit(cache=True, nogil=True)
+def copy_columns(src, dst, n):
+    """dst[c, i] = src[c, i] for i < n: column-major (ncols, >= n) into the padded column-major work array."""
+    for c in range(src.shape[0]):
+        d = dst[c]
+        s = src[c]
+        for i in range(n):
+            d[i] = s[i]
+
+
+@njit(cache=True, nogil=True)
 def to_rows(cols, rows, n):
     """rows[i, c] = cols[c, i] for i < n (:func:`to_columns` back), in tiles."""
     nc = rows.shape[1]
@@ -77,13 +87,13 @@ def _driver(am3):
     only its own batch loops and reverse sweep (both, behind a runtime flag, cost about 2 min cold)."""
 
     @njit(cache=True, nogil=True, error_model="numpy")
-    def interval_vjp(states, params, forces, law, nsub, h, u0, du, nodes, cot, out_state, out_par, out_force, status,
-                     after, work):
+    def interval_vjp(state_cols, param_cols, forces, law, nsub, h, u0, du, nodes, cot, out_state, out_par, out_force,
+                     status, after, work):
         """:func:`interval_vjp_block` of this driver's scheme (its arguments less ``am3``)."""
         S, P, F, traj, ms, dms, w, lam, lpar, rr, st = work
-        n = states.shape[0]
-        to_columns(states, S, n)
-        to_columns(params, P, n)
+        n = state_cols.shape[1]
+        copy_columns(state_cols, S, n)
+        copy_columns(param_cols, P, n)
         to_columns(cot, lam, n)
         for i in range(n):
             F[i] = forces[i]
@@ -131,11 +141,13 @@ interval_vjp_block_trapezoid = _driver(False)
 interval_vjp_block_am3 = _driver(True)
 
 
-def interval_vjp_block(states, params, forces, law, nsub, h, u0, du, nodes, cot, out_state, out_par, out_force,
+def interval_vjp_block(state_cols, param_cols, forces, law, nsub, h, u0, du, nodes, cot, out_state, out_par, out_force,
                        status, after, am3, work):
-    """Forward and reverse mode of one control interval for the n rows of row-major ``states`` (n, ncols).
+    """Forward and reverse mode of one control interval for n rows given column-major: ``state_cols`` (ncols, n)
+    the rows before it, ``param_cols`` (5, n) their parameters (C-contiguous: the solver's own column storage
+    copies into them row by row, where a row-major copy would transpose twice).
 
-    ``params`` (n, 5), ``forces`` (n,), ``cot`` (n, ncols) the cotangent of the rows after it. Out (row-major):
+    ``forces`` (n,), ``cot`` (n, ncols) the cotangent of the rows after it. Out (row-major):
     ``out_state`` the cotangent of the rows before, ``out_par`` (n, 5), ``out_force`` (n,), ``after`` the rows
     after the interval and ``status`` (NaN rows where a row failed). ``work`` is :func:`workspace`'s tuple for
     these sizes (reused by the caller across calls: a fresh 3 MB ``traj`` costs its page faults each time).
@@ -146,4 +158,5 @@ def interval_vjp_block(states, params, forces, law, nsub, h, u0, du, nodes, cot,
     or the trapezoid's).
     """
     fn = interval_vjp_block_am3 if am3 else interval_vjp_block_trapezoid
-    fn(states, params, forces, law, nsub, h, u0, du, nodes, cot, out_state, out_par, out_force, status, after, work)
+    fn(state_cols, param_cols, forces, law, nsub, h, u0, du, nodes, cot, out_state, out_par, out_force, status, after,
+       work)
