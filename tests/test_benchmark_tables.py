@@ -76,3 +76,48 @@ def test_the_seismic_table_carries_the_structural_criteria(tmp_path):
                  st)
     text = (tmp_path / "FracVarOrderSeismic-v0.md").read_text()
     assert "| pd | 0.500 | 0.400 | 0.900 | 0.100 | 0.050 | 2.000 | 0.700 |" in text
+
+
+def test_the_classical_rows_are_scored_on_the_registered_configuration(tmp_path, monkeypatch):
+    """With sensor noise (the seismic task) a PD's cost depends on the observation mode, since the noise is drawn
+    per observed entry; so the benchmark scores the classical controllers on the registered configuration, not in
+    whichever configuration the first agent was trained in (here observation="full")."""
+    import gymnasium as gym
+    import numpy as np
+    import yaml
+
+    import training.benchmark as tb
+    from agents.classical import PDController
+    from training.hyperparameters import CLASSICAL
+
+    env_id = "FracVarOrderSeismic-v0"
+    pd = PDController(kp=0.24, kd=1.7)  # about the seismic task's tuned gains
+    costs = []
+    for obs in ("default", "full"):
+        env = gym.make(env_id, observation=obs, max_episode_steps=40)
+        o, _ = env.reset(seed=0)
+        cost, done = 0.0, False
+        while not done:
+            o, r, term, trunc, _ = env.step(pd.predict(o)[0].astype(np.float32))
+            cost, done = cost - r, term or trunc
+        costs.append(cost)
+    assert costs[0] != costs[1]  # the reason
+    run = tmp_path / "models" / f"sac_{env_id}_s0"
+    run.mkdir(parents=True)
+    (run / "model.zip").write_bytes(b"")
+    (run / "config.yml").write_text(yaml.safe_dump({"env_kwargs": {"observation": "full"}, "timesteps": 1,
+                                                    "wall_clock_s": 0.0}))
+    calls = []
+
+    class Stop(Exception):
+        pass
+
+    def first_block(env_id_, controllers, seed, episodes, env_kwargs, opt_costs):
+        calls.append((list(controllers), env_kwargs))
+        raise Stop
+
+    monkeypatch.setattr(tb, "evaluate_block", first_block)
+    with pytest.raises(Stop):
+        tb.benchmark(env_id, algos=("sac",), seeds=(0,), episodes=2, out=tmp_path / "out", runs_dir=tmp_path,
+                     reuse=True)
+    assert calls == [(list(CLASSICAL), None)]

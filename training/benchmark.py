@@ -221,8 +221,10 @@ def benchmark(env_id: str = DEFAULT_ENV, algos: tuple[str, ...] = ("sac", "td3",
             raise ValueError(f"the seeds of one algorithm must share one env configuration, got {kw}")
         return rs[0]["info"]["env_kwargs"]
 
-    # Agents may observe differently (observation="default" or "full"): one evaluation per
-    # env configuration, the classical controllers in the first (their costs do not depend on it).
+    # Agents may observe differently (observation="default" or "full"): one evaluation per env configuration;
+    # the classical controllers in one of their own on the registered configuration, since with sensor noise
+    # (the seismic task) what a PD reads, so its cost, depends on the observation mode (the noise is drawn per
+    # observed entry): they were scored in the first agent's configuration before 2026-12-21.
     groups: dict[str, list[str]] = {}
     for label, rs in runs.items():
         groups.setdefault(yaml.safe_dump(run_kwargs(rs)), []).append(label)
@@ -235,16 +237,19 @@ def benchmark(env_id: str = DEFAULT_ENV, algos: tuple[str, ...] = ("sac", "td3",
     # then passed to the other evaluations of the same episodes (the optimal control reads neither the observation
     # nor the agent)
     opt_costs: dict[tuple[int, str], list[float]] = {}
-    for k, (kw_text, labels) in enumerate(groups.items()):
+    res = evaluate_block(env_id, list(CLASSICAL), EVAL_SEED, episodes, None, opt_costs)
+    summary += res.summary
+    episode_rows += res.episodes
+    check = res.optimal_check
+    for kw_text, labels in groups.items():
         kw = yaml.safe_load(kw_text)
         agents = [(f"{a}-s{r['seed']}", agent(r)) for a in labels for r in runs[a]]
-        res = evaluate_block(env_id, [*(CLASSICAL if k == 0 else ()), *agents], EVAL_SEED, episodes, kw, opt_costs)
-        summary += [r for r in res.summary if k == 0 or r["controller"] not in CLASSICAL]
+        res = evaluate_block(env_id, agents, EVAL_SEED, episodes, kw, opt_costs)
+        summary += [r for r in res.summary if r["controller"] not in CLASSICAL]
         for e in res.episodes:
             episode_s.setdefault(e["controller"], []).append(float(e["S"]))
-            if k == 0 or e["controller"] not in CLASSICAL:
+            if e["controller"] not in CLASSICAL:
                 episode_rows.append(e)
-        check = check or res.optimal_check
         # the choice of the shipped seeds: the same models on the validation episodes (passive and optimal added)
         agents = [(f"{a}-s{r['seed']}", agent(r)) for a in labels for r in runs[a]]
         validation += evaluate_block(env_id, agents, VALIDATION_SEED_BASE, episodes, kw, opt_costs).summary
