@@ -1,15 +1,15 @@
 algo: sac
 env_id: FracVarOrderMemory-v0
-seed: 2
+seed: 0
 residual: null
 env_kwargs: &id001
-  observation: default
+  observation: full
 config:
   algo: sac
   residual: null
   env_id: FracVarOrderMemory-v0
   env_kwargs: *id001
-  seed: 2
+  seed: 0
   timesteps: 20000
   n_envs: 1
   normalize: true
@@ -17,10 +17,10 @@ config:
   hyperparams:
     n_timesteps: 20000
     env_kwargs:
-      observation: default
+      observation: full
     normalize: true
     policy: MlpPolicy
-    learning_rate: 0.001
+    learning_rate: 0.0003
     buffer_size: 100000
     batch_size: 256
     gamma: 0.99
@@ -35,7 +35,7 @@ config:
       - 64
     eval_freq: 2000
     eval_episodes: 5
-  wall_clock_s: 237.4
+  wall_clock_s: 148.5
   selected_timestep: null
   versions:
     stable_baselines3: 2.9.2
@@ -46,14 +46,14 @@ selection: the seed with the best mean S on the validation episodes (seeds 10000
 validation:
   episodes: 20
   seed: 10000
-  S: 0.4729431719076696
+  S: 0.9255961490661676
 evaluation:
   episodes: 20
   seed: 0
-  mean_return: -0.12391803209872469
-  S: 0.5023000273525944
+  mean_return: -0.10040988058151545
+  S: 0.928017195808114
 heldout:
   episodes: 20
   seed: 500000
-  mean_return: -0.09869902631508416
-  S: 0.6259646700379896
+  mean_return: -0.08014867582714837
+  S: 0.9495974913271079

@@ -1,23 +1,23 @@
 algo: sac
 env_id: FracVarOrderSeismic-v0
-seed: 2
+seed: 0
 residual: null
 env_kwargs: &id001
-  observation: default
+  observation: full
 config:
   algo: sac
   residual: null
   env_id: FracVarOrderSeismic-v0
   env_kwargs: *id001
-  seed: 2
-  timesteps: 20000
+  seed: 0
+  timesteps: 40000
   n_envs: 1
   normalize: true
   frame_stack: null
   hyperparams:
-    n_timesteps: 20000
+    n_timesteps: 40000
     env_kwargs:
-      observation: default
+      observation: full
     normalize: true
     policy: MlpPolicy
     learning_rate: 0.001
@@ -35,7 +35,7 @@ config:
       - 64
     eval_freq: 2000
     eval_episodes: 5
-  wall_clock_s: 298.7
+  wall_clock_s: 359.3
   selected_timestep: null
   versions:
     stable_baselines3: 2.9.2
@@ -46,14 +46,14 @@ selection: the seed with the best mean S on the validation episodes (seeds 10000
 validation:
   episodes: 20
   seed: 10000
-  S: 0.35183009648184305
+  S: 0.7883590176458872
 evaluation:
   episodes: 20
   seed: 0
-  mean_return: -0.35714217988498437
-  S: -0.010593834608354013
+  mean_return: -0.14670540663613318
+  S: 0.6911228508779346
 heldout:
   episodes: 20
   seed: 500000
-  mean_return: -0.37481396111325316
-  S: -0.15463101861301565
+  mean_return: -0.15027117092999792
+  S: 0.6289059080284879

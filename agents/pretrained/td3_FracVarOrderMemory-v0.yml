@@ -3,7 +3,7 @@ env_id: FracVarOrderMemory-v0
 seed: 1
 residual: null
 env_kwargs: &id001
-  observation: default
+  observation: full
 config:
   algo: td3
   residual: null
@@ -17,7 +17,7 @@ config:
   hyperparams:
     n_timesteps: 20000
     env_kwargs:
-      observation: default
+      observation: full
     normalize: true
     policy: MlpPolicy
     learning_rate: 0.001
@@ -36,7 +36,7 @@ config:
       - 64
     eval_freq: 2000
     eval_episodes: 5
-  wall_clock_s: 74.4
+  wall_clock_s: 142.1
   selected_timestep: null
   versions:
     stable_baselines3: 2.9.2
@@ -47,14 +47,14 @@ selection: the seed with the best mean S on the validation episodes (seeds 10000
 validation:
   episodes: 20
   seed: 10000
-  S: 0.8262121568388954
+  S: 0.8328261506441775
 evaluation:
   episodes: 20
   seed: 0
-  mean_return: -0.10431939228660954
-  S: 0.8619688886788064
+  mean_return: -0.10066730326561373
+  S: 0.8649776091664514
 heldout:
   episodes: 20
   seed: 500000
-  mean_return: -0.0844533938189623
-  S: 0.8638506812766733
+  mean_return: -0.0809920704947578
+  S: 0.9180454589397742

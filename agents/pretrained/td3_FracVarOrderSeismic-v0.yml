@@ -3,21 +3,21 @@ env_id: FracVarOrderSeismic-v0
 seed: 1
 residual: null
 env_kwargs: &id001
-  observation: default
+  observation: full
 config:
   algo: td3
   residual: null
   env_id: FracVarOrderSeismic-v0
   env_kwargs: *id001
   seed: 1
-  timesteps: 20000
+  timesteps: 40000
   n_envs: 1
   normalize: true
   frame_stack: null
   hyperparams:
-    n_timesteps: 20000
+    n_timesteps: 40000
     env_kwargs:
-      observation: default
+      observation: full
     normalize: true
     policy: MlpPolicy
     learning_rate: 0.001
@@ -36,7 +36,7 @@ config:
       - 64
     eval_freq: 2000
     eval_episodes: 5
-  wall_clock_s: 199.2
+  wall_clock_s: 215.7
   selected_timestep: null
   versions:
     stable_baselines3: 2.9.2
@@ -47,14 +47,14 @@ selection: the seed with the best mean S on the validation episodes (seeds 10000
 validation:
   episodes: 20
   seed: 10000
-  S: 0.6279654618789177
+  S: 0.6913341947456652
 evaluation:
   episodes: 20
   seed: 0
-  mean_return: -0.21635246802854063
-  S: 0.46339106681929554
+  mean_return: -0.19367854505406917
+  S: 0.5381533835301667
 heldout:
   episodes: 20
   seed: 500000
-  mean_return: -0.2175991766778759
-  S: 0.42711687136805565
+  mean_return: -0.19480426474495327
+  S: 0.4409757902124574

@@ -34,6 +34,12 @@ FracVarOrderPrecision-v0:
   env_kwargs:
     observation: full
 FracVarOrderMemory-v0:
-  <<: *sac_default            # the memory task: the flagship's entry (not searched)
+  <<: *sac_default            # S = 0.935 (search 2026-12-21; lr 1e-3: 0.881; "default": 0.858, lr 1e-3: 0.487)
+  learning_rate: 3.0e-4
+  env_kwargs:
+    observation: full
 FracVarOrderSeismic-v0:
-  <<: *sac_default            # not searched: the flagship's entry (the same plant and dt)
+  <<: *sac_default            # S = 0.735 in 464 s (search 2026-12-21; 20k steps: 0.692; lr 3e-4: -0.037; "default": -0.233)
+  n_timesteps: 40000
+  env_kwargs:
+    observation: full         # the pending action of the 1-step delay and the ground filter's state

@@ -29,6 +29,11 @@ FracVarOrderHarmonic-v0:
 FracVarOrderPrecision-v0:
   <<: *td3_default            # S = 0.215 (search; "full": -3.38)
 FracVarOrderMemory-v0:
-  <<: *td3_default            # the memory task: the flagship's entry (not searched)
+  <<: *td3_default            # S = 0.899 (search 2026-12-21; lr 3e-4: 0.828; "default": 0.704, lr 3e-4: 0.801)
+  env_kwargs:
+    observation: full
 FracVarOrderSeismic-v0:
-  <<: *td3_default            # not searched: the flagship's entry (the same plant and dt)
+  <<: *td3_default            # S = 0.467 in 298 s (search 2026-12-21; 20k steps: 0.425; lr 3e-4: 0.422; "default": 0.067)
+  n_timesteps: 40000
+  env_kwargs:
+    observation: full         # the pending action of the 1-step delay and the ground filter's state
