@@ -8,7 +8,10 @@ For N in (1, 1024) flagship plants (viscoelastic, eta = 0.05, dt = 0.05 s; the t
 * ``fracdamp_env.gradients.vjp.step_rows``: the forward pass the VJP uses (row by row, storing every sub-step);
 * ``fracdamp_env.gradients.vjp.step_vjp``: that forward pass plus the reverse pass (state, force, parameters);
 
-and prints the ratios step_vjp / BatchSolver.step (target <= 3) and step_vjp / step_rows.
+and prints the ratios step_vjp / BatchSolver.step (target <= 3) and step_vjp / step_rows. The step and the VJP are
+timed in pairs, one right after the other, and the ratio printed is the median of the per-pair ratios (with the
+10th-90th percentile range): on these shared cores the load drifts between two separate series of timings, which
+moved the ratio of separate medians by up to 1.7x between runs of the same code.
 
 Usage: python -m benchmarks.vjp_cost [--repeats 20] [--scheme trapezoid am3]
 """
@@ -35,6 +38,25 @@ def _median_time(fn, repeats: int) -> float:
     return statistics.median(times)
 
 
+def _paired(fa, fb, repeats: int) -> tuple[float, float, float, float, float]:
+    """(median time of fa, of fb, median of the per-pair ratios fb/fa, its 10th and 90th percentiles), fa and fb
+    timed one right after the other ``repeats`` times (after one untimed call of each)."""
+    fa()
+    fb()
+    ta, tb = [], []
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        fa()
+        t1 = time.perf_counter()
+        fb()
+        t2 = time.perf_counter()
+        ta.append(t1 - t0)
+        tb.append(t2 - t1)
+    ratios = np.array(tb) / np.array(ta)
+    lo, hi = np.percentile(ratios, [10, 90])
+    return statistics.median(ta), statistics.median(tb), float(np.median(ratios)), float(lo), float(hi)
+
+
 def main(argv: list[str] | None = None) -> None:
     """Print the timings and ratios."""
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
@@ -58,13 +80,12 @@ def main(argv: list[str] | None = None) -> None:
             s.set_state(state)
             s.step(force)
 
-        t_step = _median_time(forward, args.repeats)
         t_rows = _median_time(lambda s=s, force=force, state=state: step_rows(s, force, state), args.repeats)
-        t_vjp = _median_time(lambda s=s, force=force, cot=cot, state=state: step_vjp(s, force, cot, state),
-                             args.repeats)
+        t_step, t_vjp, ratio, lo, hi = _paired(
+            forward, lambda s=s, force=force, cot=cot, state=state: step_vjp(s, force, cot, state), args.repeats)
         print(f"{scheme:9} N = {n:5} ({s.substeps} sub-steps): BatchSolver.step {t_step * 1e6:9.1f} us, "
               f"step_rows {t_rows * 1e6:9.1f} us, "
-              f"step_vjp {t_vjp * 1e6:9.1f} us; step_vjp / step = {t_vjp / t_step:.2f} (target <= 3), "
+              f"step_vjp {t_vjp * 1e6:9.1f} us; step_vjp / step = {ratio:.2f} [{lo:.2f}, {hi:.2f}] (target <= 3), "
               f"step_vjp / step_rows = {t_vjp / t_rows:.2f}", flush=True)
 
 
