@@ -36,4 +36,4 @@ FracVarOrderPrecision-v0:
 FracVarOrderMemory-v0:
   <<: *ppo_default            # the memory task: the flagship's entry (not searched); the ladder's first rung
 FracVarOrderSeismic-v0:
-  <<: *ppo_default            # not searched: the flagship's entry (the same plant and dt)
+  <<: *ppo_default            # S = 0.770 (search 2026-12-21, the flagship's entry kept; lr 3e-4: 0.731; "full": 0.353, lr 3e-4: 0.517)
