@@ -54,17 +54,22 @@ def singular_integral_dq_lane(t, h, lh, lt, l1p, q, v0, gi, psi):
 
 
 @njit(cache=True, nogil=True, error_model="numpy")
-def order_weights(q1_, p0_, msum, dmsum, du, u0, lh, n, S_, r_, E_, dS_, dE_, dh_, psi1_, gi1_, beta_, dbeta_):
+def order_weights(q1_, p0_, msum, dmsum, rq, pg, have, du, u0, lh, n, S_, r_, E_, dS_, dE_, dh_, psi1_, gi1_, beta_,
+                  dbeta_):
     """The q1-dependent weights of a reverse sub-step of either scheme, for rows i < n, into the given arrays:
     the memory weights S, r, E (:func:`.special.memory_weights_dq`; 0, 1, 0 at q1 = 1, the viscous top of the
     orders) with dS/dq, dE/dq and dhist/dq (from the mode sums ``msum``, ``dmsum`` and Phi_0 = ``p0_``),
     psi(3 - q1), 1/Gamma(3 - q1) and the last interval's beta = h^(1-q1)/Gamma(3-q1) with d beta/dq (lh = log h).
-    Each loop writes a few arrays, so that it vectorises."""
+
+    ``rq`` (n,) is e^{q1 du} as :func:`.vjp_block.mode_sums` computed it for these rows (e^{du/2} at q1 = 1).
+    With ``have``, ``pg`` (2, n) already holds psi(3 - q1) and 1/Gamma(3 - q1): the reverse sub-step after this
+    one in time computed them at its old order, which is this one's new order (:func:`pass_old_order`); the
+    same functions of the same numbers, so reusing them changes no bit. Each loop writes a few arrays, so that
+    it vectorises."""
     for i in range(n):
         q1 = q1_[i]
         qq = q1 if q1 < 1.0 else 0.5
-        r = vexp(qq * du)
-        r_[i] = r if q1 < 1.0 else 1.0
+        r_[i] = rq[i] if q1 < 1.0 else 1.0
         E_[i] = 1.0 / vexpm1(qq * du) if q1 < 1.0 else 0.0
     for i in range(n):
         q1 = q1_[i]
@@ -78,10 +83,15 @@ def order_weights(q1_, p0_, msum, dmsum, du, u0, lh, n, S_, r_, E_, dS_, dE_, dh
         dE_[i] = -du * r_[i] * E_[i] * E_[i]
     for i in range(n):
         dh_[i] = dS_[i] * (msum[i] + p0_[i] * E_[i]) + S_[i] * (dmsum[i] + p0_[i] * dE_[i])
-    for i in range(n):
-        q1 = min(q1_[i], 1.0)
-        psi1_[i] = vdigamma(3.0 - q1)
-        gi1_[i] = vrgamma3(q1)
+    if have:
+        for i in range(n):
+            psi1_[i] = pg[0, i]
+            gi1_[i] = pg[1, i]
+    else:
+        for i in range(n):
+            q1 = min(q1_[i], 1.0)
+            psi1_[i] = vdigamma(3.0 - q1)
+            gi1_[i] = vrgamma3(q1)
     for i in range(n):
         q1 = q1_[i]
         beta = vexp((1.0 - q1) * lh) * gi1_[i]
@@ -89,15 +99,29 @@ def order_weights(q1_, p0_, msum, dmsum, du, u0, lh, n, S_, r_, E_, dS_, dE_, dh
         dbeta_[i] = beta * (psi1_[i] - lh) if q1 < 1.0 else 0.0
 
 
+@njit(inline="always", error_model="numpy")
+def pass_old_order(q0_, pg, n):
+    """pg[0], pg[1] = psi(3 - q0), 1/Gamma(3 - q0) for rows i < n (q0 capped at 1), as :func:`order_weights`
+    computes them at q1: the old order's special functions, which the reverse sub-step before this one in time
+    takes as its new order's (``have``)."""
+    psi_, gi_ = pg[0], pg[1]
+    for i in range(n):
+        psi_[i] = vdigamma(3.0 - min(q0_[i], 1.0))
+    for i in range(n):
+        gi_[i] = vrgamma3(min(q0_[i], 1.0))
+
+
 N_WORK = 24
 """Rows of the work space of :func:`substep_vjp_block`."""
 
 
 @njit(cache=True, nogil=True, error_model="numpy")
-def substep_vjp_block(pre, post, msum, dmsum, P, law, h, u0, du, nodes, lam, lpar, lf, n, w):
+def substep_vjp_block(pre, post, msum, dmsum, rq, pg, have, P, law, h, u0, du, nodes, lam, lpar, lf, n, w):
     """Reverse mode of one trapezoidal sub-step for rows 0:n of column-major ``pre``/``post`` (their scalar columns,
     (>= PHI, >= n); the modes are not read: ``msum``, ``dmsum`` (n,) are sum_j r^j Phi_j and sum_j j du r^j Phi_j
-    of ``post``'s modes at r = e^{q1 du}, :func:`mode_sums`).
+    of ``post``'s modes at r = e^{q1 du}, and ``rq`` that r, :func:`mode_sums`). ``pg`` (2, n): psi(3 - q1) and
+    1/Gamma(3 - q1) in where ``have`` (:func:`order_weights`), psi(3 - q0) and 1/Gamma(3 - q0) out, for the
+    sub-step before this one.
 
     ``lam`` (ncols, n): the cotangent of ``post`` in, that of ``pre`` out; ``lpar`` (5, n) and ``lf`` (n,) gather
     the parameters' and the force's. ``w`` is work space (:data:`N_WORK`, n). The equations of
@@ -113,7 +137,9 @@ def substep_vjp_block(pre, post, msum, dmsum, P, law, h, u0, du, nodes, lam, lpa
     q1_, q0_, v_, v0_, t_, v1_, x1_ = post[Q], pre[Q], pre[V], pre[VI], pre[T], post[V], post[X]
     m_, k_, c_, gl_ = P[M], P[K], P[C], P[L]
     lamx, lamv, lamr, lamq, lamyp, lamp0 = lam[X], lam[V], lam[R], lam[Q], lam[YP], lam[PHI0]
-    order_weights(q1_, post[PHI0], msum, dmsum, du, u0, lh, n, S_, r_, E_, dS_, dE_, dh_, psi1_, gi1_, beta_, dbeta_)
+    order_weights(q1_, post[PHI0], msum, dmsum, rq, pg, have, du, u0, lh, n, S_, r_, E_, dS_, dE_, dh_, psi1_, gi1_,
+                  beta_, dbeta_)
+    pass_old_order(q0_, pg, n)
     for i in range(n):
         lt_[i], l1p_[i] = time_logs(t_[i], h)
     for i in range(n):
@@ -139,9 +165,9 @@ def substep_vjp_block(pre, post, msum, dmsum, P, law, h, u0, du, nodes, lam, lpa
         for i in range(n):
             lgl[i] += kap_[i] * order_grad_lane(law, gl_[i], x1_[i], v1_[i])[2]
     # the parameters at fixed q1 (through v1); i0, i1 into dx1_, dv1_ (no longer needed)
+    gi0_ = pg[1]
     for i in range(n):
-        gi0 = vrgamma3(min(q0_[i], 1.0))
-        dx1_[i] = singular_integral(t_[i], h, lh, q0_[i], v0_[i], gi0, lt_[i], l1p_[i])
+        dx1_[i] = singular_integral(t_[i], h, lh, q0_[i], v0_[i], gi0_[i], lt_[i], l1p_[i])
         dv1_[i] = singular_integral(t_[i], h, lh, q1_[i], v0_[i], gi1_[i], lt_[i], l1p_[i])
     lm, lk, lc = lpar[M], lpar[K], lpar[C]
     ra_, xa_, r1_ = pre[R], pre[X], post[R]
@@ -172,11 +198,10 @@ def substep_vjp_block(pre, post, msum, dmsum, P, law, h, u0, du, nodes, lam, lpa
         lf[i] += lF
         psi1_[i] = lX
         gi1_[i] = lR
+    psi0_ = pg[0]
     for i in range(n):
-        q0 = min(q0_[i], 1.0)
-        gi0 = vrgamma3(q0)
-        lamq[i] = dE_[i] * singular_integral_dq_lane(t_[i], h, lh, lt_[i], l1p_[i], q0_[i], v0_[i], gi0,
-                                                 vdigamma(3.0 - q0))
+        lamq[i] = dE_[i] * singular_integral_dq_lane(t_[i], h, lh, lt_[i], l1p_[i], q0_[i], v0_[i], gi0_[i],
+                                                 psi0_[i])
         rp_[i] = 1.0
     for i in range(n):
         lamx[i] = psi1_[i]

@@ -41,31 +41,29 @@ from ..model.layout import (
     V,
     X,
 )
-from .adjoint_block import order_weights, singular_integral_dq_lane, vdigamma
+from .adjoint_block import order_weights, pass_old_order, singular_integral_dq_lane
 from .am3 import am3_interval
 from .orders import CONSTANT, order_grad_lane
 from .special import singular_at, singular_integral, time_logs
-from .vmath import vrgamma3
 
 _INV_PI = 1.0 / math.pi
-N_WORK_AM3 = 48
+N_WORK_AM3 = 46
 """Rows of the work space of :func:`substep_vjp_block_am3`."""
 
 
 @njit(cache=True, nogil=True, error_model="numpy")
-def substep_vjp_block_am3(pre, post, msum, dmsum, P, law, h, u0, du, nodes, lam, lpar, lf, n, w):
+def substep_vjp_block_am3(pre, post, msum, dmsum, rq, pg, have, P, law, h, u0, du, nodes, lam, lpar, lf, n, w):
     """Reverse mode of one am3 sub-step for rows 0:n: the contract of :func:`.adjoint_block.substep_vjp_block`
     (``w`` (:data:`N_WORK_AM3`, n))."""
     decay, quad0, quad1, quad2 = nodes[NODE_DECAY], nodes[NODE_QUAD0], nodes[NODE_QUAD1], nodes[NODE_QUAD2]
     nm = lam.shape[0] - PHI
     lh = math.log(h)
-    (S_, r_, E_, dS_, dE_, dh_, psi1_, gi1_, beta_, dbeta_, lt_, l1p_, lt1_, psi0_, gi0_, s0_, s1q0_, is0_, s1_, ds1_,
-     dsq_, jump_, ww_, g4_, dg4_, cn_, dcn_, ht_, den_, dv1_, dr1_, mu_, kap_, lx1_, lv1_, lnum_, lden_, ljump_,
-     lht_, ly1_, ly2_, ly3_, rp_, o1_, o2_, o3_, o4_, o5_) = (
-        w[0], w[1], w[2], w[3], w[4], w[5], w[6], w[7], w[8], w[9], w[10], w[11], w[12], w[13], w[14], w[15], w[16],
-        w[17], w[18], w[19], w[20], w[21], w[22], w[23], w[24], w[25], w[26], w[27], w[28], w[29], w[30], w[31],
-        w[32], w[33], w[34], w[35], w[36], w[37], w[38], w[39], w[40], w[41], w[42], w[43], w[44], w[45], w[46],
-        w[47])
+    (S_, r_, E_, dS_, dE_, dh_, psi1_, gi1_, beta_, dbeta_, lt_, l1p_, lt1_, s0_, s1q0_, is0_, s1_, ds1_, dsq_,
+     jump_, ww_, g4_, dg4_, cn_, dcn_, ht_, den_, dv1_, dr1_, mu_, kap_, lx1_, lv1_, lnum_, lden_, ljump_, lht_,
+     ly1_, ly2_, ly3_, rp_, o1_, o2_, o3_, o4_, o5_) = (
+        w[0], w[1], w[2], w[3], w[4], w[5], w[6], w[7], w[8], w[9], w[10], w[11], w[12], w[13], w[14], w[15],
+        w[16], w[17], w[18], w[19], w[20], w[21], w[22], w[23], w[24], w[25], w[26], w[27], w[28], w[29], w[30],
+        w[31], w[32], w[33], w[34], w[35], w[36], w[37], w[38], w[39], w[40], w[41], w[42], w[43], w[44], w[45])
     q1_, q0_, va_, v0_, t_, v1_, x1_, r1_ = post[Q], pre[Q], pre[V], pre[VI], pre[T], post[V], post[X], post[R]
     ns_, xa_, ra_, ypa_, f_, fp_, fpp_ = pre[NS], pre[X], pre[R], pre[YP], post[FP], pre[FP], pre[FPP]
     epa_, xpa_, rpa_ = pre[EP], pre[XP], pre[RP]
@@ -73,11 +71,10 @@ def substep_vjp_block_am3(pre, post, msum, dmsum, P, law, h, u0, du, nodes, lam,
     lamx, lamv, lamr, lamq, lamyp, lamp0 = lam[X], lam[V], lam[R], lam[Q], lam[YP], lam[PHI0]
     lamxp, lamrp, lamypp, lamsp, lamep, lamfp, lamfpp = lam[XP], lam[RP], lam[YPP], lam[SP], lam[EP], lam[FP], lam[FPP]
     # the memory weights and the last interval at q1 (the trapezoid's), then psi and 1/Gamma at q0
-    order_weights(q1_, post[PHI0], msum, dmsum, du, u0, lh, n, S_, r_, E_, dS_, dE_, dh_, psi1_, gi1_, beta_, dbeta_)
-    for i in range(n):
-        q0 = min(q0_[i], 1.0)
-        psi0_[i] = vdigamma(3.0 - q0)
-        gi0_[i] = vrgamma3(q0)
+    order_weights(q1_, post[PHI0], msum, dmsum, rq, pg, have, du, u0, lh, n, S_, r_, E_, dS_, dE_, dh_, psi1_, gi1_,
+                  beta_, dbeta_)
+    pass_old_order(q0_, pg, n)
+    psi0_, gi0_ = pg[0], pg[1]
     for i in range(n):
         lt_[i], l1p_[i] = time_logs(t_[i], h)
     for i in range(n):

@@ -24,7 +24,7 @@ def mode_sums(S, du, msum, dmsum, r, n):
     """msum[i] = sum_j r^j Phi_j and dmsum[i] = sum_j j du r^j Phi_j over the modes of column i < n of ``S``, at
     r = e^{q du} of its order q (e^{du/2} at q = 1, where the reverse gives them weight 0); d/dq of the first is
     the second. Horner's rule from the top mode for the polynomial and its derivative (one loop writing two
-    arrays, which vectorises), dmsum = du r p'(r). ``r`` is work space (n,)."""
+    arrays, which vectorises), dmsum = du r p'(r). ``r`` (n,) receives r, which the reverse sub-step reuses."""
     nm = S.shape[0] - PHI
     q_ = S[Q, :n]
     top = S[PHI + nm - 1, :n]
@@ -75,10 +75,11 @@ def to_rows(cols, rows, n):
 
 
 def workspace(n: int, ncols: int, nsub: int, stride: int) -> tuple:
-    """Fresh work arrays of :func:`interval_vjp_block` for n rows: (S, P, F, traj, ms, dms, w, lam, lpar, rr, st)."""
+    """Fresh work arrays of :func:`interval_vjp_block` for n rows:
+    (S, P, F, traj, ms, dms, w, lam, lpar, rr, st, pg)."""
     return (np.zeros((ncols, stride)), np.zeros((5, stride)), np.zeros(stride), np.empty((nsub + 1, PHI, n)),
             np.empty((nsub, n)), np.empty((nsub, n)), np.empty((N_WORK_AM3, n)), np.empty((ncols, n)),
-            np.empty((5, n)), np.empty(n), np.zeros(stride, dtype=np.int64))
+            np.empty((5, n)), np.empty((nsub, n)), np.zeros(stride, dtype=np.int64), np.empty((2, n)))
 
 
 def _driver(am3):
@@ -90,7 +91,7 @@ def _driver(am3):
     def interval_vjp(state_cols, param_cols, forces, law, nsub, h, u0, du, nodes, cot, out_state, out_par, out_force,
                      status, after, work):
         """:func:`interval_vjp_block` of this driver's scheme (its arguments less ``am3``)."""
-        S, P, F, traj, ms, dms, w, lam, lpar, rr, st = work
+        S, P, F, traj, ms, dms, w, lam, lpar, rr, st, pg = work
         n = state_cols.shape[1]
         copy_columns(state_cols, S, n)
         copy_columns(param_cols, P, n)
@@ -116,15 +117,17 @@ def _driver(am3):
                 if st[i] != OK and status[i] == OK:
                     status[i] = st[i]
             traj[s + 1] = S[:PHI, :n]
-            mode_sums(S, du, ms[s], dms[s], rr, n)
+            mode_sums(S, du, ms[s], dms[s], rr[s], n)
         to_rows(S, after, n)
+        # each reverse sub-step leaves in pg the special functions of its old order, the next one's new order
         for s in range(nsub - 1, -1, -1):
+            have = s < nsub - 1
             if am3:
-                substep_vjp_block_am3(traj[s], traj[s + 1], ms[s], dms[s], P, law, h, u0, du, nodes, lam, lpar,
-                                      out_force, n, w)
+                substep_vjp_block_am3(traj[s], traj[s + 1], ms[s], dms[s], rr[s], pg, have, P, law, h, u0, du, nodes,
+                                      lam, lpar, out_force, n, w)
             else:
-                substep_vjp_block(traj[s], traj[s + 1], ms[s], dms[s], P, law, h, u0, du, nodes, lam, lpar, out_force,
-                                  n, w)
+                substep_vjp_block(traj[s], traj[s + 1], ms[s], dms[s], rr[s], pg, have, P, law, h, u0, du, nodes, lam,
+                                  lpar, out_force, n, w)
         to_rows(lam, out_state, n)
         to_rows(lpar, out_par, n)
         for i in range(n):
