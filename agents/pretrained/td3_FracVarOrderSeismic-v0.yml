@@ -1,6 +1,6 @@
 algo: td3
 env_id: FracVarOrderSeismic-v0
-seed: 1
+seed: 0
 residual: null
 env_kwargs: &id001
   observation: full
@@ -9,7 +9,7 @@ config:
   residual: null
   env_id: FracVarOrderSeismic-v0
   env_kwargs: *id001
-  seed: 1
+  seed: 0
   timesteps: 40000
   n_envs: 1
   normalize: true
@@ -20,23 +20,23 @@ config:
       observation: full
     normalize: true
     policy: MlpPolicy
-    learning_rate: 0.001
+    learning_rate: 0.00032368778288451955
     buffer_size: 100000
-    batch_size: 256
-    gamma: 0.99
+    batch_size: 64
+    gamma: 0.98
     tau: 0.005
     train_freq: 1
     gradient_steps: 1
-    learning_starts: 1000
+    learning_starts: 500
     noise_type: normal
-    noise_std: 0.1
+    noise_std: 0.2
     policy_kwargs:
       net_arch:
       - 64
       - 64
     eval_freq: 2000
     eval_episodes: 5
-  wall_clock_s: 215.7
+  wall_clock_s: 183.5
   selected_timestep: null
   versions:
     stable_baselines3: 2.9.2
@@ -47,14 +47,14 @@ selection: the seed with the best mean S on the validation episodes (seeds 10000
 validation:
   episodes: 20
   seed: 10000
-  S: 0.6913341947456652
+  S: 0.7389634690438543
 evaluation:
   episodes: 20
   seed: 0
-  mean_return: -0.19367854505406917
-  S: 0.5381533835301667
+  mean_return: -0.16150590044962554
+  S: 0.6362753675520667
 heldout:
   episodes: 20
   seed: 500000
-  mean_return: -0.19480426474495327
-  S: 0.4409757902124574
+  mean_return: -0.16842443602811324
+  S: 0.5772831358163977

@@ -33,7 +33,15 @@ FracVarOrderMemory-v0:
   env_kwargs:
     observation: full
 FracVarOrderSeismic-v0:
-  <<: *td3_default            # S = 0.467 in 298 s (search 2026-12-21; 20k steps: 0.425; lr 3e-4: 0.422; "default": 0.067)
+  # training.tune, 12 trials (docs/search/tune_td3_FracVarOrderSeismic-v0.md): S = 0.704 at seed 0; checked with
+  # seeds 0 1 2 on the search episodes: 0.704, 0.666, -2.257 against the grid entry's 0.467, 0.623, -3.137
+  # (lr 1e-3, batch 256, gamma 0.99, learning_starts 1000, noise 0.1; training seed 2 diverges with both)
+  <<: *td3_default
   n_timesteps: 40000
   env_kwargs:
     observation: full         # the pending action of the 1-step delay and the ground filter's state
+  learning_rate: 3.2368778288451955e-4
+  batch_size: 64
+  gamma: 0.98
+  learning_starts: 500
+  noise_std: 0.2
