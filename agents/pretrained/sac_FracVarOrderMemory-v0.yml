@@ -1,6 +1,6 @@
 algo: sac
 env_id: FracVarOrderMemory-v0
-seed: 0
+seed: 1
 residual: null
 env_kwargs: &id001
   observation: full
@@ -9,7 +9,7 @@ config:
   residual: null
   env_id: FracVarOrderMemory-v0
   env_kwargs: *id001
-  seed: 0
+  seed: 1
   timesteps: 20000
   n_envs: 1
   normalize: true
@@ -20,22 +20,22 @@ config:
       observation: full
     normalize: true
     policy: MlpPolicy
-    learning_rate: 0.0003
+    learning_rate: 0.001410690937355148
     buffer_size: 100000
-    batch_size: 256
-    gamma: 0.99
-    tau: 0.02
+    batch_size: 128
+    gamma: 0.98
+    tau: 0.01
     train_freq: 1
     gradient_steps: 1
     learning_starts: 1000
     ent_coef: auto
     policy_kwargs:
       net_arch:
-      - 64
-      - 64
+      - 256
+      - 256
     eval_freq: 2000
     eval_episodes: 5
-  wall_clock_s: 148.5
+  wall_clock_s: 272.3
   selected_timestep: null
   versions:
     stable_baselines3: 2.9.2
@@ -46,14 +46,14 @@ selection: the seed with the best mean S on the validation episodes (seeds 10000
 validation:
   episodes: 20
   seed: 10000
-  S: 0.9255961490661676
+  S: 0.9327342467170976
 evaluation:
   episodes: 20
   seed: 0
-  mean_return: -0.10040988058151545
-  S: 0.928017195808114
+  mean_return: -0.10222262481436387
+  S: 0.9200514715386607
 heldout:
   episodes: 20
   seed: 500000
-  mean_return: -0.08014867582714837
-  S: 0.9495974913271079
+  mean_return: -0.081198500787342
+  S: 0.9472001344492229

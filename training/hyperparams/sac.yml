@@ -34,8 +34,16 @@ FracVarOrderPrecision-v0:
   env_kwargs:
     observation: full
 FracVarOrderMemory-v0:
-  <<: *sac_default            # S = 0.935 (search 2026-12-21; lr 1e-3: 0.881; "default": 0.858, lr 1e-3: 0.487)
-  learning_rate: 3.0e-4
+  # training.tune, 12 trials (docs/search/tune_sac_FracVarOrderMemory-v0.md): S = 0.951 at seed 0; checked with
+  # seeds 0 1 2 on the search episodes: 0.951, 0.919, 0.943 against the grid entry's 0.940, 0.570, 0.815
+  # (grid search 2026-12-21: lr 3e-4 0.935; lr 1e-3: 0.881; "default": 0.858, lr 1e-3: 0.487)
+  <<: *sac_default
+  learning_rate: 1.410690937355148e-3
+  batch_size: 128
+  gamma: 0.98
+  tau: 0.01
+  policy_kwargs:
+    net_arch: [256, 256]
   env_kwargs:
     observation: full
 FracVarOrderSeismic-v0:
