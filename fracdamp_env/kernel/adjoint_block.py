@@ -53,6 +53,15 @@ def singular_integral_dq_lane(t, h, lh, lt, l1p, q, v0, gi, psi):
     return v0 * gi * (ps * psi - dps)
 
 
+@njit(inline="always", error_model="numpy")
+def order_specials(q_, psi_, gi_, n):
+    """psi_[i], gi_[i] = psi(3 - q), 1/Gamma(3 - q) of the orders q_[i] (capped at 1) for rows i < n."""
+    for i in range(n):
+        psi_[i] = vdigamma(3.0 - min(q_[i], 1.0))
+    for i in range(n):
+        gi_[i] = vrgamma3(min(q_[i], 1.0))
+
+
 @njit(cache=True, nogil=True, error_model="numpy")
 def order_weights(q1_, p0_, msum, dmsum, rq, pg, have, du, u0, lh, n, S_, r_, E_, dS_, dE_, dh_, psi1_, gi1_, beta_,
                   dbeta_):
@@ -88,10 +97,7 @@ def order_weights(q1_, p0_, msum, dmsum, rq, pg, have, du, u0, lh, n, S_, r_, E_
             psi1_[i] = pg[0, i]
             gi1_[i] = pg[1, i]
     else:
-        for i in range(n):
-            q1 = min(q1_[i], 1.0)
-            psi1_[i] = vdigamma(3.0 - q1)
-            gi1_[i] = vrgamma3(q1)
+        order_specials(q1_, psi1_, gi1_, n)
     for i in range(n):
         q1 = q1_[i]
         beta = vexp((1.0 - q1) * lh) * gi1_[i]
@@ -101,14 +107,10 @@ def order_weights(q1_, p0_, msum, dmsum, rq, pg, have, du, u0, lh, n, S_, r_, E_
 
 @njit(inline="always", error_model="numpy")
 def pass_old_order(q0_, pg, n):
-    """pg[0], pg[1] = psi(3 - q0), 1/Gamma(3 - q0) for rows i < n (q0 capped at 1), as :func:`order_weights`
-    computes them at q1: the old order's special functions, which the reverse sub-step before this one in time
-    takes as its new order's (``have``)."""
-    psi_, gi_ = pg[0], pg[1]
-    for i in range(n):
-        psi_[i] = vdigamma(3.0 - min(q0_[i], 1.0))
-    for i in range(n):
-        gi_[i] = vrgamma3(min(q0_[i], 1.0))
+    """pg[0], pg[1] = psi(3 - q0), 1/Gamma(3 - q0) for rows i < n: the old order's special functions, by the
+    function :func:`order_weights` uses at q1, which the reverse sub-step before this one in time takes as its
+    new order's (``have``)."""
+    order_specials(q0_, pg[0], pg[1], n)
 
 
 N_WORK = 24
