@@ -5,29 +5,22 @@ episode_start=None, deterministic=True) -> (action, state)``; build one with
 ``make_controller(name, env, **kwargs)``.
 """
 
-from .base import Controller, ControllerError, Plant, plant_from_env, plant_from_solver
-from .classical import PassiveController, PDController
-from .factory import CONTROLLERS, available_controllers, make_controller, register_controller
-from .fopid import FOPIDController
-from .lqr import LQRController, continuous_lqr_gain, linear_model
-from .mpc import MPCController
-from .optimal import OptimalControl, OptimalPlan, solve_episode
-from .pretrained import PretrainedAgent, load_pretrained
+from pathlib import Path as _Path
 
+from fracdamp_env.kernel import caching as _caching
 
-def _guard_caches() -> None:
-    """Drop the cached machine code of this package if it or fracdamp_env changed (it inlines the kernel)."""
-    from pathlib import Path
+# numba's caches of this package (which inlines the kernel) usable and current before its compiled functions are
+# defined: their stamp covers fracdamp_env's sources and these
+_caching.prepare("agents", _Path(__file__).parent, [_caching.PACKAGE_DIR, _Path(__file__).parent])
 
-    import fracdamp_env
-    from fracdamp_env.util import cache as _cache
-
-    from . import classical, fopid, optimal
-
-    _cache.guard("agents", [classical, fopid, optimal], [Path(fracdamp_env.__file__).parent, Path(__file__).parent])
-
-
-_guard_caches()
+from .base import Controller, ControllerError, Plant, plant_from_env, plant_from_solver  # noqa: E402
+from .classical import PassiveController, PDController  # noqa: E402
+from .factory import CONTROLLERS, available_controllers, make_controller, register_controller  # noqa: E402
+from .fopid import FOPIDController  # noqa: E402
+from .lqr import LQRController, continuous_lqr_gain, linear_model  # noqa: E402
+from .mpc import MPCController  # noqa: E402
+from .optimal import OptimalControl, OptimalPlan, solve_episode  # noqa: E402
+from .pretrained import PretrainedAgent, load_pretrained  # noqa: E402
 
 __all__ = [
     "CONTROLLERS",

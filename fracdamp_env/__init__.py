@@ -9,57 +9,52 @@ The package, from the bottom up (each layer imports only those above it in this 
 * :mod:`.envs`: the Gymnasium environments, one step function for the single and the vector env;
 * :mod:`.reference`: the exact and direct solutions the solver is checked against;
 * :mod:`.paper`: the seed paper's own method, its free response and its figures;
-* :mod:`.util`: argument validation, the numba cache guard, the choice of threads.
+* :mod:`.util`: argument validation, the numba cache, the choice of threads.
+
+``import fracdamp_env`` registers the Gymnasium ids and nothing more: the names below are imported on first
+access (PEP 562), so the import needs neither numba nor scipy, and the compiled kernel is loaded (or compiled)
+where it is first used.
 """
 
+from __future__ import annotations
+
+import importlib
+from typing import Any
+
 from .envs import registration as _registration  # noqa: F401  (registers the Gymnasium ids on import)
-from .gradients.identify import Identification, identify
-from .model.laws import LAW_NAMES, LeftGuideError, OrderLaw, OrderRangeError, make_law
-from .model.params import OscillatorParams
-from .reference.exact import exact_constant_order
-from .solver.batch import BatchSolver, Solver
-from .solver.simulation import simulate
-from .solver.trajectory import NoConvergenceError, NonFiniteStateError, Trajectory
 
+_LAZY = {
+    "LAW_NAMES": ".model.laws",
+    "LeftGuideError": ".model.laws",
+    "OrderLaw": ".model.laws",
+    "OrderRangeError": ".model.laws",
+    "make_law": ".model.laws",
+    "OscillatorParams": ".model.params",
+    "BatchSolver": ".solver.batch",
+    "Solver": ".solver.batch",
+    "simulate": ".solver.simulation",
+    "NoConvergenceError": ".solver.trajectory",
+    "NonFiniteStateError": ".solver.trajectory",
+    "Trajectory": ".solver.trajectory",
+    "Identification": ".gradients.identify",
+    "identify": ".gradients.identify",
+    "exact_constant_order": ".reference.exact",
+}
+"""Each public name -> the module that defines it, imported on first access."""
 
-def _guard_caches() -> None:
-    """Drop numba's cached machine code of this package if any of its sources changed (:mod:`.util.cache`).
-
-    Every module of the kernel is guarded, found by listing the package (a hand-kept list had missed
-    the batch-layout adjoint's modules, whose caches could then outlive an edit of a function they inline),
-    and the modules outside it that compile functions of their own."""
-    import importlib
-    import pkgutil
-    from pathlib import Path
-
-    from . import kernel
-    from .envs import reward, step
-    from .gradients import identify, vjp
-    from .util import cache
-
-    kernel_modules = [importlib.import_module(f"{kernel.__name__}.{m.name}")
-                      for m in pkgutil.iter_modules(kernel.__path__)]
-    cache.guard("fracdamp_env", [*kernel_modules, step, reward, vjp, identify], [Path(__file__).parent])
-
-
-_guard_caches()
-
-__all__ = [
-    "LAW_NAMES",
-    "BatchSolver",
-    "Identification",
-    "LeftGuideError",
-    "NoConvergenceError",
-    "NonFiniteStateError",
-    "OrderLaw",
-    "OrderRangeError",
-    "OscillatorParams",
-    "Solver",
-    "Trajectory",
-    "exact_constant_order",
-    "identify",
-    "make_law",
-    "simulate",
-]
+__all__ = sorted(_LAZY)
 __version__ = "0.1.0"
 
+
+def __getattr__(name: str) -> Any:
+    """The public name ``name`` from its module (:data:`_LAZY`), imported on first access and kept."""
+    module = _LAZY.get(name)
+    if module is None:
+        raise AttributeError(f"module 'fracdamp_env' has no attribute {name!r}")
+    value = getattr(importlib.import_module(module, __name__), name)
+    globals()[name] = value
+    return value
+
+
+def __dir__() -> list[str]:
+    return sorted({*__all__, "__version__", *(n for n in globals() if n.startswith("__") and n.endswith("__"))})

@@ -44,7 +44,7 @@ def test_editing_an_inlined_source_recompiles_on_next_import(tmp_path):
 
 
 def test_digest_covers_every_source_file(tmp_path):
-    from fracdamp_env.util import cache as _cache
+    from fracdamp_env.kernel import caching as _cache
 
     root = tmp_path / "pkg"
     (root / "sub").mkdir(parents=True)

@@ -25,3 +25,7 @@ named by :data:`fracdamp_env.model.layout.NODE_DECAY` ... ``NODE_QPAR``
 (:attr:`fracdamp_env.solver.memory.MemoryNodes.arrays`). Each is compiled on its
 first call, so the single env never compiles the batch loops nor the other scheme.
 """
+
+from .caching import ready as _ready
+
+_ready()  # numba's caches usable and current before the first compiled function is defined (.caching)

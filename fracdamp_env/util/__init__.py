@@ -1,2 +1,2 @@
-"""The package's helpers: argument validation (:mod:`.validation`), the numba cache guard (:mod:`.cache`) and
-the choice of threads for a large batch (:mod:`.thread_choice`)."""
+"""The package's helpers: argument validation (:mod:`.validation`) and the choice of threads for a large batch
+(:mod:`.thread_choice`)."""

@@ -1,0 +1,195 @@
+"""numba's on-disk caches of a package: kept in step with its sources and usable on any install.
+
+The compiled functions are decorated ``@njit(cache=True)``: numba compiles each on its first call and keeps the
+machine code in a cache folder, which it chooses per source file when the function is defined: ``NUMBA_CACHE_DIR``
+if set, else the ``__pycache__`` beside the source if it can write there, else its folder under the user's cache
+(``~/.cache/numba``); it uses a folder only if it can write to it, and with none it refuses to define the
+function. :func:`prepare`, run once per process before a package defines its first compiled function (the
+kernel's ``__init__`` runs it for ``fracdamp_env``, ``agents/__init__`` for ``agents``), does three things:
+
+* **a folder that works**: where numba would find none (a read-only install with an unwritable HOME), it
+  points numba at a private folder under the temp dir (``numba.config.CACHE_DIR``, which then holds for every
+  cached function of the process) and warns once, naming ``NUMBA_CACHE_DIR`` and the warm-up command;
+* **a pre-warmed read-only install serves other users**: numba does not read a ``__pycache__`` it cannot write
+  (a system-wide install used by another account), so the caches found there are copied once into the folder
+  numba does use, where they load without compiling (the index of a cache is keyed by the source's content,
+  not by its place, so a copy is valid);
+* **no stale code**: numba invalidates a function's cache when its own source file changes, but not when a
+  function it inlined from another file does; the SHA-256 of every source file of the package is kept in a
+  stamp beside the caches, and when it differs the package's cache files there are deleted before anything is
+  loaded. Hashing the package takes about a millisecond.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import os
+import shutil
+import tempfile
+import threading
+import warnings
+from collections.abc import Iterable, Sequence
+from pathlib import Path
+
+_DONE: set[str] = set()
+_LOCK = threading.Lock()
+_SUFFIXES = (".nbi", ".nbc")
+
+
+def source_digest(roots: Iterable[Path]) -> str:
+    """SHA-256 over the relative paths and bytes of every ``.py`` file below ``roots``, in sorted order."""
+    h = hashlib.sha256()
+    for root in roots:
+        root = Path(root)
+        for path in sorted(root.rglob("*.py")):
+            h.update(str(path.relative_to(root.parent)).encode())
+            h.update(b"\0")
+            h.update(path.read_bytes())
+            h.update(b"\0")
+    return h.hexdigest()
+
+
+def source_dirs(package_dir: Path) -> list[Path]:
+    """The folders of ``package_dir`` (itself included) that hold Python modules, in sorted order."""
+    package_dir = Path(package_dir)
+    dirs = {p.parent for p in package_dir.rglob("*.py") if "__pycache__" not in p.parts}
+    return sorted(dirs)
+
+
+def numba_cache_dir(source_dir: Path) -> Path | None:
+    """The folder numba caches the compiled functions of the modules in ``source_dir`` in (creating it, as numba
+    does), by numba's own locators in numba's order: ``NUMBA_CACHE_DIR``, the in-tree ``__pycache__``, the
+    user-wide cache; None where none of them can be written."""
+    from numba.core import caching
+
+    anchor = next(iter(sorted(Path(source_dir).glob("*.py"))), None)
+    if anchor is None:
+        return None
+    for cls in (caching.UserProvidedCacheLocator, caching.InTreeCacheLocator, caching.UserWideCacheLocator):
+        locator = cls.from_function(_anchor, str(anchor))
+        if locator is not None:
+            return Path(locator.get_cache_path())
+    return None
+
+
+def _anchor() -> None:
+    """A function to ask numba's locators where they would cache (they read only its first line number)."""
+
+
+def _private_temp_cache() -> Path:
+    """A folder under the temp dir that only this user can write (created with mode 0700; one that exists but is
+    not this user's, or that others may write, is not used: a new one is made)."""
+    base = Path(tempfile.gettempdir()) / f"fracdamp_env-numba-{os.getuid() if hasattr(os, 'getuid') else 'user'}"
+    try:
+        base.mkdir(mode=0o700, exist_ok=True)
+        st = base.stat()
+        if (not hasattr(os, "getuid") or st.st_uid == os.getuid()) and not st.st_mode & 0o022:
+            return base
+    except OSError:
+        pass
+    return Path(tempfile.mkdtemp(prefix="fracdamp_env-numba-"))
+
+
+def _ensure_locator(dirs: Sequence[Path]) -> None:
+    """Point numba at a private temp folder if it could not cache the modules of ``dirs`` anywhere, with one
+    warning that names NUMBA_CACHE_DIR and the warm-up command."""
+    if all(numba_cache_dir(d) is not None for d in dirs):
+        return
+    import numba
+
+    folder = _private_temp_cache()
+    numba.config.CACHE_DIR = str(folder)
+    warnings.warn(
+        f"fracdamp_env: numba can write neither beside the installed package nor to the user cache, so it caches "
+        f"its compiled code in {folder} (for every function of this process). Set NUMBA_CACHE_DIR to a writable "
+        f"folder to choose one, and run `python -m fracdamp_env.util.warm` once with it set to compile ahead.",
+        RuntimeWarning, stacklevel=3)
+
+
+def _module_files(folder: Path, stems: set[str]) -> list[Path]:
+    """The cache files (index and data) in ``folder`` of the modules named ``stems``."""
+    if not folder.is_dir():
+        return []
+    return [f for f in folder.iterdir() if f.suffix in _SUFFIXES and f.name.split(".", 1)[0] in stems]
+
+
+def _stamp_matches(folder: Path, name: str, digest: str) -> bool:
+    try:
+        return (folder / f"{name}.sources.sha256").read_text() == digest
+    except OSError:
+        return False
+
+
+def _write_stamp(folder: Path, name: str, digest: str) -> None:
+    """The stamp written under a temporary name and renamed into place, so a reader never sees half of it."""
+    tmp = folder / f".{name}.sources.sha256.{os.getpid()}"
+    tmp.write_text(digest)
+    os.replace(tmp, folder / f"{name}.sources.sha256")
+
+
+def _seed(source: Path, target: Path, name: str, digest: str, stems: set[str]) -> None:
+    """Copy the fresh caches of a read-only ``source`` folder (its stamp is ``digest``) into ``target`` where
+    ``target`` has no fresh ones of its own; each file is copied to a temporary name and renamed into place."""
+    if not _stamp_matches(source, name, digest) or _stamp_matches(target, name, digest):
+        return
+    files = _module_files(source, stems)
+    if not files:
+        return
+    for f in _module_files(target, stems):
+        f.unlink(missing_ok=True)
+    for f in files:
+        tmp = target / f".{f.name}.{os.getpid()}"
+        shutil.copyfile(f, tmp)
+        os.replace(tmp, target / f.name)
+    _write_stamp(target, name, digest)
+
+
+def _drop_stale(folder: Path, name: str, digest: str, stems: set[str]) -> list[Path]:
+    """Delete the cache files of ``stems`` in ``folder`` unless its stamp is ``digest``; then stamp it."""
+    if _stamp_matches(folder, name, digest):
+        return []
+    removed = []
+    for f in _module_files(folder, stems):
+        f.unlink(missing_ok=True)
+        removed.append(f)
+    _write_stamp(folder, name, digest)
+    return removed
+
+
+PACKAGE_DIR = Path(__file__).resolve().parents[1]
+"""The folder of ``fracdamp_env``."""
+
+
+def ready() -> None:
+    """:func:`prepare` for ``fracdamp_env`` itself: run by every module of the package that defines a compiled
+    function, before it defines one (the kernel's ``__init__`` covers the kernel)."""
+    prepare("fracdamp_env", PACKAGE_DIR)
+
+
+def prepare(name: str, package_dir: Path, roots: Sequence[Path] | None = None) -> list[Path]:
+    """Make numba's caches of the package ``name`` (its folder ``package_dir``) usable and current, once per
+    process (see the module docstring): a cache folder numba can use for every module folder of the package,
+    the caches of a read-only install copied there, and every cache file deleted whose stamp is not the digest
+    of the sources below ``roots`` (default: the package itself). Returns the deleted files. Folders that cannot
+    be written are left alone (numba does not cache there)."""
+    with _LOCK:
+        if name in _DONE:
+            return []
+        _DONE.add(name)
+    roots = [Path(package_dir)] if roots is None else [Path(r) for r in roots]
+    digest = source_digest(roots)
+    dirs = source_dirs(Path(package_dir))
+    _ensure_locator(dirs)
+    removed: list[Path] = []
+    for d in dirs:
+        target = numba_cache_dir(d)
+        if target is None:
+            continue
+        stems = {p.stem for p in d.glob("*.py")}
+        try:
+            if target != d / "__pycache__":
+                _seed(d / "__pycache__", target, name, digest, stems)
+            removed += _drop_stale(target, name, digest, stems)
+        except OSError:
+            continue
+    return removed
