@@ -19,11 +19,15 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-import torch
-from torch import nn
+
+from fracdamp_env.util.extras import require_extra
 
 from .base import check_observation
 from .pretrained import PRETRAINED_DIR
+
+require_extra("train", "the APG agents (torch)")
+import torch  # noqa: E402  (after the check, which names the extra if torch is missing)
+from torch import nn  # noqa: E402
 
 ACTIVATIONS = {"tanh": nn.Tanh, "relu": nn.ReLU, "elu": nn.ELU}
 """Hidden-layer activations by name."""

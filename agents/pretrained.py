@@ -22,6 +22,8 @@ from typing import Any
 
 import numpy as np
 
+from fracdamp_env.util.extras import require_extra
+
 PRETRAINED_DIR = Path(__file__).with_name("pretrained")
 ALGOS = ("sac", "td3", "ppo", "a2c", "ddpg", "tqc", "recurrentppo")
 """The Stable-Baselines3 (and sb3-contrib) algorithms a pretrained agent or a training run may use
@@ -32,6 +34,7 @@ def algo_class(algo: str):
     """The SB3 (or sb3-contrib) class for ``algo`` (one of :data:`ALGOS`); needs the ``train`` extra."""
     if algo not in ALGOS:
         raise ValueError(f"'algo' must be one of {ALGOS}, got {algo!r}")
+    require_extra("train", f"the {algo.upper()} agents")
     if algo == "tqc":
         from sb3_contrib import TQC
 
@@ -236,6 +239,7 @@ def load_pretrained(algo: str, env_id: str) -> PretrainedAgent:
         raise ValueError(
             f"no pretrained model for 'algo' = {algo!r} on 'env_id' = {env_id!r}; available: {available()}"
         )
+    require_extra("train", f"the pretrained {algo!r} agents")
     meta_path = path.with_suffix(".yml")
     meta = {}
     if meta_path.exists():

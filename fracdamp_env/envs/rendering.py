@@ -1,8 +1,8 @@
 """pygame drawing of the oscillator: guide, mass, spring, damper coloured by q, force arrow, text.
 
 pygame is imported lazily (only when a frame is first drawn), so the environments work
-without it; a missing pygame raises :class:`gymnasium.error.DependencyNotInstalled`
-naming the ``render`` extra.
+without it; a missing pygame raises :class:`fracdamp_env.util.extras.MissingExtraError` (a Gymnasium
+``DependencyNotInstalled``) naming the ``render`` extra.
 """
 
 from __future__ import annotations
@@ -10,19 +10,17 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from gymnasium.error import DependencyNotInstalled
+
+from ..util.extras import require_extra
 
 SCREEN_WIDTH = 600
 SCREEN_HEIGHT = 240
 
 
 def _import_pygame():
-    try:
-        import pygame
-    except ImportError as exc:
-        raise DependencyNotInstalled(
-            'pygame is not installed, run `pip install "fracdamp_env[render]"` to render the environment'
-        ) from exc
+    require_extra("render", "rendering the environment")
+    import pygame
+
     return pygame
 
 

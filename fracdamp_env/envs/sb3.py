@@ -18,16 +18,16 @@ from typing import Any
 import numpy as np
 from gymnasium.vector import AutoresetMode
 
+from ..util.extras import require_extra
 from . import starts
 from .step import action_array
 from .vector import FracVarOrderOscillatorVectorEnv
 
 
 def _vecenv_base():
-    try:
-        from stable_baselines3.common.vec_env import VecEnv
-    except ImportError as exc:  # pragma: no cover - depends on the installed extras
-        raise ImportError('SB3VecEnv needs stable-baselines3: pip install "fracdamp_env[train]"') from exc
+    require_extra("train", "SB3VecEnv")
+    from stable_baselines3.common.vec_env import VecEnv
+
     return VecEnv
 
 

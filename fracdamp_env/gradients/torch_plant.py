@@ -19,10 +19,13 @@ from __future__ import annotations
 from typing import Any
 
 import numpy as np
-import torch
 
 from ..model.layout import PHI0
+from ..util.extras import require_extra
 from .vjp import DIFFERENTIABLE, DIFFERENTIABLE_AM3, check_differentiable, forward_arrays, vjp_arrays
+
+require_extra("train", "fracdamp_env.gradients.torch_plant (torch)")
+import torch  # noqa: E402  (after the check, which names the extra if torch is missing)
 
 
 def diff_columns(ncols: int, scheme: str = "trapezoid") -> list[int]:

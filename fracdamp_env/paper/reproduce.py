@@ -15,7 +15,11 @@ import argparse
 import time
 from pathlib import Path
 
-import matplotlib
+from fracdamp_env.util.extras import require_extra
+
+require_extra("plots", "python -m fracdamp_env.paper.reproduce")
+
+import matplotlib  # noqa: E402
 
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
