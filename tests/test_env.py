@@ -144,30 +144,20 @@ def test_pickle_and_deepcopy_mid_episode(observation):
             assert s1[1:] == s2[1:]
 
 
-def test_the_remembered_compiled_step_is_the_dispatched_one():
-    """The single env calls its compiled step's overload directly once numba has dispatched it (one entry per
-    action dtype): the same steps, bit for bit, as two envs that always go through the dispatcher, for float32
-    and float64 actions; an action of another byte order is never handed to an overload typed for the native
-    one: it is converted, and steps as the native action does."""
-    envs = [gym.make("FracVarOrderOscillator-v0") for _ in range(2)]
+def test_float32_float64_and_swapped_actions_step_alike():
+    """The single env's step under float32 actions, and under the same values in another byte order, is bit for
+    bit the step under those values as float64 (the compiled step is typed for native floats; anything else is
+    converted before it)."""
+    envs = [gym.make("FracVarOrderOscillator-v0") for _ in range(3)]
     for e in envs:
         e.reset(seed=4)
-    direct = envs[0].unwrapped.step_function
-    plain = envs[1].unwrapped.step_function
-    plain._single = False  # this one never remembers an entry point: numba dispatches every call
     rng = np.random.default_rng(3)
-    for k in range(40):
-        a = rng.uniform(-1.2, 1.2, 1).astype(np.float32 if k % 3 else np.float64)
-        s0, s1 = envs[0].step(a), envs[1].step(a.copy())
-        np.testing.assert_array_equal(s0[0], s1[0])
-        assert s0[1:4] == s1[1:4] and s0[4] == s1[4]
-    assert set(direct._entries) == {np.dtype(np.float32), np.dtype(np.float64)} and not plain._entries
-    swapped = np.array([0.3], dtype=">f4")
-    native = np.array([0.3], dtype=np.float32)
-    got, ref = envs[0].step(swapped), envs[1].step(native)
-    np.testing.assert_array_equal(got[0], ref[0])
-    assert got[1:4] == ref[1:4] and got[4] == ref[4]
-    assert np.dtype(">f4") not in direct._entries
+    for _ in range(40):
+        a = rng.uniform(-1.2, 1.2, 1).astype(np.float32)
+        s32, s64, swapped = envs[0].step(a), envs[1].step(a.astype(np.float64)), envs[2].step(a.astype(">f4"))
+        for s in (s32, swapped):
+            np.testing.assert_array_equal(s[0], s64[0])
+            assert s[1:4] == s64[1:4] and s[4] == s64[4]
 
 
 @pytest.mark.parametrize("env_id", ENV_IDS)

@@ -19,6 +19,10 @@ from __future__ import annotations
 
 from numba import njit
 
+from ..kernel import caching
+
+caching.ready()  # numba's caches usable and current before the first compiled function is defined
+
 POSITION_WEIGHT = 1.0
 """w_x, the default weight of x^2 in the stage cost (per m^2)."""
 VELOCITY_WEIGHT = 1.0
@@ -27,14 +31,14 @@ ACTION_COST = 0.1
 """rho, the default weight of the normalised action a^2 in the stage cost."""
 
 
-@njit(inline="always", error_model="numpy")
+@njit(cache=True, forceinline=True, error_model="numpy")
 def stage_cost(x1, v1, a, wx, wv, rho, dt, omega):
     """c_n = (w_x x_{n+1}^2 + w_v (v_{n+1}/omega)^2 + rho a_n^2) dt (the env's -reward without a penalty)."""
     vs = v1 / omega
     return (wx * x1 * x1 + wv * vs * vs + rho * a * a) * dt
 
 
-@njit(inline="always", error_model="numpy")
+@njit(cache=True, forceinline=True, error_model="numpy")
 def stage_cost_grad(x1, v1, a, wx, wv, rho, dt, omega):
     """(dc/dx_{n+1}, dc/dv_{n+1}, dc/da_n) of :func:`stage_cost`."""
     return 2.0 * dt * wx * x1, 2.0 * dt * wv * v1 / (omega * omega), 2.0 * dt * rho * a
@@ -45,7 +49,7 @@ def quadratic_weights(wx: float, wv: float, rho: float, dt: float, omega: float)
     return dt * wx, dt * wv / omega**2, dt * rho
 
 
-@njit(inline="always", error_model="numpy")
+@njit(cache=True, forceinline=True, error_model="numpy")
 def termination_penalty(worst_rate, horizon, dt, t_n):
     """c_max max(T - t_n, dt): the penalty of an episode that ends in the step from t_n (s)."""
     return worst_rate * max(horizon - t_n, dt)

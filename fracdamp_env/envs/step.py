@@ -31,11 +31,11 @@ from typing import Any
 import numpy as np
 from numba import njit, prange
 
-from ..kernel.block import vector_columns_am3, vector_columns_trapezoid
-from ..kernel.rows import SMALL_BATCH, scalar_columns_am3, scalar_columns_trapezoid
+from ..kernel.block import step_block
+from ..kernel.rows import scalar_row_am3, scalar_row_trapezoid, step_columns
 from ..kernel.special import caputo_derivative
-from ..model.laws import CALLABLE
 from ..model.layout import EP, FP, FPP, NODE_QPAR, NON_FINITE, PHI, PHI0, RP, SP, VI, XP, YP, YPP, K, M, Q, R, T, V, X
+from ..util.thread_choice import run_compiled
 from ..util.validation import real_array
 from .ground_motion import GroundRecords
 from .reward import stage_cost, termination_penalty
@@ -73,7 +73,7 @@ def step_constants(config: EnvConfig, solver: object, max_episode_steps: int | N
                      1.0 if config.forcing.kind in ("harmonic", "callable", "seismic") else 0.0])
 
 
-@njit(inline="always", error_model="numpy")
+@njit(cache=True, forceinline=True, error_model="numpy")
 def _forces_into(actions, const, res, force, u, lo, hi):
     """The clipped actions, the control u = max_force a and the total force F = F0 + u of rows lo:hi into
     ``res[RES_A]``, ``u`` and ``force`` (F0 from ``res[RES_F0]`` when ``const[C_HAS_F0]``, else 0); False, with
@@ -145,7 +145,7 @@ def observation_bounds(config: EnvConfig, n_modes: int) -> tuple[np.ndarray, np.
     return low.astype(np.float32), high.astype(np.float32)
 
 
-@njit(inline="always", error_model="numpy")
+@njit(cache=True, forceinline=True, error_model="numpy")
 def _observations(S, lo, n, d_, vi_, omega, noise, bounds, obs, full, am3):
     """Write the clipped (noisy) observations of rows lo:lo+n: entry k is scale * column + plus * v0
     (plus = 1 for the velocities y + v0; see the env docstring for the layout), or D^q x (``d_``)."""
@@ -236,10 +236,13 @@ def observe(S, P, status, const, omega, qpar, noise, bounds, obs, res, lo, hi):
         code_[i] = st if st != 0 else (NON_FINITE if bad else (OUT_OF_BOUNDS if out_b else 0))
         cost_[i] = stage_cost(x, v, a_[i], wx, wv, rho, dt, om)
         en_[i] = 0.5 * m_[i] * v * v + 0.5 * k_[i] * x * x
-    res[RES_COST, lo:hi] = cost_
-    res[RES_CODE, lo:hi] = code_
-    res[RES_DERIV, lo:hi] = d_
-    res[RES_ENERGY, lo:hi] = en_
+    # element by element: a slice assignment would compile numba's shape check and its formatted message
+    cost, code, deriv, energy = res[RES_COST], res[RES_CODE], res[RES_DERIV], res[RES_ENERGY]
+    for i in range(n):
+        cost[lo + i] = cost_[i]
+        code[lo + i] = code_[i]
+        deriv[lo + i] = d_[i]
+        energy[lo + i] = en_[i]
     _observations(S, lo, n, d_, vi_, omega, noise, bounds, obs, const[C_FULL] != 0.0, const[C_AM3] != 0.0)
 
 
@@ -304,46 +307,65 @@ def after_step(S, P, status, const, omega, qpar, noise, bounds, obs, res, flags,
             dst[i] = src[i]
 
 
-@njit(cache=True, parallel=True, nogil=True)
-def after_step_blocks(S, P, status, const, omega, qpar, noise, bounds, obs, res, flags, steps, done_before, force,
-                      u, edges):
-    """:func:`after_step` on the row blocks edges[b]:edges[b+1], on numba's thread pool (the blocks
-    that :meth:`fracdamp_env.BatchSolver.step_unchecked` passes to ``after_blocks``; same results as one block)."""
-    for b in prange(edges.shape[0] - 1):
-        after_step(S, P, status, const, omega, qpar, noise, bounds, obs, res, flags, steps, done_before, force, u,
-                   edges[b], edges[b + 1])
-
-
-def _compiled_step(am3: bool, block: bool):
-    """:func:`env_step` of one scheme and one path (row by row, or the vectorised loops), each compiled on its
-    first call: ``am3`` and ``block`` are closure constants, so numba types only that scheme's kernel (the
-    single env never compiles the batch loops, which take 45 s cold)."""
+def _compiled_steps(am3: bool) -> dict[str, Any]:
+    """The env's step of one scheme on each compiled path of :meth:`fracdamp_env.BatchSolver.step_plan`, by path
+    name ("rows", "block", "threads"), each compiled on its first call. ``am3`` is a closure constant, so numba
+    types only that scheme's kernel, and a path compiles only its own: the single env never compiles the batch
+    loops, and a batch on one thread never compiles the threaded step. Each returns False, with nothing written,
+    for a non-finite action (:func:`_forces_into` checks them all first), else True."""
+    row = scalar_row_am3 if am3 else scalar_row_trapezoid
 
     @njit(cache=True, nogil=True, error_model="numpy")
-    def env_step(S, P, actions, const, nodes, omega, status, noise, bounds, obs, res, flags, steps, done_before, force,
-                 u, lo, hi):
-        """:func:`_forces_into` (False, nothing written, for a non-finite action), the kernel's step of rows
-        lo:hi under the force, then :func:`after_step`; True."""
+    def rows(S, P, actions, const, nodes, omega, status, noise, bounds, obs, res, flags, steps, done_before, force, u,
+             lo, hi):
+        """Rows lo:hi: the forces, the kernel's row-by-row step (:func:`.rows.step_columns`), :func:`after_step`."""
         if not _forces_into(actions, const, res, force, u, lo, hi):
             return False
-        law, nsub, h = np.int64(const[C_LAW]), np.int64(const[C_NSUB]), const[C_H]
-        if am3:
-            if block:
-                vector_columns_am3(S, P, force, law, nsub, h, nodes, status, lo, hi)
-            else:
-                scalar_columns_am3(S, P, force, law, nsub, h, nodes, status, lo, hi)
-        elif block:
-            vector_columns_trapezoid(S, P, force, law, nsub, h, nodes, status, lo, hi)
-        else:
-            scalar_columns_trapezoid(S, P, force, law, nsub, h, nodes, status, lo, hi)
+        step_columns(row, S, P, force, np.int64(const[C_LAW]), np.int64(const[C_NSUB]), const[C_H], nodes, status,
+                     lo, hi)
         after_step(S, P, status, const, omega, nodes[NODE_QPAR], noise, bounds, obs, res, flags, steps, done_before,
                    force, u, lo, hi)
         return True
 
-    return env_step
+    @njit(cache=True, nogil=True, error_model="numpy")
+    def block(S, P, actions, const, nodes, omega, status, noise, bounds, obs, res, flags, steps, done_before, force,
+              u, lo, hi):
+        """Rows lo:hi: the forces, the kernel's batch loops (:func:`.block.step_block`), :func:`after_step`."""
+        if not _forces_into(actions, const, res, force, u, lo, hi):
+            return False
+        step_block(S, P, force, np.int64(const[C_LAW]), np.int64(const[C_NSUB]), const[C_H], nodes, status, lo, hi,
+                   am3)
+        after_step(S, P, status, const, omega, nodes[NODE_QPAR], noise, bounds, obs, res, flags, steps, done_before,
+                   force, u, lo, hi)
+        return True
+
+    @njit(cache=True, nogil=True, error_model="numpy")
+    def block_after(S, P, const, nodes, omega, status, noise, bounds, obs, res, flags, steps, done_before, force, u,
+                    lo, hi):
+        """Rows lo:hi under the forces already set: the batch loops, then :func:`after_step` (a block of
+        ``threads``)."""
+        step_block(S, P, force, np.int64(const[C_LAW]), np.int64(const[C_NSUB]), const[C_H], nodes, status, lo, hi,
+                   am3)
+        after_step(S, P, status, const, omega, nodes[NODE_QPAR], noise, bounds, obs, res, flags, steps, done_before,
+                   force, u, lo, hi)
+
+    @njit(cache=True, nogil=True, parallel=True, error_model="numpy")
+    def threads(S, P, actions, const, nodes, omega, status, noise, bounds, obs, res, flags, steps, done_before,
+                force, u, edges):
+        """Every row's force, then the blocks edges[b]:edges[b+1] (:func:`block_after`) on numba's thread pool;
+        rows are independent, so the results are those of one block, bit for bit."""
+        if not _forces_into(actions, const, res, force, u, 0, actions.shape[0]):
+            return False
+        for b in prange(edges.shape[0] - 1):
+            block_after(S, P, const, nodes, omega, status, noise, bounds, obs, res, flags, steps, done_before, force,
+                        u, edges[b], edges[b + 1])
+        return True
+
+    return {"rows": rows, "block": block, "threads": threads}
 
 
-_ENV_STEPS = {(am3, block): _compiled_step(am3, block) for am3 in (False, True) for block in (False, True)}
+_ENV_STEPS = {scheme: _compiled_steps(scheme == "am3") for scheme in ("trapezoid", "am3")}
+"""The env's compiled steps by scheme, then by path (:func:`_compiled_steps`)."""
 
 
 class StepFunction:
@@ -353,10 +375,10 @@ class StepFunction:
     A step is, per env i (the conventions of the module docstring): the action checked and clipped and the
     force F = F0(t + dt/2) + max_force a (:func:`_forces_into`), the solver's step under it, then
     :func:`after_step` (observation, cost, termination, penalty, reward, truncation and the info values).
-    For a named or constant order law on one thread these run as one compiled call (:func:`env_step`: the
-    kernel's row-by-row path for at most SMALL_BATCH rows, else its vectorised loops); a Python order law or
-    a batch on several threads goes through :meth:`fracdamp_env.BatchSolver.step_unchecked`, which calls
-    :func:`after_step` on each block.
+    The solver decides how its rows are stepped (:meth:`fracdamp_env.BatchSolver.step_plan`); on its compiled
+    paths (row by row, the vectorised loops, several blocks on numba's thread pool) the whole step is one
+    compiled call (:func:`_compiled_steps`); on the others (a Python order law, a Python thread pool) it goes
+    through :meth:`fracdamp_env.BatchSolver.step_unchecked`, with :func:`after_step` on each block.
 
     Attributes (one entry per env): ``steps`` the step counts since the last reset (int64), ``force`` and
     ``u`` the total and the control force of the last step (N); ``const`` the constant vector
@@ -398,33 +420,10 @@ class StepFunction:
         self.u = np.zeros(n)
         self._has_f0 = config.forcing.kind in ("harmonic", "callable")
         self._shapes = ((n, 1), (n,)) if vector else ((1,),)  # the vector env's actions, or the single env's
-        self._compiled = None if solver.law.code == CALLABLE else (  # type: ignore[attr-defined]
-            _ENV_STEPS[(config.scheme == "am3", n > SMALL_BATCH)])
+        self._steps = _ENV_STEPS[config.scheme]
         # the solver's arrays, which it never re-binds (its state is copied into them): read once, not per step
         self._S, self._P = solver.state_columns, solver.params_columns  # type: ignore[attr-defined]
         self._status, self._nodes = solver.last_status, solver.nodes.arrays  # type: ignore[attr-defined]
-        # the single env's compiled overload per action dtype, called without numba's dispatch (:meth:`_entry`)
-        self._single = not vector
-        self._entries: dict[np.dtype, Any] = {}
-
-    def __getstate__(self) -> dict:
-        state = self.__dict__.copy()
-        state["_entries"] = {}  # compiled entry points do not pickle; found again on the first step
-        return state
-
-    def _entry(self, a: np.ndarray, noise: np.ndarray, obs: np.ndarray, res: np.ndarray, flags: np.ndarray,
-               done_before: np.ndarray) -> None:
-        """Remember the entry point of the compiled overload that the single env's step just ran, for actions of
-        ``a``'s dtype: numba's dispatch types all 18 arguments on every call (about 1.5 us of a 10 us step), and
-        in the single env only the action's dtype can change between steps (the other arguments are this
-        object's own arrays, allocated once with fixed dtypes and layouts, and the step's fresh outputs). Kept
-        only for a native, aligned float array whose types are exactly those of the overload found."""
-        disp = self._compiled
-        args = (self._S, self._P, a, self.const, self._nodes, self.omega, self._status, noise, self.bounds, obs, res,
-                flags, self.steps, done_before, self.force, self.u, 0, self.num)
-        cres = disp.overloads.get(tuple(disp.typeof_pyval(x) for x in args))  # type: ignore[union-attr]
-        if cres is not None and a.dtype.isnative and a.flags.aligned:
-            self._entries[a.dtype] = cres.entry_point
 
     def actions(self, name: str, actions: object) -> np.ndarray:
         """``actions`` as a flat float array (:func:`action_array`: (1,) for one env, (N, 1) or (N,) for N),
@@ -469,28 +468,31 @@ class StepFunction:
             res[RES_F0] = midpoint_external_force(self.config, self.steps)
         obs = np.empty((n, self.noise_dim), np.float32)
         flags = np.empty((3, n), dtype=bool)
-        s = self.solver
         force, u = self.force, self.u
-        if self._compiled is not None and (n < s.parallel_min_rows  # type: ignore[attr-defined]
-                                           or s.next_step_threads() <= 1):  # type: ignore[attr-defined]
-            entry = self._entries.get(a.dtype) if self._single and a.flags.aligned else None
-            call = self._compiled if entry is None else entry
-            if not call(self._S, self._P, a, self.const, self._nodes, self.omega, self._status, noise, self.bounds, obs,
-                        res, flags, self.steps, done_before, force, u, 0, n):
+        path, edges = self.solver.step_plan()  # type: ignore[attr-defined]
+        args = (self._S, self._P, a, self.const, self._nodes, self.omega, self._status, noise, self.bounds, obs, res,
+                flags, self.steps, done_before, force, u)
+        if path == "rows" or path == "block":
+            if not self._steps[path](*args, 0, self.num):
                 raise ValueError(f"'{name}' must be finite, got {raw!r}")
-            if entry is None and self._single:
-                self._entry(a, noise, obs, res, flags, done_before)
             return obs, res, flags
-        S, P, status = self._S, self._P, self._status
-        nodes = s.nodes  # type: ignore[attr-defined]
+        if path == "threads":
+            ok = [True]
+
+            def call() -> None:
+                ok[0] = self._steps["threads"](*args, edges)
+
+            if run_compiled(call):
+                if not ok[0]:
+                    raise ValueError(f"'{name}' must be finite, got {raw!r}")
+                return obs, res, flags
+        # a Python order law or the Python thread pool: the solver steps, after_step follows block by block
         if not forces_into(a, self.const, res, force, u):
             raise ValueError(f"'{name}' must be finite, got {raw!r}")
-        args = (S, P, status, self.const, self.omega, nodes.qpar, noise, self.bounds, obs, res, flags, self.steps,
-                done_before, force, u)
-        # block by block: on numba's thread pool when the solver stepped the blocks there (after_blocks), else in
-        # the thread that stepped each block (after)
-        s.step_unchecked(force, after=lambda i, j: after_step(*args, i, j),  # type: ignore[attr-defined]
-                         after_blocks=lambda edges: after_step_blocks(*args, edges))
+        qpar = self._nodes[NODE_QPAR]
+        self.solver.step_unchecked(force, after=lambda i, j: after_step(  # type: ignore[attr-defined]
+            self._S, self._P, self._status, self.const, self.omega, qpar, noise, self.bounds, obs, res, flags,
+            self.steps, done_before, force, u, i, j))
         return obs, res, flags
 
     def ground_row(self, col: int, rows: np.ndarray | None = None) -> np.ndarray:

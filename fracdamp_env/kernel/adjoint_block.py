@@ -27,7 +27,7 @@ _INV_PI = 1.0 / math.pi
 _B1, _B2, _B3, _B4, _B5, _B6 = 1.0 / 12, 1.0 / 120, 1.0 / 252, 1.0 / 240, 1.0 / 132, 691.0 / 32760
 
 
-@njit(inline="always", error_model="numpy")
+@njit(cache=True, forceinline=True, error_model="numpy")
 def vdigamma(x):
     """psi(x) for 1 <= x <= 4, branch-free: psi(x) = psi(x + 8) - sum_{k<8} 1/(x + k), then the asymptotic
     series at z = x + 8 >= 9 to z^-12 (truncation < 4e-15; tests/test_vmath.py checks it against mpmath)."""
@@ -39,7 +39,7 @@ def vdigamma(x):
     return vlog(z) - 0.5 / z - ser - s
 
 
-@njit(inline="always", error_model="numpy")
+@njit(cache=True, forceinline=True, error_model="numpy")
 def singular_integral_dq_lane(t, h, lh, lt, l1p, q, v0, gi, psi):
     """d/dq of v0 ((t+h)^(2-q) - t^(2-q)) gi with gi = 1/Gamma(3-q) and psi = psi(3-q)
     (:func:`.special.singular_integral_dq`)."""
@@ -53,7 +53,7 @@ def singular_integral_dq_lane(t, h, lh, lt, l1p, q, v0, gi, psi):
     return v0 * gi * (ps * psi - dps)
 
 
-@njit(inline="always", error_model="numpy")
+@njit(cache=True, forceinline=True, error_model="numpy")
 def order_specials(q_, psi_, gi_, n):
     """psi_[i], gi_[i] = psi(3 - q), 1/Gamma(3 - q) of the orders q_[i] (capped at 1) for rows i < n."""
     for i in range(n):
@@ -105,7 +105,7 @@ def order_weights(q1_, p0_, msum, dmsum, rq, pg, have, du, u0, lh, n, S_, r_, E_
         dbeta_[i] = beta * (psi1_[i] - lh) if q1 < 1.0 else 0.0
 
 
-@njit(inline="always", error_model="numpy")
+@njit(cache=True, forceinline=True, error_model="numpy")
 def pass_old_order(q0_, pg, n):
     """pg[0], pg[1] = psi(3 - q0), 1/Gamma(3 - q0) for rows i < n: the old order's special functions, by the
     function :func:`order_weights` uses at q1, which the reverse sub-step before this one in time takes as its

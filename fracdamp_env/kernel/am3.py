@@ -86,7 +86,7 @@ def add_interval(row, decay, c1, c2, c3, w1, w2, w3, y1, y2, y3):
         row[PHI + j] = decay[j] * row[PHI + j] + c1[j] * y1 + c2[j] * y2 + c3[j] * y3
 
 
-@njit(inline="always", error_model="numpy")
+@njit(cache=True, forceinline=True, error_model="numpy")
 def am3_interval(n, m, h, y1, y2, ypp, fp, fpp):
     """(y3, w1, w2, w3): the values that move the modes of an am3 row from t_n to t_{n+1}.
 
@@ -107,7 +107,7 @@ def am3_interval(n, m, h, y1, y2, ypp, fp, fpp):
     return y3, w1, w2, w3
 
 
-@njit(inline="always", error_model="numpy")
+@njit(cache=True, forceinline=True, error_model="numpy")
 def am3_singular(t, q0, v0, gi0, h, lh):
     """(lt, lt1, s0, s1q0, is0) of an am3 step from t: log t, log(t + h), the singular part
     S = v0 t^(1-q)/Gamma(2-q) at (t, q_n) and at (t + h, q_n), and its time integral over
@@ -120,7 +120,7 @@ def am3_singular(t, q0, v0, gi0, h, lh):
     return lt, lt1, s0, s1q0, is0
 
 
-@njit(inline="always", error_model="numpy")
+@njit(cache=True, forceinline=True, error_model="numpy")
 def am3_start(n, x, v, v0, r0, yp, xprev, rprev, sprev, eprev, fp, f, m, k, c, h, s0, s1q0, is0):
     """(jump, w, x0, base, xp, vp) of an am3 step from t, given :func:`am3_singular`'s s0, s1q0, is0.
 
@@ -155,7 +155,7 @@ def am3_start(n, x, v, v0, r0, yp, xprev, rprev, sprev, eprev, fp, f, m, k, c, h
     return jump, w, x0, base, xp, vp
 
 
-@njit(inline="always", error_model="numpy")
+@njit(cache=True, forceinline=True, error_model="numpy")
 def am3_solve_lane(n, t, lt1, v0, y, ym1, jump, w, x0, base, m, k, c, h, q1, a, ab, gi1, beta1, msum, phi0):
     """Candidate (x1, v1, r1) of an am3 step at t + h for the new order q1 (scalars of one row).
 
@@ -180,7 +180,7 @@ def am3_solve_lane(n, t, lt1, v0, y, ym1, jump, w, x0, base, m, k, c, h, q1, a, 
     return x1, v1, r1
 
 
-@njit(inline="always", error_model="numpy")
+@njit(cache=True, forceinline=True, error_model="numpy")
 def am3_setup(row, p, f, h, nodes):
     """Start an am3 step of row under force f: advance the modes, return the step's constants.
 
@@ -229,7 +229,7 @@ def am3_solve(row, p, h, qpar, c0, q1):
     return x1, v1, r1, singular_at(t + h, q1, v0, gi1, lt1), gi1
 
 
-@njit(inline="always")
+@njit(cache=True, forceinline=True)
 def am3_commit(row, c0, x1, v1, r1, q1, gi1, f, h):
     """Accept a solved am3 step: shift the previous-step columns, advance t and n."""
     n, t, lt, lt1, v0, y, ym1, jump, w, x0, base, s0 = c0

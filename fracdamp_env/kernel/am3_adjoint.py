@@ -78,7 +78,7 @@ from .special import (
 )
 
 
-@njit(inline="always")
+@njit(cache=True, forceinline=True)
 def _singular_dq(s, q, lt, t):
     """d/dq of S(t, q) = v0 t^(1-q)/Gamma(2-q) given its value s: s (psi(2-q) - log t); 0 at t = 0 or q >= 1."""
     return s * (digamma(2.0 - q) - lt) if (t > 0.0 and q < 1.0) else 0.0

@@ -324,8 +324,9 @@ _predict_am3, _iterate0_am3, _iterate1_am3, _stragglers_am3, _commit_am3 = _sche
 
 
 @njit(inline="always", error_model="numpy")
-def _step_block(S, P, force, law, nsub, h, nodes, status, lo, hi, am3):
-    """The batch loops for rows lo:hi (see the module docstring)."""
+def step_block(S, P, force, law, nsub, h, nodes, status, lo, hi, am3):
+    """The batch loops for rows lo:hi (see the module docstring), inlined into the entry points that step a block
+    (:func:`vector_columns_trapezoid`, the env's step); ``am3`` must be a constant there."""
     n = hi - lo
     nc = S.shape[0]
     # separate arrays, not rows of one 2-D array: LLVM then vectorises the loops that
@@ -380,10 +381,10 @@ def _step_block(S, P, force, law, nsub, h, nodes, status, lo, hi, am3):
 @njit(cache=True, nogil=True, error_model="numpy")
 def vector_columns_trapezoid(S, P, force, law, nsub, h, nodes, status, lo, hi):
     """Rows lo:hi of a column-major batch by ``nsub`` trapezoidal sub-steps in the batch loops."""
-    _step_block(S, P, force, law, nsub, h, nodes, status, lo, hi, False)
+    step_block(S, P, force, law, nsub, h, nodes, status, lo, hi, False)
 
 
 @njit(cache=True, nogil=True, error_model="numpy")
 def vector_columns_am3(S, P, force, law, nsub, h, nodes, status, lo, hi):
     """Rows lo:hi of a column-major batch by ``nsub`` am3 steps in the batch loops."""
-    _step_block(S, P, force, law, nsub, h, nodes, status, lo, hi, True)
+    step_block(S, P, force, law, nsub, h, nodes, status, lo, hi, True)

@@ -34,13 +34,13 @@ SLOPE_MIN_DQ = 1e-10  # first corrections below this are too close to rounding t
 INTERP_DQ = 1e-9  # a last secant correction below this is applied by interpolation, not a new solve
 
 
-@njit(inline="always", error_model="numpy")
+@njit(cache=True, forceinline=True, error_model="numpy")
 def converged(dq, dq_old):
     """Stop the q iteration: change below Q_TOL, or stalled at rounding level (< Q_NOISE)."""
     return dq <= Q_TOL or (dq <= Q_NOISE and dq >= 0.5 * dq_old)
 
 
-@njit(inline="always", error_model="numpy")
+@njit(cache=True, forceinline=True, error_model="numpy")
 def measure_slope(it, q1, qn, q_prev, g_prev, slope):
     """The slope of the map q -> q(x1(q), v1(q)) between iterates 0 and 1 (else ``slope`` unchanged).
 
@@ -55,7 +55,7 @@ def measure_slope(it, q1, qn, q_prev, g_prev, slope):
     return slope
 
 
-@njit(inline="always", error_model="numpy")
+@njit(cache=True, forceinline=True, error_model="numpy")
 def secant_state(qc, qb, qa, xb, vb, rb, gb, xa, va, ra, ga):
     """The step's (x1, v1, r1, gi1) at order qc, linear through the solves at qb and qa.
 
@@ -68,7 +68,7 @@ def secant_state(qc, qb, qa, xb, vb, rb, gb, xa, va, ra, ga):
     return xb + w * (xb - xa), vb + w * (vb - va), rb + w * (rb - ra), gb + w * (gb - ga)
 
 
-@njit(inline="always", error_model="numpy")
+@njit(cache=True, forceinline=True, error_model="numpy")
 def next_order(it, q1, qn, q_prev, g_prev, dq_old, slope):
     """The next iterate of q1 = q(x1(q1), v1(q1)) after iterate ``it`` gave the law value qn.
 

@@ -14,7 +14,10 @@ from __future__ import annotations
 
 from numba.core.cpu import CPUTargetOptions
 
-NO_REFCOUNT: dict[str, object] = dict(cache=True, nogil=True, error_model="numpy")
-"""``@njit(**NO_REFCOUNT)``: cached, without the GIL, numpy's error model, no reference counting."""
+NO_REFCOUNT: dict[str, object] = dict(cache=True, nogil=True, error_model="numpy", no_cpython_wrapper=True,
+                                     no_cfunc_wrapper=True)
+"""``@njit(**NO_REFCOUNT)``: cached, without the GIL, numpy's error model, no reference counting, and no Python or C
+entry: these functions are called from compiled code only, and the entry of a stage (which unboxes ~80 arrays
+from its bundles) was a large share of its compile time."""
 if hasattr(CPUTargetOptions, "_nrt"):
     NO_REFCOUNT["_nrt"] = False

@@ -49,7 +49,7 @@ them (:func:`fracdamp_env.model.params.resolved_substeps`); a law without an ent
 (0, 1]."""
 
 
-@njit(inline="always", error_model="numpy")
+@njit(cache=True, forceinline=True, error_model="numpy")
 def order_at(law, gl, qc, x, v):
     """Order q and a status code for law code ``law`` at (x, v); gl = guide half-length L, qc = constant order.
 
@@ -114,7 +114,7 @@ def order_grad_guide(law, p, x, v):
     return 0.0
 
 
-@njit(inline="always", error_model="numpy")
+@njit(cache=True, forceinline=True, error_model="numpy")
 def order_grad_lane(law, gl, x, v):
     """(dq/dx, dq/dv, dq/dL) of the order law at (x, v) with guide half-length ``gl``: :func:`order_grad` and
     :func:`order_grad_guide` in one branch-free function per law, for the vectorised loops of the batch-layout

@@ -76,8 +76,10 @@ def scalar_row_am3(row, p, f, law, nsub, h, nodes):
 
 
 @njit(inline="always", error_model="numpy")
-def _step_columns(step_one, S, P, force, law, nsub, h, nodes, status, lo, hi):
-    """Columns lo:hi of S through ``step_one`` on a copy of each (the failed ones are left as they were)."""
+def step_columns(step_one, S, P, force, law, nsub, h, nodes, status, lo, hi):
+    """Columns lo:hi of S through ``step_one`` (:func:`scalar_row_trapezoid` or :func:`scalar_row_am3`) on a copy of
+    each (the failed ones are left as they were): the row path of a column-major batch, inlined into the entry
+    points that step one (:func:`scalar_columns_trapezoid`, the env's step)."""
     nc = S.shape[0]
     npar = P.shape[0]
     row = np.empty(nc)
@@ -98,13 +100,13 @@ def _step_columns(step_one, S, P, force, law, nsub, h, nodes, status, lo, hi):
 def scalar_columns_trapezoid(S, P, force, law, nsub, h, nodes, status, lo, hi):
     """Rows lo:hi of a column-major batch (S: state, P: parameters, one column per row) by ``nsub``
     trapezoidal sub-steps, one row at a time; a failed row keeps its state, ``status`` says why."""
-    _step_columns(scalar_row_trapezoid, S, P, force, law, nsub, h, nodes, status, lo, hi)
+    step_columns(scalar_row_trapezoid, S, P, force, law, nsub, h, nodes, status, lo, hi)
 
 
 @njit(cache=True, nogil=True, error_model="numpy")
 def scalar_columns_am3(S, P, force, law, nsub, h, nodes, status, lo, hi):
     """:func:`scalar_columns_trapezoid` with the am3 scheme."""
-    _step_columns(scalar_row_am3, S, P, force, law, nsub, h, nodes, status, lo, hi)
+    step_columns(scalar_row_am3, S, P, force, law, nsub, h, nodes, status, lo, hi)
 
 
 @njit(inline="always", error_model="numpy")

@@ -25,7 +25,7 @@ from .vmath import vexp, vexpm1, vlog, vlog1p, vrgamma3, vsinpi
 _INV_PI = 1.0 / math.pi
 
 
-@njit(inline="always", error_model="numpy")
+@njit(cache=True, forceinline=True, error_model="numpy")
 def order_coefs(du, u0, lh, q):
     """The order-only coefficients of a step at order q (0 < q <= 1), branch-free.
 
@@ -47,13 +47,13 @@ def order_coefs(du, u0, lh, q):
         1.0 if one else beta)
 
 
-@njit(inline="always", error_model="numpy")
+@njit(cache=True, forceinline=True, error_model="numpy")
 def order_coefs_of(qpar, q):
     """:func:`order_coefs` with qpar = (du, u0, log h) (``MemoryNodes.qpar``)."""
     return order_coefs(qpar[0], qpar[1], qpar[2], q)
 
 
-@njit(inline="always", error_model="numpy")
+@njit(cache=True, forceinline=True, error_model="numpy")
 def singular_at(t, q, v0, gi, lt):
     """D^q of the v0 t part of x, v0 t^(1-q)/Gamma(2-q) = v0 t^(1-q) (2-q) gi (v0 at q = 1, 0 at t = 0).
 
@@ -69,7 +69,7 @@ def singular(t, q, v0):
     return singular_at(t, q, v0, 1.0 / math.gamma(3.0 - q), vlog(t) if t > 0.0 else 0.0)
 
 
-@njit(inline="always", error_model="numpy")
+@njit(cache=True, forceinline=True, error_model="numpy")
 def caputo_derivative(t, q, v0, r, qpar):
     """D^q x of a state row at its time t (s), in m/s^q: the singular part v0 t^(1-q)/Gamma(2-q) of the
     v0 t term plus the regular part ``r`` (the R column, carried by the memory). 1/Gamma(3-q) from
@@ -81,14 +81,14 @@ def caputo_derivative(t, q, v0, r, qpar):
     return singular_at(t, q, v0, gi, vlog(t) if t > 0.0 else 0.0) + r
 
 
-@njit(inline="always", error_model="numpy")
+@njit(cache=True, forceinline=True, error_model="numpy")
 def time_logs(t, h):
     """(log t, log1p(h/t)) for :func:`power_step` (zeros at t = 0); branch-free."""
     pos = t > 0.0
     return (vlog(t) if pos else 0.0), (vlog1p(h / t) if pos else 0.0)
 
 
-@njit(inline="always", error_model="numpy")
+@njit(cache=True, forceinline=True, error_model="numpy")
 def power_step(t, h, lh, a, lt, l1p):
     """(t + h)^a - t^a without cancellation at t >> h (0 < a <= 2, h <= t or t = 0).
 
@@ -97,7 +97,7 @@ def power_step(t, h, lh, a, lt, l1p):
     return vexp(a * lt) * vexpm1(a * l1p) if t > 0.0 else vexp(a * lh)
 
 
-@njit(inline="always", error_model="numpy")
+@njit(cache=True, forceinline=True, error_model="numpy")
 def singular_integral(t, h, lh, q, v0, gi, lt, l1p):
     """v0 [(t+h)^(2-q) - t^(2-q)] gi: the time integral over [t, t+h] of v0 t^(1-q)/Gamma(2-q).
 
@@ -156,7 +156,7 @@ def singular_integral_dq(t, h, q, v0):
     return v0 * (-dps / g + ps / g * digamma(3.0 - q))
 
 
-@njit(inline="always")
+@njit(cache=True, forceinline=True)
 def memory_weights_dq(row, q, du, u0):
     """(S, r, E, dhist): the memory part of D^q w at order q < 1 as S (sum_j r^j Phi_j + E Phi_0), and its q-derivative.
 
@@ -183,7 +183,7 @@ def memory_weights_dq(row, q, du, u0):
     return S, r, E, dS * P + S * dP
 
 
-@njit(inline="always")
+@njit(cache=True, forceinline=True)
 def memory_vjp(lam, lhist, S, r, E):
     """Add to ``lam`` the adjoint of the memory part S (sum_j r^j Phi_j + E Phi_0) for its adjoint ``lhist``."""
     rp = lhist * S
@@ -193,7 +193,7 @@ def memory_vjp(lam, lhist, S, r, E):
     lam[PHI0] += lhist * S * E
 
 
-@njit(inline="always")
+@njit(cache=True, forceinline=True)
 def last_interval_dq(q, h):
     """(beta, dbeta/dq) with beta = h^(1-q)/Gamma(3-q), the last interval's weight, from the special functions."""
     beta = h ** (1.0 - q) / math.gamma(3.0 - q)

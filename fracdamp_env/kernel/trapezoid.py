@@ -88,7 +88,7 @@ def advance_modes(row, h, decay, cnew, cold):
     row[PHI0] += 0.5 * h * (yn + yp)
 
 
-@njit(inline="always")
+@njit(cache=True, forceinline=True)
 def advance_modes_vjp(lam, h, decay, cnew, cold, lv):
     """Reverse mode of :func:`advance_modes`: ``lam`` (adjoint of the modes after) becomes that of the
     modes before; returns (lv + the adjoint it adds to v, the adjoint of y_{n-1})."""
@@ -103,7 +103,7 @@ def advance_modes_vjp(lam, h, decay, cnew, cold, lv):
     return lv, lyp
 
 
-@njit(inline="always", error_model="numpy")
+@njit(cache=True, forceinline=True, error_model="numpy")
 def update_given_order(m, k, c, h, force, x, v, v0, r_old, i0, i1, q1, beta, hist):
     """One trapezoidal step of m x'' + c D^q x + k x = force for a given new order q1.
 
@@ -124,7 +124,7 @@ def update_given_order(m, k, c, h, force, x, v, v0, r_old, i0, i1, q1, beta, his
     return x1, v1, rg + beta * (v1 - v0)
 
 
-@njit(inline="always")
+@njit(cache=True, forceinline=True)
 def update_given_order_dq(m, k, c, h, v, v0, v1, q1, beta, dbeta, dhist, di1):
     """(a, dx1/dq1, dv1/dq1, dr1/dq1) of :func:`update_given_order` at fixed inputs.
 
@@ -142,7 +142,7 @@ def update_given_order_dq(m, k, c, h, v, v0, v1, q1, beta, dbeta, dhist, di1):
     return a, dx1, dv1, dr1
 
 
-@njit(inline="always")
+@njit(cache=True, forceinline=True)
 def update_given_order_vjp(m, k, c, h, q1, beta, a, lx1, lv1, lr1, lv):
     """Reverse mode of :func:`update_given_order` at a fixed order q1.
 
@@ -178,7 +178,7 @@ def implicit_update(m, k, c, h, force, x, v, v0, r_old, q0, q1, t, hist):
     return update_given_order(m, k, c, h, force, x, v, v0, r_old, i0, i1, q1, beta, hist)
 
 
-@njit(inline="always", error_model="numpy")
+@njit(cache=True, forceinline=True, error_model="numpy")
 def predict(t, x, v, v0, yp, r0, q0, gi0, f, m, k, c, h, lh, first):
     """The order-independent start of a trapezoidal sub-step from t (scalars of one row).
 
@@ -196,7 +196,7 @@ def predict(t, x, v, v0, yp, r0, q0, gi0, f, m, k, c, h, lh, first):
     return lt, l1p, i0, x + h * v + 0.5 * h * h * acc + h * h * h * jerk / 6.0, v + h * acc + 0.5 * h * h * jerk
 
 
-@njit(inline="always", error_model="numpy")
+@njit(cache=True, forceinline=True, error_model="numpy")
 def solve_lane(m, k, c, h, lh, f, t, x, v, v0, r_old, lt, l1p, i0, q1, a, ab, gi1, beta, msum, phi0):
     """Candidate (x1, v1, r1) at t + h for the new order q1 (scalars of one row).
 

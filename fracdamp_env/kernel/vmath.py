@@ -57,7 +57,7 @@ _EXP_BIAS = 4503599627371519.0  # 2^52 + 1023
 _SQRT2 = 1.4142135623730951
 
 
-@njit(inline="always", error_model="numpy")
+@njit(cache=True, forceinline=True, error_model="numpy")
 def vexp(x):
     """exp(x), within 2 ulp for |x| < 708 (the argument is clamped to that range).
 
@@ -83,7 +83,7 @@ def vexp(x):
     return p * _i2f((kb + 1023) << 52)
 
 
-@njit(inline="always", error_model="numpy")
+@njit(cache=True, forceinline=True, error_model="numpy")
 def vexpm1(x):
     """expm1(x) = exp(x) - 1, within 6 ulp for |x| <= 1.4 (the only range the kernel needs).
 
@@ -108,7 +108,7 @@ def vexpm1(x):
     return e * (e + 2.0)
 
 
-@njit(inline="always", error_model="numpy")
+@njit(cache=True, forceinline=True, error_model="numpy")
 def vlog(x):
     """log(x), within 2 ulp for normal x > 0 (meaningless elsewhere: callers select it away).
 
@@ -135,7 +135,7 @@ def vlog(x):
     return (ef * _LN2_HI + lm) + ef * _LN2_LO
 
 
-@njit(inline="always", error_model="numpy")
+@njit(cache=True, forceinline=True, error_model="numpy")
 def vlog1p(y):
     """log1p(y) = log(1 + y), within 2 ulp for y > -1 (Goldberg's correction of log(1 + y))."""
     u = 1.0 + y
@@ -157,7 +157,7 @@ _G = RGAMMA3_COEFS
 _S = tuple((-1) ** k / math.factorial(2 * k + 1) for k in range(12))
 
 
-@njit(inline="always", error_model="numpy")
+@njit(cache=True, forceinline=True, error_model="numpy")
 def vrgamma3(q):
     """1/Gamma(3 - q) for 0 <= q <= 1 (the last-interval weight of the product rule), within 4 ulp.
 
@@ -172,7 +172,7 @@ def vrgamma3(q):
     return lo + w8 * hi
 
 
-@njit(inline="always", error_model="numpy")
+@njit(cache=True, forceinline=True, error_model="numpy")
 def vsinpi(q):
     """sin(pi q) for 0 <= q <= 1, within 3 ulp (relative, also near q = 0 and q = 1).
 

@@ -40,7 +40,7 @@ from ..kernel.threads import threaded_columns_am3, threaded_columns_trapezoid
 from ..model.laws import CALLABLE, LeftGuideError, OrderRangeError, make_law
 from ..model.layout import LEFT_GUIDE, N_PARAMS, N_SCALARS, OK, ORDER_RANGE, PHI0, VI, XI, Q, T, V, X
 from ..model.params import MAX_SUBSTEPS, OscillatorParams, check_am3_step, check_scheme, default_substeps
-from ..util.thread_choice import ThreadChooser, default_threads, run_compiled, submit_all
+from ..util.thread_choice import ThreadChooser, compiled_threads_usable, default_threads, run_compiled, submit_all
 from ..util.validation import as_array, env_int, finite, finite_array, index_array, positive, positive_int
 from .memory import MemoryNodes, make_nodes
 from .python_law import step_python_law
@@ -119,6 +119,8 @@ class BatchSolver:
         self._psoa = np.zeros((N_PARAMS, stride))
         self._status = np.zeros(self.num, dtype=np.int64)
         self._all = np.arange(self.num, dtype=np.int64)
+        self._one_block = np.array([0, self.num], dtype=np.int64)  # the block edges of a step on one thread
+        self._one_block.setflags(write=False)
         self.set_params(plist)
 
     @property
@@ -281,64 +283,81 @@ class BatchSolver:
                 return 1
         return n
 
+    def step_plan(self) -> tuple[str, np.ndarray]:
+        """How the coming step runs, decided here and nowhere else: (path, edges), the path one of
+
+        * ``"python"``: a callable order law, stepped row by row in Python (:mod:`.python_law`);
+        * ``"rows"``: at most SMALL_BATCH rows, row by row in the compiled kernel (:mod:`fracdamp_env.kernel.rows`);
+        * ``"block"``: the vectorised batch loops on this thread (:mod:`fracdamp_env.kernel.block`);
+        * ``"threads"``: blocks edges[b]:edges[b+1] on numba's thread pool (:mod:`fracdamp_env.kernel.threads`);
+        * ``"pool"``: the same blocks on a Python thread pool, where numba's pool cannot be used here
+          (:func:`fracdamp_env.util.thread_choice.compiled_threads_usable`);
+
+        and the int64 block edges (0, ..., N): one block but for the two threaded paths, which split the rows
+        into :meth:`next_step_threads` blocks. The env's step (:class:`fracdamp_env.envs.step.StepFunction`)
+        follows the same plan with compiled code of its own around the kernel's."""
+        n = self.num
+        if self.law.code == CALLABLE:
+            return "python", self._one_block
+        threads = self.next_step_threads()
+        if threads <= 1:
+            return ("rows" if n <= SMALL_BATCH else "block"), self._one_block
+        edges = np.array([n * i // threads for i in range(threads)] + [n], dtype=np.int64)
+        return ("threads" if compiled_threads_usable() else "pool"), edges
+
     def _step_range(self, force: np.ndarray, a: int, b: int) -> None:
         """Rows a:b through the compiled kernel: row by row for a few rows, else the vectorised loops."""
         rows_fn, block_fn, _ = _KERNELS[self.scheme]
         fn = rows_fn if b - a <= SMALL_BATCH else block_fn
         fn(self._soa, self._psoa, force, self.law.code, self.substeps, self.h, self.nodes.arrays, self._status, a, b)
 
-    def step_unchecked(self, force: np.ndarray, after: Callable[[int, int], None] | None = None,
-                       after_blocks: Callable[[np.ndarray], None] | None = None) -> np.ndarray:
+    def step_unchecked(self, force: np.ndarray, after: Callable[[int, int], None] | None = None) -> np.ndarray:
         """:meth:`step` without the input checks, for callers that validated ``force``.
 
         ``force`` must be a finite, C-contiguous float64 array of shape (N,). The returned
-        status array is reused by the next call (copy it to keep it). ``after(a, b)``, if
-        given, is called once for every block of rows a:b after that block was stepped
-        (the vector env computes its observations there); blocks are disjoint and cover
-        all rows. A batch of at least :attr:`parallel_min_rows` rows is split into
-        :attr:`threads` blocks, stepped on numba's thread pool in one compiled call
-        (:mod:`fracdamp_env.kernel.threads`; then ``after_blocks(edges)``, if given, is called
-        once with the block edges instead of ``after`` block by block, for callers with compiled
-        per-block work of their own on the same pool) or, where that pool cannot be used, on a
-        Python thread pool (``after`` in the thread that stepped the block); see
-        :mod:`fracdamp_env.util.thread_choice`; the thread count follows the load (:attr:`adaptive_threads`).
+        status array is reused by the next call (copy it to keep it). The rows are stepped as
+        :meth:`step_plan` says. ``after(a, b)``, if given, is called once for every block of rows a:b after
+        that block was stepped (blocks are disjoint and cover all rows; on the Python pool, in the thread
+        that stepped the block), for callers with Python work per block.
         """
-        if self.law.code == CALLABLE:
+        path, edges = self.step_plan()
+        if path == "python":
             step_python_law(self, force)
-            if after is not None:
-                after(0, self.num)
+        elif path == "threads":
+            blocks_fn = _KERNELS[self.scheme][2]
+            if run_compiled(lambda: blocks_fn(self._soa, self._psoa, force, self.law.code, self.substeps, self.h,
+                                              self.nodes.arrays, self._status, edges)):
+                if after is not None:
+                    for a, b in zip(edges[:-1], edges[1:], strict=True):
+                        after(int(a), int(b))
+                return self._status
+            self._step_pool(force, edges, after)
             return self._status
-        n_threads = self.next_step_threads()
-        if n_threads <= 1:
+        elif path == "pool":
+            self._step_pool(force, edges, after)
+            return self._status
+        else:
             self._step_range(force, 0, self.num)
-            if after is not None:
-                after(0, self.num)
-            return self._status
-        bounds = [(self.num * i // n_threads, self.num * (i + 1) // n_threads) for i in range(n_threads)]
-        blocks_fn = _KERNELS[self.scheme][2]
-        edges = np.array([a for a, _ in bounds] + [self.num], dtype=np.int64)
-        if run_compiled(lambda: blocks_fn(self._soa, self._psoa, force, self.law.code, self.substeps, self.h,
-                                          self.nodes.arrays, self._status, edges)):
-            if after_blocks is not None:
-                after_blocks(edges)
-            elif after is not None:
-                for a, b in bounds:
-                    after(a, b)
-            return self._status
+        if after is not None:
+            after(0, self.num)
+        return self._status
+
+    def _step_pool(self, force: np.ndarray, edges: np.ndarray,
+                   after: Callable[[int, int], None] | None) -> None:
+        """The blocks edges[b]:edges[b+1] on a Python thread pool (the calling thread steps the first itself)."""
+        bounds = [(int(a), int(b)) for a, b in zip(edges[:-1], edges[1:], strict=True)]
 
         def block(a: int, b: int) -> None:
             self._step_range(force, a, b)
             if after is not None:
                 after(a, b)
 
-        # The calling thread steps the first block itself while the pool steps the others.
-        jobs = submit_all(n_threads - 1, block, bounds[1:])
+        jobs = submit_all(len(bounds) - 1, block, bounds[1:])
         try:
             block(*bounds[0])
         finally:
             for job in jobs:
                 job.result()
-        return self._status
 
 
 class Solver:
