@@ -39,12 +39,23 @@ def _shipped_blocks() -> list[tuple[str, int, int]]:
     return sorted(out)
 
 
+PLAN_REL_TOL = 1e-6
+"""How far two CPUs' plans of one episode may differ in J, relatively. The plan is L-BFGS-B from two starts,
+stopped at a projected gradient of 1e-10 (:func:`agents.optimal.solve_episode`): it is deterministic on one
+machine (``tests/test_controllers.py`` plans twice), but its iterates follow the machine's rounding (the kernel's
+vector width, BLAS), and in the flat valleys of this mildly non-convex problem two CPUs stop at points whose J
+differ by more than the stopping test pins: 2.3e-7 relative on the memory task's held-out block between the
+machine that stored it and an AVX-512 one (numba's CPU name znver5). A change of the plant, the reward or the
+stored block moves J by orders of magnitude more, and S, reported to three digits, moves by ~1e-6 per 1e-6 of
+J_optimal."""
+
+
 @pytest.mark.parametrize("env_id,first", CHECKED, ids=[f"{e}-{s}" for e, s in CHECKED])
 def test_a_stored_block_is_what_the_optimal_control_plans(env_id, first):
     """The first episode of every stored block, planned afresh through the standard harness, costs what the
-    file holds (relative 1e-9: the plan is deterministic; its optimality tolerance moves J by far less)."""
+    file holds, to the tolerance two CPUs' plans agree to (:data:`PLAN_REL_TOL`)."""
     fresh = compute_optimal_costs(env_id, first, 1)[0]
-    assert fresh == pytest.approx(STORED[env_id][first][0], rel=1e-9, abs=0)
+    assert fresh == pytest.approx(STORED[env_id][first][0], rel=PLAN_REL_TOL, abs=0)
 
 
 def test_every_block_a_shipped_agent_records_is_stored():

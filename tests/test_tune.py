@@ -13,6 +13,7 @@ import shlex
 import signal
 import subprocess
 import sys
+import sysconfig
 import tempfile
 import time
 from pathlib import Path
@@ -85,13 +86,15 @@ def test_a_sweep_on_a_running_cluster_survives_a_failing_trial(ray_env, tmp_path
     out, space = tmp_path / "out", tmp_path / "space.yml"
     space.write_text("default:\n  learning_rate: {type: categorical, choices: [0.001, 0.0003, 0.0001, -1.0]}\n")
     points = json.dumps([{"learning_rate": v} for v in (0.001, -1.0, 0.0003, 0.0001)])
-    port = "$(python -c 'import socket; s = socket.socket(); s.bind((\"127.0.0.1\", 0)); print(s.getsockname()[1])')"
+    port = (f"$({shlex.quote(sys.executable)} -c 'import socket; s = socket.socket(); s.bind((\"127.0.0.1\", 0)); "
+            "print(s.getsockname()[1])')")
+    ray = shlex.quote(str(Path(sysconfig.get_path("scripts")) / "ray"))  # this interpreter's, not the PATH's
     tune = shlex.join([sys.executable, "-m", "training.tune", *TINY, "--trials", "4", "--out", str(out),
                        "--space", str(space), "--enqueue", points])
-    script = (f"PORT={port}; ray start --head --node-ip-address=127.0.0.1 --port=$PORT --num-cpus=2 "
+    script = (f"PORT={port}; {ray} start --head --node-ip-address=127.0.0.1 --port=$PORT --num-cpus=2 "
               f"--include-dashboard=false --disable-usage-stats --temp-dir={tmp} > {tmp}/start.log 2>&1 "
               f"|| {{ cat {tmp}/start.log; exit 90; }}; "
-              f"{tune} --address 127.0.0.1:$PORT; rc=$?; ray stop > {tmp}/stop.log 2>&1; echo STOP_RC=$?; exit $rc")
+              f"{tune} --address 127.0.0.1:$PORT; rc=$?; {ray} stop > {tmp}/stop.log 2>&1; echo STOP_RC=$?; exit $rc")
     res = subprocess.run(_netns(script), cwd=ROOT, env=env, capture_output=True, text=True, timeout=240)
     log = f"rc={res.returncode}\n" + res.stdout[-4000:] + res.stderr[-4000:]
     assert res.returncode == 0, log

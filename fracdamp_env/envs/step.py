@@ -32,6 +32,7 @@ import numpy as np
 from numba import njit, prange
 
 from ..kernel.block import step_block
+from ..kernel.options import scheme_njit
 from ..kernel.rows import scalar_row_am3, scalar_row_trapezoid, step_columns
 from ..kernel.special import caputo_derivative
 from ..model.layout import EP, FP, FPP, NODE_QPAR, NON_FINITE, PHI, PHI0, RP, SP, VI, XP, YP, YPP, K, M, Q, R, T, V, X
@@ -315,7 +316,7 @@ def _compiled_steps(am3: bool) -> dict[str, Any]:
     for a non-finite action (:func:`_forces_into` checks them all first), else True."""
     row = scalar_row_am3 if am3 else scalar_row_trapezoid
 
-    @njit(cache=True, nogil=True, error_model="numpy")
+    @scheme_njit(am3, cache=True, nogil=True, error_model="numpy")
     def rows(S, P, actions, const, nodes, omega, status, noise, bounds, obs, res, flags, steps, done_before, force, u,
              lo, hi):
         """Rows lo:hi: the forces, the kernel's row-by-row step (:func:`.rows.step_columns`), :func:`after_step`."""
@@ -327,7 +328,7 @@ def _compiled_steps(am3: bool) -> dict[str, Any]:
                    force, u, lo, hi)
         return True
 
-    @njit(cache=True, nogil=True, error_model="numpy")
+    @scheme_njit(am3, cache=True, nogil=True, error_model="numpy")
     def block(S, P, actions, const, nodes, omega, status, noise, bounds, obs, res, flags, steps, done_before, force,
               u, lo, hi):
         """Rows lo:hi: the forces, the kernel's batch loops (:func:`.block.step_block`), :func:`after_step`."""
@@ -339,7 +340,7 @@ def _compiled_steps(am3: bool) -> dict[str, Any]:
                    force, u, lo, hi)
         return True
 
-    @njit(cache=True, nogil=True, error_model="numpy")
+    @scheme_njit(am3, cache=True, nogil=True, error_model="numpy")
     def block_after(S, P, const, nodes, omega, status, noise, bounds, obs, res, flags, steps, done_before, force, u,
                     lo, hi):
         """Rows lo:hi under the forces already set: the batch loops, then :func:`after_step` (a block of
@@ -349,7 +350,7 @@ def _compiled_steps(am3: bool) -> dict[str, Any]:
         after_step(S, P, status, const, omega, nodes[NODE_QPAR], noise, bounds, obs, res, flags, steps, done_before,
                    force, u, lo, hi)
 
-    @njit(cache=True, nogil=True, parallel=True, error_model="numpy")
+    @scheme_njit(am3, cache=True, nogil=True, parallel=True, error_model="numpy")
     def threads(S, P, actions, const, nodes, omega, status, noise, bounds, obs, res, flags, steps, done_before,
                 force, u, edges):
         """Every row's force, then the blocks edges[b]:edges[b+1] (:func:`block_after`) on numba's thread pool;

@@ -104,7 +104,7 @@ from .block_work import (
     views,
 )
 from .iteration import INTERP_DQ, Q_TOL, converged, law_value, measure_slope, next_order, secant_state, solve_order
-from .options import NO_REFCOUNT
+from .options import NO_REFCOUNT, scheme_njit
 from .orders import law_rows
 from .special import order_coefs, singular_at
 
@@ -130,7 +130,7 @@ def _scheme_stages(am3):
     own straggler function (15 s against 22 s for the trapezoid's batch loops, cold).
     """
 
-    @njit(**NO_REFCOUNT)
+    @scheme_njit(am3, **NO_REFCOUNT)
     def predict(B, W, I, law, n, h, lh, first, qpar):
         """Stage 1: the start of the step (:func:`.trapezoid.predict` or :func:`.am3.am3_singular` and
         :func:`.am3.am3_start`) and the law at the predicted state, the first trial order."""
@@ -166,7 +166,7 @@ def _scheme_stages(am3):
             live[i] = 1 if stat[i] == OK else 0
 
 
-    @njit(**NO_REFCOUNT)
+    @scheme_njit(am3, **NO_REFCOUNT)
     def iterate0(S, lo, B, W, I, law, n, h, lh, nodes):
         """Stage 2: move the modes from t_n to t_{n+1} (add [t_{n-1}, t_n]) in the pass of the solve at the
         first trial order, then Newton's step. live: 0 failed (or failed before), 1 iterating, 2 converged."""
@@ -201,7 +201,7 @@ def _scheme_stages(am3):
             q1_[i] = next_order(0, q1, qn, 0.0, 0.0, math.inf, slope_[i]) if go else q1
 
 
-    @njit(**NO_REFCOUNT)
+    @scheme_njit(am3, **NO_REFCOUNT)
     def iterate1(S, lo, B, W, I, law, n, h, lh, nodes):
         """Stage 3: the solve at the corrected order, the slope, the secant step and its interpolated state; then
         the result of every row: iterate 0 (converged there), iterate 1 (converged), the interpolated state (the
@@ -249,7 +249,7 @@ def _scheme_stages(am3):
         select_rows(pick, gs_, ga_, gc_, W[W_G1], n)
 
 
-    @njit(**NO_REFCOUNT)
+    @scheme_njit(am3, **NO_REFCOUNT)
     def stragglers(S, P, lo, B, W, I, law, n, h, lh, nodes):
         """Stage 4: the rows still iterating (a few per thousand), one at a time from iterate 2 with the scalar
         iteration, continuing from the solves at iterates 1 (xs_ ...) and 0."""
@@ -280,7 +280,7 @@ def _scheme_stages(am3):
             live[i] = 0
 
 
-    @njit(**NO_REFCOUNT)
+    @scheme_njit(am3, **NO_REFCOUNT)
     def commit(B, W, I, n, h):
         """Stage 5: accept the solved step: shift y, advance t and store the new state (with am3 also shift the
         previous-step columns, :func:`.am3.am3_commit`)."""

@@ -12,6 +12,10 @@ counting, slower but with the same results.
 
 from __future__ import annotations
 
+from collections.abc import Callable
+from typing import Any
+
+from numba import njit
 from numba.core.cpu import CPUTargetOptions
 
 NO_REFCOUNT: dict[str, object] = dict(cache=True, nogil=True, error_model="numpy", no_cpython_wrapper=True,
@@ -21,3 +25,18 @@ entry: these functions are called from compiled code only, and the entry of a st
 from its bundles) was a large share of its compile time."""
 if hasattr(CPUTargetOptions, "_nrt"):
     NO_REFCOUNT["_nrt"] = False
+
+
+def scheme_njit(am3: bool, **options: Any) -> Callable[[Callable], Any]:
+    """``@njit(**options)`` for a function made once per scheme inside a factory (the block's stages, the env's
+    steps), under a name of its own per scheme: numba names a cache file after the function's qualified name and
+    line, which the two schemes' closures of one ``def`` share, and two processes compiling them at once (the
+    warm-up's, one per scheme) would each rewrite that file's index without the other's entry."""
+
+    def decorate(fn: Callable) -> Any:
+        suffix = "am3" if am3 else "trapezoid"
+        fn.__name__ = f"{fn.__name__}_{suffix}"
+        fn.__qualname__ = f"{fn.__qualname__}_{suffix}"
+        return njit(**options)(fn)
+
+    return decorate

@@ -16,6 +16,7 @@ from ..model.layout import OK, PHI, Q
 from .adjoint_block import substep_vjp_block
 from .am3_adjoint_block import N_WORK_AM3, substep_vjp_block_am3
 from .block import vector_columns_am3, vector_columns_trapezoid
+from .options import scheme_njit
 from .vmath import vexp
 
 
@@ -87,7 +88,7 @@ def _driver(am3):
     :func:`.block._scheme_stages`), so numba drops the other scheme's branches before typing: a scheme compiles
     only its own batch loops and reverse sweep (both, behind a runtime flag, cost about 2 min cold)."""
 
-    @njit(cache=True, nogil=True, error_model="numpy")
+    @scheme_njit(am3, cache=True, nogil=True, error_model="numpy")
     def interval_vjp(state_cols, param_cols, forces, law, nsub, h, u0, du, nodes, cot, out_state, out_par, out_force,
                      status, after, work):
         """:func:`interval_vjp_block` of this driver's scheme (its arguments less ``am3``)."""
