@@ -17,6 +17,7 @@ N_EPISODES = {"FracVarOrderOscillator-v0": 3, "FracVarOrderPrecision-v0": 3, "Fr
               "FracVarOrderSeismic-v0": 2}
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("env_id", ENV_IDS)
 def test_ordering_on_every_registered_id(env_id):
     """On every evaluation episode: J_optimal <= J_LQR and J_PD < J_passive; every controller's S in the

@@ -227,6 +227,7 @@ def test_torch_step_passes_gradcheck_and_trains_a_force_by_backpropagation(schem
     assert losses[-1] < 0.8 * losses[0], losses
 
 
+@pytest.mark.slow
 def test_identify_recovers_the_flagship_plant_from_a_noisy_record():
     """The flagship's plant (viscoelastic, eta = 0.05, omega_n = 2) driven by a random force (a new value in
     [-1, 1] N every 0.05 s), x sampled every 0.01 s for 10 s with 1 mm Gaussian noise, 5 draws: eta within 2 %,

@@ -73,6 +73,7 @@ def test_search_spaces_are_valid_and_hold_the_hand_tuned_entries():
         check_space({"net": {"type": "categorical", "choices": [[64, 64]]}})
 
 
+@pytest.mark.slow
 def test_core_and_plain_training_do_not_import_the_tune_extra(tmp_path):
     """fracdamp_env, agents and a real (tiny) training.train run import none of ray, optuna, rl_zoo3, rliable."""
     code = (

@@ -90,6 +90,7 @@ def controllers(**kwargs):
 """
 
 
+@pytest.mark.slow
 def test_changing_a_reward_weight_is_one_edit(tmp_path):
     """The default w_x lives in envs/reward.py alone: changing it there changes the env's reward, the
     config, the plant every model-based controller designs on, and the controllers: the LQR gain, the PD's
@@ -184,6 +185,7 @@ def _law(v: float) -> float:
     return 0.6 + 0.3 * (v * v) / (1.0 + v * v)
 
 
+@pytest.mark.slow
 def test_adding_an_order_law_is_one_edit(tmp_path):
     """A new named law written into kernel/orders.py alone (a code, its name, a branch in order_at,
     order_grad, order_grad_lane and law_rows) is known by name to make_law and gym.make, steps the env and

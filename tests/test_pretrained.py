@@ -22,6 +22,8 @@ from agents.pretrained import PRETRAINED_DIR, available, load_pretrained  # noqa
 from training.evaluate import evaluate  # noqa: E402
 from training.references import stored_optimal_costs  # noqa: E402
 
+pytestmark = pytest.mark.slow  # every test here is slow by design (see pyproject.toml)
+
 ENV = "FracVarOrderOscillator-v0"
 
 

@@ -50,6 +50,7 @@ stored block moves J by orders of magnitude more, and S, reported to three digit
 J_optimal."""
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("env_id,first", CHECKED, ids=[f"{e}-{s}" for e, s in CHECKED])
 def test_a_stored_block_is_what_the_optimal_control_plans(env_id, first):
     """The first episode of every stored block, planned afresh through the standard harness, costs what the

@@ -78,6 +78,7 @@ def _rows(out: Path) -> list[dict[str, str]]:
         return list(csv.DictReader(fh))
 
 
+@pytest.mark.slow
 @pytest.mark.early
 def test_a_sweep_on_a_running_cluster_survives_a_failing_trial(ray_env, tmp_path):
     """`ray start --head` on 127.0.0.1, training.tune joins it by address: 4 trials, the one with a negative
@@ -122,6 +123,7 @@ def test_a_sweep_on_a_running_cluster_survives_a_failing_trial(ray_env, tmp_path
     assert (run_dir / "model.zip").exists()
 
 
+@pytest.mark.slow
 @pytest.mark.early
 def test_an_interrupted_sweep_resumes_without_rerunning_finished_trials(ray_env, tmp_path):
     """SIGINT to a local-default sweep once its first trial ended and the next started; --resume finishes the

@@ -8,7 +8,10 @@ import sys
 from pathlib import Path
 
 import numpy as np
+import pytest
 from _extras import need
+
+pytestmark = pytest.mark.slow  # every test here is slow by design (see pyproject.toml)
 
 ROOT = Path(__file__).resolve().parents[1]
 ENV = "FracVarOrderOscillator-v0"

@@ -308,13 +308,37 @@ def after_step(S, P, status, const, omega, qpar, noise, bounds, obs, res, flags,
             dst[i] = src[i]
 
 
+def _block_after(am3: bool) -> Any:
+    """The block of a threaded step (:func:`_compiled_steps`' ``threads``) of one scheme, compiled on its first
+    call."""
+
+    @scheme_njit(am3, cache=True, nogil=True, error_model="numpy")
+    def block_after(S, P, const, nodes, omega, status, noise, bounds, obs, res, flags, steps, done_before, force, u,
+                    lo, hi):
+        """Rows lo:hi under the forces already set: the batch loops, then :func:`after_step` (a block of
+        ``threads``)."""
+        step_block(S, P, force, np.int64(const[C_LAW]), np.int64(const[C_NSUB]), const[C_H], nodes, status, lo, hi,
+                   am3)
+        after_step(S, P, status, const, omega, nodes[NODE_QPAR], noise, bounds, obs, res, flags, steps, done_before,
+                   force, u, lo, hi)
+
+    return block_after
+
+
+_block_after_trapezoid = _block_after(False)
+_block_after_am3 = _block_after(True)
+
+
 def _compiled_steps(am3: bool) -> dict[str, Any]:
     """The env's step of one scheme on each compiled path of :meth:`fracdamp_env.BatchSolver.step_plan`, by path
     name ("rows", "block", "threads"), each compiled on its first call. ``am3`` is a closure constant, so numba
     types only that scheme's kernel, and a path compiles only its own: the single env never compiles the batch
     loops, and a batch on one thread never compiles the threaded step. Each returns False, with nothing written,
-    for a non-finite action (:func:`_forces_into` checks them all first), else True."""
-    row = scalar_row_am3 if am3 else scalar_row_trapezoid
+    for a non-finite action (:func:`_forces_into` checks them all first), else True.
+
+    The closures capture nothing but ``am3``, a constant; the compiled functions they call are module globals
+    chosen by it: numba keys a closure's cache entry by the pickle of its captured values, and a captured
+    compiled function pickles differently in every process, so its cache would never be found again."""
 
     @scheme_njit(am3, cache=True, nogil=True, error_model="numpy")
     def rows(S, P, actions, const, nodes, omega, status, noise, bounds, obs, res, flags, steps, done_before, force, u,
@@ -322,8 +346,11 @@ def _compiled_steps(am3: bool) -> dict[str, Any]:
         """Rows lo:hi: the forces, the kernel's row-by-row step (:func:`.rows.step_columns`), :func:`after_step`."""
         if not _forces_into(actions, const, res, force, u, lo, hi):
             return False
-        step_columns(row, S, P, force, np.int64(const[C_LAW]), np.int64(const[C_NSUB]), const[C_H], nodes, status,
-                     lo, hi)
+        law, nsub, h = np.int64(const[C_LAW]), np.int64(const[C_NSUB]), const[C_H]
+        if am3:
+            step_columns(scalar_row_am3, S, P, force, law, nsub, h, nodes, status, lo, hi)
+        else:
+            step_columns(scalar_row_trapezoid, S, P, force, law, nsub, h, nodes, status, lo, hi)
         after_step(S, P, status, const, omega, nodes[NODE_QPAR], noise, bounds, obs, res, flags, steps, done_before,
                    force, u, lo, hi)
         return True
@@ -340,16 +367,6 @@ def _compiled_steps(am3: bool) -> dict[str, Any]:
                    force, u, lo, hi)
         return True
 
-    @scheme_njit(am3, cache=True, nogil=True, error_model="numpy")
-    def block_after(S, P, const, nodes, omega, status, noise, bounds, obs, res, flags, steps, done_before, force, u,
-                    lo, hi):
-        """Rows lo:hi under the forces already set: the batch loops, then :func:`after_step` (a block of
-        ``threads``)."""
-        step_block(S, P, force, np.int64(const[C_LAW]), np.int64(const[C_NSUB]), const[C_H], nodes, status, lo, hi,
-                   am3)
-        after_step(S, P, status, const, omega, nodes[NODE_QPAR], noise, bounds, obs, res, flags, steps, done_before,
-                   force, u, lo, hi)
-
     @scheme_njit(am3, cache=True, nogil=True, parallel=True, error_model="numpy")
     def threads(S, P, actions, const, nodes, omega, status, noise, bounds, obs, res, flags, steps, done_before,
                 force, u, edges):
@@ -358,8 +375,12 @@ def _compiled_steps(am3: bool) -> dict[str, Any]:
         if not _forces_into(actions, const, res, force, u, 0, actions.shape[0]):
             return False
         for b in prange(edges.shape[0] - 1):
-            block_after(S, P, const, nodes, omega, status, noise, bounds, obs, res, flags, steps, done_before, force,
-                        u, edges[b], edges[b + 1])
+            if am3:
+                _block_after_am3(S, P, const, nodes, omega, status, noise, bounds, obs, res, flags, steps, done_before,
+                                 force, u, edges[b], edges[b + 1])
+            else:
+                _block_after_trapezoid(S, P, const, nodes, omega, status, noise, bounds, obs, res, flags, steps,
+                                       done_before, force, u, edges[b], edges[b + 1])
         return True
 
     return {"rows": rows, "block": block, "threads": threads}
