@@ -12,7 +12,8 @@ between two snapshots (or exist in one only). What a leaf holds:
 * dicts, lists, tuples, sets: their type and length, then every item (sets in sorted order of repr);
 * any other object: its type, then every entry of its ``__dict__`` and of its ``__slots__``;
 * an object met a second time (a cycle, or two attributes holding the same array): a reference to the
-  path where it was first met, so re-binding an attribute to a copy is a change too.
+  path where it was first met (public attributes are walked before private ones), so re-binding an attribute
+  to a copy is a change too.
 
 Nothing that can hold state is skipped. Functions, methods, classes, modules and compiled (numba)
 dispatchers are code, not state: they are leaves compared by identity (``==``), so binding another
@@ -122,5 +123,6 @@ def _walk(obj: Any, path: str, out: dict[str, tuple], seen: dict[int, str], keep
         out[path] = ("opaque", obj)  # no attributes to walk: compared by identity
         return
     out[path] = ("object", type(obj))
-    for name in sorted(attrs):
+    for name in sorted(attrs, key=lambda n: (n.startswith("_"), n)):  # public names first: an object reachable
+        # from a public and a private attribute (an array and a tuple of arguments holding it) is named publicly
         _walk(attrs[name], f"{path}.{name}", out, seen, keep)

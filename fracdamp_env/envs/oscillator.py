@@ -14,7 +14,7 @@ from ..model.params import OscillatorParams
 from ..solver.batch import BatchSolver
 from ..util.validation import seed_value
 from . import starts, task_config
-from .step import FLAG_TERM, INFO_HI, INFO_LO, RES_CODE, RES_F0, RES_REWARD, StepFunction
+from .step import INFO_HI, INFO_LO, RES_CODE, RES_F0, RES_REWARD, StepFunction
 
 
 class FracVarOrderOscillatorEnv(gym.Env[np.ndarray, np.ndarray]):
@@ -253,8 +253,9 @@ class FracVarOrderOscillatorEnv(gym.Env[np.ndarray, np.ndarray]):
         self.observation_space = spaces.Box(fn.low, fn.high, dtype=np.float32)
         self.action_space = spaces.Box(-1.0, 1.0, (1,), dtype=np.float32)
         self._no_noise = np.zeros((0, fn.noise_dim))
-        self._not_done = np.zeros(1, dtype=bool)
+        self._not_done = fn.never_done  # (this very array: the step function's fixed path)
         self._row0 = np.zeros(1, dtype=np.int64)
+        self._noisy = cfg.obs_noise_std > 0.0
         self._needs_reset = True
         self._renderer = None
         self.render_fps = self.metadata["render_fps"]
@@ -309,10 +310,12 @@ class FracVarOrderOscillatorEnv(gym.Env[np.ndarray, np.ndarray]):
         # byte order included, which the compiled step cannot read) is checked and converted there
         a = action if (type(action) is np.ndarray and action.shape == (1,)
                        and (action.dtype is _F32 or action.dtype is _F64)) else fn.actions("action", action)
-        noisy = self.config.obs_noise_std > 0.0
-        if noisy:  # checked before the noise is drawn (else the compiled step checks it first)
+        if self._noisy:  # checked before the noise is drawn (else the compiled step checks it first)
             fn.check_finite("action", a, action)
-        obs, res, flags = fn.advance("action", a, action, self._not_done, self._noise() if noisy else self._no_noise)
+            noise = self._noise()
+        else:
+            noise = self._no_noise
+        obs, res, _ = fn.advance("action", a, action, self._not_done, noise)
         info = _info(res)
         if fn.ground is not None:
             info["ground_acceleration"] = -res[RES_F0, 0] / self.config.mass  # a_g(t_n + dt/2) of the step
@@ -321,7 +324,7 @@ class FracVarOrderOscillatorEnv(gym.Env[np.ndarray, np.ndarray]):
             info["termination"] = task_config.TERMINATION_REASONS[code]
         if self.render_mode == "human":
             self.render()
-        return obs[0], float(res[RES_REWARD, 0]), bool(flags[FLAG_TERM, 0]), False, info
+        return obs[0], float(res[RES_REWARD, 0]), code != 0, False, info  # terminated: a termination code
 
     def render(self) -> np.ndarray | None:
         if self.render_mode is None:
@@ -362,7 +365,7 @@ _F32, _F64 = np.dtype(np.float32), np.dtype(np.float64)
 
 def _info(res: np.ndarray) -> dict:
     """The single env's ``info`` from column 0 of a step's results: numpy float64 scalars by key
-    (:data:`.step.INFO_KEYS`)."""
-    v = res[INFO_LO:INFO_HI, 0]  # a literal dict: 0.7 us against 0.9-1.8 for dict(zip(...)) or a comprehension
+    (:data:`.step.INFO_KEYS`), in a literal dict (the quickest of the ways tried to build it)."""
+    v = res[INFO_LO:INFO_HI, 0]
     return {"t": v[0], "q": v[1], "force": v[2], "u": v[3], "derivative": v[4], "energy": v[5], "cost": v[6],
             "penalty": v[7]}

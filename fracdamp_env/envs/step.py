@@ -35,7 +35,29 @@ from ..kernel.block import step_block
 from ..kernel.options import scheme_njit
 from ..kernel.rows import scalar_row_am3, scalar_row_trapezoid, step_columns
 from ..kernel.special import caputo_derivative
-from ..model.layout import EP, FP, FPP, NODE_QPAR, NON_FINITE, PHI, PHI0, RP, SP, VI, XP, YP, YPP, K, M, Q, R, T, V, X
+from ..model.layout import (
+    EP,
+    FP,
+    FPP,
+    NODE_OMEGA,
+    NODE_QPAR,
+    NON_FINITE,
+    PHI,
+    PHI0,
+    RP,
+    SP,
+    VI,
+    XP,
+    YP,
+    YPP,
+    K,
+    M,
+    Q,
+    R,
+    T,
+    V,
+    X,
+)
 from ..util.thread_choice import run_compiled
 from ..util.validation import real_array
 from .ground_motion import GroundRecords
@@ -264,7 +286,7 @@ def observe_copy(state, params, const, omega, qpar, noise, bounds, obs, res):
     observe(S, P, np.zeros(n, np.int64), const, omega, qpar, noise, bounds, obs, res, lo, n)
 
 
-@njit(cache=True, nogil=True, error_model="numpy")
+@njit(inline="always", error_model="numpy")
 def after_step(S, P, status, const, omega, qpar, noise, bounds, obs, res, flags, steps, done_before, force, u, lo,
                hi):
     """:func:`observe` for rows lo:hi of a step, then their rewards, flags and info values.
@@ -313,14 +335,14 @@ def _block_after(am3: bool) -> Any:
     call."""
 
     @scheme_njit(am3, cache=True, nogil=True, error_model="numpy")
-    def block_after(S, P, const, nodes, omega, status, noise, bounds, obs, res, flags, steps, done_before, force, u,
-                    lo, hi):
+    def block_after(S, P, const, nodes, status, bounds, steps, force, u, res, flags, done_before, noise, obs, lo,
+                    hi):
         """Rows lo:hi under the forces already set: the batch loops, then :func:`after_step` (a block of
         ``threads``)."""
         step_block(S, P, force, np.int64(const[C_LAW]), np.int64(const[C_NSUB]), const[C_H], nodes, status, lo, hi,
                    am3)
-        after_step(S, P, status, const, omega, nodes[NODE_QPAR], noise, bounds, obs, res, flags, steps, done_before,
-                   force, u, lo, hi)
+        after_step(S, P, status, const, nodes[NODE_OMEGA], nodes[NODE_QPAR], noise, bounds, obs, res, flags, steps,
+                   done_before, force, u, lo, hi)
 
     return block_after
 
@@ -341,8 +363,8 @@ def _compiled_steps(am3: bool) -> dict[str, Any]:
     compiled function pickles differently in every process, so its cache would never be found again."""
 
     @scheme_njit(am3, cache=True, nogil=True, error_model="numpy")
-    def rows(S, P, actions, const, nodes, omega, status, noise, bounds, obs, res, flags, steps, done_before, force, u,
-             lo, hi):
+    def rows(S, P, const, nodes, status, bounds, steps, force, u, res, flags, done_before, noise, actions, obs, lo,
+             hi):
         """Rows lo:hi: the forces, the kernel's row-by-row step (:func:`.rows.step_columns`), :func:`after_step`."""
         if not _forces_into(actions, const, res, force, u, lo, hi):
             return False
@@ -351,36 +373,36 @@ def _compiled_steps(am3: bool) -> dict[str, Any]:
             step_columns(scalar_row_am3, S, P, force, law, nsub, h, nodes, status, lo, hi)
         else:
             step_columns(scalar_row_trapezoid, S, P, force, law, nsub, h, nodes, status, lo, hi)
-        after_step(S, P, status, const, omega, nodes[NODE_QPAR], noise, bounds, obs, res, flags, steps, done_before,
-                   force, u, lo, hi)
+        after_step(S, P, status, const, nodes[NODE_OMEGA], nodes[NODE_QPAR], noise, bounds, obs, res, flags, steps,
+                   done_before, force, u, lo, hi)
         return True
 
     @scheme_njit(am3, cache=True, nogil=True, error_model="numpy")
-    def block(S, P, actions, const, nodes, omega, status, noise, bounds, obs, res, flags, steps, done_before, force,
-              u, lo, hi):
+    def block(S, P, const, nodes, status, bounds, steps, force, u, res, flags, done_before, noise, actions, obs,
+              lo, hi):
         """Rows lo:hi: the forces, the kernel's batch loops (:func:`.block.step_block`), :func:`after_step`."""
         if not _forces_into(actions, const, res, force, u, lo, hi):
             return False
         step_block(S, P, force, np.int64(const[C_LAW]), np.int64(const[C_NSUB]), const[C_H], nodes, status, lo, hi,
                    am3)
-        after_step(S, P, status, const, omega, nodes[NODE_QPAR], noise, bounds, obs, res, flags, steps, done_before,
-                   force, u, lo, hi)
+        after_step(S, P, status, const, nodes[NODE_OMEGA], nodes[NODE_QPAR], noise, bounds, obs, res, flags, steps,
+                   done_before, force, u, lo, hi)
         return True
 
     @scheme_njit(am3, cache=True, nogil=True, parallel=True, error_model="numpy")
-    def threads(S, P, actions, const, nodes, omega, status, noise, bounds, obs, res, flags, steps, done_before,
-                force, u, edges):
+    def threads(S, P, const, nodes, status, bounds, steps, force, u, res, flags, done_before, noise, actions, obs,
+                edges):
         """Every row's force, then the blocks edges[b]:edges[b+1] (:func:`block_after`) on numba's thread pool;
         rows are independent, so the results are those of one block, bit for bit."""
         if not _forces_into(actions, const, res, force, u, 0, actions.shape[0]):
             return False
         for b in prange(edges.shape[0] - 1):
             if am3:
-                _block_after_am3(S, P, const, nodes, omega, status, noise, bounds, obs, res, flags, steps, done_before,
-                                 force, u, edges[b], edges[b + 1])
+                _block_after_am3(S, P, const, nodes, status, bounds, steps, force, u, res, flags, done_before, noise,
+                                 obs, edges[b], edges[b + 1])
             else:
-                _block_after_trapezoid(S, P, const, nodes, omega, status, noise, bounds, obs, res, flags, steps,
-                                       done_before, force, u, edges[b], edges[b + 1])
+                _block_after_trapezoid(S, P, const, nodes, status, bounds, steps, force, u, res, flags, done_before,
+                                       noise, obs, edges[b], edges[b + 1])
         return True
 
     return {"rows": rows, "block": block, "threads": threads}
@@ -446,6 +468,19 @@ class StepFunction:
         # the solver's arrays, which it never re-binds (its state is copied into them): read once, not per step
         self._S, self._P = solver.state_columns, solver.params_columns  # type: ignore[attr-defined]
         self._status, self._nodes = solver.last_status, solver.nodes.arrays  # type: ignore[attr-defined]
+        # the single env: its results and flags go into the same arrays every step (its info copies the values
+        # out; a vector env hands its result rows to the caller, so it allocates them per step), and its step
+        # takes the same path every time when the solver says so (one row: always row by row)
+        self._single = not vector
+        self._res = np.zeros((N_RES, n))
+        self._flags = np.zeros((3, n), dtype=bool)
+        fixed = solver.fixed_step_plan()  # type: ignore[attr-defined]
+        self._fixed_kernel = self._steps.get(fixed) if (self._single and fixed is not None) else None
+        self.never_done = np.zeros(n, dtype=bool)
+        """The ``done_before`` of a step that steps every env (pass this very array: the single env's step then
+        takes its fixed path)."""
+        self._fixed_head = (self._S, self._P, self.const, self._nodes, self._status, self.bounds, self.steps,
+                            self.force, self.u, self._res, self._flags, self.never_done)
 
     def actions(self, name: str, actions: object) -> np.ndarray:
         """``actions`` as a flat float array (:func:`action_array`: (1,) for one env, (N, 1) or (N,) for N),
@@ -483,19 +518,23 @@ class StepFunction:
                      noise: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """:meth:`advance` of the solver's part: the step under the actions ``a`` themselves."""
         n = self.num
-        res = np.empty((N_RES, n))
+        res, flags = (self._res, self._flags) if self._single else (np.empty((N_RES, n)), np.empty((3, n), bool))
         if self.ground is not None:
             res[RES_F0] = -self.config.mass * self.ground_row(0)
         elif self._has_f0:
             res[RES_F0] = midpoint_external_force(self.config, self.steps)
         obs = np.empty((n, self.noise_dim), np.float32)
-        flags = np.empty((3, n), dtype=bool)
+        if self._fixed_kernel is not None and done_before is self.never_done:
+            # the single env: one path, and every array but the noise, the action and the observation fixed
+            if not self._fixed_kernel(*self._fixed_head, noise, a, obs, 0, n):
+                raise ValueError(f"'{name}' must be finite, got {raw!r}")
+            return obs, res, flags
         force, u = self.force, self.u
         path, edges = self.solver.step_plan()  # type: ignore[attr-defined]
-        args = (self._S, self._P, a, self.const, self._nodes, self.omega, self._status, noise, self.bounds, obs, res,
-                flags, self.steps, done_before, force, u)
+        args = (self._S, self._P, self.const, self._nodes, self._status, self.bounds, self.steps, force, u, res, flags,
+                done_before, noise, a, obs)
         if path == "rows" or path == "block":
-            if not self._steps[path](*args, 0, self.num):
+            if not self._steps[path](*args, 0, n):
                 raise ValueError(f"'{name}' must be finite, got {raw!r}")
             return obs, res, flags
         if path == "threads":

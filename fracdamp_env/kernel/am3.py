@@ -249,7 +249,7 @@ def am3_commit(row, c0, x1, v1, r1, q1, gi1, f, h):
     row[Q] = q1
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, forceinline=True, error_model="numpy")
 def begin(row, p, f, h, nodes, gi0, first):
     """Start an am3 step of one row (:func:`am3_setup`); returns (ctx, xp, vp) like :func:`.trapezoid.begin`.
 
@@ -259,7 +259,7 @@ def begin(row, p, f, h, nodes, gi0, first):
     return (row, p, h, nodes[NODE_QPAR], c0), xp, vp
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, forceinline=True, error_model="numpy")
 def solve(ctx, q1):
     """The step's (x1, v1, r1, gi1) at the trial order q1 (``ctx`` from :func:`begin`)."""
     row, p, h, qpar, c0 = ctx
@@ -267,7 +267,7 @@ def solve(ctx, q1):
     return x1, v1, r1, gi1
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, forceinline=True, error_model="numpy")
 def commit(ctx, sol, q1, f, h):
     """Accept the solved step ``sol`` = (x1, v1, r1, gi1) at order q1 (:func:`am3_commit`)."""
     row, p, h_, qpar, c0 = ctx

@@ -89,7 +89,7 @@ def next_order(it, q1, qn, q_prev, g_prev, dq_old, slope):
     return qn
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, forceinline=True, error_model="numpy")
 def law_value(lctx, x, v):
     """(q, status) of a compiled law, ``lctx`` = (law code, guide half-length, constant order) (:func:`order_at`)."""
     return order_at(lctx[0], lctx[1], lctx[2], x, v)

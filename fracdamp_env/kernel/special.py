@@ -115,7 +115,7 @@ def last_interval_coefs(q, h):
     return gi, h ** (1.0 - q) * gi
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, forceinline=True, error_model="numpy")
 def mode_sum(row, r):
     """sum_j r^j Phi_j over the explicit modes of one row, by Horner's rule from the top mode.
 

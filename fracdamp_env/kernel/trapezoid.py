@@ -77,7 +77,7 @@ from ..model.layout import (
 from .special import last_interval_coefs, mode_sum, order_coefs, singular_at, singular_integral, time_logs
 
 
-@njit(cache=True)
+@njit(cache=True, forceinline=True)
 def advance_modes(row, h, decay, cnew, cold):
     """Move the memory modes from t_n to t_{n+1}: add the interval [t_{n-1}, t_n] (exact for linear y)."""
     yn = row[V] - row[VI]
@@ -208,7 +208,7 @@ def solve_lane(m, k, c, h, lh, f, t, x, v, v0, r_old, lt, l1p, i0, q1, a, ab, gi
     return update_given_order(m, k, c, h, f, x, v, v0, r_old, i0, i1, q1, beta, a * msum + ab * phi0)
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, forceinline=True, error_model="numpy")
 def begin(row, p, f, h, nodes, gi0, first):
     """Start a sub-step of one row (order q0 = row[Q], gi0 = 1/Gamma(3-q0)): advance the modes, then
     :func:`predict`. Returns (ctx, xp, vp): the context of :func:`solve` and the predicted state."""
@@ -223,7 +223,7 @@ def begin(row, p, f, h, nodes, gi0, first):
     return (row, p[M], p[K], p[C], h, lh, f, lt, l1p, i0, qpar), xp, vp
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, forceinline=True, error_model="numpy")
 def solve(ctx, q1):
     """The sub-step's (x1, v1, r1, gi1) at the trial order q1 (modes advanced; ``ctx`` from :func:`begin`).
 
@@ -237,13 +237,13 @@ def solve(ctx, q1):
     return x1, v1, r1, gi1
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, forceinline=True, error_model="numpy")
 def commit(ctx, sol, q1, f, h):
     """Accept the solved sub-step ``sol`` = (x1, v1, r1, gi1) at order q1 (:func:`commit_row`)."""
     commit_row(ctx[0], sol[0], sol[1], sol[2], q1, h)
 
 
-@njit(cache=True)
+@njit(cache=True, forceinline=True)
 def commit_row(row, x1, v1, r1, q1, h):
     """Accept a solved step: shift y, advance t and store the new state."""
     row[YP] = row[V] - row[VI]

@@ -48,10 +48,11 @@ N_SCALARS = PHI
 M, K, C, L, QC = range(5)
 N_PARAMS = 5
 
-NODE_DECAY, NODE_NEW, NODE_OLD, NODE_QUAD0, NODE_QUAD1, NODE_QUAD2, NODE_QPAR = range(7)
-"""Rows of the memory nodes' bundle (:attr:`fracdamp_env.solver.memory.MemoryNodes.arrays`, a (7, J) array):
+NODE_DECAY, NODE_NEW, NODE_OLD, NODE_QUAD0, NODE_QUAD1, NODE_QUAD2, NODE_QPAR, NODE_OMEGA = range(8)
+"""Rows of the memory nodes' bundle (:attr:`fracdamp_env.solver.memory.MemoryNodes.arrays`, an (8, J) array):
 the mode decay e^{-omega_j h}, the trapezoid's weights of the new and the old value, the am3 scheme's three
-weights, and (du, u0, log h) in the first three entries of the last row (``qpar``, the rest zeros)."""
+weights, (du, u0, log h) in the first three entries of a row (``qpar``, the rest zeros), and the node frequencies
+omega_j (1/s)."""
 
 OK = 0
 LEFT_GUIDE = 1

@@ -305,6 +305,13 @@ class BatchSolver:
         edges = np.array([n * i // threads for i in range(threads)] + [n], dtype=np.int64)
         return ("threads" if compiled_threads_usable() else "pool"), edges
 
+    def fixed_step_plan(self) -> str | None:
+        """The path of :meth:`step_plan` where it cannot change from step to step (one row: ``"rows"``, or
+        ``"python"`` for a callable law), else None."""
+        if self.law.code == CALLABLE:
+            return "python"
+        return "rows" if self.num == 1 else None
+
     def _step_range(self, force: np.ndarray, a: int, b: int) -> None:
         """Rows a:b through the compiled kernel: row by row for a few rows, else the vectorised loops."""
         rows_fn, block_fn, _ = _KERNELS[self.scheme]

@@ -30,6 +30,7 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.special import gamma as _gamma
 
+from ..model.layout import NODE_DECAY, NODE_NEW, NODE_OLD, NODE_OMEGA, NODE_QPAR, NODE_QUAD0, NODE_QUAD1, NODE_QUAD2
 from ..util.validation import positive
 
 # Accuracy presets: (du, low, high). Nodes run from log(low / horizon) to log(high / h).
@@ -74,15 +75,16 @@ class MemoryNodes:
 
     @functools.cached_property
     def arrays(self) -> np.ndarray:
-        """The bundle the compiled steppers take: one (7, J) float64 array whose rows are named by
-        :data:`fracdamp_env.model.layout.NODE_DECAY` ... ``NODE_QPAR`` (decay, coef_new, coef_old, the three
-        quad arrays, and qpar in the first three entries of the last row). One array, not a tuple of seven:
+        """The bundle the compiled steppers take: one (8, J) float64 array whose rows are named by
+        :data:`fracdamp_env.model.layout.NODE_DECAY` ... ``NODE_OMEGA`` (decay, coef_new, coef_old, the three
+        quad arrays, qpar in the first three entries of a row, and omega). One array, not a tuple of eight:
         numba unboxes it in one go (a tuple of seven arrays cost about 0.8 us more per compiled call)."""
-        j = self.n_modes
-        out = np.zeros((7, j))
-        for row, a in enumerate((self.decay, self.coef_new, self.coef_old, *self.quad)):
+        out = np.zeros((NODE_OMEGA + 1, self.n_modes))
+        for row, a in zip((NODE_DECAY, NODE_NEW, NODE_OLD, NODE_QUAD0, NODE_QUAD1, NODE_QUAD2),
+                          (self.decay, self.coef_new, self.coef_old, *self.quad), strict=True):
             out[row] = a
-        out[6, :3] = self.qpar
+        out[NODE_QPAR, :3] = self.qpar
+        out[NODE_OMEGA] = self.omega
         return out
 
     @property
