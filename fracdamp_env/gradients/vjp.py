@@ -30,7 +30,7 @@ from numba import njit
 from ..kernel.adjoint import N_PARAM_GRADS, interval_vjp, rollout
 from ..kernel.block_work import soa_pad
 from ..kernel.orders import CALLABLE
-from ..kernel.rows import SMALL_BATCH
+from ..kernel.rows import SMALL_BATCH, copy_into
 from ..kernel.vjp_block import interval_vjp_block, workspace
 from ..model.layout import EP, FP, FPP, NS, PHI0, QC, QS, RP, SP, VI, XI, XP, YP, YPP, C, K, L, M, Q, R, T, V, X
 from ..util.validation import as_array, finite_array
@@ -104,12 +104,12 @@ def _rows_vjp(states, params, law, forces, nsub, h, u0, du, nodes, cot, out_stat
             out_par[i, :] = np.nan
             after[i, :] = np.nan
             continue
-        after[i, :] = traj[nsub]
-        lam[:] = cot[i]
+        copy_into(after[i], traj[nsub])
+        copy_into(lam, cot[i])
         lpar[:] = 0.0
         out_force[i] = interval_vjp(traj, zero, params[i], law, nsub, h, u0, du, nodes, lam, lpar, am3)
-        out_state[i, :] = lam
-        out_par[i, :] = lpar
+        copy_into(out_state[i], lam)
+        copy_into(out_par[i], lpar)
 
 
 def check_differentiable(solver: object) -> None:
@@ -232,6 +232,6 @@ def _rows_forward(states, params, law, forces, nsub, h, nodes, after, status, am
         st, _ = rollout(states[i], params[i], law, f, nsub, h, nodes, traj, am3)
         status[i] = st
         if st == 0:
-            after[i, :] = traj[nsub]
+            copy_into(after[i], traj[nsub])
         else:
             after[i, :] = np.nan

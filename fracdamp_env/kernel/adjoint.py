@@ -50,7 +50,7 @@ from numba import njit
 from ..model.layout import NODE_DECAY, NODE_NEW, NODE_OLD, OK, QC, VI, YP, C, K, L, M, Q, R, T, V, X
 from .am3_adjoint import substep_vjp_am3
 from .orders import CONSTANT, order_grad, order_grad_guide
-from .rows import scalar_rows_am3, scalar_rows_trapezoid
+from .rows import copy_into, scalar_rows_am3, scalar_rows_trapezoid
 from .special import (
     last_interval_coefs,
     last_interval_dq,
@@ -154,7 +154,7 @@ def rollout(state0, params, law, forces, nsub, h, nodes, traj, am3=False):
     (``scalar_rows_am3`` with ``am3``; one sub-step a call), so the rollout is the solver's.
     """
     n_steps = forces.shape[0]
-    traj[0, :] = state0
+    copy_into(traj[0], state0)
     buf = np.empty((1, state0.shape[0]))
     p2 = params.reshape(1, params.shape[0])
     force = np.empty(1)
@@ -164,14 +164,14 @@ def rollout(state0, params, law, forces, nsub, h, nodes, traj, am3=False):
         force[0] = forces[n]
         for s in range(nsub):
             kk = n * nsub + s
-            buf[0, :] = traj[kk]
+            copy_into(buf[0], traj[kk])
             if am3:
                 scalar_rows_am3(buf, p2, force, law, one, h, nodes, st)
             else:
                 scalar_rows_trapezoid(buf, p2, force, law, one, h, nodes, st)
             if st[0] != OK:
                 return st[0], n
-            traj[kk + 1, :] = buf[0]
+            copy_into(traj[kk + 1], buf[0])
     return 0, n_steps
 
 

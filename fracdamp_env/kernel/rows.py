@@ -29,6 +29,15 @@ from .iteration import law_value, solve_order
 from .orders import order
 from .special import caputo_derivative, order_coefs
 
+
+@njit(cache=True, forceinline=True)
+def copy_into(dst, src):
+    """dst[i] = src[i] for every i of the 1-D ``src``, element by element: a slice assignment of an array would
+    compile numba's shape check with its formatted message (seconds of numba's string machinery, cold)."""
+    for i in range(src.shape[0]):
+        dst[i] = src[i]
+
+
 SMALL_BATCH = 3
 """Blocks of at most this many rows are stepped row by row (about 5 us per row and step): the batch
 loops of :mod:`.block` cost about 15 us per call at any block size (measured: 16 us for 1 row, 25 us
@@ -114,10 +123,10 @@ def _step_batch(step_one, state, params, force, law, nsub, h, nodes, status):
     save = np.empty(state.shape[1])
     for i in range(state.shape[0]):
         row = state[i]
-        save[:] = row
+        copy_into(save, row)
         st = step_one(row, params[i], force[i], law, nsub, h, nodes)
         if st != OK:
-            row[:] = save
+            copy_into(row, save)
         status[i] = st
 
 

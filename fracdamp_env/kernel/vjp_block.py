@@ -105,7 +105,7 @@ def _driver(am3):
         for c in range(5):
             for i in range(n):
                 lpar[c, i] = 0.0
-        traj[0] = S[:PHI, :n]
+        copy_columns(S[:PHI], traj[0], n)  # loops, not a slice assignment (numba's formatted shape check)
         # int64 values, not the literals 1 and 0: numba compiles a call with a literal argument as a separate
         # specialisation, here a second copy of the whole batch loop (about 45 s cold per scheme)
         one, zero = np.int64(1), np.int64(0)
@@ -117,7 +117,7 @@ def _driver(am3):
             for i in range(n):
                 if st[i] != OK and status[i] == OK:
                     status[i] = st[i]
-            traj[s + 1] = S[:PHI, :n]
+            copy_columns(S[:PHI], traj[s + 1], n)
             mode_sums(S, du, ms[s], dms[s], rr[s], n)
         to_rows(S, after, n)
         # each reverse sub-step leaves in pg the special functions of its old order, the next one's new order
