@@ -484,8 +484,12 @@ class StepFunction:
 
     def actions(self, name: str, actions: object) -> np.ndarray:
         """``actions`` as a flat float array (:func:`action_array`: (1,) for one env, (N, 1) or (N,) for N),
-        TypeError / ValueError naming ``name`` (finiteness is checked by :meth:`advance` or :meth:`check_finite`)."""
-        return action_array(name, actions, self._shapes)
+        TypeError / ValueError naming ``name`` (finiteness is checked by :meth:`advance` or :meth:`check_finite`).
+        A vector env's are float64 (float32 converts exactly), so its compiled steps, which hold the batch loops,
+        are compiled for one action type; the single env keeps float32 as given (its row step is quick to
+        compile, and the conversion would be a tenth of a microsecond of every step)."""
+        a = action_array(name, actions, self._shapes)
+        return a if self._single else a.astype(np.float64, copy=False)
 
     @staticmethod
     def check_finite(name: str, a: np.ndarray, raw: object) -> None:
