@@ -26,11 +26,11 @@ from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
-from numba import njit
 from scipy.optimize import minimize
 
 from fracdamp_env.envs.reward import stage_cost_grad
-from fracdamp_env.kernel.adjoint import N_PARAM_GRADS, interval_vjp, rollout
+from fracdamp_env.kernel.adjoint import N_PARAM_GRADS, ROLLOUT, interval_vjp_am3, interval_vjp_trapezoid
+from fracdamp_env.kernel.options import scheme_njit
 from fracdamp_env.model.layout import OK, T, V, X
 
 from .base import Controller, Plant, plant_from_env
@@ -38,21 +38,34 @@ from .base import Controller, Plant, plant_from_env
 FAIL_PENALTY = 1e3  # cost (per unit of episode fraction left) of a trial plan whose rollout fails
 
 
-@njit(cache=True)
-def _backward(traj, params, law, a, umax, nsub, h, u0, du, nodes, dt, wx, wv, ca, wn, grad, am3):
-    """Gradient dJ/da of the episode cost (exact for the discrete solver) into ``grad``: the stage cost's
-    gradient (:func:`fracdamp_env.envs.reward.stage_cost_grad`) pulled back through the plant's reverse mode
-    of each control interval (:func:`fracdamp_env.kernel.adjoint.interval_vjp`)."""
-    n_steps = a.shape[0]
-    lam = np.zeros(traj.shape[1])
-    lpar = np.zeros(N_PARAM_GRADS)  # the parameters' cotangents: not needed here
-    for n in range(n_steps - 1, -1, -1):
-        post = traj[(n + 1) * nsub]
-        gx, gv, ga = stage_cost_grad(post[X], post[V], a[n], wx, wv, ca, dt, wn)
-        lam[X] += gx
-        lam[V] += gv
-        gf = interval_vjp(traj, n, params, law, nsub, h, u0, du, nodes, lam, lpar, am3)
-        grad[n] = umax * gf + ga
+def _backward_of(am3: bool):
+    """The episode cost's gradient of one scheme, compiled with that scheme's reverse mode only (``am3`` a closure constant;
+    the reverse mode a module global chosen by it)."""
+
+    @scheme_njit(am3, cache=True)
+    def backward(traj, params, law, a, umax, nsub, h, u0, du, nodes, dt, wx, wv, ca, wn, grad):
+        """Gradient dJ/da of the episode cost (exact for the discrete solver) into ``grad``: the stage cost's
+        gradient (:func:`fracdamp_env.envs.reward.stage_cost_grad`) pulled back through the plant's reverse mode
+        of each control interval (:data:`fracdamp_env.kernel.adjoint.INTERVAL_VJP`)."""
+        n_steps = a.shape[0]
+        lam = np.zeros(traj.shape[1])
+        lpar = np.zeros(N_PARAM_GRADS)  # the parameters' cotangents: not needed here
+        for n in range(n_steps - 1, -1, -1):
+            post = traj[(n + 1) * nsub]
+            gx, gv, ga = stage_cost_grad(post[X], post[V], a[n], wx, wv, ca, dt, wn)
+            lam[X] += gx
+            lam[V] += gv
+            if am3:
+                gf = interval_vjp_am3(traj, n, params, law, nsub, h, u0, du, nodes, lam, lpar)
+            else:
+                gf = interval_vjp_trapezoid(traj, n, params, law, nsub, h, u0, du, nodes, lam, lpar)
+            grad[n] = umax * gf + ga
+
+    return backward
+
+
+_BACKWARD = {"trapezoid": _backward_of(False), "am3": _backward_of(True)}
+"""The episode cost's gradient by scheme (:func:`_backward_of`)."""
 
 
 class EpisodeProblem:
@@ -75,8 +88,8 @@ class EpisodeProblem:
         pl = self.plant
         nd = pl.nodes
         forces = pl.forcing + pl.max_force * np.ascontiguousarray(a, dtype=np.float64)
-        return rollout(self.state0, pl.params, pl.law_code, forces, pl.substeps, pl.h, nd.arrays, self.traj,
-                       pl.scheme == "am3")
+        return ROLLOUT[pl.scheme](self.state0, pl.params, pl.law_code, forces, pl.substeps, pl.h, nd.arrays,
+                                  self.traj)
 
     def states(self) -> np.ndarray:
         """Solver rows at the control instants t_0..t_N of the last rollout, shape (N+1, ncols)."""
@@ -102,9 +115,9 @@ class EpisodeProblem:
         s = self.states()
         J = float(np.sum(pl.stage_cost(s[1:, X], s[1:, V], a)))
         g = np.empty_like(a)
-        _backward(self.traj, pl.params, pl.law_code, a, pl.max_force, pl.substeps, pl.h, nd.u0, nd.du,
-                  nd.arrays, pl.dt, pl.position_weight, pl.velocity_weight, pl.action_cost, pl.omega_n, g,
-                  pl.scheme == "am3")
+        _BACKWARD[pl.scheme](self.traj, pl.params, pl.law_code, a, pl.max_force, pl.substeps, pl.h, nd.u0,
+                             nd.du, nd.arrays, pl.dt, pl.position_weight, pl.velocity_weight, pl.action_cost,
+                             pl.omega_n, g)
         return J, g
 
 

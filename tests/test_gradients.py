@@ -138,7 +138,7 @@ def test_batch_layout_agrees_with_the_row_path(law, scheme):
     same rows: the same forward rows bit for bit, cotangents to rounding (its special functions are the
     vectorised ones; measured <= 1.9e-11 relative for the trapezoid, 5.6e-11 for am3, elementwise above 1e-12 of
     the largest)."""
-    from fracdamp_env.gradients.vjp import _rows_vjp, vjp_arrays
+    from fracdamp_env.gradients.vjp import _ROWS, vjp_arrays
     from fracdamp_env.kernel.rows import SMALL_BATCH
 
     s, rng = _solver(law, n=16, scheme=scheme)
@@ -150,8 +150,9 @@ def test_batch_layout_agrees_with_the_row_path(law, scheme):
     w[:, cols] = rng.normal(size=(n, len(cols)))
     blk, after = vjp_arrays(s, state, force, w)
     row = [np.empty((n, ncols)), np.empty(n), np.empty((n, 5)), np.zeros(n, dtype=np.int64), np.empty((n, ncols))]
-    _rows_vjp(state, s.params.copy(), s.law.code, force, s.substeps, s.h, s.nodes.u0, s.nodes.du, s.nodes.arrays, w,
-              *row, scheme == "am3")
+    rows_vjp = _ROWS[scheme][0]  # the row path of the scheme
+    rows_vjp(state, s.params.copy(), s.law.code, force, s.substeps, s.h, s.nodes.u0, s.nodes.du, s.nodes.arrays, w,
+             *row)
     np.testing.assert_array_equal(after, row[4])
     for got, ref in ((blk.state[:, cols], row[0][:, cols]), (blk.force, row[1]), (blk.params, row[2])):
         fin = np.isfinite(ref)

@@ -22,7 +22,7 @@ import numpy as np
 from numba import njit
 from scipy.optimize import minimize
 
-from ..kernel.adjoint import N_PARAM_GRADS, interval_vjp, rollout
+from ..kernel.adjoint import N_PARAM_GRADS, interval_vjp_trapezoid, rollout_trapezoid
 from ..model.laws import LAW_NAMES
 from ..model.layout import C, K, M, X
 from ..model.params import OscillatorParams
@@ -39,8 +39,7 @@ OMEGA_GRID = 33
 def _loss_grad(state0, params, law, forces, nsub, h, u0, du, nodes, xmeas, traj, lpar, with_grad):
     """J = 1/2 sum_n (x_n - xmeas_n)^2 over the record and, if ``with_grad``, its parameter cotangents in
     ``lpar``; NaN if the plant fails (the law leaves its domain)."""
-    trapezoid = np.bool_(False)  # the am3 flag as a value: omitted or literal, it would compile second copies
-    st, _ = rollout(state0, params, law, forces, nsub, h, nodes, traj, trapezoid)
+    st, _ = rollout_trapezoid(state0, params, law, forces, nsub, h, nodes, traj)  # the fit's scheme
     if st != 0:
         return math.nan
     n_steps = forces.shape[0]
@@ -53,7 +52,7 @@ def _loss_grad(state0, params, law, forces, nsub, h, u0, du, nodes, xmeas, traj,
         lpar[:] = 0.0
         for n in range(n_steps - 1, -1, -1):
             lam[X] += traj[(n + 1) * nsub, X] - xmeas[n + 1]
-            interval_vjp(traj, n, params, law, nsub, h, u0, du, nodes, lam, lpar, trapezoid)
+            interval_vjp_trapezoid(traj, n, params, law, nsub, h, u0, du, nodes, lam, lpar)
     return loss
 
 

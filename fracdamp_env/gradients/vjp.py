@@ -25,10 +25,10 @@ import threading
 from dataclasses import dataclass
 
 import numpy as np
-from numba import njit
 
-from ..kernel.adjoint import N_PARAM_GRADS, interval_vjp, rollout
+from ..kernel.adjoint import N_PARAM_GRADS, interval_vjp_am3, interval_vjp_trapezoid, rollout_am3, rollout_trapezoid
 from ..kernel.block_work import soa_pad
+from ..kernel.options import scheme_njit
 from ..kernel.orders import CALLABLE
 from ..kernel.rows import SMALL_BATCH, copy_into
 from ..kernel.vjp_block import interval_vjp_block, workspace
@@ -84,32 +84,68 @@ class StepVJP:
         }
 
 
-@njit(cache=True)
-def _rows_vjp(states, params, law, forces, nsub, h, u0, du, nodes, cot, out_state, out_force, out_par, status,
-              after, am3):
-    """Per row: the interval's rollout, then its reverse mode (``after`` receives the rows after the interval)."""
-    n, ncols = states.shape
-    traj = np.empty((nsub + 1, ncols))
-    f = np.empty(1)
-    lam = np.empty(ncols)
-    lpar = np.empty(N_PARAM_GRADS)
-    zero = np.int64(0)  # not the literal 0, which would compile a second interval_vjp
-    for i in range(n):
-        f[0] = forces[i]
-        st, _ = rollout(states[i], params[i], law, f, nsub, h, nodes, traj, am3)
-        status[i] = st
-        if st != 0:
-            out_state[i, :] = np.nan
-            out_force[i] = np.nan
-            out_par[i, :] = np.nan
-            after[i, :] = np.nan
-            continue
-        copy_into(after[i], traj[nsub])
-        copy_into(lam, cot[i])
-        lpar[:] = 0.0
-        out_force[i] = interval_vjp(traj, zero, params[i], law, nsub, h, u0, du, nodes, lam, lpar, am3)
-        copy_into(out_state[i], lam)
-        copy_into(out_par[i], lpar)
+def _rows_pair(am3: bool) -> tuple:
+    """The row-path forward and reverse sweeps of one scheme, each compiled with that scheme's code only (``am3``
+    is a closure constant; the scheme's rollout and reverse mode are module globals chosen by it, since a compiled
+    function passed in or captured would give the cache a key no later process finds)."""
+
+    @scheme_njit(am3, cache=True)
+    def rows_vjp(states, params, law, forces, nsub, h, u0, du, nodes, cot, out_state, out_force, out_par, status,
+                 after):
+        """Per row: the interval's rollout, then its reverse mode (``after`` receives the rows after the
+        interval)."""
+        n, ncols = states.shape
+        traj = np.empty((nsub + 1, ncols))
+        f = np.empty(1)
+        lam = np.empty(ncols)
+        lpar = np.empty(N_PARAM_GRADS)
+        zero = np.int64(0)  # not the literal 0, which would compile a second interval_vjp
+        for i in range(n):
+            f[0] = forces[i]
+            if am3:
+                st, _ = rollout_am3(states[i], params[i], law, f, nsub, h, nodes, traj)
+            else:
+                st, _ = rollout_trapezoid(states[i], params[i], law, f, nsub, h, nodes, traj)
+            status[i] = st
+            if st != 0:
+                out_state[i, :] = np.nan
+                out_force[i] = np.nan
+                out_par[i, :] = np.nan
+                after[i, :] = np.nan
+                continue
+            copy_into(after[i], traj[nsub])
+            copy_into(lam, cot[i])
+            lpar[:] = 0.0
+            if am3:
+                out_force[i] = interval_vjp_am3(traj, zero, params[i], law, nsub, h, u0, du, nodes, lam, lpar)
+            else:
+                out_force[i] = interval_vjp_trapezoid(traj, zero, params[i], law, nsub, h, u0, du, nodes, lam, lpar)
+            copy_into(out_state[i], lam)
+            copy_into(out_par[i], lpar)
+
+    @scheme_njit(am3, cache=True)
+    def rows_forward(states, params, law, forces, nsub, h, nodes, after, status):
+        """Per row, the interval's rollout: the rows after it into ``after`` (NaN where it failed)."""
+        n, ncols = states.shape
+        traj = np.empty((nsub + 1, ncols))
+        f = np.empty(1)
+        for i in range(n):
+            f[0] = forces[i]
+            if am3:
+                st, _ = rollout_am3(states[i], params[i], law, f, nsub, h, nodes, traj)
+            else:
+                st, _ = rollout_trapezoid(states[i], params[i], law, f, nsub, h, nodes, traj)
+            status[i] = st
+            if st == 0:
+                copy_into(after[i], traj[nsub])
+            else:
+                after[i, :] = np.nan
+
+    return rows_vjp, rows_forward
+
+
+_ROWS = {"trapezoid": _rows_pair(False), "am3": _rows_pair(True)}
+"""The row path's (reverse sweep, forward pass) by scheme."""
 
 
 def check_differentiable(solver: object) -> None:
@@ -161,10 +197,10 @@ def vjp_arrays(solver: object, states: np.ndarray, forces: np.ndarray, cot: np.n
     if n > SMALL_BATCH:
         _block_vjp(solver, states, forces, cot, params, out_state, out_force, out_par, status, after)
     else:
-        _rows_vjp(np.ascontiguousarray(states), np.ascontiguousarray(params, dtype=np.float64),
-                  solver.law.code, np.ascontiguousarray(forces), solver.substeps, solver.h, nd.u0,  # type: ignore
-                  nd.du, nd.arrays, np.ascontiguousarray(cot), out_state, out_force, out_par, status, after,
-                  solver.scheme == "am3")  # type: ignore[attr-defined]
+        rows_vjp = _ROWS[solver.scheme][0]  # type: ignore[attr-defined]
+        rows_vjp(np.ascontiguousarray(states), np.ascontiguousarray(params, dtype=np.float64), solver.law.code,
+                 np.ascontiguousarray(forces), solver.substeps, solver.h, nd.u0, nd.du, nd.arrays,  # type: ignore
+                 np.ascontiguousarray(cot), out_state, out_force, out_par, status, after)
     out_state[:, list(NOT_DIFFERENTIATED)] = np.nan
     if solver.scheme == "am3":  # type: ignore[attr-defined]
         out_state[:, NS] = np.nan
@@ -215,23 +251,10 @@ def forward_arrays(solver: object, states: np.ndarray, forces: np.ndarray,
     params = solver.params if params is None else params  # type: ignore[attr-defined]
     after = np.empty(states.shape)
     status = np.zeros(states.shape[0], dtype=np.int64)
-    _rows_forward(np.ascontiguousarray(states), np.ascontiguousarray(params, dtype=np.float64),
-                  solver.law.code, np.ascontiguousarray(forces), solver.substeps, solver.h,  # type: ignore
-                  solver.nodes.arrays, after, status, solver.scheme == "am3")  # type: ignore[attr-defined]
+    rows_forward = _ROWS[solver.scheme][1]  # type: ignore[attr-defined]
+    rows_forward(np.ascontiguousarray(states), np.ascontiguousarray(params, dtype=np.float64), solver.law.code,
+                 np.ascontiguousarray(forces), solver.substeps, solver.h, solver.nodes.arrays,  # type: ignore
+                 after, status)
     return after, status
 
 
-@njit(cache=True)
-def _rows_forward(states, params, law, forces, nsub, h, nodes, after, status, am3):
-    """Per row, the interval's rollout: the rows after it into ``after`` (NaN where it failed)."""
-    n, ncols = states.shape
-    traj = np.empty((nsub + 1, ncols))
-    f = np.empty(1)
-    for i in range(n):
-        f[0] = forces[i]
-        st, _ = rollout(states[i], params[i], law, f, nsub, h, nodes, traj, am3)
-        status[i] = st
-        if st == 0:
-            copy_into(after[i], traj[nsub])
-        else:
-            after[i, :] = np.nan

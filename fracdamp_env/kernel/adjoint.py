@@ -49,6 +49,7 @@ from numba import njit
 
 from ..model.layout import NODE_DECAY, NODE_NEW, NODE_OLD, OK, QC, VI, YP, C, K, L, M, Q, R, T, V, X
 from .am3_adjoint import substep_vjp_am3
+from .options import scheme_njit
 from .orders import CONSTANT, order_grad, order_grad_guide
 from .rows import copy_into, scalar_rows_am3, scalar_rows_trapezoid
 from .special import (
@@ -145,46 +146,59 @@ def substep_vjp(pre, post, p, law, h, u0, du, nodes, lam, lpar):
     return lF
 
 
-@njit(cache=True)
-def rollout(state0, params, law, forces, nsub, h, nodes, traj, am3=False):
-    """Step one row under the interval forces ``forces`` (N,), storing every sub-step row in ``traj``.
+def _interval_pair(am3: bool) -> tuple:
+    """The rollout and the reverse mode of one scheme (a closure constant, so each compiles only its scheme's
+    kernels: a runtime flag compiled both schemes' row kernels and adjoints into every caller)."""
 
-    ``traj`` has shape (N nsub + 1, ncols). Returns (status, n): status 0 and n = N on success, else the
-    kernel status and the interval that failed. Steps with the kernel's own ``scalar_rows_trapezoid``
-    (``scalar_rows_am3`` with ``am3``; one sub-step a call), so the rollout is the solver's.
-    """
-    n_steps = forces.shape[0]
-    copy_into(traj[0], state0)
-    buf = np.empty((1, state0.shape[0]))
-    p2 = params.reshape(1, params.shape[0])
-    force = np.empty(1)
-    st = np.zeros(1, dtype=np.int64)
-    one = np.int64(1)  # not the literal 1: a literal would compile a second copy of the row kernels
-    for n in range(n_steps):
-        force[0] = forces[n]
-        for s in range(nsub):
+    @scheme_njit(am3, cache=True)
+    def rollout(state0, params, law, forces, nsub, h, nodes, traj):
+        """Step one row under the interval forces ``forces`` (N,), storing every sub-step row in ``traj``.
+
+        ``traj`` has shape (N nsub + 1, ncols). Returns (status, n): status 0 and n = N on success, else the
+        kernel status and the interval that failed. Steps with the kernel's own row step of the scheme
+        (``scalar_rows_trapezoid`` or ``scalar_rows_am3``; one sub-step a call), so the rollout is the solver's.
+        """
+        n_steps = forces.shape[0]
+        copy_into(traj[0], state0)
+        buf = np.empty((1, state0.shape[0]))
+        p2 = params.reshape(1, params.shape[0])
+        force = np.empty(1)
+        st = np.zeros(1, dtype=np.int64)
+        one = np.int64(1)  # not the literal 1: a literal would compile a second copy of the row kernels
+        for n in range(n_steps):
+            force[0] = forces[n]
+            for s in range(nsub):
+                kk = n * nsub + s
+                copy_into(buf[0], traj[kk])
+                if am3:
+                    scalar_rows_am3(buf, p2, force, law, one, h, nodes, st)
+                else:
+                    scalar_rows_trapezoid(buf, p2, force, law, one, h, nodes, st)
+                if st[0] != OK:
+                    return st[0], n
+                copy_into(traj[kk + 1], buf[0])
+        return 0, n_steps
+
+    @scheme_njit(am3, cache=True)
+    def interval_vjp(traj, n, params, law, nsub, h, u0, du, nodes, lam, lpar):
+        """Reverse mode of control interval ``n`` of the scheme's rollout (its ``nsub`` sub-steps,
+        :func:`substep_vjp` or :func:`.am3_adjoint.substep_vjp_am3`): ``lam`` from the cotangent of the row after
+        the interval to that of the row before it; returns dJ/dF of the interval."""
+        gf = 0.0
+        for s in range(nsub - 1, -1, -1):
             kk = n * nsub + s
-            copy_into(buf[0], traj[kk])
             if am3:
-                scalar_rows_am3(buf, p2, force, law, one, h, nodes, st)
+                gf += substep_vjp_am3(traj[kk], traj[kk + 1], params, law, h, u0, du, nodes, lam, lpar)
             else:
-                scalar_rows_trapezoid(buf, p2, force, law, one, h, nodes, st)
-            if st[0] != OK:
-                return st[0], n
-            copy_into(traj[kk + 1], buf[0])
-    return 0, n_steps
+                gf += substep_vjp(traj[kk], traj[kk + 1], params, law, h, u0, du, nodes, lam, lpar)
+        return gf
+
+    return rollout, interval_vjp
 
 
-@njit(cache=True)
-def interval_vjp(traj, n, params, law, nsub, h, u0, du, nodes, lam, lpar, am3=False):
-    """Reverse mode of control interval ``n`` of a :func:`rollout` (its ``nsub`` sub-steps; the am3 scheme's with
-    ``am3``, :func:`.am3_adjoint.substep_vjp_am3`): ``lam`` from the cotangent of the row after the interval to
-    that of the row before it; returns dJ/dF of the interval."""
-    gf = 0.0
-    for s in range(nsub - 1, -1, -1):
-        kk = n * nsub + s
-        if am3:
-            gf += substep_vjp_am3(traj[kk], traj[kk + 1], params, law, h, u0, du, nodes, lam, lpar)
-        else:
-            gf += substep_vjp(traj[kk], traj[kk + 1], params, law, h, u0, du, nodes, lam, lpar)
-    return gf
+rollout_trapezoid, interval_vjp_trapezoid = _interval_pair(False)
+rollout_am3, interval_vjp_am3 = _interval_pair(True)
+ROLLOUT = {"trapezoid": rollout_trapezoid, "am3": rollout_am3}
+"""The rollout of a row over control intervals, by scheme."""
+INTERVAL_VJP = {"trapezoid": interval_vjp_trapezoid, "am3": interval_vjp_am3}
+"""The reverse mode of one control interval of a rollout, by scheme."""
