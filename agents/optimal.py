@@ -39,8 +39,8 @@ FAIL_PENALTY = 1e3  # cost (per unit of episode fraction left) of a trial plan w
 
 
 def _backward_of(am3: bool):
-    """The episode cost's gradient of one scheme, compiled with that scheme's reverse mode only (``am3`` a closure constant;
-    the reverse mode a module global chosen by it)."""
+    """The episode cost's gradient of one scheme, compiled with that scheme's reverse mode only (``am3`` a closure
+    constant; the reverse mode a module global chosen by it)."""
 
     @scheme_njit(am3, cache=True)
     def backward(traj, params, law, a, umax, nsub, h, u0, du, nodes, dt, wx, wv, ca, wn, grad):

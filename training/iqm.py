@@ -7,6 +7,8 @@ from pathlib import Path
 
 import numpy as np
 
+from fracdamp_env.util.extras import require_extra
+
 IQM_REPS = 50_000
 """Bootstrap replications of the IQM intervals (rliable's default), drawn with numpy's generator seeded with 0."""
 
@@ -20,12 +22,11 @@ def iqm_intervals(scores: dict[str, np.ndarray], reps: int = IQM_REPS) -> dict[s
     with 0 (the same intervals for the same scores; the global generator's state is restored).
     Returns {algo: (IQM, low, high)}.
     """
-    try:
-        from rliable import library as rly
-        from rliable import metrics
-    except ImportError as exc:
-        raise ImportError("the IQM intervals of training.benchmark need rliable: pip install -e '.[tune]'") from exc
+    require_extra("tune", "the IQM intervals of training.benchmark (rliable)")
     import warnings
+
+    from rliable import library as rly
+    from rliable import metrics
 
     out: dict[str, tuple[float, float, float]] = {}
     for algo, m in scores.items():

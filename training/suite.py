@@ -30,6 +30,8 @@ from typing import Any
 
 import numpy as np
 
+from fracdamp_env.util.extras import require_extra
+
 from .hyperparameters import CLASSICAL
 from .iqm import IQM_REPS
 
@@ -130,11 +132,9 @@ def suite_statistics(rows: list[dict[str, Any]], reps: int = IQM_REPS) -> dict[s
     :data:`PROFILE_TAUS`, "improvement": {(agent, classical): (P, low, high)}, "tasks": {algo: n_tasks},
     "runs": {algo: n_runs}, "ids": {algo: [env ids]}}``; the agents are the algorithms not in
     :data:`training.hyperparameters.CLASSICAL`."""
-    try:
-        from rliable import library as rly
-        from rliable import metrics
-    except ImportError as exc:
-        raise ImportError("training.suite needs rliable: pip install -e '.[tune]'") from exc
+    require_extra("tune", "training.suite (rliable)")
+    from rliable import library as rly
+    from rliable import metrics
     mats, tasks = score_matrices(rows)
     out: dict[str, Any] = {"iqm": {}, "profiles": {}, "improvement": {},
                            "tasks": {a: m.shape[1] for a, m in mats.items()},

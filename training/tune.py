@@ -56,6 +56,8 @@ from typing import Any
 
 import numpy as np
 
+from fracdamp_env.util.extras import require_extra
+
 from .hyperparameters import SEARCH_SEED, hyperparams_file, read_zoo_entry
 from .spaces import (  # noqa: F401  (re-exported: the search spaces are part of this tool's API)
     SPACE_TYPES,
@@ -167,6 +169,7 @@ def _address(address: str | None) -> str | None:
 
 def ray_init(address: str | None, num_cpus: int | None) -> None:
     """Join ``address`` (or RAY_ADDRESS), else start a local instance sized to ``num_cpus`` or this machine."""
+    require_extra("tune", "Ray (training.tune, training.benchmark --ray)")
     import ray
 
 
