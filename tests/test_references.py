@@ -41,11 +41,12 @@ def _shipped_blocks() -> list[tuple[str, int, int]]:
 
 PLAN_REL_TOL = 1e-6
 """How far two CPUs' plans of one episode may differ in J, relatively. The plan is L-BFGS-B from two starts,
-stopped at a projected gradient of 1e-10 (:func:`agents.optimal.solve_episode`): it is deterministic on one
-machine (``tests/test_controllers.py`` plans twice), but its iterates follow the machine's rounding (the kernel's
-vector width, BLAS), and in the flat valleys of this mildly non-convex problem two CPUs stop at points whose J
-differ by more than the stopping test pins: 2.3e-7 relative on the memory task's held-out block between the
-machine that stored it and an AVX-512 one (numba's CPU name znver5). A change of the plant, the reward or the
+stopped at a projected gradient of 1e-10 (:func:`agents.optimal.solve_episode`). It is deterministic on one machine
+(``tests/test_controllers.py`` plans twice), but its iterates follow the rounding of the CPU-dispatched numerical
+libraries it runs on (the optimiser's, numpy's; the plant's compiled kernel gives the same bits compiled for numba's
+generic CPU and for znver5), and in the flat valleys of this mildly non-convex problem two CPUs stop at points
+whose J differ by more than the stopping test pins: 2.3e-7 relative on the memory task's held-out block between
+the machine that stored it and an AVX-512 one (numba's CPU name znver5). A change of the plant, the reward or the
 stored block moves J by orders of magnitude more, and S, reported to three digits, moves by ~1e-6 per 1e-6 of
 J_optimal."""
 
