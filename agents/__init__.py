@@ -7,11 +7,12 @@ episode_start=None, deterministic=True) -> (action, state)``; build one with
 
 from pathlib import Path as _Path
 
-from fracdamp_env.kernel import caching as _caching
+from fracdamp_env.solver.compiled import PACKAGE_DIR as _FRACDAMP_DIR
+from fracdamp_env.solver.compiled import prepare_caches as _prepare_caches
 
 # numba's caches of this package (which inlines the kernel) usable and current before its compiled functions are
 # defined: their stamp covers fracdamp_env's sources and these
-_caching.prepare("agents", _Path(__file__).parent, [_caching.PACKAGE_DIR, _Path(__file__).parent])
+_prepare_caches("agents", _Path(__file__).parent, [_FRACDAMP_DIR, _Path(__file__).parent])
 
 from .base import Controller, ControllerError, Plant, plant_from_env, plant_from_solver  # noqa: E402
 from .classical import PassiveController, PDController  # noqa: E402

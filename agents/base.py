@@ -25,8 +25,7 @@ from typing import Any
 import numpy as np
 
 from fracdamp_env.envs.reward import ACTION_COST, POSITION_WEIGHT, VELOCITY_WEIGHT, stage_cost
-from fracdamp_env.model.laws import CALLABLE
-from fracdamp_env.model.layout import C, K, M, T
+from fracdamp_env.model.layout import C, K, M
 from fracdamp_env.solver.batch import BatchSolver
 from fracdamp_env.solver.memory import MemoryNodes
 
@@ -49,7 +48,7 @@ class Plant:
                         + action_cost a_n^2),   u_n = a_n * max_force,  |a_n| <= 1.
 
     Attributes:
-        law_code: kernel code of the order law (fracdamp_env.model.laws constants).
+        law_code: kernel code of the order law (fracdamp_env.solver.laws constants).
         params: kernel parameter row (M, K, C, L, QC), shape (5,).
         nodes: the fixed memory nodes of the solver.
         dt: control interval (s).
@@ -139,7 +138,7 @@ def plant_from_solver(
     mid-points t_n + dt/2 (the env's convention), or an array of ``horizon`` values (N).
     ``omega_n`` defaults to sqrt(k/m) of the row.
     """
-    if solver.law.code == CALLABLE:
+    if solver.law.is_callable:
         raise TypeError("'solver' uses a Python order law; model-based controllers need a named or constant law")
     p = solver.params[row].copy()
     if forcing is None:
@@ -183,13 +182,13 @@ def plant_from_env(env: Any, horizon: int | None = None) -> Plant:
     u = env.unwrapped
     cfg = u.config
     solver = u.solver
-    t = float(solver.state[0, T])
+    t = float(solver.t[0])
     n_done = int(round(t / solver.dt))
     if horizon is None:
         horizon = max(episode_horizon(env) - n_done, 0)
     ts = t + solver.dt * (np.arange(horizon) + 0.5)
     f0 = np.array([float(u.external_force(ti)) for ti in ts])
-    wn = float(getattr(cfg, "omega_n", math.sqrt(solver.params[0, K] / solver.params[0, M])))
+    wn = float(cfg.omega_n)  # the nominal one: the cost's reference frequency (envs/step.py)
     plant = plant_from_solver(solver, 0, horizon=horizon, forcing=f0, max_force=cfg.max_force,
                               position_weight=cfg.position_weight, velocity_weight=cfg.velocity_weight,
                               action_cost=cfg.action_cost, omega_n=wn)

@@ -12,7 +12,7 @@ k_p (N/m) and k_d (N s/m) minimise the mean episode cost
 over a training set of initial states drawn by ``env.reset(seed=s)`` for the seeds
 ``TRAIN_SEED_BASE + i`` (disjoint from the evaluation seeds, which start at 0), by
 Nelder-Mead. The closed loops of all training episodes are simulated together by the
-compiled kernel (:func:`fracdamp_env.kernel.rows.scalar_rows_trapezoid`), so a tuning takes about a second.
+compiled kernel (:func:`fracdamp_env.solver.compiled.step_rows`), so a tuning takes about a second.
 """
 
 from __future__ import annotations
@@ -25,8 +25,8 @@ from numba import njit
 from scipy.optimize import minimize
 
 from fracdamp_env.envs.reward import stage_cost
-from fracdamp_env.kernel.rows import scalar_rows_trapezoid
 from fracdamp_env.model.layout import OK, V, X
+from fracdamp_env.solver.compiled import step_rows
 
 from .base import Controller, Plant, plant_from_env
 
@@ -94,7 +94,7 @@ def _pd_costs(states, params, law, f0, kp, kd, umax, nsub, h, nodes, dt, wx, wv,
         delayed_actions(queue, act)
         for i in range(nrow):
             force[i] = f0[i, n] + umax * act[i]
-        scalar_rows_trapezoid(st, params, force, law, nsub, h, nodes, status)
+        step_rows(st, params, force, law, nsub, h, nodes, status)
         add_stage_costs(st, status, act, alive, cost, wx, wv, ca, dt, wn)
     return cost
 

@@ -26,14 +26,14 @@ the solver's sum-of-exponentials memory (:mod:`fracdamp_env.solver.memory`): on 
 
     Int_0^t k(t-s) e(s) ds = sum_j a r^j Phi_j + ab Phi_0 + beta (e_n + (1-q) e_{n-1}),
 
-with the weights (r, a, ab, beta) of :func:`fracdamp_env.kernel.special.order_coefs`, e linear
+with the weights (r, a, ab, beta) of :func:`fracdamp_env.solver.compiled.memory_coefs`, e linear
 between the samples e_n = e(t_n), the modes Phi_j(t_n) = Int_0^{t_{n-1}} e^{-omega_j (t_n - s)} e(s) ds
 advanced exactly by the nodes' (decay, coef_new, coef_old), Phi_0 the lumped zero-frequency mode
 (the trapezoidal integral of e up to t_{n-1}) and the last interval [t_{n-1}, t_n] integrated
 exactly (weights beta and (1-q) beta). O(J) work per decision (J ~ 40 modes), independent of t.
 An order within :data:`INTEGER_SNAP` (1e-6) of 1 is taken as 1 (the kernel sum's weights are
 0/0 at q = 0; the operator changes by O(1e-6) relative there), and orders must lie in
-[1e-6, 2 - 1e-6] (:data:`ORDER_RANGE`), where q >= 1e-6 = :data:`fracdamp_env.model.laws.MIN_ORDER`,
+[1e-6, 2 - 1e-6] (:data:`ORDER_RANGE`), where q >= 1e-6 = :data:`fracdamp_env.solver.laws.MIN_ORDER`,
 the smallest order the solver is checked at.
 
 Accuracy: the kernel sum is the solver's (relative error ~1e-7 on [dt, T]), so the integrals are
@@ -63,10 +63,9 @@ import numpy as np
 from numba import njit
 from scipy.optimize import minimize
 
-from fracdamp_env.kernel.rows import scalar_rows_trapezoid
-from fracdamp_env.kernel.special import order_coefs
-from fracdamp_env.model.laws import MIN_ORDER
 from fracdamp_env.model.layout import V, X
+from fracdamp_env.solver.compiled import memory_coefs, step_rows
+from fracdamp_env.solver.laws import MIN_ORDER
 from fracdamp_env.solver.memory import MemoryNodes, make_nodes
 
 from .base import Controller, Plant, check_env, check_observation, episode_horizon, plant_from_env
@@ -110,7 +109,7 @@ def fo_prepare(mem, q, du, u0, lh, decay, cnew, cold, dt):
         return 0.0, 1.0
     if n == 0:
         return 0.0, 0.0
-    r, a, ab, _, beta = order_coefs(du, u0, lh, q)
+    r, a, ab, _, beta = memory_coefs(du, u0, lh, q)
     acc = mem[MEM_HEAD + nm - 1]
     for j in range(nm - 2, -1, -1):
         acc = acc * r + mem[MEM_HEAD + j]
@@ -233,7 +232,7 @@ def _fopid_costs(states, params, law, f0, g, umax, aw, nsub, h, nodes, dt, fo, w
         delayed_actions(queue, act)
         for i in range(nrow):
             force[i] = f0[i, n] + umax * act[i]
-        scalar_rows_trapezoid(st, params, force, law, nsub, h, nodes, status)
+        step_rows(st, params, force, law, nsub, h, nodes, status)
         add_stage_costs(st, status, act, alive, cost, wx, wv, ca, dt, wn)
     return cost
 

@@ -12,7 +12,7 @@ sub-steps, force held) is an exactly linear map of the kernel state
 
     z_{n+1} = A z_n + B u_n.
 
-A and B are extracted by stepping the compiled kernel (``scalar_rows_trapezoid``) on unit vectors,
+A and B are extracted by stepping the compiled kernel (:func:`fracdamp_env.solver.compiled.step_rows`) on unit vectors,
 so the model is the simulator's discretisation, not an approximation of it. Two exact
 reductions follow:
 
@@ -50,10 +50,8 @@ import numpy as np
 import scipy.linalg as sla
 
 from fracdamp_env.envs.reward import quadratic_weights
-from fracdamp_env.kernel.orders import CONSTANT, order
-from fracdamp_env.kernel.rows import scalar_rows_trapezoid
-from fracdamp_env.kernel.special import singular
 from fracdamp_env.model.layout import N_SCALARS, OK, PHI, PHI0, QC, VI, YP, Q, R, T, V, X
+from fracdamp_env.solver.compiled import CONSTANT, law_order, singular_part, step_rows
 
 from .base import Controller, Plant, plant_from_env
 
@@ -114,7 +112,7 @@ def _step_row(plant: Plant, q: float, row: np.ndarray, force: float) -> np.ndarr
     p[QC] = q
     st = row.reshape(1, -1).copy()
     status = np.zeros(1, dtype=np.int64)
-    scalar_rows_trapezoid(st, p.reshape(1, -1), np.array([force]), CONSTANT, plant.substeps, plant.h, nd.arrays, status)
+    step_rows(st, p.reshape(1, -1), np.array([force]), CONSTANT, plant.substeps, plant.h, nd.arrays, status)
     if status[0] != OK:
         raise RuntimeError(f"kernel step failed with status {int(status[0])} while extracting the model")
     return st[0]
@@ -204,7 +202,7 @@ def dlqr_delayed(model: LinearModel, plant: Plant) -> np.ndarray:
 
 def equilibrium_order(plant: Plant) -> float:
     """q* = q(0, 0): the order law at the equilibrium (the constant for a constant law)."""
-    q, st = order(plant.law_code, plant.params, 0.0, 0.0)
+    q, st = law_order(plant.law_code, plant.params, 0.0, 0.0)
     if st != OK:
         raise ValueError(f"the order law gives no valid order at the equilibrium (q = {q!r})")
     return float(q)
@@ -229,7 +227,7 @@ class LQRController(Controller):
     def __init__(self, env: Any, q: float | None = None) -> None:
         super().__init__(env)
         self._q = q
-        self._cache: dict[tuple, tuple[LinearModel, np.ndarray]] = {}
+        self._gains: dict[tuple, tuple[LinearModel, np.ndarray]] = {}
         self.design()
 
     def design(self, plant: Plant | None = None) -> tuple[LinearModel, np.ndarray]:
@@ -238,11 +236,11 @@ class LQRController(Controller):
         q = equilibrium_order(plant) if self._q is None else float(self._q)
         key = (tuple(plant.params.tolist()), q, plant.dt, plant.substeps, plant.max_force, plant.action_cost,
                plant.position_weight, plant.velocity_weight, plant.omega_n, plant.delay)
-        if key not in self._cache:
+        if key not in self._gains:
             model = linear_model(plant, q)
             K = dlqr_delayed(model, plant) if plant.delay else dlqr_post_step(model, plant)[0]
-            self._cache[key] = (model, K)
-        self.model, self.K = self._cache[key]
+            self._gains[key] = (model, K)
+        self.model, self.K = self._gains[key]
         self.plant = plant
         return self.model, self.K
 
@@ -256,7 +254,7 @@ class LQRController(Controller):
         h = plant.h
         w = plant.nodes.omega
         phi = row[PHI:] + v0 * (np.exp(-w * h) - np.exp(-w * t)) / w
-        r = row[R] + singular(t, row[Q], v0)
+        r = row[R] + singular_part(t, row[Q], v0)
         return np.concatenate(([row[X], row[V], row[YP] + v0, r], phi))
 
     def act(self, obs: np.ndarray) -> np.ndarray:

@@ -29,9 +29,9 @@ import numpy as np
 from scipy.optimize import minimize
 
 from fracdamp_env.envs.reward import stage_cost_grad
-from fracdamp_env.kernel.adjoint import N_PARAM_GRADS, ROLLOUT, interval_vjp_am3, interval_vjp_trapezoid
-from fracdamp_env.kernel.options import scheme_njit
+from fracdamp_env.gradients.rollout import N_PARAM_GRADS, ROLLOUT, interval_vjp_am3, interval_vjp_trapezoid
 from fracdamp_env.model.layout import OK, T, V, X
+from fracdamp_env.solver.compiled import scheme_njit
 
 from .base import Controller, Plant, plant_from_env
 
@@ -46,7 +46,7 @@ def _backward_of(am3: bool):
     def backward(traj, params, law, a, umax, nsub, h, u0, du, nodes, dt, wx, wv, ca, wn, grad):
         """Gradient dJ/da of the episode cost (exact for the discrete solver) into ``grad``: the stage cost's
         gradient (:func:`fracdamp_env.envs.reward.stage_cost_grad`) pulled back through the plant's reverse mode
-        of each control interval (:data:`fracdamp_env.kernel.adjoint.INTERVAL_VJP`)."""
+        of each control interval (:data:`fracdamp_env.gradients.rollout.INTERVAL_VJP`)."""
         n_steps = a.shape[0]
         lam = np.zeros(traj.shape[1])
         lpar = np.zeros(N_PARAM_GRADS)  # the parameters' cotangents: not needed here

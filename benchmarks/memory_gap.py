@@ -50,7 +50,7 @@ import fracdamp_env  # noqa: F401  (registers the ids)
 from agents import make_controller
 from agents.base import Controller
 from agents.classical import TRAIN_SEED_BASE, PDController
-from fracdamp_env.model.laws import make_law
+from fracdamp_env.solver.laws import make_law
 from training.evaluate import evaluate
 
 MEMGAP_SEED = 30_000

@@ -24,11 +24,11 @@ from typing import Any
 from .envs import registration as _registration  # noqa: F401  (registers the Gymnasium ids on import)
 
 _LAZY = {
-    "LAW_NAMES": ".model.laws",
-    "LeftGuideError": ".model.laws",
-    "OrderLaw": ".model.laws",
-    "OrderRangeError": ".model.laws",
-    "make_law": ".model.laws",
+    "LAW_NAMES": ".solver.laws",
+    "LeftGuideError": ".solver.laws",
+    "OrderLaw": ".solver.laws",
+    "OrderRangeError": ".solver.laws",
+    "make_law": ".solver.laws",
     "OscillatorParams": ".model.params",
     "BatchSolver": ".solver.batch",
     "Solver": ".solver.batch",

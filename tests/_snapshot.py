@@ -29,13 +29,14 @@ from typing import Any
 
 import numpy as np
 
-try:
-    from numba.core.dispatcher import Dispatcher
-except ImportError:  # pragma: no cover - numba is a dependency of the package
-    Dispatcher = ()  # type: ignore[assignment,misc]
-
 _CODE = (types.FunctionType, types.BuiltinFunctionType, types.MethodType, types.BuiltinMethodType,
-         types.ModuleType, type, Dispatcher)
+         types.ModuleType, type)
+
+
+def _is_code(obj: Any) -> bool:
+    """Python code, or a compiled (numba) dispatcher: an object with the Python function it compiles and its
+    compiled signatures."""
+    return isinstance(obj, _CODE) or (hasattr(obj, "py_func") and hasattr(obj, "signatures"))
 _SCALARS = (type(None), bool, int, str, bytes)
 
 
@@ -75,7 +76,7 @@ def _walk(obj: Any, path: str, out: dict[str, tuple], seen: dict[int, str], keep
     if isinstance(obj, np.dtype):
         out[path] = ("dtype", obj.str, str(obj))
         return
-    if isinstance(obj, _CODE):
+    if _is_code(obj):
         out[path] = ("code", obj)
         return
     if id(obj) in seen:

@@ -47,17 +47,17 @@ def test_editing_an_inlined_source_recompiles_on_next_import(tmp_path):
 
 
 def test_digest_covers_every_source_file(tmp_path):
-    from fracdamp_env.kernel import caching as _cache
+    from fracdamp_env.kernel import caching
 
     root = tmp_path / "pkg"
     (root / "sub").mkdir(parents=True)
     (root / "a.py").write_text("x = 1\n")
     (root / "sub" / "b.py").write_text("y = 2\n")
-    d0 = _cache.source_digest([root])
+    d0 = caching.source_digest([root])
     (root / "sub" / "b.py").write_text("y = 3\n")
-    d1 = _cache.source_digest([root])
+    d1 = caching.source_digest([root])
     (root / "sub" / "c.py").write_text("")
-    assert len({d0, d1, _cache.source_digest([root])}) == 3
+    assert len({d0, d1, caching.source_digest([root])}) == 3
 
 
 STEP = ("import sys, warnings, numpy as np, gymnasium as gym\n"

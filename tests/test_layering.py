@@ -78,10 +78,62 @@ def test_layers_only_point_down(graph):
     assert down >= {"fracdamp_env", "agents", "training"}, down
 
 
-def test_the_kernel_imports_only_the_kernel_and_the_layout(graph):
+def test_the_kernel_imports_only_the_kernel_and_the_model(graph):
+    """The compiled kernel builds on the plant's data (fracdamp_env.model) and on nothing else of the package."""
     bad = [(a, b) for a, b in _edges(graph) if a.startswith("fracdamp_env.kernel")
-           and not (b.startswith("fracdamp_env.kernel") or b == "fracdamp_env.model.layout")]
+           and not (b.startswith("fracdamp_env.kernel") or b.startswith("fracdamp_env.model"))]
     assert not bad, bad
+
+
+def test_the_model_sits_below_the_kernel(graph):
+    """fracdamp_env.model (the plant as data) imports nothing of the package but the argument checks of
+    fracdamp_env.util.validation: no kernel, solver or envs module."""
+    bad = [(a, b) for a, b in _edges(graph) if a.startswith("fracdamp_env.model")
+           and not (b.startswith("fracdamp_env.model") or b == "fracdamp_env.util.validation")]
+    assert not bad, bad
+    assert any(b.startswith("fracdamp_env.model") for a, b in _edges(graph) if a.startswith("fracdamp_env.kernel"))
+
+
+def test_agents_training_and_benchmarks_use_no_kernel_module(graph):
+    """Controllers, training and benchmarks reach the compiled code through the solver's and the gradients' public
+    modules (fracdamp_env.solver.compiled, fracdamp_env.gradients.rollout), never a fracdamp_env.kernel module; and
+    they do import those public modules, so the check has arrows to look at."""
+    outside = ("agents", "training", "benchmarks")
+    bad = [(a, b) for a, b in _edges(graph) if a.split(".")[0] in outside and b.startswith("fracdamp_env.kernel")]
+    assert not bad, bad
+    used = {b for a, b in _edges(graph) if a.split(".")[0] in outside}
+    assert {"fracdamp_env.solver.compiled", "fracdamp_env.gradients.rollout"} <= used, sorted(used)
+
+
+NUMBA_INTERNALS = ("overloads", "typeof_pyval", "entry_point", "_cache", "get_call_template", "_compile_for_args",
+                   "numba.core.dispatcher", "numba.core.registry", "numba.core.compiler", "numba.core.typeinfer",
+                   "numba.core.codegen", "numba.core.cpu", "numba.core.options", "numba.np.ufunc.parallel")
+"""Names of numba's dispatch and compiler internals (attributes and modules): none is used anywhere."""
+NUMBA_ALLOWED = ("numba", "numba.core.caching", "numba.core.event", "numba.extending", "numba.types")
+"""The numba modules imported: its public API, the documented event API (compile events, benchmarks), and the
+cache locators (where numba caches, :mod:`fracdamp_env.kernel.caching`, also named by NUMBA_CACHE_LOCATOR_CLASSES)."""
+
+
+def test_no_numba_internals_anywhere():
+    """No module of the packages or the tests imports a numba module outside :data:`NUMBA_ALLOWED` or uses a name
+    of :data:`NUMBA_INTERNALS` (an AST scan: imports, attributes and names); the scan does find numba imports."""
+    found, bad = set(), []
+    for f in sorted(p for pkg in (*PACKAGES, "tests") for p in (ROOT / pkg).rglob("*.py")):
+        tree = ast.parse(f.read_text())
+        for n in ast.walk(tree):
+            mods = [a.name for a in n.names] if isinstance(n, ast.Import) else (
+                [n.module] if isinstance(n, ast.ImportFrom) and n.module and n.level == 0 else [])
+            for m in mods:
+                if m == "numba" or m.startswith("numba."):
+                    found.add(m)
+                    if m not in NUMBA_ALLOWED:
+                        bad.append(f"{f.relative_to(ROOT)}:{n.lineno}: import {m}")
+            name = n.attr if isinstance(n, ast.Attribute) else (n.id if isinstance(n, ast.Name) else None)
+            gym_spec = isinstance(n, ast.Attribute) and "spec" in ast.unparse(n.value)  # Gymnasium's EnvSpec's
+            if name in NUMBA_INTERNALS and not gym_spec and f.name != "test_layering.py":
+                bad.append(f"{f.relative_to(ROOT)}:{n.lineno}: {name}")
+    assert not bad, bad
+    assert {"numba", "numba.core.caching"} <= found, found
 
 
 # ---------------------------------------------------------------- private names

@@ -15,7 +15,6 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from ..model.laws import make_law
 from ..model.layout import STATUS_MESSAGES
 from ..model.params import (
     MAX_SUBSTEPS,
@@ -25,6 +24,7 @@ from ..model.params import (
     resolved_substeps,
     warn_coarse_substeps,
 )
+from ..solver.laws import make_law
 from ..util.validation import finite, non_negative, positive, positive_int
 from .ground_motion import GroundMotion
 from .reward import ACTION_COST, POSITION_WEIGHT, VELOCITY_WEIGHT, worst_cost_rate

@@ -23,10 +23,10 @@ from numba import njit
 from scipy.optimize import minimize
 
 from ..kernel.adjoint import N_PARAM_GRADS, interval_vjp_trapezoid, rollout_trapezoid
-from ..model.laws import LAW_NAMES
 from ..model.layout import C, K, M, X
 from ..model.params import OscillatorParams
 from ..solver.batch import BatchSolver
+from ..solver.laws import LAW_NAMES
 from ..util.validation import finite, finite_array, positive
 
 ETA_BOUNDS = (1e-4, 20.0)

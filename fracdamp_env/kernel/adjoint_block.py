@@ -54,7 +54,7 @@ def singular_integral_dq_lane(t, h, lh, lt, l1p, q, v0, gi, psi):
 
 
 @njit(cache=True, forceinline=True, error_model="numpy")
-def order_specials(q_, psi_, gi_, n):
+def _order_specials(q_, psi_, gi_, n):
     """psi_[i], gi_[i] = psi(3 - q), 1/Gamma(3 - q) of the orders q_[i] (capped at 1) for rows i < n."""
     for i in range(n):
         psi_[i] = vdigamma(3.0 - min(q_[i], 1.0))
@@ -97,7 +97,7 @@ def order_weights(q1_, p0_, msum, dmsum, rq, pg, have, du, u0, lh, n, S_, r_, E_
             psi1_[i] = pg[0, i]
             gi1_[i] = pg[1, i]
     else:
-        order_specials(q1_, psi1_, gi1_, n)
+        _order_specials(q1_, psi1_, gi1_, n)
     for i in range(n):
         q1 = q1_[i]
         beta = vexp((1.0 - q1) * lh) * gi1_[i]
@@ -110,10 +110,10 @@ def pass_old_order(q0_, pg, n):
     """pg[0], pg[1] = psi(3 - q0), 1/Gamma(3 - q0) for rows i < n: the old order's special functions, by the
     function :func:`order_weights` uses at q1, which the reverse sub-step before this one in time takes as its
     new order's (``have``)."""
-    order_specials(q0_, pg[0], pg[1], n)
+    _order_specials(q0_, pg[0], pg[1], n)
 
 
-N_WORK = 24
+_N_WORK = 24
 """Rows of the work space of :func:`substep_vjp_block`."""
 
 
@@ -126,7 +126,7 @@ def substep_vjp_block(pre, post, msum, dmsum, rq, pg, have, P, law, h, u0, du, n
     sub-step before this one.
 
     ``lam`` (ncols, n): the cotangent of ``post`` in, that of ``pre`` out; ``lpar`` (5, n) and ``lf`` (n,) gather
-    the parameters' and the force's. ``w`` is work space (:data:`N_WORK`, n). The equations of
+    the parameters' and the force's. ``w`` is work space (:data:`_N_WORK`, n). The equations of
     :func:`.adjoint.substep_vjp`, as loops over rows that each write a few arrays (a loop that writes many
     does not vectorise: LLVM's alias checks).
     """

@@ -161,7 +161,7 @@ def am3_solve_lane(n, t, lt1, v0, y, ym1, jump, w, x0, base, m, k, c, h, q1, a, 
 
     (n, t, v0, y = y_n, ym1 = y_{n-1}) from the state, (lt1, jump, w, x0, base) from
     :func:`am3_singular` and :func:`am3_start`, (a, ab, gi1, beta1) the coefficients of :func:`order_coefs` at q1 and
-    ``msum`` the mode sum at r = e^{q1 du} of the advanced modes (see :func:`am3_solve`
+    ``msum`` the mode sum at r = e^{q1 du} of the advanced modes (see :func:`_am3_solve`
     for the step). Branch-free.
     """
     hist = a * msum + ab * phi0 if q1 < 1.0 else 0.0
@@ -181,11 +181,11 @@ def am3_solve_lane(n, t, lt1, v0, y, ym1, jump, w, x0, base, m, k, c, h, q1, a, 
 
 
 @njit(cache=True, forceinline=True, error_model="numpy")
-def am3_setup(row, p, f, h, nodes):
+def _am3_setup(row, p, f, h, nodes):
     """Start an am3 step of row under force f: advance the modes, return the step's constants.
 
     Returns (c0, xp, vp): the tuple of the order-independent parts of the step (read by
-    :func:`am3_solve`) and the state predicted at t + h (:func:`am3_start`), whose law
+    :func:`_am3_solve`) and the state predicted at t + h (:func:`am3_start`), whose law
     value starts the order iteration. The same functions as the batch loops of
     :mod:`.block`, so a row agrees with them bit for bit (the first interval is the
     quadratic through a line, :func:`am3_interval`, so the ``quad`` coefficients serve every step).
@@ -212,8 +212,8 @@ def am3_setup(row, p, f, h, nodes):
 
 
 @njit(cache=True, error_model="numpy")
-def am3_solve(row, p, h, qpar, c0, q1):
-    """Candidate (x1, v1, r1, s1, gi1) at t + h for the new order q1 (after :func:`am3_setup`).
+def _am3_solve(row, p, h, qpar, c0, q1):
+    """Candidate (x1, v1, r1, s1, gi1) at t + h for the new order q1 (after :func:`_am3_setup`).
 
     The step (derivation in this module's docstring), linear in v1 for a given q1:
     x1 = x0 + w v1 and m v1 = base + w g1 + (q1 terms), with g = -k x - c R~ on the
@@ -251,11 +251,11 @@ def am3_commit(row, c0, x1, v1, r1, q1, gi1, f, h):
 
 @njit(cache=True, forceinline=True, error_model="numpy")
 def begin(row, p, f, h, nodes, gi0, first):
-    """Start an am3 step of one row (:func:`am3_setup`); returns (ctx, xp, vp) like :func:`.trapezoid.begin`.
+    """Start an am3 step of one row (:func:`_am3_setup`); returns (ctx, xp, vp) like :func:`.trapezoid.begin`.
 
     ``gi0`` and ``first`` are not read: the am3 step takes its old-order coefficients from the row.
     """
-    c0, xp, vp = am3_setup(row, p, f, h, nodes)
+    c0, xp, vp = _am3_setup(row, p, f, h, nodes)
     return (row, p, h, nodes[NODE_QPAR], c0), xp, vp
 
 
@@ -263,7 +263,7 @@ def begin(row, p, f, h, nodes, gi0, first):
 def solve(ctx, q1):
     """The step's (x1, v1, r1, gi1) at the trial order q1 (``ctx`` from :func:`begin`)."""
     row, p, h, qpar, c0 = ctx
-    x1, v1, r1, s1, gi1 = am3_solve(row, p, h, qpar, c0, q1)
+    x1, v1, r1, s1, gi1 = _am3_solve(row, p, h, qpar, c0, q1)
     return x1, v1, r1, gi1
 
 

@@ -51,13 +51,13 @@ from .special import order_coefs
 # Work rows of a block (one value per row): the start, iterates 0 (..A) and 1 (..S), the
 # interpolated state (..C), the result (..1); the last seven are am3's (:func:`.am3.am3_start`).
 (W_LT, W_L1P, W_I0, W_GI0, W_Q1, W_XS, W_VS, W_RS, W_GS, W_QN, W_XA, W_VA, W_RA, W_GA, W_DQO,
- W_QPV, W_GPV, W_SLOPE, W_R, W_A, W_AB, W_BETA, W_SUM, W_X1, W_V1, W_R1, W_G1, W_YN, W_XC, W_VC,
+ W_QPV, W_GPV, W_SLOPE, _W_R, _W_A, _W_AB, _W_BETA, _W_SUM, W_X1, W_V1, W_R1, W_G1, W_YN, W_XC, W_VC,
  W_QC, W_QNX, W_RC, W_GC, W_LT1, W_JUMP, W_WW, W_X0, W_BASE, W_S0, W_Y3) = range(41)
 # Views of the block's state and parameter columns (:func:`views`).
 (B_T, B_X, B_V, B_VI, B_YP, B_R, B_Q, B_QS, B_P0, B_M, B_K, B_C, B_GL, B_QC, B_F, B_NS, B_XP,
  B_RP, B_SP, B_EP, B_FP, B_FPP, B_YPP) = range(23)
 # Integer work rows: the iteration state of a row, its status, the law's, the interpolated state's.
-I_LIVE, I_STAT, I_LSTAT, I_CSTAT, I_CONV, I_PICK = range(6)
+I_LIVE, I_STAT, I_LSTAT, _I_CSTAT, _I_CONV, _I_PICK = range(6)
 
 
 @njit(cache=True)
@@ -113,11 +113,11 @@ def solve_rows(S, lo, n, h, lh, W, B, out, advance, nodes, am3):
     yp_ = B[B_YP]
     nm = S.shape[0] - PHI
     q1_ = W[W_Q1]
-    rr_ = W[W_R]
-    aa_ = W[W_A]
-    ab_ = W[W_AB]
-    be_ = W[W_BETA]
-    sum_ = W[W_SUM]
+    rr_ = W[_W_R]
+    aa_ = W[_W_A]
+    ab_ = W[_W_AB]
+    be_ = W[_W_BETA]
+    sum_ = W[_W_SUM]
     du, u0, lq = qpar[0], qpar[1], qpar[2]
     for i in range(n):
         rr_[i], aa_[i], ab_[i], go_[i], be_[i] = order_coefs(du, u0, lq, q1_[i])

@@ -49,23 +49,23 @@ def source_digest(roots: Iterable[Path]) -> str:
     return h.hexdigest()
 
 
-def source_dirs(package_dir: Path) -> list[Path]:
+def _source_dirs(package_dir: Path) -> list[Path]:
     """The folders of ``package_dir`` (itself included) that hold Python modules, in sorted order."""
     package_dir = Path(package_dir)
     dirs = {p.parent for p in package_dir.rglob("*.py") if "__pycache__" not in p.parts}
     return sorted(dirs)
 
 
-def numba_cache_dir(source_dir: Path) -> Path | None:
+def _numba_cache_dir(source_dir: Path) -> Path | None:
     """The folder numba caches the compiled functions of the modules in ``source_dir`` in (creating it, as numba
     does), by numba's own locators in numba's order: ``NUMBA_CACHE_DIR``, the in-tree ``__pycache__``, the
     user-wide cache; None where none of them can be written."""
-    from numba.core import caching
+    from numba.core.caching import InTreeCacheLocator, UserProvidedCacheLocator, UserWideCacheLocator
 
     anchor = next(iter(sorted(Path(source_dir).glob("*.py"))), None)
     if anchor is None:
         return None
-    for cls in (caching.UserProvidedCacheLocator, caching.InTreeCacheLocator, caching.UserWideCacheLocator):
+    for cls in (UserProvidedCacheLocator, InTreeCacheLocator, UserWideCacheLocator):
         locator = cls.from_function(_anchor, str(anchor))
         if locator is not None:
             return Path(locator.get_cache_path())
@@ -93,7 +93,7 @@ def _private_temp_cache() -> Path:
 def _ensure_locator(dirs: Sequence[Path]) -> None:
     """Point numba at a private temp folder if it could not cache the modules of ``dirs`` anywhere, with one
     warning that names NUMBA_CACHE_DIR and the warm-up command."""
-    if all(numba_cache_dir(d) is not None for d in dirs):
+    if all(_numba_cache_dir(d) is not None for d in dirs):
         return
     import numba
 
@@ -178,11 +178,11 @@ def prepare(name: str, package_dir: Path, roots: Sequence[Path] | None = None) -
         _DONE.add(name)
     roots = [Path(package_dir)] if roots is None else [Path(r) for r in roots]
     digest = source_digest(roots)
-    dirs = source_dirs(Path(package_dir))
+    dirs = _source_dirs(Path(package_dir))
     _ensure_locator(dirs)
     removed: list[Path] = []
     for d in dirs:
-        target = numba_cache_dir(d)
+        target = _numba_cache_dir(d)
         if target is None:
             continue
         stems = {p.stem for p in d.glob("*.py")}

@@ -27,17 +27,17 @@ from numba import njit
 from ..model.layout import NO_CONVERGENCE, NON_FINITE, OK
 from .orders import order_at
 
-MAX_ITER = 30
+_MAX_ITER = 30
 Q_TOL = 1e-13
-Q_NOISE = 1e-10  # a contraction that stops shrinking below this is at rounding noise
-SLOPE_MIN_DQ = 1e-10  # first corrections below this are too close to rounding to give a slope
+_Q_NOISE = 1e-10  # a contraction that stops shrinking below this is at rounding noise
+_SLOPE_MIN_DQ = 1e-10  # first corrections below this are too close to rounding to give a slope
 INTERP_DQ = 1e-9  # a last secant correction below this is applied by interpolation, not a new solve
 
 
 @njit(cache=True, forceinline=True, error_model="numpy")
 def converged(dq, dq_old):
-    """Stop the q iteration: change below Q_TOL, or stalled at rounding level (< Q_NOISE)."""
-    return dq <= Q_TOL or (dq <= Q_NOISE and dq >= 0.5 * dq_old)
+    """Stop the q iteration: change below Q_TOL, or stalled at rounding level (< _Q_NOISE)."""
+    return dq <= Q_TOL or (dq <= _Q_NOISE and dq >= 0.5 * dq_old)
 
 
 @njit(cache=True, forceinline=True, error_model="numpy")
@@ -47,7 +47,7 @@ def measure_slope(it, q1, qn, q_prev, g_prev, slope):
     Measured only when the first correction is well above rounding; it changes little
     from one sub-step to the next, so it gives Newton's step for the next sub-step.
     """
-    if it == 1 and abs(g_prev) > SLOPE_MIN_DQ:
+    if it == 1 and abs(g_prev) > _SLOPE_MIN_DQ:
         s = 1.0 + (qn - q1 - g_prev) / (q1 - q_prev)
         if abs(s) < 0.5:
             return s
@@ -104,10 +104,10 @@ def solve_order(solve, ctx, law, lctx, it0, q1, q_prev, g_prev, dq_old, prev, sl
     and any ``prev``; a continuation (the batch's stragglers, at iterate 2) passes the state
     after the last iterate: the order and law residual g = q(x1, v1) - q1 it had, |g|, and its
     solve ``prev``. Returns (status, q1, (x1, v1, r1, gi1), slope): the accepted order and step,
-    or a failure status (the law's, NON_FINITE, or NO_CONVERGENCE after MAX_ITER iterates).
+    or a failure status (the law's, NON_FINITE, or NO_CONVERGENCE after _MAX_ITER iterates).
     """
     sol = prev
-    for it in range(it0, MAX_ITER):
+    for it in range(it0, _MAX_ITER):
         sol = solve(ctx, q1)
         if not (math.isfinite(sol[0]) and math.isfinite(sol[1])):
             return NON_FINITE, q1, sol, slope

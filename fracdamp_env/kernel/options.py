@@ -5,9 +5,8 @@ block's compiled stages (:mod:`.block`): they allocate nothing (a function that 
 compile), and their arguments are views of arrays that the caller owns for the whole call, so
 counting gains nothing there; but it cost an atomic increment
 and decrement of each of the ~80 arrays in a stage's bundles (B, W, I, nodes) per call, about
-0.25 us a stage, or 7 us of a 4-row step of 4 sub-steps (docs/performance.md). ``_nrt`` is a
-numba option without a public name; where a numba lacks it these functions are compiled with
-counting, slower but with the same results.
+0.25 us a stage, or 7 us of a 4-row step of 4 sub-steps (docs/performance.md). ``_nrt`` is the one
+numba option used here without a public name (a decorator option, not a call into numba's internals).
 """
 
 from __future__ import annotations
@@ -16,15 +15,13 @@ from collections.abc import Callable
 from typing import Any
 
 from numba import njit
-from numba.core.cpu import CPUTargetOptions
 
 NO_REFCOUNT: dict[str, object] = dict(cache=True, nogil=True, error_model="numpy", no_cpython_wrapper=True,
                                      no_cfunc_wrapper=True)
 """``@njit(**NO_REFCOUNT)``: cached, without the GIL, numpy's error model, no reference counting, and no Python or C
 entry: these functions are called from compiled code only, and the entry of a stage (which unboxes ~80 arrays
 from its bundles) was a large share of its compile time."""
-if hasattr(CPUTargetOptions, "_nrt"):
-    NO_REFCOUNT["_nrt"] = False
+NO_REFCOUNT["_nrt"] = False  # numba's option (every numba this package supports has it) for no reference counting
 
 
 def scheme_njit(am3: bool, **options: Any) -> Callable[[Callable], Any]:

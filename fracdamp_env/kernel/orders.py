@@ -1,6 +1,6 @@
 """The order laws q(x, v) in compiled form, with their gradients (paper, eqs. 4.1.8 and 4.2.1).
 
-The one definition of each law: :class:`fracdamp_env.model.laws.OrderLaw` evaluates a named law
+The one definition of each law: :class:`fracdamp_env.solver.laws.OrderLaw` evaluates a named law
 through :func:`order_at` (and decides where it is defined from its status), the solver steps
 with it, and the adjoints take :func:`order_grad` (the row path, :mod:`agents.optimal`) and
 :func:`order_grad_lane` (the batch layout).

@@ -83,13 +83,13 @@ def caputo_derivative(t, q, v0, r, qpar):
 
 @njit(cache=True, forceinline=True, error_model="numpy")
 def time_logs(t, h):
-    """(log t, log1p(h/t)) for :func:`power_step` (zeros at t = 0); branch-free."""
+    """(log t, log1p(h/t)) for :func:`_power_step` (zeros at t = 0); branch-free."""
     pos = t > 0.0
     return (vlog(t) if pos else 0.0), (vlog1p(h / t) if pos else 0.0)
 
 
 @njit(cache=True, forceinline=True, error_model="numpy")
-def power_step(t, h, lh, a, lt, l1p):
+def _power_step(t, h, lh, a, lt, l1p):
     """(t + h)^a - t^a without cancellation at t >> h (0 < a <= 2, h <= t or t = 0).
 
     lh = log h; lt, l1p from :func:`time_logs`. Branch-free.
@@ -103,7 +103,7 @@ def singular_integral(t, h, lh, q, v0, gi, lt, l1p):
 
     ``gi`` = 1/Gamma(3-q), lh = log h, lt and l1p from :func:`time_logs`. Branch-free.
     """
-    return v0 * h if q >= 1.0 else v0 * power_step(t, h, lh, 2.0 - q, lt, l1p) * gi
+    return v0 * h if q >= 1.0 else v0 * _power_step(t, h, lh, 2.0 - q, lt, l1p) * gi
 
 
 @njit(cache=True)

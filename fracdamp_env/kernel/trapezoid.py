@@ -8,8 +8,8 @@ x = x0 + v0 t + w and y = w' = v - v0 (derived below):
 2. :func:`predict` gives the order-independent start (logs of t, the singular part's integral at
    the old order, a Taylor-predicted state whose law value starts the order iteration);
 3. for a trial order q1, :func:`solve` (:func:`solve_lane` on scalars) evaluates the memory part
-   and :func:`update_given_order`, the trapezoidal rule for x' = v, m v' = F - k x - c D^q x;
-4. :func:`commit_row` accepts the solved sub-step.
+   and :func:`_update_given_order`, the trapezoidal rule for x' = v, m v' = F - k x - c D^q x;
+4. :func:`_commit_row` accepts the solved sub-step.
 
 The same functions serve the scalar rows (:mod:`.rows`), the vectorised batch loops
 (:mod:`.block`) and the Python path of callable laws. Their derivatives, for the adjoint of
@@ -104,7 +104,7 @@ def advance_modes_vjp(lam, h, decay, cnew, cold, lv):
 
 
 @njit(cache=True, forceinline=True, error_model="numpy")
-def update_given_order(m, k, c, h, force, x, v, v0, r_old, i0, i1, q1, beta, hist):
+def _update_given_order(m, k, c, h, force, x, v, v0, r_old, i0, i1, q1, beta, hist):
     """One trapezoidal step of m x'' + c D^q x + k x = force for a given new order q1.
 
     ``hist`` is the memory part of D^{q1} w at t + h over [0, t]; the last interval is
@@ -126,7 +126,7 @@ def update_given_order(m, k, c, h, force, x, v, v0, r_old, i0, i1, q1, beta, his
 
 @njit(cache=True, forceinline=True)
 def update_given_order_dq(m, k, c, h, v, v0, v1, q1, beta, dbeta, dhist, di1):
-    """(a, dx1/dq1, dv1/dq1, dr1/dq1) of :func:`update_given_order` at fixed inputs.
+    """(a, dx1/dq1, dv1/dq1, dr1/dq1) of :func:`_update_given_order` at fixed inputs.
 
     ``a`` is its denominator m + h^2 k/4 + c h beta/2; dbeta, dhist and di1 the q-derivatives
     of beta, of the memory part and of the singular integral at q1.
@@ -144,7 +144,7 @@ def update_given_order_dq(m, k, c, h, v, v0, v1, q1, beta, dbeta, dhist, di1):
 
 @njit(cache=True, forceinline=True)
 def update_given_order_vjp(m, k, c, h, q1, beta, a, lx1, lv1, lr1, lv):
-    """Reverse mode of :func:`update_given_order` at a fixed order q1.
+    """Reverse mode of :func:`_update_given_order` at a fixed order q1.
 
     (lx1, lv1, lr1) are the adjoints of (x1, v1, r1), ``lv`` the adjoint already gathered on v;
     ``a`` the denominator of :func:`update_given_order_dq`. Returns the adjoints of
@@ -168,14 +168,14 @@ def update_given_order_vjp(m, k, c, h, q1, beta, a, lx1, lv1, lr1, lv):
 
 @njit(cache=True, error_model="numpy")
 def implicit_update(m, k, c, h, force, x, v, v0, r_old, q0, q1, t, hist):
-    """:func:`update_given_order` with the special functions evaluated directly (one-off callers)."""
+    """:func:`_update_given_order` with the special functions evaluated directly (one-off callers)."""
     lt, l1p = time_logs(t, h)
     lh = math.log(h)
     gi0 = last_interval_coefs(q0, h)[0]
     gi1, beta = last_interval_coefs(q1, h)
     i0 = singular_integral(t, h, lh, q0, v0, gi0, lt, l1p)
     i1 = singular_integral(t, h, lh, q1, v0, gi1, lt, l1p)
-    return update_given_order(m, k, c, h, force, x, v, v0, r_old, i0, i1, q1, beta, hist)
+    return _update_given_order(m, k, c, h, force, x, v, v0, r_old, i0, i1, q1, beta, hist)
 
 
 @njit(cache=True, forceinline=True, error_model="numpy")
@@ -205,7 +205,7 @@ def solve_lane(m, k, c, h, lh, f, t, x, v, v0, r_old, lt, l1p, i0, q1, a, ab, gi
     a msum + ab Phi_0 (zero at q1 = 1, where a = ab = 0). Branch-free.
     """
     i1 = singular_integral(t, h, lh, q1, v0, gi1, lt, l1p)
-    return update_given_order(m, k, c, h, f, x, v, v0, r_old, i0, i1, q1, beta, a * msum + ab * phi0)
+    return _update_given_order(m, k, c, h, f, x, v, v0, r_old, i0, i1, q1, beta, a * msum + ab * phi0)
 
 
 @njit(cache=True, forceinline=True, error_model="numpy")
@@ -239,12 +239,12 @@ def solve(ctx, q1):
 
 @njit(cache=True, forceinline=True, error_model="numpy")
 def commit(ctx, sol, q1, f, h):
-    """Accept the solved sub-step ``sol`` = (x1, v1, r1, gi1) at order q1 (:func:`commit_row`)."""
-    commit_row(ctx[0], sol[0], sol[1], sol[2], q1, h)
+    """Accept the solved sub-step ``sol`` = (x1, v1, r1, gi1) at order q1 (:func:`_commit_row`)."""
+    _commit_row(ctx[0], sol[0], sol[1], sol[2], q1, h)
 
 
 @njit(cache=True, forceinline=True)
-def commit_row(row, x1, v1, r1, q1, h):
+def _commit_row(row, x1, v1, r1, q1, h):
     """Accept a solved step: shift y, advance t and store the new state."""
     row[YP] = row[V] - row[VI]
     row[T] += h

@@ -44,7 +44,7 @@ def mode_sums(S, du, msum, dmsum, r, n):
 
 
 @njit(cache=True, nogil=True)
-def to_columns(rows, cols, n):
+def _to_columns(rows, cols, n):
     """cols[c, i] = rows[i, c] for i < n: a row-major (n, ncols) block into column-major storage, in tiles."""
     nc = rows.shape[1]
     for i0 in range(0, n, 64):
@@ -55,7 +55,7 @@ def to_columns(rows, cols, n):
 
 
 @njit(cache=True, nogil=True)
-def copy_columns(src, dst, n):
+def _copy_columns(src, dst, n):
     """dst[c, i] = src[c, i] for i < n: column-major (ncols, >= n) into the padded column-major work array."""
     for c in range(src.shape[0]):
         d = dst[c]
@@ -65,8 +65,8 @@ def copy_columns(src, dst, n):
 
 
 @njit(cache=True, nogil=True)
-def to_rows(cols, rows, n):
-    """rows[i, c] = cols[c, i] for i < n (:func:`to_columns` back), in tiles."""
+def _to_rows(cols, rows, n):
+    """rows[i, c] = cols[c, i] for i < n (:func:`_to_columns` back), in tiles."""
     nc = rows.shape[1]
     for i0 in range(0, n, 64):
         i1 = min(i0 + 64, n)
@@ -94,9 +94,9 @@ def _driver(am3):
         """:func:`interval_vjp_block` of this driver's scheme (its arguments less ``am3``)."""
         S, P, F, traj, ms, dms, w, lam, lpar, rr, st, pg = work
         n = state_cols.shape[1]
-        copy_columns(state_cols, S, n)
-        copy_columns(param_cols, P, n)
-        to_columns(cot, lam, n)
+        _copy_columns(state_cols, S, n)
+        _copy_columns(param_cols, P, n)
+        _to_columns(cot, lam, n)
         for i in range(n):
             F[i] = forces[i]
             status[i] = OK
@@ -105,7 +105,7 @@ def _driver(am3):
         for c in range(5):
             for i in range(n):
                 lpar[c, i] = 0.0
-        copy_columns(S[:PHI], traj[0], n)  # loops, not a slice assignment (numba's formatted shape check)
+        _copy_columns(S[:PHI], traj[0], n)  # loops, not a slice assignment (numba's formatted shape check)
         # int64 values, not the literals 1 and 0: numba compiles a call with a literal argument as a separate
         # specialisation, here a second copy of the whole batch loop (about 45 s cold per scheme)
         one, zero = np.int64(1), np.int64(0)
@@ -117,9 +117,9 @@ def _driver(am3):
             for i in range(n):
                 if st[i] != OK and status[i] == OK:
                     status[i] = st[i]
-            copy_columns(S[:PHI], traj[s + 1], n)
+            _copy_columns(S[:PHI], traj[s + 1], n)
             mode_sums(S, du, ms[s], dms[s], rr[s], n)
-        to_rows(S, after, n)
+        _to_rows(S, after, n)
         # each reverse sub-step leaves in pg the special functions of its old order, the next one's new order
         for s in range(nsub - 1, -1, -1):
             have = s < nsub - 1
@@ -129,8 +129,8 @@ def _driver(am3):
             else:
                 substep_vjp_block(traj[s], traj[s + 1], ms[s], dms[s], rr[s], pg, have, P, law, h, u0, du, nodes, lam,
                                   lpar, out_force, n, w)
-        to_rows(lam, out_state, n)
-        to_rows(lpar, out_par, n)
+        _to_rows(lam, out_state, n)
+        _to_rows(lpar, out_par, n)
         for i in range(n):
             if status[i] != OK:
                 out_state[i, :] = np.nan
@@ -141,8 +141,8 @@ def _driver(am3):
     return interval_vjp
 
 
-interval_vjp_block_trapezoid = _driver(False)
-interval_vjp_block_am3 = _driver(True)
+_interval_vjp_block_trapezoid = _driver(False)
+_interval_vjp_block_am3 = _driver(True)
 
 
 def interval_vjp_block(state_cols, param_cols, forces, law, nsub, h, u0, du, nodes, cot, out_state, out_par, out_force,
@@ -161,6 +161,6 @@ def interval_vjp_block(state_cols, param_cols, forces, law, nsub, h, u0, du, nod
     :func:`.am3_adjoint_block.substep_vjp_block_am3`,
     or the trapezoid's).
     """
-    fn = interval_vjp_block_am3 if am3 else interval_vjp_block_trapezoid
+    fn = _interval_vjp_block_am3 if am3 else _interval_vjp_block_trapezoid
     fn(state_cols, param_cols, forces, law, nsub, h, u0, du, nodes, cot, out_state, out_par, out_force, status, after,
        work)

@@ -36,9 +36,9 @@ import math
 
 import numpy as np
 
-from ..model.laws import make_law
 from ..model.params import OscillatorParams
 from ..reference.exact import complex_pole
+from ..solver.laws import make_law
 from ..solver.trajectory import Trajectory
 from ..util.validation import finite, non_negative, positive, positive_int, step_grid
 

@@ -24,8 +24,8 @@ from ..kernel.iteration import solve_order
 from ..kernel.orders import order
 from ..kernel.special import singular
 from ..kernel.trapezoid import implicit_update
-from ..model.laws import CALLABLE, OrderLaw
 from ..model.layout import OK
+from ..solver.laws import CALLABLE, OrderLaw
 from ..solver.python_law import callable_law_value
 from ..solver.trajectory import Trajectory, status_error
 

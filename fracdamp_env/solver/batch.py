@@ -37,11 +37,11 @@ from ..kernel.block import vector_columns_am3, vector_columns_trapezoid
 from ..kernel.block_work import soa_pad
 from ..kernel.rows import SMALL_BATCH, derivative, reset_rows, scalar_columns_am3, scalar_columns_trapezoid
 from ..kernel.threads import threaded_columns_am3, threaded_columns_trapezoid
-from ..model.laws import CALLABLE, LeftGuideError, OrderRangeError, make_law
 from ..model.layout import LEFT_GUIDE, N_PARAMS, N_SCALARS, OK, ORDER_RANGE, PHI0, VI, XI, Q, T, V, X
 from ..model.params import MAX_SUBSTEPS, OscillatorParams, check_am3_step, check_scheme, default_substeps
 from ..util.thread_choice import ThreadChooser, compiled_threads_usable, default_threads, run_compiled, submit_all
 from ..util.validation import as_array, env_int, finite, finite_array, index_array, positive, positive_int
+from .laws import CALLABLE, LeftGuideError, OrderRangeError, make_law
 from .memory import MemoryNodes, make_nodes
 from .python_law import step_python_law
 from .trajectory import status_error
@@ -59,7 +59,7 @@ class BatchSolver:
     physics is written once (in :mod:`fracdamp_env.kernel`).
 
     Args:
-        law: order law (see :func:`fracdamp_env.model.laws.make_law`).
+        law: order law (see :func:`fracdamp_env.solver.laws.make_law`).
         num: number of oscillators N.
         params: one :class:`OscillatorParams` for all, or a sequence of N of them.
         dt: control interval in s; forces are held constant over it.

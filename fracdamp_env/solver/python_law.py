@@ -4,7 +4,7 @@ A Python function cannot be called from compiled code, so for a callable law
 :class:`fracdamp_env.BatchSolver` runs the row loop of :func:`fracdamp_env.kernel.rows._step_row` in
 Python: the scheme's compiled ``begin``, ``solve`` and ``commit`` (:mod:`fracdamp_env.kernel.trapezoid`,
 :mod:`fracdamp_env.kernel.am3`) and the same order iteration, :func:`fracdamp_env.kernel.iteration.solve_order`,
-run as Python (its ``py_func``) with the law evaluated by :meth:`fracdamp_env.model.laws.OrderLaw.checked`. It
+run as Python (its ``py_func``) with the law evaluated by :meth:`fracdamp_env.solver.laws.OrderLaw.checked`. It
 is slow (tens of microseconds per step) but computes what the compiled paths compute.
 """
 
@@ -18,8 +18,8 @@ import numpy as np
 from ..kernel import am3, trapezoid
 from ..kernel.iteration import solve_order
 from ..kernel.special import order_coefs
-from ..model.laws import LeftGuideError, OrderLaw, OrderRangeError
 from ..model.layout import LEFT_GUIDE, NODE_QPAR, OK, ORDER_RANGE, QS, Q
+from .laws import LeftGuideError, OrderLaw, OrderRangeError
 
 
 def callable_law_value(law: OrderLaw, x: float, v: float) -> tuple[float, int]:

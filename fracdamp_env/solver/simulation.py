@@ -6,7 +6,6 @@ from collections.abc import Callable
 
 import numpy as np
 
-from ..model.laws import make_law
 from ..model.params import (
     MAX_DIRECT_STEPS,
     MAX_SUBSTEPS,
@@ -18,6 +17,7 @@ from ..model.params import (
 from ..reference.direct import simulate_direct
 from ..util.validation import finite, finite_array, positive_int, step_grid
 from .batch import Solver
+from .laws import make_law
 from .memory import PRESETS
 from .trajectory import Trajectory
 

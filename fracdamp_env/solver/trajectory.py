@@ -13,8 +13,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..model.laws import LeftGuideError, OrderLaw, OrderRangeError
 from ..model.layout import LEFT_GUIDE, NO_CONVERGENCE, NON_FINITE, ORDER_RANGE
+from .laws import LeftGuideError, OrderLaw, OrderRangeError
 
 
 class NonFiniteStateError(OrderRangeError):

@@ -18,6 +18,9 @@ guide (|x| > L, or |x| >= L for the viscoelastic-viscous law), and
 :class:`OrderRangeError` for any other order outside (0, 1] (both subclass
 ``ValueError``). The environment turns the former into ``terminated=True`` with
 ``info["termination"] == "left_guide"``.
+
+The laws' codes and formulas are the kernel's (:mod:`fracdamp_env.kernel.orders`, the one definition, compiled);
+an :class:`OrderLaw` is one of them as an object, evaluated from Python by the same compiled function.
 """
 
 from __future__ import annotations
@@ -27,8 +30,8 @@ from dataclasses import dataclass, field
 
 # The laws' codes and names, and the compiled laws themselves (the one definition).
 from ..kernel.orders import CALLABLE, CONSTANT, GUIDED, NAMED, RANGES, order_at
+from ..model.layout import LEFT_GUIDE
 from ..util.validation import finite, positive
-from .layout import LEFT_GUIDE
 
 MIN_ORDER = 1e-6
 """The smallest constant order accepted (:func:`make_law`). The solver is checked against the exact
@@ -70,6 +73,11 @@ class OrderLaw:
     value: float = 1.0
     guide_length: float = 1.0
     func: Callable[[float, float], float] | None = field(default=None, compare=False)
+
+    @property
+    def is_callable(self) -> bool:
+        """True for a law given as a Python callable (stepped through the solver's Python path)."""
+        return self.code == CALLABLE
 
     @property
     def has_guide(self) -> bool:
