@@ -166,7 +166,7 @@ def episode_horizon(env: Any) -> int:
     if n:
         return int(n)
     cfg = getattr(env.unwrapped, "config", None)
-    return int(round(cfg.horizon / cfg.dt)) if cfg is not None else DEFAULT_HORIZON
+    return int(round(cfg.horizon / cfg.stepping.dt)) if cfg is not None else DEFAULT_HORIZON
 
 
 def plant_from_env(env: Any, horizon: int | None = None) -> Plant:
@@ -188,11 +188,11 @@ def plant_from_env(env: Any, horizon: int | None = None) -> Plant:
         horizon = max(episode_horizon(env) - n_done, 0)
     ts = t + solver.dt * (np.arange(horizon) + 0.5)
     f0 = np.array([float(u.external_force(ti)) for ti in ts])
-    wn = float(cfg.omega_n)  # the nominal one: the cost's reference frequency (envs/step.py)
-    plant = plant_from_solver(solver, 0, horizon=horizon, forcing=f0, max_force=cfg.max_force,
-                              position_weight=cfg.position_weight, velocity_weight=cfg.velocity_weight,
-                              action_cost=cfg.action_cost, omega_n=wn)
-    delay = int(getattr(cfg, "action_delay", 0))
+    wn = float(cfg.plant.omega_n)  # the nominal one: the cost's reference frequency (envs/step.py)
+    plant = plant_from_solver(solver, 0, horizon=horizon, forcing=f0, max_force=cfg.actuator.max_force,
+                              position_weight=cfg.reward.position_weight, velocity_weight=cfg.reward.velocity_weight,
+                              action_cost=cfg.reward.action_cost, omega_n=wn)
+    delay = int(cfg.actuator.delay)
     if not delay:
         return plant
     return plant.with_(delay=delay, pending=np.asarray(u.pending_actions, dtype=np.float64)[:horizon].copy())

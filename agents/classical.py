@@ -173,7 +173,7 @@ class PDController(Controller):
         self.tuning: dict[str, Any] | None = None
         self.train_seeds: list[int] = []
         if env is not None:
-            self.max_force = float(env.unwrapped.config.max_force)
+            self.max_force = float(env.unwrapped.config.actuator.max_force)
         if kp is not None and kd is not None:
             self.kp, self.kd = float(kp), float(kd)
             for nm, g in (("kp", self.kp), ("kd", self.kd)):

@@ -61,7 +61,7 @@ def _apg(env: Any, **kwargs: Any) -> Any:
     if env.observation_space.shape != (OBS_DIM,):
         raise ValueError(f"pretrained 'apg' observes (x, v, q), the env gives {env.observation_space.shape}: "
                          f"make the env with the env_kwargs recorded in agents/pretrained/apg_{env.spec.id}.yml")
-    dt = float(env.unwrapped.config.dt)
+    dt = float(env.unwrapped.config.stepping.dt)
     if agent.policy.uses_clock and abs(dt - agent.dt) > 1e-12 * agent.dt:
         raise ValueError(f"pretrained 'apg' counts time in steps of {agent.dt} s, the env's dt is {dt} s")
     return agent

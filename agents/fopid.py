@@ -299,8 +299,8 @@ class FOPIDController(Controller):
         n_train, max_iter = int(n_train), int(max_iter)
         g = None if gains is None else check_gains(gains)
         cfg = env.unwrapped.config
-        self.max_force = float(cfg.max_force)
-        self.dt = float(cfg.dt)
+        self.max_force = float(cfg.actuator.max_force)
+        self.dt = float(cfg.stepping.dt)
         self.anti_windup = bool(anti_windup)
         self.horizon_steps = episode_horizon(env)
         self.fo = operator_nodes(self.dt, self.dt * self.horizon_steps)

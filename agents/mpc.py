@@ -103,7 +103,7 @@ def causal_ground_forecast(env: Any, n: int) -> np.ndarray:
     u = env.unwrapped
     f = np.zeros(n)
     if n:
-        f[0] = -u.config.mass * u.ground_acceleration
+        f[0] = -u.config.plant.mass * u.ground_acceleration
     return f
 
 
@@ -130,7 +130,7 @@ class MPCController(Controller):
         check_env(env, "MPCController")
         spec = getattr(env, "spec", None)
         h_s, k = TUNED.get(getattr(spec, "id", None), (DEFAULT_HORIZON_S, DEFAULT_MAX_ITER))
-        dt = float(env.unwrapped.config.dt)
+        dt = float(env.unwrapped.config.stepping.dt)
         self.horizon = max(1, round(h_s / dt)) if horizon is None else _positive_int("horizon", horizon)
         self.max_iter = k if max_iter is None else _positive_int("max_iter", max_iter)
         if isinstance(pgtol, bool) or not isinstance(pgtol, numbers.Real) or not pgtol > 0.0:

@@ -284,7 +284,7 @@ class OptimalControl(Controller):
         fresh = n_now == 0 and (self._state0 is None or not np.array_equal(row, self._state0))
         if self._plan is None or fresh or n_now < self._first_step:
             self.plan()
-        i = n_now - self._first_step + int(getattr(self.env.unwrapped.config, "action_delay", 0))
+        i = n_now - self._first_step + int(self.env.unwrapped.config.actuator.delay)
         plan = self._plan  # its a_n act on step n: with a delay d the action given now is the plan's a_{now+d}
         if plan is None or i >= plan.actions.size:
             return np.zeros(1)

@@ -159,7 +159,7 @@ class LinearLawController(Controller):
         if not all(math.isfinite(v) for v in g):
             raise ValueError(f"'gains' must be finite, got {gains!r}")
         self.g = g
-        self.max_force = float(env.unwrapped.config.max_force)
+        self.max_force = float(env.unwrapped.config.actuator.max_force)
 
     def act(self, obs: np.ndarray) -> np.ndarray:
         """The action of :func:`linear_law_actions` for one observation, shape (1,)."""
@@ -185,7 +185,7 @@ def vector_costs(venv: Any, gains: Sequence[float], seed: int) -> np.ndarray:
     ``venv.reset(seed=seed)``: env i runs the episode of seed ``seed + i`` to its end, as a single env would."""
     obs, _ = venv.reset(seed=seed)
     n = venv.num_envs
-    umax = float(venv.unwrapped.config.max_force)
+    umax = float(venv.unwrapped.config.actuator.max_force)
     cost = np.zeros(n)
     alive = np.ones(n, dtype=bool)
     while alive.any():
@@ -206,8 +206,8 @@ def tune_linear_law(env_id: str, kwargs: dict[str, Any], pd: PDController, *, n_
         raise ValueError(f"'max_evals' must be >= 1, got {max_evals!r}")
     env = gym.make(env_id, **kwargs)
     cfg = env.unwrapped.config
-    q_rest = float(make_law(cfg.order_law, cfg.guide_length)(0.0, 0.0))
-    umax = float(cfg.max_force)
+    q_rest = float(make_law(cfg.order_law, cfg.plant.guide_length)(0.0, 0.0))
+    umax = float(cfg.actuator.max_force)
     env.close()
     venv = make_vector_env(env_id, kwargs, n_train)
     try:
@@ -233,7 +233,7 @@ def measure(name: str, env_id: str, kwargs: dict[str, Any], episodes: int, mpc_h
     ``mpc_iter`` iterations per decision), the gap and the wall-clock (s)."""
     t0 = time.perf_counter()
     env = gym.make(env_id, **kwargs)
-    mpc = (max(1, round(mpc_horizon_s / env.unwrapped.config.dt)), int(mpc_iter))
+    mpc = (max(1, round(mpc_horizon_s / env.unwrapped.config.stepping.dt)), int(mpc_iter))
     pd = make_controller("pd", env)
     lin = tune_linear_law(env_id, kwargs, pd)
     ctrls = [("pd", pd), ("linear", LinearLawController(env, lin["gains"])), ("lqr", make_controller("lqr", env)),

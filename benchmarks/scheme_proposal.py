@@ -43,12 +43,12 @@ def _episodes(env_id: str, n: int) -> list[tuple]:
 
 def _run(cfg, params, x0, v0, seed, scheme, substeps, accuracy="default"):
     """x at every decision and the median step time of one episode."""
-    steps = int(round(cfg.horizon / cfg.dt))
-    s = fe.BatchSolver(cfg.order_law, 1, params, dt=cfg.dt, substeps=substeps, horizon=cfg.horizon,
+    steps = int(round(cfg.horizon / cfg.stepping.dt))
+    s = fe.BatchSolver(cfg.order_law, 1, params, dt=cfg.stepping.dt, substeps=substeps, horizon=cfg.horizon,
                        accuracy=accuracy, scheme=scheme)
     s.reset(x0, v0)
     rng = np.random.default_rng(1000 + seed)
-    forces = rng.uniform(-cfg.max_force, cfg.max_force, steps)
+    forces = rng.uniform(-cfg.actuator.max_force, cfg.actuator.max_force, steps)
     xs = np.empty(steps)
     times = []
     f = np.empty(1)

@@ -110,7 +110,7 @@ def soak_single(env_id: str, steps: int, rng: np.random.Generator, tally: Tally)
             tally.episodes += 1
             opts = None
             if rng.random() < 0.3:
-                opts = {"x0": float(rng.uniform(-0.5, 0.5) * cfg.guide_length)}
+                opts = {"x0": float(rng.uniform(-0.5, 0.5) * cfg.plant.guide_length)}
             try:
                 obs, info = env.reset(seed=int(rng.integers(2**31)) if rng.random() < 0.5 else None, options=opts)
             except Exception as exc:  # noqa: BLE001
@@ -168,7 +168,7 @@ def soak_sb3(env_id: str, steps: int, num_envs: int, rng: np.random.Generator, t
     for _ in range(max(1, steps // num_envs)):
         r = rng.random()
         if r < 0.05:
-            x0 = rng.uniform(-0.5, 0.5, num_envs) * cfg.guide_length
+            x0 = rng.uniform(-0.5, 0.5, num_envs) * cfg.plant.guide_length
             env.set_options([{"x0": float(v)} for v in x0])
             obs = env.reset()
             tally.episodes += num_envs

@@ -91,7 +91,7 @@ def test_the_env_at_high_natural_frequency_follows_the_exact_solution():
     x_ref, _ = exact_constant_order(t, 0.5, eta=0.001, omega_n=50.0)
     err = np.max(np.abs(np.array(xs)[::20] - x_ref)) / np.max(np.abs(x_ref))
     assert err <= ACCURACY, err
-    assert env.unwrapped.config.substeps > 4
+    assert env.unwrapped.config.stepping.substeps > 4
 
 
 PAPER_PLANT_IDS = ("FracVarOrderOscillator-v0", "FracVarOrderPrecision-v0", "FracVarOrderImpulse-v0",
@@ -107,12 +107,13 @@ def test_the_registered_tasks_keep_their_steps():
         cfg = gym.make(env_id).unwrapped.config
         default = default_substeps("trapezoid", ENV_KWARGS[env_id]["dt"])
         if env_id in PAPER_PLANT_IDS:
-            assert cfg.substeps == default, env_id
+            assert cfg.stepping.substeps == default, env_id
             if cfg.horizon <= 10.0:  # (over the seismic task's 20 s the rule refines a heavier range's steps)
-                assert gym.make(env_id, eta_range=(0.3, 0.7)).unwrapped.config.substeps == cfg.substeps
+                ranged = gym.make(env_id, eta_range=(0.3, 0.7)).unwrapped.config
+                assert ranged.stepping.substeps == cfg.stepping.substeps
         else:
-            assert cfg.substeps > default, env_id
-    assert gym.make("FracVarOrderMemory-v0").unwrapped.config.substeps == 34
+            assert cfg.stepping.substeps > default, env_id
+    assert gym.make("FracVarOrderMemory-v0").unwrapped.config.stepping.substeps == 34
 
 
 def test_range_corners_and_the_memory_limit_are_refused_at_make():

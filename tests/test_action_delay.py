@@ -52,7 +52,7 @@ def test_a_delay_of_d_steps_is_the_undelayed_env_under_the_actions_shifted_by_d(
 
 def test_delay_zero_is_the_env_of_before_and_the_default_observation_does_not_grow():
     cfg = make_config()
-    assert cfg.action_delay == 0
+    assert cfg.actuator.delay == 0
     a, b = gym.make(ENV_ID), gym.make(ENV_ID, action_delay=0)
     assert a.observation_space == b.observation_space
     acts = _actions(30, seed=1)

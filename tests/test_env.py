@@ -15,7 +15,7 @@ from _extras import need
 
 import fracdamp_env
 from fracdamp_env.envs import ENV_IDS, starts
-from fracdamp_env.envs import task_config as config
+from fracdamp_env.envs import config, task_config
 
 os.environ.setdefault("SDL_VIDEODRIVER", "dummy")
 
@@ -58,15 +58,16 @@ def test_make_with_module_prefix_and_spec():
     env = gym.make("fracdamp_env:FracVarOrderOscillator-v0")
     assert env.spec.max_episode_steps == 200  # 10 s of 0.05 s decisions
     cfg = env.unwrapped.config
-    assert (cfg.eta, cfg.dt, cfg.horizon, cfg.substeps, cfg.amplitude_range) == (0.05, 0.05, 10.0, 20, (0.2, 0.5))
+    assert (cfg.plant.eta, cfg.stepping.dt, cfg.horizon) == (0.05, 0.05, 10.0)
+    assert (cfg.stepping.substeps, cfg.start.amplitude_range) == (20, (0.2, 0.5))
     assert env.action_space == gym.spaces.Box(-1.0, 1.0, (1,), np.float32)
     assert set(ENV_IDS) == {"FracVarOrderOscillator-v0", "FracVarOrderPrecision-v0", "FracVarOrderImpulse-v0",
                             "FracVarOrderHarmonic-v0", "FracVarOrderMemory-v0", "FracVarOrderSeismic-v0"}
     for env_id in ENV_IDS:
         spec = gym.spec(env_id)
         cfg = gym.make(env_id).unwrapped.config
-        assert spec.max_episode_steps * cfg.dt == pytest.approx(cfg.horizon)  # the TimeLimit is the horizon
-        assert cfg.dt / cfg.substeps <= 0.0025 * (1 + 1e-12)  # the solver steps at the default accuracy
+        assert spec.max_episode_steps * cfg.stepping.dt == pytest.approx(cfg.horizon)  # the TimeLimit is the horizon
+        assert cfg.stepping.dt / cfg.stepping.substeps <= 0.0025 * (1 + 1e-12)  # steps of the default accuracy
         assert spec.vector_entry_point is not None and spec.entry_point is not None
 
 
@@ -75,9 +76,9 @@ def test_precision_task_is_the_earlier_flagship():
     env = gym.make("FracVarOrderPrecision-v0")
     assert env.spec.max_episode_steps == 600
     cfg = env.unwrapped.config
-    assert (cfg.eta, cfg.dt, cfg.horizon, cfg.substeps) == (0.5, 0.01, 6.0, 4)
-    assert (cfg.x0_range, cfg.v0_range, cfg.amplitude_range) == ((-0.5, 0.5), (-1.0, 1.0), None)
-    assert config.make_config(order_law="viscoelastic") == cfg  # the class defaults
+    assert (cfg.plant.eta, cfg.stepping.dt, cfg.horizon, cfg.stepping.substeps) == (0.5, 0.01, 6.0, 4)
+    assert (cfg.start.x0_range, cfg.start.v0_range, cfg.start.amplitude_range) == ((-0.5, 0.5), (-1.0, 1.0), None)
+    assert task_config.make_config(order_law="viscoelastic") == cfg  # the class defaults
 
 
 def test_amplitude_starts():
@@ -180,12 +181,14 @@ def test_env_equals_simulate(env_id):
         vs.append(u.solver.v[0])
         qs.append(info["q"])
         forces.append(info["force"])
-        d = cfg.action_delay  # the action that acts was given d steps ago (0 before)
+        d = cfg.actuator.delay  # the action that acts was given d steps ago (0 before)
         a = float(np.clip(actions[i - d, 0], -1, 1)) if i >= d else 0.0
-        assert info["force"] == u.external_force(i * cfg.dt + 0.5 * cfg.dt) + cfg.max_force * a
-    traj = fracdamp_env.simulate(cfg.order_law, eta=cfg.eta, omega_n=cfg.omega_n, mass=cfg.mass,
-                                 guide_length=cfg.guide_length, x0=x0, v0=v0, t_final=n * cfg.dt, dt=cfg.dt,
-                                 control=np.array(forces), substeps=cfg.substeps, accuracy=cfg.accuracy)
+        dt = cfg.stepping.dt
+        assert info["force"] == u.external_force(i * dt + 0.5 * dt) + cfg.actuator.max_force * a
+    p, st = cfg.plant, cfg.stepping
+    traj = fracdamp_env.simulate(cfg.order_law, eta=p.eta, omega_n=p.omega_n, mass=p.mass, guide_length=p.guide_length,
+                                 x0=x0, v0=v0, t_final=n * st.dt, dt=st.dt, control=np.array(forces),
+                                 substeps=st.substeps, accuracy=st.accuracy)
     np.testing.assert_allclose(xs, traj.x[1:], rtol=0, atol=1e-12)
     np.testing.assert_allclose(vs, traj.v[1:], rtol=0, atol=1e-12)
     np.testing.assert_allclose(qs, traj.q[1:], rtol=0, atol=1e-12)
@@ -236,7 +239,8 @@ def test_reset_options_and_paper_cases():
     case1 = gym.make("FracVarOrderPrecision-v0", x0_range=0.0, v0_range=1.0)
     obs, _ = case1.reset(seed=123)
     assert case1.unwrapped.solver.x[0] == 0.0 and case1.unwrapped.solver.v[0] == 1.0
-    assert (case1.unwrapped.config.eta, case1.unwrapped.config.dt, case1.spec.max_episode_steps) == (0.5, 0.01, 600)
+    c1 = case1.unwrapped.config
+    assert (c1.plant.eta, c1.stepping.dt, case1.spec.max_episode_steps) == (0.5, 0.01, 600)
     # case 2: at rest, impulse 1 N s -> v0 = 1 / m, viscous-viscoelastic law, no force afterwards
     imp = gym.make("FracVarOrderImpulse-v0", mass=2.0)
     imp.reset(seed=0)
@@ -244,7 +248,7 @@ def test_reset_options_and_paper_cases():
     assert imp.unwrapped.config.order_law == "viscous-viscoelastic"
     assert imp.unwrapped.external_force(0.3) == 0.0
     paper2 = gym.make("FracVarOrderImpulse-v0", dt=0.01, max_episode_steps=600)
-    assert (paper2.unwrapped.config.dt, paper2.unwrapped.config.horizon, paper2.spec.max_episode_steps) == (
+    assert (paper2.unwrapped.config.stepping.dt, paper2.unwrapped.config.horizon, paper2.spec.max_episode_steps) == (
         0.01, 6.0, 600)
     harm = gym.make("FracVarOrderHarmonic-v0").unwrapped
     assert harm.external_force(0.3) == pytest.approx(0.5 * math.sin(3.0 * 0.3))

@@ -227,7 +227,8 @@ def test_fopid_anti_windup_stops_the_integral_while_saturated():
     assert np.any(fo[False]._mx[0, 1:])
     after = {aw: float(c.predict(np.array([0.05, 0.0, 0.5]))[0][0]) for aw, c in fo.items()}
     beta = 0.05**0.8 / math.gamma(2.8)  # I^0.8 over the last interval, from the input 0 to x = 0.05
-    assert after[True] == pytest.approx(-(3.0 * 0.05 + 3.0 * beta * 0.05) / env.unwrapped.config.max_force, rel=1e-6)
+    umax = env.unwrapped.config.actuator.max_force
+    assert after[True] == pytest.approx(-(3.0 * 0.05 + 3.0 * beta * 0.05) / umax, rel=1e-6)
     assert after[False] == 1.0
 
 

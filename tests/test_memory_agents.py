@@ -22,7 +22,7 @@ def test_memory_task_is_the_chosen_configuration():
     """docs/tasks.md, "The chosen configuration": the flagship with eta = sqrt(pi) and a 3 N actuator."""
     mem = gym.make(ENV).unwrapped.config
     ref = gym.make("FracVarOrderOscillator-v0", eta=math.sqrt(math.pi), max_force=3.0).unwrapped.config
-    assert mem == ref and mem.eta == math.sqrt(math.pi) and mem.max_force == 3.0
+    assert mem == ref and mem.plant.eta == math.sqrt(math.pi) and mem.actuator.max_force == 3.0
 
 
 class _Recorder:

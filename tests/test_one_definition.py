@@ -65,10 +65,11 @@ for a in (0.7, -0.4, 0.2):
     rows.append([float(u.solver.x[0]), float(u.solver.v[0]), a, r, info["cost"],
                  float(plant.stage_cost(np.array([u.solver.x[0]]), np.array([u.solver.v[0]]), np.array([a]))[0])])
 cfg = make_config()
-print(json.dumps({"rows": rows, "config": [cfg.position_weight, cfg.velocity_weight, cfg.action_cost],
+w = cfg.reward
+print(json.dumps({"rows": rows, "config": [w.position_weight, w.velocity_weight, w.action_cost],
                   "plant": [plant.position_weight, plant.velocity_weight, plant.action_cost],
                   "solver_plant": plant_from_solver(u.solver, horizon=1).position_weight,
-                  "dt": u.config.dt, "omega": u.config.omega_n, "controllers": controllers()}))
+                  "dt": u.config.stepping.dt, "omega": u.config.plant.omega_n, "controllers": controllers()}))
 """
 
 CONTROLLERS_PROBE = """

@@ -79,7 +79,7 @@ def test_one_seed_one_ground_motion_everywhere():
 
     single.reset(seed=7)
     plant = plant_from_env(single)
-    np.testing.assert_array_equal(plant.forcing[:60], -single.unwrapped.config.mass * a)
+    np.testing.assert_array_equal(plant.forcing[:60], -single.unwrapped.config.plant.mass * a)
 
 
 def test_the_observation_shows_the_present_ground_acceleration():
@@ -134,7 +134,8 @@ def test_bad_ground_motion_is_refused_naming_it(kw, name):
 
 
 def test_the_seismic_forcing_has_no_formula():
-    from fracdamp_env.envs.task_config import external_force, make_config
+    from fracdamp_env.envs.config import external_force
+    from fracdamp_env.envs.task_config import make_config
 
     cfg = make_config(forcing="seismic")
     with pytest.raises(ValueError, match="seismic"):

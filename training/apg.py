@@ -132,7 +132,7 @@ def episode_steps(env_id: str, env_kwargs: dict | None = None) -> int:
     env = gym.make(env_id, **(env_kwargs or {}))
     cfg = env.unwrapped.config
     env.close()
-    return int(round(cfg.horizon / cfg.dt))
+    return int(round(cfg.horizon / cfg.stepping.dt))
 
 
 def make_vector_env(env_id: str, env_kwargs: dict, num_envs: int) -> Any:
@@ -209,7 +209,7 @@ def rollout_return(venv: Any, policy: Any, steps: int, seed: int | None = None) 
     decisions of ``venv`` from ``reset(seed=seed)``, differentiable through the plant (``env_rollout``)."""
     from fracdamp_env.gradients.torch_plant import env_rollout
 
-    dt = float(venv.unwrapped.config.dt)
+    dt = float(venv.unwrapped.config.stepping.dt)
     return env_rollout(venv, ClockedPolicy(policy, dt), steps, seed=seed)
 
 
@@ -229,7 +229,7 @@ def validation_returns(policy: Any, venv: Any, steps: int, seed: int = VALIDATIO
 
     obs, _ = venv.reset(seed=seed)
     n = venv.num_envs
-    dt = float(venv.unwrapped.config.dt)
+    dt = float(venv.unwrapped.config.stepping.dt)
     total, length = np.zeros(n), np.zeros(n, dtype=np.int64)
     alive = np.ones(n, dtype=bool)
     with torch.no_grad():
@@ -293,7 +293,7 @@ def train_apg(env_id: str, *, seed: int = 0, timesteps: int | None = None, batch
     venv = make_vector_env(env_id, kw, hp["batch_size"])
     val_env = make_vector_env(env_id, kw, hp["validation_episodes"])
     try:
-        dt = float(venv.unwrapped.config.dt)
+        dt = float(venv.unwrapped.config.stepping.dt)
         t0 = time.perf_counter()
         shift, scale = observation_stats(venv, make_policy(hp), steps, train_env_seed(seed))
         policy = make_policy(hp, shift, scale)

@@ -398,7 +398,7 @@ def deterministic_task(env_id: str, env_kwargs: dict | None = None) -> bool:
     env = gym.make(env_id, **(env_kwargs or {}))
     try:
         u = env.unwrapped
-        if u.config.obs_noise_std > 0.0:
+        if u.config.sensors.noise_std > 0.0:
             return False
         env.reset(seed=0)
         s0, p0 = u.solver.get_state(), u.solver.params.copy()

@@ -208,11 +208,11 @@ def rollout(env: Any, label: str, ctrl: Any, episode: int, seed: int) -> Episode
         if terminated or truncated:
             break
     n = len(us)
-    t = cfg.dt * np.arange(n + 1)
+    t = cfg.stepping.dt * np.arange(n + 1)
     rec = EpisodeRecord(label, episode, seed, t, np.array(xs), np.array(vs), np.array(qs), np.array(us), cost, ret,
                         bool(terminated), acc=np.array(acc) if seismic else None,
                         ground=np.array(ground) if seismic else None)
-    rec.metrics = _metrics(rec, cfg.dt, float(u_env.params.omega_n))
+    rec.metrics = _metrics(rec, cfg.stepping.dt, float(u_env.params.omega_n))
     return rec
 
 

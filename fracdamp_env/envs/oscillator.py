@@ -14,6 +14,7 @@ from ..model.params import OscillatorParams
 from ..solver.batch import BatchSolver
 from ..util.validation import seed_value
 from . import starts, task_config
+from .config import TERMINATION_REASONS, external_force
 from .step import INFO_HI, INFO_LO, RES_CODE, RES_F0, RES_REWARD, StepFunction
 
 
@@ -245,9 +246,9 @@ class FracVarOrderOscillatorEnv(gym.Env[np.ndarray, np.ndarray]):
         self.render_mode = render_mode
         self.config = task_config.make_config(**kwargs)
         cfg = self.config
-        self.params: OscillatorParams = cfg.nominal_params
-        self.solver = BatchSolver(cfg.order_law, 1, self.params, dt=cfg.dt, substeps=cfg.substeps,
-                                  horizon=cfg.horizon, accuracy=cfg.accuracy, scheme=cfg.scheme)
+        self.params: OscillatorParams = cfg.plant
+        self.solver = BatchSolver(cfg.order_law, 1, self.params, dt=cfg.stepping.dt, substeps=cfg.stepping.substeps,
+                                  horizon=cfg.horizon, accuracy=cfg.stepping.accuracy, scheme=cfg.stepping.scheme)
         self.step_function = StepFunction(cfg, self.solver, vector=False)  # the step of the vector env, N = 1
         fn = self.step_function
         self.observation_space = spaces.Box(fn.low, fn.high, dtype=np.float32)
@@ -255,7 +256,7 @@ class FracVarOrderOscillatorEnv(gym.Env[np.ndarray, np.ndarray]):
         self._no_noise = np.zeros((0, fn.noise_dim))
         self._not_done = fn.never_done  # (this very array: the step function's fixed path)
         self._row0 = np.zeros(1, dtype=np.int64)
-        self._noisy = cfg.obs_noise_std > 0.0
+        self._noisy = cfg.sensors.noise_std > 0.0
         self._needs_reset = True
         self._renderer = None
         self.render_fps = self.metadata["render_fps"]
@@ -272,9 +273,9 @@ class FracVarOrderOscillatorEnv(gym.Env[np.ndarray, np.ndarray]):
         forcing -m a_g(t_n + dt/2) of this episode's ground motion on the control step [t_n, t_n + dt) holding t,
         0 beyond the horizon)."""
         if self.config.forcing.kind == "seismic":
-            n = max(int(math.floor(float(t) / self.config.dt)), 0)
-            return float(-self.config.mass * self.step_function.ground.at(self._row0, np.array([n]))[0, 0])
-        return float(task_config.external_force(self.config.forcing, float(t)))
+            n = max(int(math.floor(float(t) / self.config.stepping.dt)), 0)
+            return float(-self.config.plant.mass * self.step_function.ground.at(self._row0, np.array([n]))[0, 0])
+        return float(external_force(self.config.forcing, float(t)))
 
     @property
     def ground_acceleration(self) -> float:
@@ -318,10 +319,10 @@ class FracVarOrderOscillatorEnv(gym.Env[np.ndarray, np.ndarray]):
         obs, res, _ = fn.advance("action", a, action, self._not_done, noise)
         info = _info(res)
         if fn.ground is not None:
-            info["ground_acceleration"] = -res[RES_F0, 0] / self.config.mass  # a_g(t_n + dt/2) of the step
+            info["ground_acceleration"] = -res[RES_F0, 0] / self.config.plant.mass  # a_g(t_n + dt/2) of the step
         code = int(res[RES_CODE, 0])
         if code:
-            info["termination"] = task_config.TERMINATION_REASONS[code]
+            info["termination"] = TERMINATION_REASONS[code]
         if self.render_mode == "human":
             self.render()
         return obs[0], float(res[RES_REWARD, 0]), code != 0, False, info  # terminated: a termination code
@@ -337,10 +338,11 @@ class FracVarOrderOscillatorEnv(gym.Env[np.ndarray, np.ndarray]):
         if self._renderer is None:
             from .rendering import OscillatorRenderer
 
-            self._renderer = OscillatorRenderer(self.config.guide_length, self.config.max_force,
+            self._renderer = OscillatorRenderer(self.config.plant.guide_length, self.config.actuator.max_force,
                                                 self.render_mode, self.render_fps)
         s, fn = self.solver, self.step_function
-        return self._renderer.frame(float(s.x[0]), float(s.q[0]), float(fn.u[0]), float(fn.steps[0]) * self.config.dt)
+        t = float(fn.steps[0]) * self.config.stepping.dt
+        return self._renderer.frame(float(s.x[0]), float(s.q[0]), float(fn.u[0]), t)
 
     def close(self) -> None:
         if self._renderer is not None:
@@ -350,7 +352,7 @@ class FracVarOrderOscillatorEnv(gym.Env[np.ndarray, np.ndarray]):
     # ------------------------------------------------------------------ internals
     def _noise(self) -> np.ndarray:
         """This step's observation noise, (1, dim) drawn from ``np_random`` (or none)."""
-        std = self.config.obs_noise_std
+        std = self.config.sensors.noise_std
         return self.np_random.normal(0.0, std, size=(1, self.step_function.noise_dim)) if std > 0.0 else self._no_noise
 
     def __getstate__(self) -> dict:

@@ -13,7 +13,7 @@ import numpy as np
 
 from ..model.params import OscillatorParams
 from ..util.validation import as_array, finite
-from .task_config import EnvConfig
+from .config import EnvConfig
 
 
 def uniform(rng: np.random.Generator, bounds: tuple[float, float]) -> float:
@@ -28,9 +28,9 @@ def uniform(rng: np.random.Generator, bounds: tuple[float, float]) -> float:
 
 def sample_params(config: EnvConfig, rng: np.random.Generator) -> OscillatorParams:
     """The episode's physical parameters: eta then omega_n drawn uniformly if they have ranges."""
-    eta = config.eta if config.eta_range is None else uniform(rng, config.eta_range)
-    omega_n = config.omega_n if config.omega_n_range is None else uniform(rng, config.omega_n_range)
-    return OscillatorParams(config.mass, omega_n, eta, config.guide_length)
+    eta = config.plant.eta if config.start.eta_range is None else uniform(rng, config.start.eta_range)
+    omega_n = config.plant.omega_n if config.start.omega_n_range is None else uniform(rng, config.start.omega_n_range)
+    return OscillatorParams(config.plant.mass, omega_n, eta, config.plant.guide_length)
 
 
 def check_options(config: EnvConfig, options: object, num: int | None = None) -> dict[str, object]:
@@ -49,7 +49,7 @@ def check_options(config: EnvConfig, options: object, num: int | None = None) ->
     if unknown:
         raise ValueError(f"'options' accepts the keys 'x0' and 'v0', got {sorted(unknown, key=str)!r}")
     out: dict[str, object] = {}
-    for key, bound, bname in (("x0", config.guide_length, "guide_length"), ("v0", config.velocity_limit,
+    for key, bound, bname in (("x0", config.plant.guide_length, "guide_length"), ("v0", config.velocity_limit,
                                                                             "velocity_limit")):
         if key not in options:
             continue
@@ -74,14 +74,14 @@ def initial_state(config: EnvConfig, rng: np.random.Generator, params: Oscillato
     (the draws are still made, so the random stream does not depend on the options); the
     impulse is then not added to an explicit v0.
     """
-    if config.amplitude_range is not None:
-        amp = uniform(rng, config.amplitude_range)
+    if config.start.amplitude_range is not None:
+        amp = uniform(rng, config.start.amplitude_range)
         phase = uniform(rng, (0.0, 2.0 * math.pi))
         x0 = amp * math.cos(phase)
         v0 = -amp * params.omega_n * math.sin(phase)
     else:
-        x0 = uniform(rng, config.x0_range)  # type: ignore[arg-type]
-        v0 = uniform(rng, config.v0_range)  # type: ignore[arg-type]
+        x0 = uniform(rng, config.start.x0_range)  # type: ignore[arg-type]
+        v0 = uniform(rng, config.start.v0_range)  # type: ignore[arg-type]
     if config.forcing.kind == "impulse":
         v0 += config.forcing.impulse / params.mass
     if options:

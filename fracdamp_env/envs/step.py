@@ -60,9 +60,9 @@ from ..model.layout import (
 )
 from ..util.thread_choice import run_compiled
 from ..util.validation import real_array
+from .config import N_FULL_SCALARS, OUT_OF_BOUNDS, EnvConfig, external_force
 from .ground_motion import GroundRecords
 from .reward import stage_cost, termination_penalty
-from .task_config import N_FULL_SCALARS, OUT_OF_BOUNDS, EnvConfig, external_force
 
 # The constant vector of a step (:func:`step_constants`), by name.
 (C_WX, C_WV, C_RHO, C_DT, C_OMEGA, C_L, C_VLIM, C_FULL, C_AM3, C_HORIZON, C_WORST, C_MAX_STEPS, C_MAX_FORCE,
@@ -87,11 +87,13 @@ def step_constants(config: EnvConfig, solver: object, max_episode_steps: int | N
     weights, dt, the reference omega, the bounds, the observation kind, the scheme, the horizon, the worst cost
     rate, the step limit (-1: none, the single env's TimeLimit truncates), max_force, the law code, the
     sub-step count and size, and whether F0 is non-zero after t = 0 (a harmonic or callable forcing)."""
-    return np.array([config.position_weight, config.velocity_weight, config.action_cost, config.dt,
-                     config.omega_n, config.guide_length, config.velocity_limit,
-                     1.0 if config.observation == "full" else 0.0, 1.0 if config.scheme == "am3" else 0.0,
+    w = config.reward
+    return np.array([w.position_weight, w.velocity_weight, w.action_cost, config.stepping.dt,
+                     config.plant.omega_n, config.plant.guide_length, config.velocity_limit,
+                     1.0 if config.sensors.observation == "full" else 0.0,
+                     1.0 if config.stepping.scheme == "am3" else 0.0,
                      config.horizon, config.worst_cost_rate,
-                     -1.0 if max_episode_steps is None else float(max_episode_steps), config.max_force,
+                     -1.0 if max_episode_steps is None else float(max_episode_steps), config.actuator.max_force,
                      float(solver.law.code), float(solver.substeps), solver.h,  # type: ignore[attr-defined]
                      1.0 if config.forcing.kind in ("harmonic", "callable", "seismic") else 0.0])
 
@@ -144,21 +146,22 @@ def action_array(name: str, actions: object, shape: tuple[int, ...]) -> np.ndarr
 def midpoint_external_force(config: EnvConfig, steps: np.ndarray) -> np.ndarray:
     """F0(t_n + dt/2) (N) of the steps n = ``steps`` (t_n = n dt): the external part of the force of a step
     (:func:`forces_into` adds max_force a)."""
-    return external_force(config.forcing, steps * config.dt + 0.5 * config.dt)
+    return external_force(config.forcing, steps * config.stepping.dt + 0.5 * config.stepping.dt)
 
 
 def observation_bounds(config: EnvConfig, n_modes: int) -> tuple[np.ndarray, np.ndarray]:
     """(low, high) of the observation (float32); see the env docstring for the layout."""
-    L, vl = config.guide_length, config.velocity_limit
-    if config.observation == "default":
+    L, vl = config.plant.guide_length, config.velocity_limit
+    if config.sensors.observation == "default":
         high = np.array([L, vl, 1.0])
         low = np.array([-L, -vl, 0.0])
     else:
         tmax = 10.0 * config.horizon
         dmax = 2.0 * vl * max(1.0, tmax)
         high = np.concatenate([[L, vl, 1.0, dmax, tmax, vl, vl, 2.0 * vl * tmax], np.full(n_modes, 2.0 * vl)])
-        if config.scheme == "am3":
-            fmax = config.max_force + (abs(config.forcing.amplitude) if config.forcing.kind == "harmonic" else 0.0)
+        if config.stepping.scheme == "am3":
+            f0_max = abs(config.forcing.amplitude) if config.forcing.kind == "harmonic" else 0.0
+            fmax = config.actuator.max_force + f0_max
             if config.forcing.kind in ("callable", "seismic"):
                 fmax = math.inf
             high = np.concatenate([high, [L, dmax, vl, dmax, dmax, fmax, fmax]])
@@ -440,13 +443,13 @@ class StepFunction:
         low, high = observation_bounds(config, solver.nodes.n_modes)  # type: ignore[attr-defined]
         self.bounds = np.stack([low, high]).astype(np.float64)  # the compiled observation's (no pending actions)
         self.noise_dim = low.size
-        self.delay = config.action_delay
+        self.delay = config.actuator.delay
         self.pending = np.zeros((n, self.delay))  # the actions still to act, oldest first (action_delay)
-        self._show_pending = self.delay > 0 and config.observation == "full"
+        self._show_pending = self.delay > 0 and config.sensors.observation == "full"
         motion = config.forcing.ground
         # a seismic task's per-episode ground motions, else None
-        self.ground = None if motion is None else GroundRecords(motion, n, config.dt, config.horizon,
-                                                                 config.observation)
+        self.ground = None if motion is None else GroundRecords(motion, n, config.stepping.dt, config.horizon,
+                                                                 config.sensors.observation)
         if self.ground is not None:
             gb = self.ground.bounds
             low, high = np.concatenate([low, -gb]), np.concatenate([high, gb])
@@ -464,7 +467,7 @@ class StepFunction:
         self.u = np.zeros(n)
         self._has_f0 = config.forcing.kind in ("harmonic", "callable")
         self._shapes = ((n, 1), (n,)) if vector else ((1,),)  # the vector env's actions, or the single env's
-        self._steps = _ENV_STEPS[config.scheme]
+        self._steps = _ENV_STEPS[config.stepping.scheme]
         # the solver's arrays, which it never re-binds (its state is copied into them): read once, not per step
         self._S, self._P = solver.state_columns, solver.params_columns  # type: ignore[attr-defined]
         self._status, self._nodes = solver.last_status, solver.nodes.arrays  # type: ignore[attr-defined]
@@ -524,7 +527,7 @@ class StepFunction:
         n = self.num
         res, flags = (self._res, self._flags) if self._single else (np.empty((N_RES, n)), np.empty((3, n), bool))
         if self.ground is not None:
-            res[RES_F0] = -self.config.mass * self.ground_row(0)
+            res[RES_F0] = -self.config.plant.mass * self.ground_row(0)
         elif self._has_f0:
             res[RES_F0] = midpoint_external_force(self.config, self.steps)
         obs = np.empty((n, self.noise_dim), np.float32)

@@ -1,21 +1,16 @@
-"""The environment's configuration as frozen, validated data: :class:`EnvConfig` from the ``gym.make`` kwargs.
+"""The ``gym.make`` kwargs checked and grouped into :class:`.config.EnvConfig` (:func:`make_config`).
 
-:func:`make_config` checks every argument (ValueError / TypeError naming it and its value) and
-builds the :class:`EnvConfig` both environments read; :class:`Forcing` is the external force
-F0(t) as data and :func:`external_force` evaluates it. The conventions of a step are in
-:mod:`.step`, the reward in :mod:`.reward`, the episode start in :mod:`.starts`.
+Every argument is checked (ValueError / TypeError naming it and its value) before anything is built; the
+configuration's parts and their meaning are documented in :mod:`.config`.
 """
 
 from __future__ import annotations
 
 import math
 import numbers
-from collections.abc import Callable
-from dataclasses import dataclass, field
 
 import numpy as np
 
-from ..model.layout import STATUS_MESSAGES
 from ..model.params import (
     MAX_SUBSTEPS,
     OscillatorParams,
@@ -26,97 +21,24 @@ from ..model.params import (
 )
 from ..solver.laws import make_law
 from ..util.validation import finite, non_negative, positive, positive_int
+from .config import (
+    DEFAULT_V0_RANGE,
+    DEFAULT_X0_RANGE,
+    FORCINGS,
+    MAX_EPISODE_STEPS,
+    OBSERVATIONS,
+    VELOCITY_LIMIT_FACTOR,
+    Actuator,
+    EnvConfig,
+    Forcing,
+    Reward,
+    Sensors,
+    Start,
+    Stepping,
+    force_limit,
+)
 from .ground_motion import GroundMotion
 from .reward import ACTION_COST, POSITION_WEIGHT, VELOCITY_WEIGHT, worst_cost_rate
-
-MAX_EPISODE_STEPS = 600
-"""Default episode length in steps where no registration gives one (the vector env's default, and
-``horizon`` = 600 dt): t in [0, 6] s at dt = 0.01 s, the paper's horizon."""
-DEFAULT_X0_RANGE = (-0.5, 0.5)
-DEFAULT_V0_RANGE = (-1.0, 1.0)
-
-OUT_OF_BOUNDS = 5
-TERMINATION_REASONS = {**STATUS_MESSAGES, OUT_OF_BOUNDS: "out_of_bounds"}
-"""info["termination"] for each termination code (0 = not terminated)."""
-
-OBSERVATIONS = ("default", "full")
-FORCINGS = ("none", "impulse", "harmonic", "seismic")
-N_FULL_SCALARS = 8
-"""Number of scalar entries of the "full" observation before the J scaled memory modes."""
-N_AM3_EXTRAS = 7
-"""Entries the "full" observation appends after the modes with ``scheme="am3"``: the
-previous-step values that the two-step scheme reads (x_{n-1}, R_{n-1}, v_{n-2}, S_{n-1},
-E_{n-1}, F_{n-1}, F_{n-2}; see :mod:`fracdamp_env.model.layout`)."""
-
-
-@dataclass(frozen=True)
-class Forcing:
-    """External force F0(t) (N), as data.
-
-    Attributes:
-        kind: ``"none"``, ``"impulse"`` (F0 = impulse * delta(t), applied as the initial
-            velocity impulse / mass), ``"harmonic"`` (F0 = amplitude sin(frequency t + phase)),
-            ``"seismic"`` (F0 = -m a_g(t), a random ground motion drawn every episode,
-            :mod:`.ground_motion`) or ``"callable"`` (F0 = func(t)).
-        amplitude: harmonic amplitude A (N).
-        frequency: harmonic angular frequency Omega (rad/s).
-        phase: harmonic phase phi (rad).
-        impulse: impulse magnitude (N s).
-        func: the user's F0(t) for ``kind == "callable"``.
-        limit: the largest |F0| (N) a callable may return (:func:`force_limit`).
-        ground: the :class:`.ground_motion.GroundMotion` of ``kind == "seismic"``, else None.
-    """
-
-    kind: str = "none"
-    amplitude: float = 0.5
-    frequency: float = 2.0
-    phase: float = 0.0
-    impulse: float = 1.0
-    func: Callable[[float], float] | None = field(default=None, compare=False)
-    limit: float = math.inf
-    ground: GroundMotion | None = None
-
-
-VELOCITY_LIMIT_FACTOR = 1e6
-"""``velocity_limit`` is refused beyond VELOCITY_LIMIT_FACTOR omega_n L (m/s), as forces are beyond
-:data:`FORCE_LIMIT` k L."""
-
-FORCE_LIMIT = 1e6
-"""Forces (N) are refused beyond FORCE_LIMIT k L, the spring's force at the end of the guide times a million
-(:func:`force_limit`): beyond it one step leaves any physical scale and the rewards the floating-point range."""
-
-
-def force_limit(params: OscillatorParams) -> float:
-    """The largest admissible force magnitude in N, FORCE_LIMIT k L at the nominal parameters."""
-    return FORCE_LIMIT * params.stiffness * params.guide_length
-
-
-def _callable_force(forcing: Forcing, t: float) -> float:
-    """F0(t) of a callable forcing, finite and within its limit, or ValueError naming 'forcing(t)'."""
-    f = finite("forcing(t)", forcing.func(t))  # type: ignore[misc]
-    if abs(f) > forcing.limit:
-        raise ValueError(f"'forcing(t)' returned {f!r} N at t = {t!r}, beyond the {forcing.limit:.3g} N of "
-                         "force_limit")
-    return f
-
-
-def external_force(forcing: Forcing, t: np.ndarray | float) -> np.ndarray | float:
-    """F0(t) in N for a scalar or an array of times t (s); the impulse contributes 0 for t >= 0. A seismic
-    forcing is a record drawn per episode: ask the env (``env.unwrapped.external_force``)."""
-    if forcing.kind == "seismic":
-        raise ValueError("a 'seismic' forcing is drawn per episode: F0(t) is the env's external_force(t)")
-    if forcing.kind == "harmonic":
-        if isinstance(t, float):
-            return forcing.amplitude * math.sin(forcing.frequency * t + forcing.phase)
-        return forcing.amplitude * np.sin(forcing.frequency * np.asarray(t, dtype=np.float64) + forcing.phase)
-    if forcing.kind == "callable":
-        if isinstance(t, float):
-            return _callable_force(forcing, t)
-        ts = np.asarray(t, dtype=np.float64)
-        return np.array([_callable_force(forcing, float(s)) for s in ts.ravel()]).reshape(ts.shape)
-    if isinstance(t, float):
-        return 0.0
-    return np.zeros(np.shape(t))
 
 
 def _range(name: str, value: object, *, lower: float, upper: float = math.inf,
@@ -138,91 +60,6 @@ def _range(name: str, value: object, *, lower: float, upper: float = math.inf,
         lo_b = "(" if strict_lower else "["
         raise ValueError(f"'{name}' must lie in {lo_b}{lower!r}, {upper!r}], got {value!r}")
     return (lo, hi)
-
-
-@dataclass(frozen=True)
-class EnvConfig:
-    """Validated configuration of the environments (all the kwargs of ``gym.make``).
-
-    Build it with :func:`make_config`, which checks every field and raises ValueError /
-    TypeError naming the argument and the value; the defaults live there (the reward weights'
-    in :mod:`.reward`), not here. Units: SI (m, s, kg, N).
-
-    Attributes:
-        order_law: the damper's order law: a name of :data:`fracdamp_env.LAW_NAMES`, a
-            constant order in (0, 1] or a callable q(x, v).
-        eta: damping ratio (c = 2 eta m omega_n^1.5); the nominal value if ``eta_range``.
-        omega_n: natural angular frequency (rad/s); the nominal value if
-            ``omega_n_range``; also omega_ref of the velocity cost.
-        mass: mass m (kg).
-        guide_length: guide half-length L (m): the position bound of the observation
-            and of the episode for every law, and the domain of the position laws.
-        dt: control interval (s).
-        max_force: actuator force at |a| = 1 (N).
-        action_cost: rho, weight of a^2 in the cost.
-        position_weight: w_x, weight of x^2 (1/m^2 ... i.e. per m^2).
-        velocity_weight: w_v, weight of (v / omega_n)^2.
-        forcing: the external force :class:`Forcing`.
-        observation: ``"default"`` (x, v, q) or ``"full"`` (Markov state, see the env docs).
-        obs_noise_std: standard deviation of the Gaussian noise added to every
-            observation entry (drawn from ``np_random``); 0 for none.
-        eta_range, omega_n_range: per-episode uniform ranges of eta and omega_n, or None.
-        x0_range, v0_range: uniform ranges of the initial position (m) and velocity (m/s);
-            None when ``amplitude_range`` sets the start instead.
-        amplitude_range: uniform range of the initial amplitude A (m), or None. With it the
-            start is x0 = A cos(phi), v0 = -A omega_n sin(phi), phi ~ U(0, 2 pi): the state of
-            the undamped oscillation x = A cos(omega_n t + phi), so every episode starts with
-            the energy k A^2 / 2 of an amplitude A in the range.
-        velocity_limit: velocity bound v_lim (m/s) of the observation and of the episode.
-        horizon: episode horizon (s) used for the memory nodes of the solver and for the
-            termination penalty; defaults to 600 dt.
-        substeps: solver sub-steps per control interval: unless given, the fewest that keep the
-            documented accuracy for the stiffest plant the ranges allow
-            (:func:`fracdamp_env.model.params.resolved_substeps`; 4 per 0.01 s for the trapezoidal scheme and 2
-            for am3 on the paper's plant).
-        accuracy: solver memory preset (``"default"`` or ``"fine"``).
-        scheme: solver time-stepping scheme, ``"trapezoid"`` (default) or ``"am3"``
-            (third order, ~1.4x faster at the same accuracy).
-        action_delay: actuator delay in whole control steps d (default 0): the action given at step n
-            is applied on the interval [t_{n+d}, t_{n+d+1}); the d pending actions (zeros after a
-            reset) are appended to the ``"full"`` observation.
-    """
-
-    order_law: object
-    eta: float
-    omega_n: float
-    mass: float
-    guide_length: float
-    dt: float
-    max_force: float
-    action_cost: float
-    position_weight: float
-    velocity_weight: float
-    forcing: Forcing
-    observation: str
-    obs_noise_std: float
-    eta_range: tuple[float, float] | None
-    omega_n_range: tuple[float, float] | None
-    x0_range: tuple[float, float] | None
-    v0_range: tuple[float, float] | None
-    amplitude_range: tuple[float, float] | None
-    velocity_limit: float
-    horizon: float
-    substeps: int
-    accuracy: str
-    scheme: str
-    action_delay: int = 0
-
-    @property
-    def nominal_params(self) -> OscillatorParams:
-        """The physical parameters without domain randomisation."""
-        return OscillatorParams(self.mass, self.omega_n, self.eta, self.guide_length)
-
-    @property
-    def worst_cost_rate(self) -> float:
-        """c_max: the largest cost per second inside the bounds, |x| <= L, |v| <= v_lim, |a| <= 1."""
-        return worst_cost_rate(self.position_weight, self.velocity_weight, self.action_cost, self.guide_length,
-                               self.velocity_limit, self.omega_n)
 
 
 def _ground(frequency: object, damping: object, rms: object, envelope: object) -> GroundMotion:
@@ -343,7 +180,7 @@ def make_config(
     scheme: str = "trapezoid",
     action_delay: int = 0,
 ) -> EnvConfig:
-    """Validate the environment kwargs and build the :class:`EnvConfig` (see its attributes).
+    """Validate the environment kwargs and build the :class:`.config.EnvConfig` (see its parts' attributes).
 
     ``forcing`` is None / ``"none"``, ``"impulse"`` (magnitude ``impulse``, N s),
     ``"harmonic"`` (``forcing_amplitude`` N, ``forcing_frequency`` rad/s defaulting to
@@ -410,29 +247,15 @@ def make_config(
                          f"the horizon, {worst * horizon:.3g}, too large to stay finite")
     return EnvConfig(
         order_law=order_law,
-        eta=params.eta,
-        omega_n=params.omega_n,
-        mass=params.mass,
-        guide_length=L,
-        dt=dt,
-        max_force=max_force,
-        action_cost=weights[2],
-        position_weight=weights[0],
-        velocity_weight=weights[1],
+        plant=params,
         forcing=frc,
-        observation=observation,
-        obs_noise_std=non_negative("obs_noise_std", obs_noise_std),
-        eta_range=eta_r,
-        omega_n_range=omega_r,
-        x0_range=x0r,
-        v0_range=v0r,
-        amplitude_range=ampr,
+        reward=Reward(position_weight=weights[0], velocity_weight=weights[1], action_cost=weights[2]),
+        start=Start(eta_range=eta_r, omega_n_range=omega_r, x0_range=x0r, v0_range=v0r, amplitude_range=ampr),
+        actuator=Actuator(max_force=max_force, delay=delay),
+        sensors=Sensors(observation=observation, noise_std=non_negative("obs_noise_std", obs_noise_std)),
+        stepping=Stepping(dt=dt, substeps=substeps, accuracy=accuracy, scheme=scheme),
         velocity_limit=velocity_limit,
         horizon=horizon,
-        substeps=substeps,
-        accuracy=accuracy,
-        scheme=scheme,
-        action_delay=delay,
     )
 
 

@@ -14,6 +14,7 @@ from gymnasium.vector.utils import batch_space
 from ..solver.batch import BatchSolver
 from ..util.validation import positive_int, seed_value
 from . import starts, task_config
+from .config import MAX_EPISODE_STEPS, TERMINATION_REASONS
 from .step import (
     C_MAX_STEPS,
     FLAG_DONE,
@@ -73,7 +74,7 @@ class FracVarOrderOscillatorVectorEnv(VectorEnv):
 
     metadata = {"render_modes": ["rgb_array"], "render_fps": 30, "autoreset_mode": AutoresetMode.NEXT_STEP}
 
-    def __init__(self, num_envs: int = 1, max_episode_steps: int | None = task_config.MAX_EPISODE_STEPS,
+    def __init__(self, num_envs: int = 1, max_episode_steps: int | None = MAX_EPISODE_STEPS,
                  render_mode: str | None = None, autoreset_mode: AutoresetMode | str = AutoresetMode.NEXT_STEP,
                  **kwargs: Any) -> None:
         self.num_envs = positive_int("num_envs", num_envs)
@@ -87,9 +88,9 @@ class FracVarOrderOscillatorVectorEnv(VectorEnv):
         self.config = task_config.make_config(**kwargs)
         cfg = self.config
         n = self.num_envs
-        self.params = [cfg.nominal_params] * n
-        self.solver = BatchSolver(cfg.order_law, n, cfg.nominal_params, dt=cfg.dt, substeps=cfg.substeps,
-                                  horizon=cfg.horizon, accuracy=cfg.accuracy, scheme=cfg.scheme)
+        self.params = [cfg.plant] * n
+        self.solver = BatchSolver(cfg.order_law, n, cfg.plant, dt=cfg.stepping.dt, substeps=cfg.stepping.substeps,
+                                  horizon=cfg.horizon, accuracy=cfg.stepping.accuracy, scheme=cfg.stepping.scheme)
         self.step_function = StepFunction(cfg, self.solver, self.max_episode_steps)
         fn = self.step_function
         self.single_observation_space = spaces.Box(fn.low, fn.high, dtype=np.float32)
@@ -106,10 +107,10 @@ class FracVarOrderOscillatorVectorEnv(VectorEnv):
         self._ones.setflags(write=False)  # the info masks of every step: read-only, so no caller can change them
         self._no_term = np.full(n, "", dtype=object)
         # info["termination"] by code: one fancy index instead of a loop over the terminated envs
-        self._reasons = np.array([task_config.TERMINATION_REASONS.get(c, "") if c else ""
-                                  for c in range(max(task_config.TERMINATION_REASONS) + 1)], dtype=object)
+        self._reasons = np.array([TERMINATION_REASONS.get(c, "") if c else ""
+                                  for c in range(max(TERMINATION_REASONS) + 1)], dtype=object)
         self._rows = np.arange(n)
-        self._randomised = cfg.eta_range is not None or cfg.omega_n_range is not None
+        self._randomised = cfg.start.eta_range is not None or cfg.start.omega_n_range is not None
         self._renderers: list | None = None
         self._needs_reset = True
         self.autoreset_mode = mode
@@ -176,7 +177,7 @@ class FracVarOrderOscillatorVectorEnv(VectorEnv):
         rngs = self.np_randoms
         saved = [rngs[i].bit_generator.state for i in rows]
         plist = []
-        nominal = cfg.nominal_params
+        nominal = cfg.plant
         law = self.solver.law
         try:
             for k, i in enumerate(rows):
@@ -207,7 +208,7 @@ class FracVarOrderOscillatorVectorEnv(VectorEnv):
 
     def _noise(self, rows: np.ndarray) -> np.ndarray:
         """Observation noise (N, dim) with the rows ``rows`` drawn from their own generators (or none)."""
-        std = self.config.obs_noise_std
+        std = self.config.sensors.noise_std
         if std <= 0.0:
             return self._no_noise
         dim = self.step_function.noise_dim
@@ -311,7 +312,7 @@ class FracVarOrderOscillatorVectorEnv(VectorEnv):
             info[key] = res[row]
             info["_" + key] = mask
         if self.step_function.ground is not None:
-            info["ground_acceleration"] = -res[RES_F0] / self.config.mass
+            info["ground_acceleration"] = -res[RES_F0] / self.config.plant.mass
             info["_ground_acceleration"] = mask
         if terminated is None or not terminated.any():
             info["termination"] = self._no_term.copy()
@@ -333,11 +334,11 @@ class FracVarOrderOscillatorVectorEnv(VectorEnv):
         if self._renderers is None:
             from .rendering import OscillatorRenderer
 
-            self._renderers = [OscillatorRenderer(self.config.guide_length, self.config.max_force,
+            self._renderers = [OscillatorRenderer(self.config.plant.guide_length, self.config.actuator.max_force,
                                                   "rgb_array", self.metadata["render_fps"])
                                for _ in range(self.num_envs)]
         s, fn = self.solver, self.step_function
-        t = fn.steps * self.config.dt
+        t = fn.steps * self.config.stepping.dt
         return [r.frame(float(s.x[i]), float(s.q[i]), float(fn.u[i]), float(t[i]))
                 for i, r in enumerate(self._renderers)]
 

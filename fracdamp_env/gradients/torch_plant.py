@@ -127,8 +127,8 @@ def rollout_unsupported(cfg: Any) -> str | None:
     """Why :func:`env_rollout` cannot differentiate the task of the env config ``cfg``, or None: it applies each
     action at once (an ``action_delay`` would need the pending actions in the rollout) and computes F0 from the
     forcing's formula (a ``"seismic"`` record is drawn per episode by the env)."""
-    if cfg.action_delay:
-        return (f"has action_delay={cfg.action_delay}: env_rollout applies each action at once; a delayed "
+    if cfg.actuator.delay:
+        return (f"has action_delay={cfg.actuator.delay}: env_rollout applies each action at once; a delayed "
                 "actuator is not differentiated (use action_delay=0)")
     if cfg.forcing.kind == "seismic":
         return ("has forcing='seismic': env_rollout computes F0 from the forcing's formula, and a seismic record "
@@ -152,7 +152,7 @@ def env_rollout(venv: Any, policy: Any, steps: int, *, seed: int | None = None,
     Differences from stepping the env: no observation noise, no termination (an episode that would leave
     the bounds goes on; its penalty is not differentiable), no autoreset; the env itself is not stepped.
     """
-    from ..envs.task_config import external_force
+    from ..envs.config import external_force
     from ..model.layout import Q, V, X
     from ..util.validation import positive_int
 
@@ -162,8 +162,8 @@ def env_rollout(venv: Any, policy: Any, steps: int, *, seed: int | None = None,
     if solver is None or cfg is None or not hasattr(solver, "num"):
         raise TypeError(f"'venv' must be a fracdamp_env vector env (gym.make_vec(..., "
                         f"vectorization_mode='vector_entry_point')), got {type(venv).__name__}")
-    if cfg.observation != "default":
-        raise ValueError(f"'venv' has observation={cfg.observation!r}: env_rollout observes (x, v, q), the "
+    if cfg.sensors.observation != "default":
+        raise ValueError(f"'venv' has observation={cfg.sensors.observation!r}: env_rollout observes (x, v, q), the "
                          "default observation")
     why = rollout_unsupported(cfg)
     if why:
@@ -172,7 +172,8 @@ def env_rollout(venv: Any, policy: Any, steps: int, *, seed: int | None = None,
     cols = diff_columns(solver.state.shape[1], solver.scheme)
     ix, iv, iq = cols.index(X), cols.index(V), cols.index(Q)
     z, consts = split_state(solver)
-    wx, wv, rho, dt, om = (cfg.position_weight, cfg.velocity_weight, cfg.action_cost, cfg.dt, cfg.omega_n)
+    wx, wv, rho = cfg.reward.position_weight, cfg.reward.velocity_weight, cfg.reward.action_cost
+    dt, om = cfg.stepping.dt, cfg.plant.omega_n
     record: dict[str, list[torch.Tensor]] = {k: [] for k in ("x", "v", "q", "a", "reward")}
     total = torch.zeros(solver.num, dtype=torch.float64)
     for n in range(steps):
@@ -180,7 +181,7 @@ def env_rollout(venv: Any, policy: Any, steps: int, *, seed: int | None = None,
         a = torch.clamp(policy(obs).reshape(solver.num).to(torch.float64), -1.0, 1.0)
         f0 = torch.from_numpy(np.asarray(external_force(cfg.forcing, np.full(solver.num, (n + 0.5) * dt)),
                                          dtype=np.float64))
-        z, consts = plant_step(solver, z, f0 + cfg.max_force * a, None, consts)
+        z, consts = plant_step(solver, z, f0 + cfg.actuator.max_force * a, None, consts)
         x1, v1 = z[:, ix], z[:, iv]
         reward = -(wx * x1 * x1 + wv * (v1 / om) ** 2 + rho * a * a) * dt
         total = total + reward
