@@ -107,7 +107,7 @@ def test_single_env_info_values_are_numpy_scalars():
 def test_single_env_info_keys_are_the_step_functions():
     """The single env's literal info dict has exactly the keys of ``INFO_KEYS``, in order, with the values of the
     vector env's info for the same episode."""
-    from fracdamp_env.envs.step import INFO_KEYS
+    from fracdamp_env.envs.step_layout import INFO_KEYS
 
     env = gym.make(ENV_ID)
     venv = gym.make_vec(ENV_ID, num_envs=1, vectorization_mode="vector_entry_point")

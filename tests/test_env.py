@@ -14,8 +14,7 @@ import pytest
 from _extras import need
 
 import fracdamp_env
-from fracdamp_env.envs import ENV_IDS, starts
-from fracdamp_env.envs import config, task_config
+from fracdamp_env.envs import ENV_IDS, config, starts, task_config
 
 os.environ.setdefault("SDL_VIDEODRIVER", "dummy")
 

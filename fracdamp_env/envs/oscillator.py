@@ -15,7 +15,8 @@ from ..solver.batch import BatchSolver
 from ..util.validation import seed_value
 from . import starts, task_config
 from .config import TERMINATION_REASONS, external_force
-from .step import INFO_HI, INFO_LO, RES_CODE, RES_F0, RES_REWARD, StepFunction
+from .step import StepFunction
+from .step_layout import INFO_HI, INFO_LO, RES_CODE, RES_F0, RES_REWARD
 
 
 class FracVarOrderOscillatorEnv(gym.Env[np.ndarray, np.ndarray]):
@@ -254,7 +255,6 @@ class FracVarOrderOscillatorEnv(gym.Env[np.ndarray, np.ndarray]):
         self.observation_space = spaces.Box(fn.low, fn.high, dtype=np.float32)
         self.action_space = spaces.Box(-1.0, 1.0, (1,), dtype=np.float32)
         self._no_noise = np.zeros((0, fn.noise_dim))
-        self._not_done = fn.never_done  # (this very array: the step function's fixed path)
         self._row0 = np.zeros(1, dtype=np.int64)
         self._noisy = cfg.sensors.noise_std > 0.0
         self._needs_reset = True
@@ -316,7 +316,7 @@ class FracVarOrderOscillatorEnv(gym.Env[np.ndarray, np.ndarray]):
             noise = self._noise()
         else:
             noise = self._no_noise
-        obs, res, _ = fn.advance("action", a, action, self._not_done, noise)
+        obs, res = fn.advance_single("action", a, action, noise)
         info = _info(res)
         if fn.ground is not None:
             info["ground_acceleration"] = -res[RES_F0, 0] / self.config.plant.mass  # a_g(t_n + dt/2) of the step

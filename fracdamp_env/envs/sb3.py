@@ -20,7 +20,7 @@ from gymnasium.vector import AutoresetMode
 
 from ..util.extras import require_extra
 from . import starts
-from .step import action_array
+from .step_layout import action_array
 from .vector import FracVarOrderOscillatorVectorEnv
 
 

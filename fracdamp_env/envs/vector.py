@@ -15,18 +15,8 @@ from ..solver.batch import BatchSolver
 from ..util.validation import positive_int, seed_value
 from . import starts, task_config
 from .config import MAX_EPISODE_STEPS, TERMINATION_REASONS
-from .step import (
-    C_MAX_STEPS,
-    FLAG_DONE,
-    FLAG_TERM,
-    FLAG_TRUNC,
-    INFO_ROWS,
-    N_RES,
-    RES_CODE,
-    RES_F0,
-    RES_REWARD,
-    StepFunction,
-)
+from .step import StepFunction
+from .step_layout import C_MAX_STEPS, FLAG_DONE, FLAG_TERM, FLAG_TRUNC, INFO_ROWS, N_RES, RES_CODE, RES_F0, RES_REWARD
 
 
 class FracVarOrderOscillatorVectorEnv(VectorEnv):

@@ -144,7 +144,7 @@ def env_rollout(venv: Any, policy: Any, steps: int, *, seed: int | None = None,
     ``venv.reset(seed=seed, options=options)`` draws the N starts (and parameters) as the env does; then for
     ``steps`` decisions the policy maps the observation (x, v, q) (N, 3) to actions (N, 1), clipped to
     [-1, 1] as the env clips them (``torch.clamp``: zero gradient where clipped), the force is the env's
-    F_n = F0(t_n + dt/2) + max_force a_n (as :func:`fracdamp_env.envs.step.forces_into`), the plant steps
+    F_n = F0(t_n + dt/2) + max_force a_n (as :func:`fracdamp_env.envs.step_compiled.forces_into`), the plant steps
     (:func:`plant_step`) and the reward is the env's -c_n = -(w_x x^2 + w_v (v/omega_n)^2 + rho a^2) dt
     (:func:`fracdamp_env.envs.reward.stage_cost`). Returns (the return of each env, shape (N,), and the
     per-step tensors ``x``, ``v``, ``q``, ``a``, ``reward``, each (steps, N)).
