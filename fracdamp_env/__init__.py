@@ -31,7 +31,7 @@ _LAZY = {
     "make_law": ".solver.laws",
     "OscillatorParams": ".model.params",
     "BatchSolver": ".solver.batch",
-    "Solver": ".solver.batch",
+    "Solver": ".solver.single",
     "simulate": ".solver.simulation",
     "NoConvergenceError": ".solver.trajectory",
     "NonFiniteStateError": ".solver.trajectory",

@@ -7,7 +7,7 @@ from __future__ import annotations
 import pytest
 
 import fracdamp_env  # noqa: F401
-from training.benchmark import _write_table, deterministic_task, select_seed
+from training.benchmark import deterministic_task, select_seed, write_table
 
 
 @pytest.mark.parametrize(("env_id", "kwargs", "one"), [
@@ -27,7 +27,7 @@ def test_table_wording_follows_the_task(tmp_path):
     best = {"sac": {"seed": 0, "S": 0.9, "S_validation": 0.8}}
     held = {"sac": {"S": 0.9, "mean_return": -0.1}}
     for env_id, one in (("FracVarOrderImpulse-v0", True), ("FracVarOrderOscillator-v0", False)):
-        _write_table(tmp_path, env_id, [dict(row, env_id=env_id)], best, held, 20, {})
+        write_table(tmp_path, env_id, [dict(row, env_id=env_id)], best, held, 20, {})
         text = (tmp_path / f"{env_id}.md").read_text()
         assert ("one deterministic episode" in text) is one
         assert ("no unseen episodes" in text) is one
@@ -72,7 +72,7 @@ def test_the_seismic_table_carries_the_structural_criteria(tmp_path):
            "S_IQM_high": ""}
     st = [{"algo": "pd", "peak_x_rel": 0.5, "rms_x_rel": 0.4, "peak_acc_rel": 0.9, "peak_x": 0.1, "rms_x": 0.05,
            "peak_acc": 2.0, "max_u": 0.7}]
-    _write_table(tmp_path, "FracVarOrderSeismic-v0", [dict(row, env_id="FracVarOrderSeismic-v0")], {}, {}, 20, {},
+    write_table(tmp_path, "FracVarOrderSeismic-v0", [dict(row, env_id="FracVarOrderSeismic-v0")], {}, {}, 20, {},
                  st)
     text = (tmp_path / "FracVarOrderSeismic-v0.md").read_text()
     assert "| pd | 0.500 | 0.400 | 0.900 | 0.100 | 0.050 | 2.000 | 0.700 |" in text

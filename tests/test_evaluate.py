@@ -10,7 +10,8 @@ import pytest
 
 from agents import ControllerError, PassiveController, PDController
 from fracdamp_env.envs import ENV_IDS
-from training.evaluate import EpisodeRecord, _metrics, evaluate, settling_time
+from training.evaluate import EpisodeRecord, evaluate
+from training.metrics import episode_metrics, settling_time
 
 N_EPISODES = {"FracVarOrderOscillator-v0": 3, "FracVarOrderPrecision-v0": 3, "FracVarOrderImpulse-v0": 1,
               "FracVarOrderHarmonic-v0": 3, "FracVarOrderMemory-v0": 1,  # (the memory task: one, to save time)
@@ -69,7 +70,7 @@ def test_metrics_known_answers():
     t = dt * np.arange(601)
     x = 0.5 * np.exp(-t)
     rec = EpisodeRecord("c", 0, 0, t, x, -x, np.full(601, 0.5), np.full(600, -0.2), 1.0, -1.0, False)
-    m = _metrics(rec, dt, omega_n=2.0)
+    m = episode_metrics(rec, dt, omega_n=2.0)
     # A0 = hypot(0.5, 0.5/2); x <= 0.02 A0 from t = ln(0.5 / (0.02 A0)) on
     a0 = math.hypot(0.5, 0.25)
     t_s = math.log(0.5 / (0.02 * a0))

@@ -15,7 +15,8 @@ import fracdamp_env  # noqa: F401
 from agents import CONTROLLERS, FOPIDController, MPCController, OptimalControl, PDController, make_controller
 from agents.base import plant_from_env
 from agents.classical import training_set
-from agents.fopid import MEM_HEAD, derivative_apply, fo_apply, integral_commit, integral_prepare, operator_nodes
+from agents.fopid import operator_nodes
+from agents.fopid_law import MEM_HEAD, derivative_apply, fo_apply, integral_commit, integral_prepare
 
 FLAG = "FracVarOrderOscillator-v0"
 

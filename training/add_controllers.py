@@ -7,7 +7,7 @@ evaluation episodes (seeds 0..19, :func:`training.evaluate.evaluate`), checks th
 existing classical row of ``<out>/<id>.csv`` is reproduced (to 1e-9 relative, RuntimeError if not: then
 the new rows would not be comparable; the tables were written by an earlier build, whose episode costs
 differ from today's in the last few bits), and inserts the new rows, in the format of
-:func:`training.benchmark._write_table` (return and S as mean ± std over the episodes), into
+:func:`training.benchmark.write_table` (return and S as mean ± std over the episodes), into
 ``<id>.md`` and ``<id>.csv`` after the row named in :data:`AFTER` (FOPID after PD, MPC after
 LQR). No existing line changes. It then redraws ``<id>_trajectories.png`` (episode 0) with the
 classical controllers, the new ones and the shipped agents of ``agents/pretrained/`` (the best
@@ -36,7 +36,7 @@ AGENTS = ("sac", "td3", "ppo")
 
 
 def _md_row(label: str, r: dict[str, Any]) -> str:
-    """A classical row of the benchmark table (as ``training.benchmark._write_table`` writes it)."""
+    """A classical row of the benchmark table (as ``training.benchmark.write_table`` writes it)."""
     return (f"| {label} | {r['return_mean']:.4f} ± {r['return_std']:.4f} | {r['S_mean']:.3f} ± {r['S_std']:.3f} "
             "|  |  |  |  |  |")
 

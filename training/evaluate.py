@@ -50,10 +50,16 @@ import fracdamp_env  # noqa: F401  (registers the ids)
 from agents import make_controller
 from agents.base import check_action
 from fracdamp_env.util.validation import finite, seed_value
+from training.metrics import (  # noqa: F401  (the criteria's names: public here too)
+    SETTLING_FRACTION,
+    absolute_acceleration,
+    episode_metrics,
+    settling_time,
+    structural_criteria,
+)
 from training.report import report_markdown, summarise, write_outputs
 
 DEFAULT_CONTROLLERS = ("passive", "pd", "lqr", "optimal")
-SETTLING_FRACTION = 0.02
 
 
 def registered_ids() -> tuple[str, ...]:
@@ -212,59 +218,8 @@ def rollout(env: Any, label: str, ctrl: Any, episode: int, seed: int) -> Episode
     rec = EpisodeRecord(label, episode, seed, t, np.array(xs), np.array(vs), np.array(qs), np.array(us), cost, ret,
                         bool(terminated), acc=np.array(acc) if seismic else None,
                         ground=np.array(ground) if seismic else None)
-    rec.metrics = _metrics(rec, cfg.stepping.dt, float(u_env.params.omega_n))
+    rec.metrics = episode_metrics(rec, cfg.stepping.dt, float(u_env.params.omega_n))
     return rec
-
-
-def absolute_acceleration(params: Any, x: float, info: dict) -> float:
-    """The absolute acceleration x'' + a_g (m/s^2) of the mass just after a step (t_{n+1}, the force of the step
-    still acting): m x'' = F - c D^q x - k x with F = info["force"] and D^q x = info["derivative"], and
-    a_g = info["ground_acceleration"] of the step, so that with F = -m a_g + u it is (u - c D^q x - k x) / m,
-    the acceleration a building's floor feels."""
-    m, k, c = params.mass, params.stiffness, params.damping
-    return float((info["force"] - c * info["derivative"] - k * x) / m + info["ground_acceleration"])
-
-
-def structural_criteria(records: list[EpisodeRecord]) -> None:
-    """The structural-control criteria of a seismic task into each record's metrics: peak and RMS relative
-    displacement and peak absolute acceleration (``peak_x``, ``rms_x``, ``peak_acc``) and each of them relative to
-    the passive structure's in the same episode (``*_rel``); the peak control force is ``max_u``."""
-    passive = {r.episode: r for r in records if r.controller == "passive"}
-    for r in records:
-        r.metrics["rms_x"] = float(np.sqrt(np.mean(r.x[1:] ** 2)))
-        r.metrics["peak_acc"] = float(np.max(np.abs(r.acc))) if r.acc is not None and r.acc.size else math.nan
-    for r in records:
-        p = passive[r.episode].metrics
-        for k in ("peak_x", "rms_x", "peak_acc"):
-            r.metrics[f"{k}_rel"] = r.metrics[k] / p[k] if p[k] > 0 else math.nan
-
-
-def settling_time(t: np.ndarray, x: np.ndarray, band: float) -> float:
-    """First time after which |x| <= band until the end of the record (NaN if the last sample is outside)."""
-    if band <= 0.0:
-        return math.nan
-    outside = np.nonzero(np.abs(x) > band)[0]
-    if outside.size == 0:
-        return float(t[0])
-    k = int(outside[-1]) + 1
-    return float(t[k]) if k < t.size else math.nan
-
-
-def _metrics(rec: EpisodeRecord, dt: float, omega_n: float) -> dict[str, float]:
-    x1 = rec.x[1:]
-    t1 = rec.t[1:]
-    a0 = math.hypot(rec.x[0], rec.v[0] / omega_n)
-    return {
-        "return": rec.ret,
-        "J": rec.cost,
-        "ISE": float(dt * np.sum(x1**2)),
-        "IAE": float(dt * np.sum(np.abs(x1))),
-        "ITAE": float(dt * np.sum(t1 * np.abs(x1))),
-        "t_s": settling_time(rec.t, rec.x, SETTLING_FRACTION * a0),
-        "peak_x": float(np.max(np.abs(rec.x))),
-        "rms_u": float(np.sqrt(np.mean(rec.u**2))) if rec.u.size else 0.0,
-        "max_u": float(np.max(np.abs(rec.u))) if rec.u.size else 0.0,
-    }
 
 
 def _check_optimal_costs(costs: Sequence[float] | None, n_episodes: int, controllers: object) -> list[float] | None:

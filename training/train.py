@@ -39,9 +39,7 @@ from __future__ import annotations
 
 import argparse
 import ast
-import contextlib
 import json
-import platform
 import time
 from pathlib import Path
 from typing import Any
@@ -61,6 +59,7 @@ from .hyperparameters import (
     train_env_seed,
     validation_seeds,
 )
+from .runs import check_env_kwargs, removed_on_failure, run_info, save_run  # noqa: F401  (check_env_kwargs: public here too)
 from .validation import validation_callback_class
 
 DEFAULT_ENV = "FracVarOrderOscillator-v0"
@@ -78,15 +77,6 @@ def parse_env_kwargs(items: list[str] | None) -> dict[str, Any]:
         except (ValueError, SyntaxError):
             out[key] = raw
     return out
-
-
-def check_env_kwargs(env_id: str, env_kwargs: dict[str, Any]) -> None:
-    """Make (and close) one ``gym.make(env_id, **env_kwargs)``: its TypeError / ValueError names the bad kwarg."""
-    import gymnasium as gym
-
-    import fracdamp_env  # noqa: F401  (registers the ids)
-
-    gym.make(env_id, **env_kwargs).close()
 
 
 def make_vec_env(algo: str, env_id: str, env_kwargs: dict, n_envs: int, seed: int, normalize: bool,
@@ -175,15 +165,17 @@ def train(
     if algo == "apg":
         if callbacks:
             raise ValueError(f"'callbacks' = {callbacks!r}: APG runs no SB3 callbacks")
-        return _train_apg(env_id, env_kwargs=env_kwargs, seed=seed, timesteps=timesteps, n_envs=n_envs,
-                          save_dir=save_dir, eval_freq=eval_freq, eval_episodes=eval_episodes,
-                          hyperparams=hyperparams, verbose=verbose, torch_threads=torch_threads,
-                          residual=residual, conf_file=conf_file)
+        from .apg_runs import train_apg_run
+
+        return train_apg_run(env_id, env_kwargs=env_kwargs, seed=seed, timesteps=timesteps, n_envs=n_envs,
+                             save_dir=save_dir, eval_freq=eval_freq, eval_episodes=eval_episodes,
+                             hyperparams=hyperparams, verbose=verbose, torch_threads=torch_threads,
+                             residual=residual, conf_file=conf_file)
     plan = resolve_run(algo, env_id, env_kwargs=env_kwargs, seed=seed, timesteps=timesteps, n_envs=n_envs,
                        eval_freq=eval_freq, eval_episodes=eval_episodes, hyperparams=hyperparams, residual=residual,
                        residual_scale=residual_scale, residual_repeat=residual_repeat, conf_file=conf_file)
-    raw, kwargs, env_kwargs, res = plan["raw"], plan["kwargs"], plan["env_kwargs"], plan["residual"]
-    seed, total, n, normalize = plan["seed"], plan["timesteps"], plan["n_envs"], plan["normalize"]
+    kwargs, env_kwargs, res = plan["kwargs"], plan["env_kwargs"], plan["residual"]
+    seed, n, normalize = plan["seed"], plan["n_envs"], plan["normalize"]
     gamma = float(kwargs.get("gamma", 0.99))
     label = algo if res is None else f"{algo}+{residual}"
     run_dir = Path(save_dir) / f"{label}_{env_id}_s{seed}"
@@ -195,39 +187,12 @@ def train(
     try:
         eval_env = make_vec_env(algo, env_id, env_kwargs, 1, VALIDATION_SEED_BASE, normalize, gamma, training=False,
                                 residual=res, frame_stack=stack)
-        tb = None
-        if log_dir is not None:
-            try:
-                import tensorboard  # noqa: F401
-
-                tb = str(log_dir)
-            except ImportError:
-                tb = None
+        tb = _tensorboard_dir(log_dir)
         # the folders are made once the envs are (a bad env kwarg leaves none), and removed if the run fails
-        with _removed_on_failure(run_dir, None if tb is None else Path(tb), f"{label}_{env_id}_s{seed}_"):
+        with removed_on_failure(run_dir, None if tb is None else Path(tb), f"{label}_{env_id}_s{seed}_"):
             run_dir.mkdir(parents=True, exist_ok=True)
-            callback = validation_callback_class()(
-                eval_env, validation_seeds(plan["eval_episodes"]), eval_freq=max(plan["eval_freq"] // n, 1),
-                log_path=run_dir, best_dir=run_dir / "best" if plan["select_best"] else None)
-            if torch_threads is not None:
-                import torch
-
-                torch.set_num_threads(int(torch_threads))
-            cls = algo_class(algo)
-            policy = kwargs.pop("policy", "MlpLstmPolicy" if algo == "recurrentppo" else "MlpPolicy")
-            model = cls(policy, venv, seed=seed, verbose=verbose, tensorboard_log=tb, device="cpu", **kwargs)
-            # SB3 seeds the env with the model's seed (set_random_seed), which would make the first training
-            # episode evaluation episode `seed`; the training envs start from their own seeds instead.
-            venv.seed(train_env_seed(seed))
-            t0 = time.perf_counter()
-            model.learn(total_timesteps=total, callback=[callback, *callbacks] if callbacks else callback,
-                        progress_bar=progress_bar,
-                        tb_log_name=f"{label}_{env_id}_s{seed}")
-            wall = time.perf_counter() - t0
-            selected = _save_run(model, venv, callback, run_dir, normalize)
-            info = _run_info(algo, res, env_id, env_kwargs, seed, total, n, normalize, raw, wall, selected, stack)
-            info = json.loads(json.dumps(info, default=str))  # plain data (torch's version is a str subclass)
-            (run_dir / "config.yml").write_text(yaml.safe_dump(info, sort_keys=False))
+            model, info = _learn(algo, env_id, plan, venv, eval_env, run_dir, tb, label, kwargs, torch_threads,
+                                 verbose, progress_bar, callbacks)
     finally:
         venv.close()
         if eval_env is not None:
@@ -235,44 +200,46 @@ def train(
     return model, run_dir, info
 
 
-def _apg_overrides(hyperparams: dict | None, eval_freq: int | None, eval_episodes: int | None,
-                   residual: str | None) -> dict:
-    """The APG hyperparameters :func:`train`'s SB3-style arguments set: ``eval_freq`` (env steps) and
-    ``eval_episodes`` as ``validation_freq`` / ``validation_episodes``; ValueError naming 'residual'
-    (APG trains no residual agent)."""
-    if residual is not None:
-        raise ValueError(f"'residual' = {residual!r}: APG trains no residual agent (leave --residual out)")
-    out = dict(hyperparams or {})
-    if eval_episodes is not None:
-        out["validation_episodes"] = count("eval_episodes", eval_episodes)
-    if eval_freq is not None:
-        out["validation_freq"] = count("eval_freq", eval_freq)
-    return out
+def _tensorboard_dir(log_dir: str | Path | None) -> str | None:
+    """``log_dir`` as the TensorBoard folder of a run, or None without one (or without tensorboard installed)."""
+    if log_dir is None:
+        return None
+    try:
+        import tensorboard  # noqa: F401
+    except ImportError:
+        return None
+    return str(log_dir)
 
 
-def resolve_apg_run(env_id: str, *, env_kwargs: dict | None = None, seed: int = 0, timesteps: int | None = None,
-                    n_envs: int | None = None, eval_freq: int | None = None, eval_episodes: int | None = None,
-                    hyperparams: dict | None = None, residual: str | None = None,
-                    conf_file: str | Path | None = None) -> dict[str, Any]:
-    """:func:`training.apg.resolve_apg` of :func:`train`'s arguments (``n_envs``: the batch of episodes)."""
-    from .apg import resolve_apg
+def _learn(algo: str, env_id: str, plan: dict[str, Any], venv: Any, eval_env: Any, run_dir: Path, tb: str | None,
+           label: str, kwargs: dict[str, Any], torch_threads: int | None, verbose: int, progress_bar: bool,
+           callbacks: list | None) -> tuple[Any, dict]:
+    """The model of :func:`train` built, trained with the validation callback and saved into ``run_dir`` with its
+    ``config.yml``; returns (model, run info)."""
+    seed, total, n, normalize = plan["seed"], plan["timesteps"], plan["n_envs"], plan["normalize"]
+    callback = validation_callback_class()(
+        eval_env, validation_seeds(plan["eval_episodes"]), eval_freq=max(plan["eval_freq"] // n, 1),
+        log_path=run_dir, best_dir=run_dir / "best" if plan["select_best"] else None)
+    if torch_threads is not None:
+        import torch
 
-    hp = _apg_overrides(hyperparams, eval_freq, eval_episodes, residual)
-    return resolve_apg(env_id, seed=seed, timesteps=timesteps, batch_size=n_envs, hyperparams=hp,
-                       env_kwargs=env_kwargs, conf_file=conf_file)
-
-
-def _train_apg(env_id: str, *, env_kwargs: dict | None, seed: int, timesteps: int | None, n_envs: int | None,
-               save_dir: str | Path, eval_freq: int | None, eval_episodes: int | None, hyperparams: dict | None,
-               verbose: int, torch_threads: int | None, residual: str | None,
-               conf_file: str | Path | None) -> tuple[Any, Path, dict]:
-    """:func:`train` for ``algo = "apg"`` (:func:`training.apg.train_apg`)."""
-    from .apg import train_apg
-
-    hp = _apg_overrides(hyperparams, eval_freq, eval_episodes, residual)
-    return train_apg(env_id, seed=seed, timesteps=timesteps, batch_size=n_envs, hyperparams=hp,
-                     env_kwargs=env_kwargs, conf_file=conf_file, save_dir=save_dir, torch_threads=torch_threads,
-                     verbose=verbose)
+        torch.set_num_threads(int(torch_threads))
+    cls = algo_class(algo)
+    policy = kwargs.pop("policy", "MlpLstmPolicy" if algo == "recurrentppo" else "MlpPolicy")
+    model = cls(policy, venv, seed=seed, verbose=verbose, tensorboard_log=tb, device="cpu", **kwargs)
+    # SB3 seeds the env with the model's seed (set_random_seed), which would make the first training
+    # episode evaluation episode `seed`; the training envs start from their own seeds instead.
+    venv.seed(train_env_seed(seed))
+    t0 = time.perf_counter()
+    model.learn(total_timesteps=total, callback=[callback, *callbacks] if callbacks else callback,
+                progress_bar=progress_bar, tb_log_name=f"{label}_{env_id}_s{seed}")
+    wall = time.perf_counter() - t0
+    selected = save_run(model, venv, callback, run_dir, normalize)
+    info = run_info(algo, plan["residual"], env_id, plan["env_kwargs"], seed, total, n, normalize, plan["raw"], wall,
+                    selected, plan["frame_stack"])
+    info = json.loads(json.dumps(info, default=str))  # plain data (torch's version is a str subclass)
+    (run_dir / "config.yml").write_text(yaml.safe_dump(info, sort_keys=False))
+    return model, info
 
 
 def resolve_run(
@@ -328,88 +295,6 @@ def resolve_run(
     }
 
 
-@contextlib.contextmanager
-def _removed_on_failure(run_dir: Path, log_dir: Path | None, tb_prefix: str):
-    """Remove, if the body raises, the folders it made: ``run_dir`` (and the parents it needed), and the new
-    TensorBoard run folders ``log_dir/<tb_prefix>N`` (and ``log_dir`` itself if it was made)."""
-    def first_missing(path: Path) -> Path | None:
-        top = None
-        while not path.exists():
-            top, path = path, path.parent
-        return top
-
-    run_top = first_missing(run_dir)
-    log_top = first_missing(log_dir) if log_dir is not None else None
-    tb_before = set(log_dir.glob(f"{tb_prefix}*")) if log_dir is not None and log_top is None else set()
-    try:
-        yield
-    except Exception:
-        import shutil
-
-        if run_top is not None:
-            shutil.rmtree(run_top, ignore_errors=True)
-        if log_top is not None:
-            shutil.rmtree(log_top, ignore_errors=True)
-        elif log_dir is not None:
-            for d in set(log_dir.glob(f"{tb_prefix}*")) - tb_before:
-                shutil.rmtree(d, ignore_errors=True)
-        raise
-
-
-def _save_run(model: Any, venv: Any, callback: Any, run_dir: Path, normalize: bool) -> int | None:
-    """Save the model (and the observation normalisation) to ``run_dir``; with a best checkpoint kept by
-    the validation, that one replaces the last. Returns the chosen step (None: the last)."""
-    model.save(run_dir / "model.zip")
-    if normalize:
-        from stable_baselines3.common.vec_env import unwrap_vec_normalize
-
-        from agents.pretrained import save_obs_norm
-
-        vn = unwrap_vec_normalize(venv)  # (under a VecFrameStack when stacking)
-        vn.save(str(run_dir / "vecnormalize.pkl"))
-        save_obs_norm(vn, run_dir / "obs_norm.json")
-    if callback.best_dir is None or callback.best_timestep is None:
-        return None
-    import shutil
-
-    for f in callback.best_dir.iterdir():
-        shutil.copy(f, run_dir / f.name)
-    return callback.best_timestep
-
-
-def _run_info(algo: str, res: dict | None, env_id: str, env_kwargs: dict, seed: int, total: int, n: int,
-              normalize: bool, raw: dict, wall: float, selected: int | None,
-              frame_stack: int | None = None) -> dict[str, Any]:
-    """What ``config.yml`` records of a run (everything needed to reproduce it)."""
-    import stable_baselines3
-    import torch
-
-    return {
-        "algo": algo,
-        "residual": res,
-        "env_id": env_id,
-        "env_kwargs": env_kwargs,
-        "seed": seed,
-        "timesteps": total,
-        "n_envs": n,
-        "normalize": normalize,
-        "frame_stack": frame_stack,
-        "hyperparams": raw,
-        "wall_clock_s": round(wall, 1),
-        "selected_timestep": selected,
-        "versions": {"stable_baselines3": stable_baselines3.__version__, "torch": torch.__version__,
-                     "python": platform.python_version()},
-        "machine": f"{platform.machine()}, {cpu_count()} CPU cores",
-    }
-
-
-def cpu_count() -> int:
-    """The CPUs this process may run on (its affinity mask where the platform has one, else os.cpu_count())."""
-    import os
-
-    return len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else (os.cpu_count() or 1)
-
-
 def main(argv: list[str] | None = None) -> None:
     """Command-line entry point (see module docstring)."""
     from .cli import (
@@ -448,7 +333,9 @@ def main(argv: list[str] | None = None) -> None:
     args = ap.parse_args(argv)
     env_kwargs = preflight(ap, "--env-kwargs", parse_env_kwargs, args.env_kwargs)
     if args.algo == "apg":
-        _main_apg(ap, args, env_kwargs)
+        from .apg_runs import main_apg
+
+        main_apg(ap, args, env_kwargs)
         return
     # the flags together, before anything is made: the entry of --env in the file, and the env it configures
     plan = preflight(ap, "--conf-file" if args.conf_file else None, resolve_run, args.algo, args.env,
@@ -473,33 +360,6 @@ def main(argv: list[str] | None = None) -> None:
         label = args.algo if args.residual is None else f"{args.algo}+{args.residual}"
         evaluate(args.env, ["passive", "pd", "lqr", "optimal", (label, agent)], n_episodes=args.eval_episodes,
                  env_kwargs=info["env_kwargs"], out_dir=run_dir / "evaluation")
-
-
-def _main_apg(ap: argparse.ArgumentParser, args: argparse.Namespace, env_kwargs: dict[str, Any]) -> None:
-    """``main`` for ``--algo apg``: the same checks before any work, the training, then the comparison."""
-    from .cli import preflight
-
-    if args.residual is not None or args.residual_scale is not None or args.residual_repeat is not None:
-        flag = "--residual" if args.residual is not None else (
-            "--residual-scale" if args.residual_scale is not None else "--residual-repeat")
-        ap.error(f"argument {flag}: APG trains no residual agent")
-    plan = preflight(ap, "--conf-file" if args.conf_file else None, resolve_apg_run, args.env, env_kwargs=env_kwargs,
-                     seed=args.seed, timesteps=args.timesteps, n_envs=args.n_envs, eval_freq=args.eval_freq,
-                     conf_file=args.conf_file)
-    preflight(ap, "--env-kwargs" if args.env_kwargs else ("--conf-file" if args.conf_file else None), check_env_kwargs,
-              args.env, plan["env_kwargs"])
-    _, run_dir, info = train(args.algo, args.env, env_kwargs=env_kwargs, seed=args.seed, timesteps=args.timesteps,
-                             n_envs=args.n_envs, save_dir=args.save_dir, eval_freq=args.eval_freq,
-                             conf_file=args.conf_file)
-    print(f"trained apg on {args.env} for {info['timesteps']} steps ({info['iterations']} iterations) in "
-          f"{info['wall_clock_s']} s -> {run_dir}")
-    if not args.no_compare:
-        from agents.apg import load_apg
-
-        from .evaluate import evaluate
-
-        evaluate(args.env, ["passive", "pd", "lqr", "optimal", ("apg", load_apg(run_dir / "model.pt"))],
-                 n_episodes=args.eval_episodes, env_kwargs=info["env_kwargs"], out_dir=run_dir / "evaluation")
 
 
 if __name__ == "__main__":

@@ -178,7 +178,7 @@ def ray_init(address: str | None, num_cpus: int | None) -> None:
         ray.init(address=address, log_to_driver=False)
         print(f"joined the Ray cluster at {address}: {ray.cluster_resources().get('CPU', 0):g} CPUs", flush=True)
     else:
-        from .train import cpu_count
+        from .runs import cpu_count
 
         ray.init(num_cpus=int(num_cpus or cpu_count()), include_dashboard=False, log_to_driver=False)
 

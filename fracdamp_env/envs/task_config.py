@@ -19,7 +19,7 @@ from ..model.params import (
     resolved_substeps,
     warn_coarse_substeps,
 )
-from ..solver.laws import make_law
+from ..solver.laws import OrderLaw, make_law
 from ..util.validation import finite, non_negative, positive, positive_int
 from .config import (
     DEFAULT_V0_RANGE,
@@ -197,6 +197,35 @@ def make_config(
         law = make_law(order_law, params.guide_length)
     except (TypeError, ValueError) as exc:  # make_law names its argument 'law'
         raise type(exc)(f"'order_law': {exc}") from exc
+    dt, velocity_limit = _time_step_and_speed(dt, horizon, velocity_limit, params)
+    frc = _forcing(forcing, forcing_amplitude, forcing_frequency, forcing_phase, impulse, params,
+                   (ground_frequency, ground_damping, ground_rms, ground_envelope))
+    if observation not in OBSERVATIONS:
+        raise ValueError(f"'observation' must be one of {OBSERVATIONS}, got {observation!r}")
+    omega_r = _range("omega_n_range", omega_n_range, lower=0.0, strict_lower=True)
+    x0r, v0r, ampr = _starts(x0_range, v0_range, amplitude_range, omega_r, velocity_limit, params, frc, law)
+    horizon = positive("horizon", MAX_EPISODE_STEPS * dt if horizon is None else horizon)
+    stepping, eta_r = _stepping(scheme, substeps, accuracy, dt, horizon, params, law, eta_range, omega_r)
+    actuator = _actuator(max_force, action_delay, frc, params, dt, horizon)
+    reward = _reward(position_weight, velocity_weight, action_cost, params, velocity_limit, horizon)
+    return EnvConfig(
+        order_law=order_law,
+        plant=params,
+        forcing=frc,
+        reward=reward,
+        start=Start(eta_range=eta_r, omega_n_range=omega_r, x0_range=x0r, v0_range=v0r, amplitude_range=ampr),
+        actuator=actuator,
+        sensors=Sensors(observation=observation, noise_std=non_negative("obs_noise_std", obs_noise_std)),
+        stepping=stepping,
+        velocity_limit=velocity_limit,
+        horizon=horizon,
+    )
+
+
+def _time_step_and_speed(dt: object, horizon: object, velocity_limit: object,
+                         params: OscillatorParams) -> tuple[float, float]:
+    """``dt`` (s) and ``velocity_limit`` (m/s) checked: positive, a default horizon that stays finite, and a
+    velocity limit the observation bounds and the cost rate can represent."""
     dt = positive("dt", dt)
     if horizon is None and not math.isfinite(MAX_EPISODE_STEPS * dt):
         raise ValueError(f"'dt' = {dt!r} s is too long: the default horizon {MAX_EPISODE_STEPS} dt overflows")
@@ -206,14 +235,15 @@ def make_config(
                          f"{VELOCITY_LIMIT_FACTOR * params.omega_n * params.guide_length:.3g} m/s, a million times the "
                          "speed of the undamped oscillation that reaches the end of the guide: the observation bounds "
                          "and the worst cost rate would leave the floating-point range")
-    frc = _forcing(forcing, forcing_amplitude, forcing_frequency, forcing_phase, impulse, params,
-                   (ground_frequency, ground_damping, ground_rms, ground_envelope))
-    if observation not in OBSERVATIONS:
-        raise ValueError(f"'observation' must be one of {OBSERVATIONS}, got {observation!r}")
-    L = params.guide_length
-    omega_r = _range("omega_n_range", omega_n_range, lower=0.0, strict_lower=True)
-    x0r, v0r, ampr = _starts(x0_range, v0_range, amplitude_range, omega_r, velocity_limit, params, frc, law)
-    horizon = positive("horizon", MAX_EPISODE_STEPS * dt if horizon is None else horizon)
+    return dt, velocity_limit
+
+
+def _stepping(scheme: object, substeps: object, accuracy: object, dt: float, horizon: float,
+              params: OscillatorParams, law: OrderLaw, eta_range: object,
+              omega_r: tuple[float, float] | None) -> tuple[Stepping, tuple[float, float] | None]:
+    """The :class:`.config.Stepping` (substeps resolved for the documented accuracy over the stiffest episode the
+    ``eta_range`` and ``omega_n`` range allow, a coarser explicit choice warned about) and the checked
+    ``eta_range``."""
     check_scheme(scheme)
     substeps = None if substeps is None else positive_int("substeps", substeps)
     if substeps is not None and substeps > MAX_SUBSTEPS:
@@ -232,31 +262,33 @@ def make_config(
         w_max = params.omega_n if omega_r is None else omega_r[1]
         eta_max = params.eta if eta_r is None else eta_r[1]
         check_am3_step(dt / substeps, horizon, w_max, 2.0 * eta_max * w_max**1.5, dt)
+    return Stepping(dt=dt, substeps=substeps, accuracy=accuracy, scheme=scheme), eta_r
+
+
+def _actuator(max_force: object, action_delay: object, frc: Forcing, params: OscillatorParams, dt: float,
+              horizon: float) -> Actuator:
+    """The :class:`.config.Actuator`: ``max_force`` (N) and the harmonic amplitude within the representable force,
+    the ``action_delay`` in decisions."""
     max_force = positive("max_force", max_force)
     limit = force_limit(params)
     for name, f in (("max_force", max_force), ("forcing_amplitude", frc.amplitude if frc.kind == "harmonic" else 0.0)):
         if abs(f) > limit:
             raise ValueError(f"'{name}' = {f!r} N is beyond {limit:.3g} N, a million times the spring's force k L at "
                              "the end of the guide: the states and rewards would leave the floating-point range")
-    delay = _action_delay(action_delay, dt, horizon)
+    return Actuator(max_force=max_force, delay=_action_delay(action_delay, dt, horizon))
+
+
+def _reward(position_weight: object, velocity_weight: object, action_cost: object, params: OscillatorParams,
+            velocity_limit: float, horizon: float) -> Reward:
+    """The :class:`.config.Reward` weights, non-negative and with a worst cost over the horizon that stays
+    finite."""
     weights = (non_negative("position_weight", position_weight), non_negative("velocity_weight", velocity_weight),
                non_negative("action_cost", action_cost))
-    worst = worst_cost_rate(*weights, L, velocity_limit, params.omega_n)
+    worst = worst_cost_rate(*weights, params.guide_length, velocity_limit, params.omega_n)
     if not worst * horizon < 1e300:
         raise ValueError(f"'position_weight', 'velocity_weight', 'action_cost' = {weights!r} make the worst cost over "
                          f"the horizon, {worst * horizon:.3g}, too large to stay finite")
-    return EnvConfig(
-        order_law=order_law,
-        plant=params,
-        forcing=frc,
-        reward=Reward(position_weight=weights[0], velocity_weight=weights[1], action_cost=weights[2]),
-        start=Start(eta_range=eta_r, omega_n_range=omega_r, x0_range=x0r, v0_range=v0r, amplitude_range=ampr),
-        actuator=Actuator(max_force=max_force, delay=delay),
-        sensors=Sensors(observation=observation, noise_std=non_negative("obs_noise_std", obs_noise_std)),
-        stepping=Stepping(dt=dt, substeps=substeps, accuracy=accuracy, scheme=scheme),
-        velocity_limit=velocity_limit,
-        horizon=horizon,
-    )
+    return Reward(position_weight=weights[0], velocity_weight=weights[1], action_cost=weights[2])
 
 
 def _action_delay(action_delay: object, dt: float, horizon: float) -> int:

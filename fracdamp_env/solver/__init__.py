@@ -6,6 +6,7 @@
 * :mod:`.simulation` and :mod:`.trajectory`: a whole response, :func:`fracdamp_env.simulate`.
 """
 
-from .batch import BatchSolver, Solver
+from .batch import BatchSolver
+from .single import Solver
 
 __all__ = ["BatchSolver", "Solver"]

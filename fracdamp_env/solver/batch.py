@@ -1,7 +1,7 @@
 """The stepping objects of the variable-order fractional oscillator (paper, eqs. 4.1.7 and 4.2.3).
 
 :class:`BatchSolver` steps N oscillators in the compiled kernel (:mod:`fracdamp_env.kernel`);
-:class:`Solver` is one of them with errors raised; :func:`fracdamp_env.simulate` (in
+:class:`fracdamp_env.solver.single.Solver` is one of them with errors raised; :func:`fracdamp_env.simulate` (in
 :mod:`fracdamp_env.solver.simulation`) runs one over a time grid.
 
 The model
@@ -37,14 +37,13 @@ from ..kernel.block import vector_columns_am3, vector_columns_trapezoid
 from ..kernel.block_work import soa_pad
 from ..kernel.rows import SMALL_BATCH, derivative, reset_rows, scalar_columns_am3, scalar_columns_trapezoid
 from ..kernel.threads import threaded_columns_am3, threaded_columns_trapezoid
-from ..model.layout import LEFT_GUIDE, N_PARAMS, N_SCALARS, OK, ORDER_RANGE, PHI0, VI, XI, Q, T, V, X
+from ..model.layout import LEFT_GUIDE, N_PARAMS, N_SCALARS, ORDER_RANGE, PHI0, VI, XI, Q, T, V, X
 from ..model.params import MAX_SUBSTEPS, OscillatorParams, check_am3_step, check_scheme, default_substeps
 from ..util.thread_choice import ThreadChooser, compiled_threads_usable, default_threads, run_compiled, submit_all
-from ..util.validation import as_array, env_int, finite, finite_array, index_array, positive, positive_int
+from ..util.validation import as_array, env_int, finite_array, index_array, positive, positive_int
 from .laws import CALLABLE, LeftGuideError, OrderRangeError, make_law
 from .memory import MemoryNodes, make_nodes
 from .python_law import step_python_law
-from .trajectory import status_error
 
 _KERNELS = {"trapezoid": (scalar_columns_trapezoid, vector_columns_trapezoid, threaded_columns_trapezoid),
             "am3": (scalar_columns_am3, vector_columns_am3, threaded_columns_am3)}
@@ -54,7 +53,7 @@ _KERNELS = {"trapezoid": (scalar_columns_trapezoid, vector_columns_trapezoid, th
 class BatchSolver:
     """N independent variable-order oscillators sharing one order law and one memory grid.
 
-    This is the stepping object of the package: the single :class:`Solver`, the
+    This is the stepping object of the package: the single :class:`fracdamp_env.solver.single.Solver`, the
     Gymnasium environment and the vector environment all step through it, so the
     physics is written once (in :mod:`fracdamp_env.kernel`).
 
@@ -365,52 +364,3 @@ class BatchSolver:
         finally:
             for job in jobs:
                 job.result()
-
-
-class Solver:
-    """One variable-order oscillator: the batch solver with N = 1 and errors raised.
-
-    Args: as :class:`BatchSolver` (``params`` a single :class:`OscillatorParams`).
-    """
-
-    def __init__(self, law: object, params: OscillatorParams | None = None, **kwargs: object) -> None:
-        self.batch = BatchSolver(law, 1, params or OscillatorParams(), **kwargs)  # type: ignore[arg-type]
-
-    law = property(lambda self: self.batch.law, doc="The order law.")
-    dt = property(lambda self: self.batch.dt, doc="Control interval (s).")
-    t = property(lambda self: float(self.batch.state[0, T]), doc="Time since reset (s).")
-    x = property(lambda self: float(self.batch.state[0, X]), doc="Position (m).")
-    v = property(lambda self: float(self.batch.state[0, V]), doc="Velocity (m/s).")
-    q = property(lambda self: float(self.batch.state[0, Q]), doc="Current order q.")
-    memory = property(lambda self: self.batch.memory[0].copy(), doc="Memory modes (J+1,).")
-
-    def derivative(self) -> float:
-        """D^q x at the current time (m / s^q)."""
-        return float(self.batch.derivative()[0])
-
-    def reset(self, x0: float = 0.0, v0: float = 1.0) -> None:
-        """Restart from position x0 (m) and velocity v0 (m/s) with no history."""
-        x0 = finite("x0", x0)
-        v0 = finite("v0", v0)
-        st = int(self.batch.reset(x0, v0)[0])
-        if st != OK:
-            raise self.law.start_error(x0, v0)
-
-    def step(self, force: float = 0.0) -> None:
-        """Advance one interval dt with constant force (N); raises and keeps the state on failure."""
-        f = finite("force", force)
-        st = int(self.batch.step(np.array([f]))[0])
-        if st != OK:
-            raise status_error(st, self.law, self.x, self.v, self.t)
-
-    def get_state(self) -> np.ndarray:
-        """A copy of the solver state."""
-        return self.batch.get_state()
-
-    def set_state(self, state: np.ndarray) -> None:
-        """Restore a state from :meth:`get_state`."""
-        self.batch.set_state(state)
-
-    def copy(self) -> Solver:
-        """An independent deep copy."""
-        return _copy.deepcopy(self)

@@ -16,9 +16,9 @@ from ..model.params import (
 )
 from ..reference.direct import simulate_direct
 from ..util.validation import finite, finite_array, positive_int, step_grid
-from .batch import Solver
 from .laws import make_law
 from .memory import PRESETS
+from .single import Solver
 from .trajectory import Trajectory
 
 
