@@ -41,7 +41,7 @@ exact up to that for piecewise-linear signals (y for lambda > 1 is piecewise qua
 for smooth signals the linear interpolation adds O(dt^2 e''), and the backward difference of
 mu > 1 adds (dt^2/3) Y''' (largest near t = 0, where Y is least smooth). The checks against the
 exact responses to a step, a ramp and a parabola and against mpmath quadrature of a sine are in
-``tests/test_fopid_mpc.py`` (errors in docs/controllers.md).
+``tests/agents/test_fopid_mpc.py`` (errors in docs/controllers.md).
 
 Anti-windup (conditional integration): when the unsaturated law is beyond the actuator limit and the
 new sample would drive the integral term further in the same direction (sign(-k_i x_n) = sign(u)),

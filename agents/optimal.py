@@ -16,7 +16,7 @@ minimum. L-BFGS-B finds a local minimum; for a constant order the problem is a c
 quadratic program, for the state-dependent orders it is mildly non-convex, and the
 tests and the evaluation check that two different starting points agree. The action
 gradient is max_force * dJ/dF + 2 dt c_a a (F = F0 + max_force a); it is checked against
-central finite differences in ``tests/test_controllers.py``.
+central finite differences in ``tests/agents/test_controllers.py``.
 """
 
 from __future__ import annotations

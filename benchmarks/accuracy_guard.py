@@ -11,7 +11,7 @@ transform, :func:`fracdamp_env.exact_constant_order`) on 121 points of [0, 6] s:
 
 It prints one line per plant and the worst relative error of the accepted ones. The references take about
 two minutes to compute; ``--save PATH`` stores them (``tests/data/accuracy_guard.npz``, which the test
-``tests/test_accuracy_guard.py`` reads), ``--refs PATH`` reuses stored ones.
+``tests/solver/test_accuracy_guard.py`` reads), ``--refs PATH`` reuses stored ones.
 
 Usage: python -m benchmarks.accuracy_guard [--refs tests/data/accuracy_guard.npz] [--save PATH]
        [--schemes trapezoid am3] [--accuracies default fine]

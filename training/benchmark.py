@@ -240,7 +240,7 @@ def _ship_pretrained(env_id: str, best: dict[str, dict[str, Any]], heldout: dict
     from .references import store_optimal_costs
 
     PRETRAINED_DIR.mkdir(exist_ok=True)
-    for (first, kw_text), costs in opt_costs.items():  # what tests/test_pretrained.py scores agents against
+    for (first, kw_text), costs in opt_costs.items():  # what tests/agents/test_pretrained.py scores agents against
         if kw_text == cost_key(first, None)[1]:  # the registered task's plant (not a variant of it)
             store_optimal_costs(env_id, first, costs)
     for algo, b in best.items():
@@ -261,7 +261,7 @@ def _ship_pretrained(env_id: str, best: dict[str, dict[str, Any]], heldout: dict
                 "validation": {"episodes": episodes, "seed": VALIDATION_SEED_BASE, "S": b["S_validation"]},
                 "evaluation": {"episodes": episodes, "seed": EVAL_SEED, "mean_return": b["return"], "S": b["S"]},
                 "heldout": {"episodes": episodes, "seed": HELDOUT_SEED, **heldout[algo]}}
-        if algo == "apg":  # the first episodes' scores, which tests/test_apg.py replays
+        if algo == "apg":  # the first episodes' scores, which tests/training/test_apg.py replays
             from .apg_runs import CHECK_EPISODES
 
             first = [e for e in episode_rows if e["controller"] == f"apg-s{b['seed']}"][:CHECK_EPISODES]

@@ -41,7 +41,7 @@ SEARCH_SEED = 20_000
 TRAIN_SEED_BASE = 100_000
 """Training envs of a run with seed s: env i is reset with seed 100_000 + 1000 s + i, then continues its stream."""
 HELDOUT_SEED = 500_000
-"""Held-out episodes no agent saw in training, selection or the tables (500_000...; tests/test_pretrained.py).
+"""Held-out episodes no agent saw in training, selection or the tables (500_000...; tests/agents/test_pretrained.py).
 The PD tuning uses seeds from 1_000_000 (agents.classical.TRAIN_SEED_BASE)."""
 
 CLASSICAL = ("passive", "pd", "fopid", "lqr", "mpc", "optimal")

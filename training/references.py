@@ -9,9 +9,9 @@ The benchmark computes it for the episode blocks it reports and stores it here, 
     <env_id>:
       "<first seed>": [J_optimal of episode reset(seed=first), reset(seed=first + 1), ...]
 
-so that a check of a shipped agent's scores (``tests/test_pretrained.py``) reruns the agent and the passive
+so that a check of a shipped agent's scores (``tests/agents/test_pretrained.py``) reruns the agent and the passive
 structure, not the optimum (:func:`training.evaluate.evaluate`'s ``optimal_costs``). The stored costs are
-themselves checked: ``tests/test_references.py`` replans the first episode of every block and compares.
+themselves checked: ``tests/training/test_references.py`` replans the first episode of every block and compares.
 
 The costs depend on the plant, the task and the episode seeds only: not on the observation an agent is given
 (``observation="default"`` or ``"full"``) or on its noise, which the optimal control never reads. A block is

@@ -97,7 +97,7 @@ def improvement_samples(x: np.ndarray, y: np.ndarray, reps: int, seed: int = 0) 
     (ties half), averaged over the tasks. rliable evaluates it with one scipy call per task and replicate (about
     85 ms per replicate on 120 tasks here, 45 min for the suite's 16 pairs at 2000 replicates); this draws every
     replicate's indices at once from ``numpy.random.default_rng(seed)`` and compares the arrays directly, so the
-    replicates are not rliable's random numbers but have the same distribution (``tests/test_suite.py``)."""
+    replicates are not rliable's random numbers but have the same distribution (``tests/training/test_suite.py``)."""
     x = np.asarray(x, dtype=float)
     y = np.asarray(y, dtype=float)
     if x.ndim != 2 or y.ndim != 2 or x.shape[1] != y.shape[1] or x.size == 0 or y.size == 0:

@@ -19,7 +19,7 @@ from .config import EnvConfig
 def uniform(rng: np.random.Generator, bounds: tuple[float, float]) -> float:
     """``float(rng.uniform(*bounds))`` bit for bit, at a third of its cost (about 1.5 us against 5).
 
-    numpy draws a uniform as low + (high - low) * random(); tests/test_env.py checks that
+    numpy draws a uniform as low + (high - low) * random(); tests/envs/test_env.py checks that
     this stays so. The vector env draws every autoreset's start through it, env by env.
     """
     lo, hi = bounds

@@ -37,7 +37,7 @@ laws give (q_x, q_v) = (0, sech^2(v) sign(v)/2) for
 ``viscoelastic`` (sign(0) = 0 at v = 0, where |v| has no derivative: the mid-point of the one-sided
 derivatives; v = 0 exactly has measure zero along a trajectory), (+-x/L^2, 0) for the position laws
 and (0, 0) for a constant order. Checked against central finite differences in
-``tests/test_gradients.py`` and ``tests/test_controllers.py``.
+``tests/gradients/test_gradients.py`` and ``tests/agents/test_controllers.py``.
 """
 
 from __future__ import annotations

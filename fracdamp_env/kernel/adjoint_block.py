@@ -6,7 +6,7 @@ that LLVM vectorises them, with the mode adjoint as loops over modes outside and
 functions through :mod:`.vmath` (``vexp``, ``vlog``, ``vsinpi``, ``vrgamma3``) and :func:`vdigamma`. The shared
 pieces are the same inline functions (:func:`.trapezoid.update_given_order_dq`, ``update_given_order_vjp``,
 :func:`.special.singular_integral`); the special functions differ from the row path's ``math`` ones by a few
-ulp, so the two agree to rounding, not bit for bit (tests/test_gradients.py checks 1e-10 relative against the
+ulp, so the two agree to rounding, not bit for bit (tests/gradients/test_gradients.py checks 1e-10 relative against the
 row path and central differences against the plant). The interval driver is :mod:`.vjp_block`.
 """
 
@@ -30,7 +30,7 @@ _B1, _B2, _B3, _B4, _B5, _B6 = 1.0 / 12, 1.0 / 120, 1.0 / 252, 1.0 / 240, 1.0 / 
 @njit(cache=True, forceinline=True, error_model="numpy")
 def vdigamma(x):
     """psi(x) for 1 <= x <= 4, branch-free: psi(x) = psi(x + 8) - sum_{k<8} 1/(x + k), then the asymptotic
-    series at z = x + 8 >= 9 to z^-12 (truncation < 4e-15; tests/test_vmath.py checks it against mpmath)."""
+    series at z = x + 8 >= 9 to z^-12 (truncation < 4e-15; tests/kernel/test_vmath.py checks it against mpmath)."""
     s = 1.0 / x + 1.0 / (x + 1.0) + 1.0 / (x + 2.0) + 1.0 / (x + 3.0)
     s += 1.0 / (x + 4.0) + 1.0 / (x + 5.0) + 1.0 / (x + 6.0) + 1.0 / (x + 7.0)
     z = x + 8.0

@@ -27,7 +27,7 @@ formulas above at fixed q1, transposed line by line, with dS/dq = S (psi(2 - q) 
 function) and the q-derivatives of beta1, g4, cn and hist. At q1 = 1 (the top of the orders, where the
 weights switch to their viscous values) the q-derivatives are the one-sided ones of that branch (0 for
 beta1, hist and S), as in the trapezoid. Checked against central finite differences of the am3 step in
-``tests/test_gradients.py``.
+``tests/gradients/test_gradients.py``.
 """
 
 from __future__ import annotations

@@ -8,7 +8,7 @@ The integer codes below name the laws in compiled code; :data:`NAMED` gives them
 Adding a law is an edit of this file alone: a code, its name in :data:`NAMED` (and in
 :data:`GUIDED` if it has a guide), and a branch in :func:`order_at`, :func:`order_grad` (and
 :func:`order_grad_guide` for a guided law), :func:`order_grad_lane` (the same gradients for the batch-layout
-adjoint) and :func:`law_rows` (``tests/test_one_definition.py`` does it on a copy of the package).
+adjoint) and :func:`law_rows` (``tests/meta/test_one_definition.py`` does it on a copy of the package).
 """
 
 from __future__ import annotations

@@ -8,7 +8,7 @@ Their callers:
   storage of :class:`fracdamp_env.BatchSolver` (the single env: one row); the vectorised loops
   of :mod:`.block` would cost about 15 us per call whatever the block size, so blocks of at most
   :data:`SMALL_BATCH` rows take this path. The results are bit-identical to the batch loops: the
-  same functions in the same order (tests/test_solver.py);
+  same functions in the same order (tests/solver/test_solver.py);
 * :func:`scalar_rows_trapezoid`, :func:`scalar_rows_am3`: a row-major batch (the controllers of ``agents/``);
 * :func:`reset_rows`, :func:`derivative`: resets and D^q x.
 

@@ -36,7 +36,7 @@ def order_coefs(du, u0, lh, q):
     at q = 1 the exact viscous values (1, 0, 0, 1, 1). Evaluated with the functions of
     :mod:`.vmath`, so a loop over rows vectorises; within 8 ulp of the
     special functions beyond the conditioning |q u0|, |(1-q) log h| ulps of the two
-    exponentials (tests/test_solver.py). Needs q du <= 1.4 (``vexpm1``'s range).
+    exponentials (tests/solver/test_solver.py). Needs q du <= 1.4 (``vexpm1``'s range).
     """
     em = vexpm1(q * du)
     a = vsinpi(q) * _INV_PI * du * vexp(q * u0)

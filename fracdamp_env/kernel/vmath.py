@@ -10,7 +10,7 @@ four rows per instruction).
 ``vsinpi`` and ``vrgamma3`` give the two special functions of the order that a step
 needs, sin(pi q) and 1/Gamma(3 - q) on [0, 1].
 
-Accuracy (tests/test_vmath.py, against numpy or mpmath over their domains): ``vexp``,
+Accuracy (tests/kernel/test_vmath.py, against numpy or mpmath over their domains): ``vexp``,
 ``vlog``, ``vlog1p`` within 2 ulp, ``vsinpi`` 3 ulp, ``vrgamma3`` 4 ulp, ``vexpm1``
 6 ulp. The polynomials are evaluated in
 Estrin's form (short dependency chains). No fused multiply-adds are requested, so the
@@ -145,7 +145,7 @@ def vlog1p(y):
 
 # 1/Gamma(3 - q) on q in [0, 1] as a polynomial in w = 2q - 1, lowest degree first: the
 # degree-15 Chebyshev fit of mpmath (``mpmath.chebyfit(lambda w: 1 / mpmath.gamma(3 - (w + 1) / 2),
-# [-1, 1], 16)`` at 40 digits, fit error 2e-19; tests/test_vmath.py recomputes it).
+# [-1, 1], 16)`` at 40 digits, fit error 2e-19; tests/kernel/test_vmath.py recomputes it).
 RGAMMA3_COEFS = (
     0.7522527780636751, 0.26447576816965274, 0.0003828501356268017, -0.014464218791785607,
     -0.0026977870869402763, -2.1029667135715528e-05, 6.187446331345312e-05, 9.57934484200395e-06,

@@ -50,7 +50,7 @@ def default_substeps(scheme: str, dt: float = 0.01) -> int:
 ACCURACY = 2e-4
 """The documented accuracy of the default steps, both schemes and both memory presets: max |x - x_exact| <=
 ACCURACY * max |x_exact| over the horizon, for every configuration that :func:`fracdamp_env.simulate` and
-``gym.make`` accept (``tests/test_accuracy_guard.py``, ``python -m benchmarks.accuracy_guard``); at the paper's
+``gym.make`` accept (``tests/solver/test_accuracy_guard.py``, ``python -m benchmarks.accuracy_guard``); at the paper's
 settings the error is far below it (<= 1e-5 m absolute, ``python -m benchmarks.accuracy``)."""
 PHASE_TOL = 1.5e-4
 """The phase error over the horizon that the default steps allow, below :data:`ACCURACY`: the trapezoid's

@@ -35,7 +35,7 @@ from ..util.validation import finite, positive
 
 MIN_ORDER = 1e-6
 """The smallest constant order accepted (:func:`make_law`). The solver is checked against the exact
-solution down to q = 1e-6 (``tests/test_accuracy_guard.py``); the denormal orders below 2.2e-308 break the
+solution down to q = 1e-6 (``tests/solver/test_accuracy_guard.py``); the denormal orders below 2.2e-308 break the
 memory weights, and between the two D^q x differs from its q -> 0 limit x - x0 by O(q) only."""
 
 LAW_NAMES = tuple(NAMED)

@@ -14,7 +14,7 @@ plots    ``python -m fracdamp_env.paper.reproduce``, the benchmark's figures    
 render   ``render_mode="human"`` / ``"rgb_array"``                              pygame
 ======== ===================================================================== ===================================
 
-``tests/test_extras.py`` checks that every extra here is one of ``pyproject.toml`` and holds the distributions
+``tests/meta/test_extras.py`` checks that every extra here is one of ``pyproject.toml`` and holds the distributions
 of its import names.
 """
 
