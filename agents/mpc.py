@@ -71,9 +71,9 @@ def _scipy_openblas() -> Any:
 def single_blas_thread() -> Iterator[None]:
     """Run the block with scipy's OpenBLAS on one thread, restoring its thread count after.
 
-    L-BFGS-B's small dense algebra (n <= a few hundred, 2 maxcor = 60) is slowed ~10x by OpenBLAS's
-    thread hand-offs on a loaded 2-core machine (15.6 ms against 1.7 ms for a 5-iteration solve at
-    H = 10, 2026-12-20). A no-op where the library is not found (another scipy build).
+    L-BFGS-B's small dense algebra (n <= a few hundred, 2 maxcor = 60) is slowed about tenfold by OpenBLAS's
+    thread hand-offs on a loaded 2-core machine. A no-op where the library is not found (another scipy
+    build).
     """
     lib = _scipy_openblas()
     if lib is None:

@@ -30,7 +30,7 @@ from .apg_method import (  # noqa: F401  (the method's names, public here too)
 )
 
 CHECK_EPISODES = 3
-"""Evaluation episodes (seeds 0..2) whose scores a shipped policy's yml records for tests/test_apg.py."""
+"""Evaluation episodes (seeds 0..2) whose scores a shipped policy's yml records for tests/training/test_apg.py."""
 
 
 def evaluate_policy_file(env_id: str, model: str | Path, env_kwargs: dict, n_episodes: int = 20,

@@ -24,218 +24,97 @@ class FracVarOrderOscillatorEnv(gym.Env[np.ndarray, np.ndarray]):
 
     ## Description
 
-    A mass m on a guide |x| <= L is held by a spring k = m omega_n^2 and a damper whose
-    force is c D^{q(t)} x, a Caputo derivative of variable order q(t) = q(x(t), v(t))
-    (c = 2 eta m omega_n^{3/2}):
+    A mass m on a guide |x| <= L, a spring k = m omega_n^2 and a damper of force c D^{q} x, a Caputo
+    derivative of variable order q = q(x, v) (c = 2 eta m omega_n^{3/2}; the paper's eq. of motion):
 
         m x'' + c D^{q} x + k x = F0(t) + u(t).
 
-    With the viscoelastic law q = 0.5 + 0.5 tanh|v| the damper is viscoelastic at rest
-    (q = 1/2) and viscous when moving fast (q -> 1); with the viscous-viscoelastic law
-    q = (1 + (x/L)^2)/2 it depends on the position and is defined only on the guide.
-    The damper has memory: the force depends on the whole past motion, which the solver
-    carries as a fixed set of exponential memory modes (see :mod:`fracdamp_env.solver.batch`).
-    The agent applies a bounded force u to bring the mass to rest at x = 0. The default
-    actuator (``max_force = 1`` N) is weaker than the spring at the largest initial
-    displacement (k x = 2 N at x = 0.5 m), so it saturates and control is a real problem.
+    The viscoelastic law q = 0.5 + 0.5 tanh|v| is viscoelastic at rest and viscous when fast; the
+    viscous-viscoelastic law q = (1 + (x/L)^2)/2 depends on the position. The damper remembers the
+    whole past motion, which the solver carries as a fixed set of exponential memory modes
+    (:mod:`fracdamp_env.solver.batch`). One ``step`` advances the solver by ``dt`` with the force
+    F_n = F0(t_n + dt/2) + u_n held over [t_n, t_n + dt), as ``fracdamp_env.simulate(..., control=F)``.
 
-    One ``step`` advances the solver by ``dt`` (in ``substeps`` internal steps) with the
-    total force F_n = F0(t_n + dt/2) + u_n held constant over [t_n, t_n + dt) (zero-order
-    hold; the external force is sampled at the midpoint), exactly as
-    ``fracdamp_env.simulate(..., control=F)`` does.
+    | id                          | law          | eta  | forcing         | start               | dt, T    |
+    |-----------------------------|--------------|------|-----------------|---------------------|----------|
+    | `FracVarOrderOscillator-v0` | viscoelastic | 0.05 | none            | amplitude 0.2-0.5 m | 0.05, 10 |
+    | `FracVarOrderPrecision-v0`  | viscoelastic | 0.5  | none            | box                 | 0.01, 6  |
+    | `FracVarOrderImpulse-v0`    | visc.-visco. | 0.5  | 1 N s at t = 0  | rest, v0 = 1/m      | 0.05, 6  |
+    | `FracVarOrderHarmonic-v0`   | viscoelastic | 0.5  | 0.5 sin(3 t) N  | amplitude 0.2-0.5 m | 0.05, 10 |
+    | `FracVarOrderMemory-v0`     | viscoelastic | 1.77 | none (3 N act.) | amplitude 0.2-0.5 m | 0.05, 10 |
+    | `FracVarOrderSeismic-v0`    | viscoelastic | 0.05 | ground motion   | rest                | 0.05, 20 |
 
-    Registered ids (TimeLimit ``max_episode_steps`` = horizon / dt; why each is posed as it
-    is: ``docs/tasks.md``):
-
-    | id                          | law         | eta  | forcing         | start               | dt, T    |
-    |-----------------------------|-------------|------|-----------------|---------------------|----------|
-    | `FracVarOrderOscillator-v0` | viscoelast. | 0.05 | none            | amplitude 0.2-0.5 m | 0.05, 10 |
-    | `FracVarOrderPrecision-v0`  | viscoelast. | 0.5  | none            | box, see below      | 0.01, 6  |
-    | `FracVarOrderImpulse-v0`    | visc.-visco.| 0.5  | 1 N s at t = 0  | rest, v0 = 1/m      | 0.05, 6  |
-    | `FracVarOrderHarmonic-v0`   | viscoelast. | 0.5  | 0.5 sin(3 t) N  | amplitude 0.2-0.5 m | 0.05, 10 |
-    | `FracVarOrderMemory-v0`     | viscoelast. | 1.77 | none (3 N act.) | amplitude 0.2-0.5 m | 0.05, 10 |
-    | `FracVarOrderSeismic-v0`    | viscoelast. | 0.05 | ground motion   | rest                | 0.05, 20 |
-
-    (laws: viscoelastic, viscous-viscoelastic; dt, the control interval, and T, the episode's
-    duration ``horizon``, in s.)
-
-    The flagship, ``FracVarOrderOscillator-v0``, has an oscillation to suppress: left alone, the
-    paper's lightest damper (eta = 0.05) lets the mass ring through the whole episode, while good
-    control settles it in about 4 s (J_optimal / J_passive ~ 0.25 on the evaluation episodes); a
-    decision every 0.05 s lets gamma = 0.99 see 5 s, one and a half periods 2 pi / omega_n. The
-    precision task is the flagship before the redesign: the eta = 0.5 damper itself brings the mass
-    to rest within a period, so every controller lies within 13 % of the optimum in cost. On the
-    harmonic task no linear feedback of the state reaches the optimum: the force above resonance is
-    cancelled only by a policy that knows the time (``observation="full"``).
-
-    The paper's case 1 is ``gym.make("FracVarOrderPrecision-v0", x0_range=0.0, v0_range=1.0)``
-    (dt = 0.01 s over 6 s); case 2 is ``gym.make("FracVarOrderImpulse-v0", dt=0.01,
-    max_episode_steps=600)``.
-
-    The seismic task shakes the light damper's structure with a random Kanai-Tajimi ground
-    acceleration a_g drawn every episode (F0 = -m a_g, x relative to the ground;
-    :mod:`.ground_motion`), its actuator acting one decision late (``action_delay=1``) and its
-    sensors noisy (``obs_noise_std=0.01``); its observation appends a_g(t_n) (below).
+    (dt the control interval and T the episode's ``horizon``, in s; ``max_episode_steps`` = T / dt.
+    Why each task is posed as it is: ``docs/tasks.md``.) The paper's case 1 is
+    ``gym.make("FracVarOrderPrecision-v0", x0_range=0.0, v0_range=1.0)``, case 2
+    ``gym.make("FracVarOrderImpulse-v0", dt=0.01, max_episode_steps=600)``.
 
     ## Action Space
 
-    `Box(-1, 1, (1,), float32)`; the control force is u = a max_force (N). A finite action
-    outside [-1, 1] is clipped; a non-finite action raises ValueError and leaves the
-    state untouched.
-
-    | Num | Action                          | Min  | Max |
-    |-----|---------------------------------|------|-----|
-    | 0   | normalised control force a      | -1.0 | 1.0 |
+    `Box(-1, 1, (1,), float32)`: the control force u = a max_force (N). A finite action outside
+    [-1, 1] is clipped; a non-finite one raises ValueError and leaves the state untouched.
 
     ## Observation Space
 
-    `observation="default"`: `Box` of shape (3,), float32:
-
-    | Num | Observation      | Min   | Max   | Unit |
-    |-----|------------------|-------|-------|------|
-    | 0   | position x       | -L    | L     | m    |
-    | 1   | velocity v       | -vlim | vlim  | m/s  |
-    | 2   | damper order q   | 0     | 1     | -    |
-
-    (x, v, q) is not a Markov state: the damper remembers the past. `observation="full"`
-    appends the fractional derivative and the solver's memory, shape (8 + J,) with J
-    the number of memory nodes (40 at the defaults), which makes it exactly Markov
-    (up to float32 rounding; the next state is a function of it, the action and the
-    physical parameters):
-
-    | Num   | Observation                                         | Bound (+-)            | Unit   |
-    |-------|-----------------------------------------------------|-----------------------|--------|
-    | 3     | D^q x, the damper's fractional derivative           | 2 vlim max(1, 10 T)   | m/s^q  |
-    | 4     | t, time since the episode start (0 to 10 T)         | 10 T                  | s      |
-    | 5     | v0, the initial velocity of the episode             | vlim                  | m/s    |
-    | 6     | v(t - dt/substeps), velocity one solver step ago    | vlim                  | m/s    |
-    | 7     | Phi_0 = int_0^{t-h} (v - v0) ds, lumped slow memory | 2 vlim 10 T           | m      |
-    | 8+j   | omega_j Phi_j, memory mode j scaled by its node     | 2 vlim                | m/s    |
-
-    With ``scheme="am3"`` seven entries follow, the values of the previous steps that the
-    two-step scheme reads (shape (15 + J,)): x one solver step ago (bound L, m), its
-    regular part R of D^q x (2 vlim max(1, 10 T)), v two solver steps ago (vlim), the
-    singular part S and its change E (2 vlim max(1, 10 T)), and the total forces of the
-    last two solver steps (max_force plus the harmonic amplitude, unbounded for a
-    callable forcing; N).
-
-    With ``forcing="seismic"`` the present ground acceleration a_g(t_n) (m/s^2, bound 10
-    ``ground_rms``) follows the default observation (shape (4,)); the full observation appends
-    a_g(t_n) and the ground filter's state (x_f, x_f') scaled by sigma_g / s
-    (:func:`.ground_motion.draw_record`) after its other entries, then the pending actions of an
-    ``action_delay``. These entries get no observation noise.
-
-    where T is the ``horizon`` and Phi_j = int_0^{t-h} exp(-omega_j (t - s)) (v(s) - v0) ds
-    (omega_j: ``env.unwrapped.solver.nodes.omega``); omega_j Phi_j is a weighted average
-    of past velocities. Observations are clipped to the bounds (only the terminal
-    observation of an episode that left them can be affected). With ``obs_noise_std > 0``
-    every entry gets independent Gaussian noise from ``np_random`` before the clipping.
+    ``observation="default"``: (x [m], v [m/s], q), float32, bounded by (L, vlim, 1); (x, v, q) is
+    not a Markov state. ``observation="full"`` appends D^q x, the clock, v0, the previous solver
+    step's velocity and the solver's memory modes, shape (8 + J,) (J = 40 memory nodes at the
+    defaults), which makes it exactly Markov; ``scheme="am3"`` adds seven entries of the previous
+    steps, ``forcing="seismic"`` the ground acceleration a_g(t_n) (and, when full, the ground
+    filter's state), ``action_delay`` the pending actions. Layout and bounds of every entry:
+    ``docs/environment.md``. Observations are clipped to the bounds; ``obs_noise_std > 0`` adds
+    Gaussian noise from ``np_random`` to every physical entry.
 
     ## Rewards
 
-    r_n = -(w_x x_{n+1}^2 + w_v (v_{n+1}/omega_n)^2 + rho a_n^2) dt, with the clipped
-    action a_n, the nominal omega_n and defaults w_x = w_v = 1, rho = 0.1: a Riemann sum
-    of the continuous cost int (x^2 + (v/omega_n)^2 + rho a^2) dt, so its meaning does not
-    change with dt. The episode cost J = -sum r_n (without the termination penalty) is
-    what controllers are compared by; ``info["cost"]`` holds each step's share.
-
-    On termination a penalty c_max max(T - t_n, dt) is subtracted, where
-    c_max = w_x L^2 + w_v (vlim/omega_n)^2 + rho is the largest cost rate inside the
-    bounds: leaving the admissible region never costs less than any way of staying in
-    it until the horizon T. It is reported in ``info["penalty"]``.
+    r_n = -(w_x x_{n+1}^2 + w_v (v_{n+1}/omega_n)^2 + rho a_n^2) dt (defaults w_x = w_v = 1,
+    rho = 0.1): a Riemann sum of the continuous cost, so its meaning does not change with dt. The
+    episode cost J = -sum r_n without penalty is what controllers are compared by (``info["cost"]``
+    per step). On termination a penalty c_max max(T - t_n, dt) is subtracted (``info["penalty"]``),
+    c_max = w_x L^2 + w_v (vlim/omega_n)^2 + rho the largest cost rate inside the bounds.
 
     ## Starting State
 
-    With ``amplitude_range`` (the flagship and the harmonic task: (0.2, 0.5) m): an amplitude
-    A ~ U(``amplitude_range``) and a phase phi ~ U(0, 2 pi), x0 = A cos(phi), v0 = -A omega_n
-    sin(phi), the state of the undamped oscillation A cos(omega_n t + phi), so that every episode
-    starts with the same kind of oscillation to suppress and none starts at rest. Otherwise
-    x0 ~ U(``x0_range``) (default (-0.5, 0.5) m) and v0 ~ U(``v0_range``) (default (-1, 1) m/s).
-    Draws come from ``np_random``; there is no past history; an impulse forcing adds impulse/m
-    to v0. ``reset(options={"x0": x, "v0": v})`` sets either value exactly (the impulse is then
-    not added; |x| <= L and |v| <= vlim are required).
+    With ``amplitude_range``: A ~ U(range), phi ~ U(0, 2 pi), x0 = A cos(phi), v0 = -A omega_n
+    sin(phi). Otherwise x0 ~ U(``x0_range``) and v0 ~ U(``v0_range``) (defaults (-0.5, 0.5) m,
+    (-1, 1) m/s). No past history; an impulse forcing adds impulse/m to v0.
+    ``reset(options={"x0": x, "v0": v})`` sets either value exactly.
 
     ## Episode End
 
-    Terminated (``info["termination"]`` gives the reason):
-    * ``"out_of_bounds"``: |x| > L or |v| > vlim after a step;
-    * ``"left_guide"``: a position law would leave its guide; the step is rejected and
-      the state stays at its last valid value;
-    * ``"order_out_of_range"``, ``"non_finite_state"``, ``"order_iteration_diverged"``:
-      the solver rejected the step (same handling).
-
-    Truncated: after ``horizon / dt`` steps (the registered ``max_episode_steps``, 200 on the
-    flagship: 10 s) by Gymnasium's TimeLimit; the environment itself never truncates.
-    Overriding ``dt`` at ``gym.make`` does not change the registered step count: pass
-    ``max_episode_steps=round(horizon / dt)`` too to keep the episode's duration.
+    Terminated, with ``info["termination"]`` the reason: ``"out_of_bounds"`` (|x| > L or |v| > vlim
+    after a step), ``"left_guide"`` (a position law would leave its guide), ``"order_out_of_range"``,
+    ``"non_finite_state"``, ``"order_iteration_diverged"`` (the solver rejected the step; the state
+    stays at its last valid value). Truncated by Gymnasium's TimeLimit after T / dt steps; overriding
+    ``dt`` at ``gym.make`` needs ``max_episode_steps=round(horizon / dt)`` to keep the duration.
 
     ## Information
 
-    ``info`` holds floats: ``t`` (s), ``q``, ``force`` (total applied force F_n, N), ``u``
-    (control force, N), ``derivative`` (D^q x, m/s^q), ``energy`` (m v^2/2 + k x^2/2, J;
-    the damper's stored memory energy is not included), ``cost`` and ``penalty``; plus
-    ``termination`` (str) when terminated. At reset force = u = cost = penalty = 0.
+    Floats ``t`` (s), ``q``, ``force`` (F_n, N), ``u`` (N), ``derivative`` (D^q x, m/s^q),
+    ``energy`` (m v^2/2 + k x^2/2, J), ``cost``, ``penalty``; the seismic task's
+    ``ground_acceleration`` (m/s^2); ``termination`` (str) when terminated.
 
     ## Arguments
 
-    Defaults below are those of the class; the registered ids set some of them (table above).
-
-    * `order_law`: ``"viscoelastic"`` (default), ``"viscous-viscoelastic"``,
-      ``"viscoelastic-viscous"``, a constant order in [1e-6, 1] or a callable q(x, v).
-    * `eta`: damping ratio, c = 2 eta m omega_n^1.5 (default 0.5; the flagship 0.05).
-    * `omega_n`: natural angular frequency in rad/s (default 2.0), also the velocity
-      scale of the cost.
-    * `mass`: mass in kg (default 1.0).
-    * `guide_length`: guide half-length L in m (default 1.0): position bound.
-    * `dt`: control interval in s (default 0.01; the flagship 0.05).
-    * `max_force`: actuator force at |a| = 1 in N (default 1.0).
-    * `position_weight`, `velocity_weight`, `action_cost`: w_x, w_v, rho (1, 1, 0.1).
-    * `forcing`: None (default), ``"impulse"``, ``"harmonic"``, ``"seismic"`` or a callable F0(t) in N.
-    * `ground_frequency`, `ground_damping`, `ground_rms`, `ground_envelope`: the seismic forcing's
-      omega_g in rad/s (15.6), zeta_g (0.6), RMS ground acceleration sigma_g in m/s^2 (0.5; the
-      registered task 1.0) and envelope (t_rise s, t_strong s, decay 1/s) ((2, 8, 0.5));
-      ``info["ground_acceleration"]`` is the a_g(t_n + dt/2) (m/s^2) of each step.
-    * `impulse`: impulse magnitude in N s for ``forcing="impulse"`` (default 1.0).
-    * `forcing_amplitude`, `forcing_frequency`, `forcing_phase`: A in N (0.5), Omega in
-      rad/s (default: omega_n) and phi in rad (0) of F0 = A sin(Omega t + phi).
-    * `observation`: ``"default"`` or ``"full"``.
-    * `obs_noise_std`: standard deviation of the observation noise (default 0).
-    * `eta_range`, `omega_n_range`: (low, high) for per-episode uniform randomisation of
-      eta and omega_n (default None: fixed). eta is drawn before omega_n.
-    * `x0_range`, `v0_range`: (low, high) or a number for the initial state (default None:
-      (-0.5, 0.5) m and (-1, 1) m/s unless `amplitude_range` is given).
-    * `amplitude_range`: (low, high) or a number, the initial amplitude A in m (default None);
-      exclusive with `x0_range` and `v0_range`.
-    * `velocity_limit`: vlim in m/s (default 5.0).
-    * `horizon`: T in s (default 600 dt; registered: the episode's duration): memory span of
-      the solver and the termination penalty's horizon.
-    * `substeps`: solver sub-steps per dt (default: the fewest that keep the documented accuracy,
-      max |x - x_exact| <= 2e-4 max |x_exact| over the horizon, for the stiffest plant the ranges allow:
-      steps of 2.5 ms on the paper's plant, 4 at dt = 0.01 s and 20 at dt = 0.05 s, shorter at high
-      omega_n or strong damping, 5 ms with am3; a coarser explicit value warns); `accuracy`:
-      ``"default"`` or ``"fine"`` (memory presets; a fractional damper beyond c/m = 1e3, resp. 2e4,
-      is refused, see :data:`fracdamp_env.model.params.MEMORY_LIMIT`).
-    * `scheme`: ``"trapezoid"`` (default) or ``"am3"``, the solver's time stepping (third
-      order, about 1.4x faster at the same accuracy; see :class:`fracdamp_env.BatchSolver`).
-    * `action_delay`: actuator delay d in whole control steps (default 0): the action given at step
-      n acts on [t_{n+d}, t_{n+d+1}), the first d steps of an episode apply a = 0, and the cost's
-      rho a^2 and ``info["u"]`` are of the action that acts. With ``observation="full"`` the d
-      pending actions (clipped, oldest first, in [-1, 1], without observation noise) follow the
-      other entries, so the observation stays Markov; ``env.unwrapped.pending_actions`` holds them.
-    * `render_mode`: None, ``"rgb_array"`` or ``"human"`` (pygame, the ``render`` extra).
-
-    Invalid arguments raise ValueError (TypeError for a wrong type) naming the argument
-    and the value.
+    ``order_law`` ("viscoelastic", "viscous-viscoelastic", "viscoelastic-viscous", a constant order
+    in [1e-6, 1] or a callable q(x, v)); the plant ``eta`` (0.5), ``omega_n`` (2.0 rad/s), ``mass``
+    (1.0 kg), ``guide_length`` (L = 1.0 m); ``dt`` (0.01 s), ``max_force`` (1.0 N), ``action_delay``
+    (0 decisions); the reward ``position_weight``, ``velocity_weight``, ``action_cost``; ``forcing``
+    (None, "impulse", "harmonic", "seismic" or a callable F0(t), N) with ``impulse``,
+    ``forcing_amplitude``, ``forcing_frequency``, ``forcing_phase`` and ``ground_frequency``,
+    ``ground_damping``, ``ground_rms``, ``ground_envelope``; ``observation``, ``obs_noise_std``; the
+    starts ``eta_range``, ``omega_n_range``, ``x0_range``, ``v0_range``, ``amplitude_range``;
+    ``velocity_limit`` (5.0 m/s), ``horizon`` (600 dt); the solver's ``substeps`` (default: the
+    fewest that keep max |x - x_exact| <= 2e-4 max |x_exact|), ``accuracy`` and ``scheme``
+    ("trapezoid" or "am3"); ``render_mode`` (None, "rgb_array", "human"). Units, defaults and the
+    checks of each: ``docs/environment.md``. Invalid arguments raise ValueError (TypeError for a
+    wrong type) naming the argument and its value.
 
     ## Version History
 
-    * v0 (2026-12, the task redesign): ``FracVarOrderOscillator-v0`` became the eta = 0.05 task
-      with decisions every 0.05 s over 10 s and amplitude starts; the earlier configuration
-      (eta = 0.5, dt = 0.01 s, 600 steps, box starts) is ``FracVarOrderPrecision-v0``; the impulse
-      task decides every 0.05 s; the harmonic task is forced at 3 rad/s over 10 s (it was the
-      resonant 0.5 sin(2 t) N at dt = 0.01 s over 6 s, ``gym.make("FracVarOrderHarmonic-v0",
-      forcing_frequency=2.0, dt=0.01, horizon=6.0, amplitude_range=None, max_episode_steps=600)``).
-    * v0: Initial version.
+    * v0: the six tasks above. (``FracVarOrderOscillator-v0`` was redesigned once under the same
+      version, before the project's versioning rule; its former configuration is
+      ``FracVarOrderPrecision-v0``; see ``CHANGELOG.md``.)
     """
 
     metadata = {"render_modes": ["human", "rgb_array"], "render_fps": 30}
