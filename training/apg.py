@@ -61,13 +61,10 @@ def benchmark_apg(env_id: str, seeds: list[int], *, out_dir: str | Path = "runs/
     ``agents/pretrained/apg_<env_id>.pt`` with a ``.yml`` recording its configuration, its evaluation, its
     score on the first :data:`CHECK_EPISODES` evaluation episodes and on 20 held-out episodes (seeds
     500_000..). Writes ``out_dir/<env_id>.yml``."""
-    import shutil
 
     import yaml
 
-    from agents.apg import apg_path
-
-    from .hyperparameters import EVAL_SEED, HELDOUT_SEED
+    from .hyperparameters import EVAL_SEED
 
     if not seeds:
         raise ValueError(f"'seeds' must name at least one seed, got {seeds!r}")
@@ -102,19 +99,7 @@ def benchmark_apg(env_id: str, seeds: list[int], *, out_dir: str | Path = "runs/
     except ImportError:
         pass
     if ship:
-        best = max(runs, key=lambda r: r["best_validation_return"])
-        run_dir = Path(best["run_dir"])
-        info = yaml.safe_load((run_dir / "config.yml").read_text())
-        dest = apg_path(env_id)
-        shutil.copy(run_dir / "model.pt", dest)
-        meta = {"algo": "apg", "env_id": env_id, "seed": best["seed"], "residual": None,
-                "env_kwargs": info["env_kwargs"], "config": info,
-                "selected_by": "best mean validation return over the seeds (episodes 10000..)",
-                "evaluation": best["evaluation"],
-                "check": evaluate_policy_file(env_id, dest, info["env_kwargs"], CHECK_EPISODES, EVAL_SEED),
-                "heldout": evaluate_policy_file(env_id, dest, info["env_kwargs"], 20, HELDOUT_SEED)}
-        dest.with_suffix(".yml").write_text(yaml.safe_dump(meta, sort_keys=False))
-        summary["shipped"] = {"seed": best["seed"], "evaluation": meta["evaluation"], "heldout": meta["heldout"]}
+        summary["shipped"] = _ship_apg(env_id, runs)
     out_dir.mkdir(parents=True, exist_ok=True)
     (out_dir / f"{env_id}.yml").write_text(yaml.safe_dump(summary, sort_keys=False))
     if verbose:
@@ -124,6 +109,33 @@ def benchmark_apg(env_id: str, seeds: list[int], *, out_dir: str | Path = "runs/
               + (", IQM {:.4f} [{:.4f}, {:.4f}]".format(*summary["S_iqm"]) if "S_iqm" in summary else ""),
               flush=True)
     return summary
+
+
+def _ship_apg(env_id: str, runs: list[dict[str, Any]]) -> dict[str, Any]:
+    """:func:`benchmark_apg`'s ``ship``: the run with the best validation return copied to
+    ``agents/pretrained/apg_<env_id>.pt`` with its ``.yml`` (configuration, evaluation, check and held-out
+    scores); returns the shipped seed and its two scores."""
+    import shutil
+
+    import yaml
+
+    from agents.apg import apg_path
+
+    from .hyperparameters import EVAL_SEED, HELDOUT_SEED
+
+    best = max(runs, key=lambda r: r["best_validation_return"])
+    run_dir = Path(best["run_dir"])
+    info = yaml.safe_load((run_dir / "config.yml").read_text())
+    dest = apg_path(env_id)
+    shutil.copy(run_dir / "model.pt", dest)
+    meta = {"algo": "apg", "env_id": env_id, "seed": best["seed"], "residual": None,
+            "env_kwargs": info["env_kwargs"], "config": info,
+            "selected_by": "best mean validation return over the seeds (episodes 10000..)",
+            "evaluation": best["evaluation"],
+            "check": evaluate_policy_file(env_id, dest, info["env_kwargs"], CHECK_EPISODES, EVAL_SEED),
+            "heldout": evaluate_policy_file(env_id, dest, info["env_kwargs"], 20, HELDOUT_SEED)}
+    dest.with_suffix(".yml").write_text(yaml.safe_dump(meta, sort_keys=False))
+    return {"seed": best["seed"], "evaluation": meta["evaluation"], "heldout": meta["heldout"]}
 
 
 def main(argv: list[str] | None = None) -> None:

@@ -30,7 +30,7 @@ def train_on_ray(jobs: list[tuple[str, int]], env_id: str, env_kwargs: dict | No
     """The jobs as Ray tasks with one CPU each, results in the jobs' order (a failed run raises here)."""
     import ray
 
-    from .tune import ray_init
+    from .ray_cluster import ray_init
 
     if not ray.is_initialized():
         ray_init(address, None)

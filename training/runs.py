@@ -58,24 +58,23 @@ def save_run(model: Any, venv: Any, callback: Any, run_dir: Path, normalize: boo
     return callback.best_timestep
 
 
-def run_info(algo: str, res: dict | None, env_id: str, env_kwargs: dict, seed: int, total: int, n: int,
-              normalize: bool, raw: dict, wall: float, selected: int | None,
-              frame_stack: int | None = None) -> dict[str, Any]:
-    """What ``config.yml`` records of a run (everything needed to reproduce it)."""
+def run_info(algo: str, env_id: str, plan: dict[str, Any], wall: float, selected: int | None) -> dict[str, Any]:
+    """What ``config.yml`` records of a run of ``plan`` (:func:`training.train.resolve_run`; everything needed to
+    reproduce it): ``wall`` the training's seconds, ``selected`` the timestep of the kept checkpoint."""
     import stable_baselines3
     import torch
 
     return {
         "algo": algo,
-        "residual": res,
+        "residual": plan["residual"],
         "env_id": env_id,
-        "env_kwargs": env_kwargs,
-        "seed": seed,
-        "timesteps": total,
-        "n_envs": n,
-        "normalize": normalize,
-        "frame_stack": frame_stack,
-        "hyperparams": raw,
+        "env_kwargs": plan["env_kwargs"],
+        "seed": plan["seed"],
+        "timesteps": plan["timesteps"],
+        "n_envs": plan["n_envs"],
+        "normalize": plan["normalize"],
+        "frame_stack": plan["frame_stack"],
+        "hyperparams": plan["raw"],
         "wall_clock_s": round(wall, 1),
         "selected_timestep": selected,
         "versions": {"stable_baselines3": stable_baselines3.__version__, "torch": torch.__version__,

@@ -235,8 +235,7 @@ def _learn(algo: str, env_id: str, plan: dict[str, Any], venv: Any, eval_env: An
                 progress_bar=progress_bar, tb_log_name=f"{label}_{env_id}_s{seed}")
     wall = time.perf_counter() - t0
     selected = save_run(model, venv, callback, run_dir, normalize)
-    info = run_info(algo, plan["residual"], env_id, plan["env_kwargs"], seed, total, n, normalize, plan["raw"], wall,
-                    selected, plan["frame_stack"])
+    info = run_info(algo, env_id, plan, wall, selected)
     info = json.loads(json.dumps(info, default=str))  # plain data (torch's version is a str subclass)
     (run_dir / "config.yml").write_text(yaml.safe_dump(info, sort_keys=False))
     return model, info
@@ -295,8 +294,8 @@ def resolve_run(
     }
 
 
-def main(argv: list[str] | None = None) -> None:
-    """Command-line entry point (see module docstring)."""
+def _parser() -> argparse.ArgumentParser:
+    """The command line of ``python -m training.train`` (see the module docstring)."""
     from .cli import (
         conf_file,
         controller_name,
@@ -305,7 +304,6 @@ def main(argv: list[str] | None = None) -> None:
         key_value,
         positive_float,
         positive_int,
-        preflight,
         seed_int,
     )
 
@@ -330,6 +328,14 @@ def main(argv: list[str] | None = None) -> None:
     ap.add_argument("--conf-file", default=None, type=conf_file,
                     help="RL-Zoo hyperparameter file instead of training/hyperparams/<algo>.yml (e.g. the "
                     "best_<algo>_<env>.yml of training.tune)")
+    return ap
+
+
+def main(argv: list[str] | None = None) -> None:
+    """Command-line entry point (see module docstring)."""
+    from .cli import preflight
+
+    ap = _parser()
     args = ap.parse_args(argv)
     env_kwargs = preflight(ap, "--env-kwargs", parse_env_kwargs, args.env_kwargs)
     if args.algo == "apg":

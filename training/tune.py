@@ -56,9 +56,8 @@ from typing import Any
 
 import numpy as np
 
-from fracdamp_env.util.extras import require_extra
-
 from .hyperparameters import SEARCH_SEED, hyperparams_file, read_zoo_entry
+from .ray_cluster import ray_address_or_env, ray_init  # noqa: F401  (ray_init: public here too)
 from .spaces import (  # noqa: F401  (re-exported: the search spaces are part of this tool's API)
     SPACE_TYPES,
     SPACES_DIR,
@@ -156,33 +155,6 @@ def run_trial(config: dict[str, Any], ctx: dict[str, Any]) -> None:
 
 # ----------------------------------------------------------------------------- the search (driver)
 
-def _address(address: str | None) -> str | None:
-    """``address``, else RAY_ADDRESS, else None; probed (:func:`training.cli.check_ray_address`: ValueError
-    naming 'address' or RAY_ADDRESS in seconds where Ray would retry for 90 s)."""
-    from .cli import check_ray_address
-
-    if address:
-        return check_ray_address(address, "'address'")
-    env = os.environ.get("RAY_ADDRESS") or None
-    return check_ray_address(env, "the environment variable RAY_ADDRESS") if env else None
-
-
-def ray_init(address: str | None, num_cpus: int | None) -> None:
-    """Join ``address`` (or RAY_ADDRESS), else start a local instance sized to ``num_cpus`` or this machine."""
-    require_extra("tune", "Ray (training.tune, training.benchmark --ray)")
-    import ray
-
-
-    address = _address(address)
-    if address:
-        ray.init(address=address, log_to_driver=False)
-        print(f"joined the Ray cluster at {address}: {ray.cluster_resources().get('CPU', 0):g} CPUs", flush=True)
-    else:
-        from .runs import cpu_count
-
-        ray.init(num_cpus=int(num_cpus or cpu_count()), include_dashboard=False, log_to_driver=False)
-
-
 def warm_numba_cache(env_id: str, env_kwargs: dict[str, Any] | None = None) -> None:
     """Compile the kernels an episode of ``env_id`` runs, in this process, before any trial starts.
 
@@ -257,6 +229,29 @@ def search(algo: str, env_id: str = "FracVarOrderOscillator-v0", *, trials: int 
 
     Returns ``{"rows": [...], "paths": {...}, "counts": {status: n}}``.
     """
+    _check_search_args(trials=trials, budget=budget, episodes=episodes, reports=reports,
+                       max_concurrent=max_concurrent, num_cpus=num_cpus, seed=seed, scheduler=scheduler)
+    ray_address_or_env(address)  # a dead cluster address fails here, before the references and the compilation
+    ctx = _search_context(algo, env_id, budget=budget, out=out, space=space, hyperparams=hyperparams,
+                          episodes=episodes, reports=reports, seed=seed)
+    base, budget, sp, out = ctx["base"], ctx["budget"], ctx["space"], Path(ctx["out"])
+    warm_numba_cache(env_id, base.get("env_kwargs", {}))
+    ray_init(address, num_cpus)
+    name = f"tune_{algo}_{env_id}"
+    tuner = _tuner(ctx, name, trials=trials, enqueue=enqueue, scheduler=scheduler, max_concurrent=max_concurrent,
+                   resume=resume)
+    results = tuner.fit()
+    rows = trial_rows(results, budget, saved_statuses(out / name))
+    paths = write_outputs(out, algo, env_id, rows, base, sp, budget, command, int(reports))
+    counts = {s: sum(r["status"] == s for r in rows) for s in STATUSES}
+    print(paths["md"].read_text())
+    return {"rows": rows, "paths": paths, "counts": counts}
+
+
+def _check_search_args(*, trials: object, budget: object, episodes: object, reports: object, max_concurrent: object,
+                       num_cpus: object, seed: object, scheduler: object) -> None:
+    """TypeError / ValueError naming the argument of :func:`search`: counts that are not integers >= 1 (``seed``
+    >= 0; ``budget``, ``max_concurrent``, ``num_cpus`` may be None), an unknown ``scheduler``."""
     for name, value in (("trials", trials), ("budget", budget), ("episodes", episodes), ("reports", reports),
                         ("max_concurrent", max_concurrent), ("num_cpus", num_cpus), ("seed", seed)):
         if value is None and name in ("budget", "max_concurrent", "num_cpus"):
@@ -270,7 +265,12 @@ def search(algo: str, env_id: str = "FracVarOrderOscillator-v0", *, trials: int 
     from .hyperparameters import seed_arg
 
     seed_arg("seed", seed)
-    _address(address)  # a dead cluster address fails here, before the references and the compilation
+
+
+def _search_context(algo: str, env_id: str, *, budget: int | None, out: str | Path, space: str | Path | None,
+                    hyperparams: dict[str, Any] | None, episodes: int, reports: int, seed: int) -> dict[str, Any]:
+    """What every trial of :func:`search` reads (:func:`run_trial`'s ``ctx``): the base entry, the space, the
+    budget, the search episodes' seeds and their passive and optimal costs (cached in ``out``)."""
     base = {**read_zoo_entry(hyperparams_file(algo), env_id), **(hyperparams or {})}
     budget = int(budget if budget is not None else base.get("n_timesteps", 20000))
     sp = load_space(algo, env_id, space)
@@ -284,47 +284,44 @@ def search(algo: str, env_id: str = "FracVarOrderOscillator-v0", *, trials: int 
     from .search import reference_costs
 
     ref = reference_costs(env_id, base.get("env_kwargs", {}), seeds, cache)
-    ctx = {"algo": algo, "env_id": env_id, "base": base, "space": sp, "budget": budget, "seed": int(seed),
-           "seeds": seeds, "ref": {"passive": ref["passive"], "optimal": ref["optimal"]},
-           "report_every": max(budget // int(reports), 1), "out": str(out), "log": str(out / "trials.log")}
+    return {"algo": algo, "env_id": env_id, "base": base, "space": sp, "budget": budget, "seed": int(seed),
+            "seeds": seeds, "ref": {"passive": ref["passive"], "optimal": ref["optimal"]},
+            "report_every": max(budget // int(reports), 1), "out": str(out), "log": str(out / "trials.log")}
 
+
+def _tuner(ctx: dict[str, Any], name: str, *, trials: int, enqueue: list[dict[str, Any]] | None, scheduler: str,
+           max_concurrent: int | None, resume: bool) -> Any:
+    """The Ray Tune ``Tuner`` of :func:`search`: restored from ``<out>/<name>`` with ``resume``, else new, with
+    Optuna's TPE (the base entry's point first, or ``enqueue``) and the ``scheduler``'s early stopping."""
     from ray import tune
     from ray.tune.schedulers import ASHAScheduler, FIFOScheduler, MedianStoppingRule
     from ray.tune.search.optuna import OptunaSearch
 
-    warm_numba_cache(env_id, base.get("env_kwargs", {}))
-    ray_init(address, num_cpus)
-    name = f"tune_{algo}_{env_id}"
     trainable = tune.with_resources(tune.with_parameters(run_trial, ctx=ctx), {"cpu": 1})
-    domains = tune_domains(sp)
+    domains = tune_domains(ctx["space"])
+    out, budget = Path(ctx["out"]), ctx["budget"]
     if resume:
         path = out / name
         if not tune.Tuner.can_restore(str(path)):
             raise ValueError(f"'resume': no Tune experiment to restore in {path}")
-        tuner = tune.Tuner.restore(str(path), trainable=trainable, param_space=domains, resume_unfinished=True,
-                                   resume_errored=False, restart_errored=False)
-    else:
-        grace = ctx["report_every"]
-        sched = {"asha": lambda: ASHAScheduler(time_attr="timesteps", max_t=budget, grace_period=grace,
-                                               reduction_factor=2),
-                 "median": lambda: MedianStoppingRule(time_attr="timesteps", grace_period=grace,
-                                                      min_samples_required=3),
-                 "none": FIFOScheduler}[scheduler]()
-        points = enqueue if enqueue is not None else [p for p in [baseline_point(base, sp)] if p is not None]
-        searcher = OptunaSearch(seed=int(seed), points_to_evaluate=points or None)
-        tuner = tune.Tuner(
-            trainable, param_space=domains,
-            tune_config=tune.TuneConfig(metric="score", mode="max", search_alg=searcher, scheduler=sched,
-                                        num_samples=int(trials), max_concurrent_trials=max_concurrent,
-                                        reuse_actors=True),
-            run_config=tune.RunConfig(name=name, storage_path=str(out), verbose=1,
-                                      failure_config=tune.FailureConfig(max_failures=0, fail_fast=False)))
-    results = tuner.fit()
-    rows = trial_rows(results, budget, saved_statuses(out / name))
-    paths = write_outputs(out, algo, env_id, rows, base, sp, budget, command, int(reports))
-    counts = {s: sum(r["status"] == s for r in rows) for s in STATUSES}
-    print(paths["md"].read_text())
-    return {"rows": rows, "paths": paths, "counts": counts}
+        return tune.Tuner.restore(str(path), trainable=trainable, param_space=domains, resume_unfinished=True,
+                                  resume_errored=False, restart_errored=False)
+    grace = ctx["report_every"]
+    sched = {"asha": lambda: ASHAScheduler(time_attr="timesteps", max_t=budget, grace_period=grace,
+                                           reduction_factor=2),
+             "median": lambda: MedianStoppingRule(time_attr="timesteps", grace_period=grace,
+                                                  min_samples_required=3),
+             "none": FIFOScheduler}[scheduler]()
+    points = enqueue if enqueue is not None else [p for p in [baseline_point(ctx["base"], ctx["space"])]
+                                                  if p is not None]
+    searcher = OptunaSearch(seed=int(ctx["seed"]), points_to_evaluate=points or None)
+    return tune.Tuner(
+        trainable, param_space=domains,
+        tune_config=tune.TuneConfig(metric="score", mode="max", search_alg=searcher, scheduler=sched,
+                                    num_samples=int(trials), max_concurrent_trials=max_concurrent,
+                                    reuse_actors=True),
+        run_config=tune.RunConfig(name=name, storage_path=str(out), verbose=1,
+                                  failure_config=tune.FailureConfig(max_failures=0, fail_fast=False)))
 
 
 def main(argv: list[str] | None = None) -> dict[str, Any]:
@@ -363,7 +360,7 @@ def main(argv: list[str] | None = None) -> dict[str, Any]:
     ap.add_argument("--resume", action="store_true", help="continue the interrupted search in --out")
     a = ap.parse_args(argv)
     if a.address is None:
-        preflight(ap, None, _address, None)  # RAY_ADDRESS
+        preflight(ap, None, ray_address_or_env, None)  # RAY_ADDRESS
     if a.space is not None:
         preflight(ap, "--space", load_space, a.algo, a.env, a.space)
     cmd = "python -m training.tune " + " ".join(shlex.quote(x) for x in (argv if argv is not None else sys.argv[1:]))
