@@ -147,3 +147,62 @@ def test_the_site_builds_with_warnings_as_errors(tmp_path):
                          cwd=ROOT, capture_output=True, text=True, timeout=600)
     assert res.returncode == 0, res.stdout[-3000:] + res.stderr[-6000:]
     assert (tmp_path / "site" / "index.html").exists()
+
+
+PROJECT_CLIS = ("training.", "benchmarks.", "fracdamp_env.")
+
+
+def shell_commands() -> list[tuple[str, str, list[str]]]:
+    """Every ``python -m <module> <args>`` of the project's own command lines in the ``bash`` blocks of the README
+    and the manual, as (page, module, argv): continuation lines joined, ``&&`` chains and ``bash -c '...'``
+    opened, optional ``[...]`` groups dropped; commands with a placeholder (``<...>``, a cluster ``HEAD:port``)
+    are left out."""
+    import shlex
+
+    out = []
+    for page in manual_pages():
+        for block in re.findall(r"```bash\n(.*?)```", page.read_text(), flags=re.S):
+            text = block.replace("\\\n", " ")
+            for line in text.splitlines():
+                line = re.sub(r"\[[^\]]*\]", " ", line.split(" #")[0])
+                inner = re.findall(r"bash -c '([^']*)'", line)
+                for part in re.split(r"&&", inner[0] if inner else line):
+                    words = shlex.split(part)
+                    if len(words) < 3 or words[:2] != ["python", "-m"] or not words[2].startswith(PROJECT_CLIS):
+                        continue
+                    if any("<" in w or w.startswith("HEAD:") for w in words):
+                        continue
+                    out.append((str(page.relative_to(ROOT)), words[2], words[3:]))
+    return out
+
+
+class _Parsed(Exception):
+    """Raised by the patched ``parse_args`` once a command line has parsed."""
+
+
+COMMANDS = shell_commands()
+
+
+def test_the_manual_has_commands_to_check():
+    """The README's and the manual's bash blocks name the project's command lines (so a changed fence or prefix
+    that hides them all is noticed)."""
+    assert len(COMMANDS) >= 15, COMMANDS
+
+
+@pytest.mark.parametrize(("page", "module", "argv"), COMMANDS,
+                         ids=[f"{p}:{m} {' '.join(a)}"[:90] for p, m, a in COMMANDS])
+def test_every_documented_command_line_parses(page, module, argv, monkeypatch):
+    """Each documented ``python -m`` command of the project parses with its module's own argparse parser (flags,
+    choices and value checks), stopped right after parsing: no work runs."""
+    import argparse
+    import importlib
+
+    real = argparse.ArgumentParser.parse_args
+
+    def parse_then_stop(self, args=None, namespace=None):
+        raise _Parsed(real(self, args, namespace))
+
+    monkeypatch.setattr(argparse.ArgumentParser, "parse_args", parse_then_stop)
+    monkeypatch.chdir(ROOT)
+    with pytest.raises(_Parsed):
+        importlib.import_module(module).main(argv)
