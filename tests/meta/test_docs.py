@@ -206,3 +206,32 @@ def test_every_documented_command_line_parses(page, module, argv, monkeypatch):
     monkeypatch.chdir(ROOT)
     with pytest.raises(_Parsed):
         importlib.import_module(module).main(argv)
+
+
+def _resolves(dotted: str) -> bool:
+    """True if ``dotted`` is a module of the project or an attribute reached from one."""
+    import importlib
+
+    parts = dotted.split(".")
+    for i in range(len(parts), 0, -1):
+        try:
+            obj = importlib.import_module(".".join(parts[:i]))
+        except ImportError:
+            continue
+        for name in parts[i:]:
+            if not hasattr(obj, name):
+                return False
+            obj = getattr(obj, name)
+        return True
+    return False
+
+
+def test_every_named_module_and_function_of_the_manual_exists():
+    """Each dotted name ``fracdamp_env.…``, ``agents.…`` or ``training.…`` in backquotes in the README or a manual
+    page imports, and its attribute path exists (a renamed or moved function cannot stay documented)."""
+    names = set()
+    for page in manual_pages():
+        for code in re.findall(r"`([^`\n]+)`", page.read_text()):
+            names.update(re.findall(r"\b((?:fracdamp_env|agents|training)(?:\.[A-Za-z_][A-Za-z0-9_]*)+)", code))
+    missing = sorted(n for n in names if not _resolves(n))
+    assert len(names) > 30 and not missing, missing
