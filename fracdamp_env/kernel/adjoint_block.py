@@ -3,7 +3,7 @@
 :func:`substep_vjp_block` is :func:`.adjoint.substep_vjp` for rows 0:n of a column-major batch (the layout of
 :mod:`.block`): the equations derived in :mod:`.adjoint`, as loops over rows that each write a few arrays, so
 that LLVM vectorises them, with the mode adjoint as loops over modes outside and rows inside and the special
-functions through :mod:`.vmath` (``vexp``, ``vlog``, ``vsinpi``, ``vrgamma3``) and :func:`vdigamma`. The shared
+functions through :mod:`.vmath` (``vexp``, ``vlog``, ``vsinpi``, ``vrgamma3``) and :func:`.vmath.vdigamma`. The shared
 pieces are the same inline functions (:func:`.trapezoid.update_given_order_dq`, ``update_given_order_vjp``,
 :func:`.special.singular_integral`); the special functions differ from the row path's ``math`` ones by a few
 ulp, so the two agree to rounding, not bit for bit (tests/gradients/test_gradients.py checks 1e-10 relative against the
@@ -20,25 +20,9 @@ from ..model.layout import NODE_DECAY, NODE_NEW, NODE_OLD, PHI, PHI0, QC, VI, YP
 from .orders import CONSTANT, order_grad_lane
 from .special import singular_integral, time_logs
 from .trapezoid import update_given_order_dq, update_given_order_vjp
-from .vmath import vexp, vexpm1, vlog, vrgamma3, vsinpi
+from .vmath import vdigamma, vexp, vexpm1, vrgamma3, vsinpi
 
 _INV_PI = 1.0 / math.pi
-# Bernoulli terms B_2k / (2k) of the digamma function's asymptotic series, k = 1..6
-_B1, _B2, _B3, _B4, _B5, _B6 = 1.0 / 12, 1.0 / 120, 1.0 / 252, 1.0 / 240, 1.0 / 132, 691.0 / 32760
-
-
-@njit(cache=True, forceinline=True, error_model="numpy")
-def vdigamma(x):
-    """psi(x) for 1 <= x <= 4, branch-free: psi(x) = psi(x + 8) - sum_{k<8} 1/(x + k), then the asymptotic
-    series at z = x + 8 >= 9 to z^-12 (truncation < 4e-15; tests/kernel/test_vmath.py checks it against mpmath)."""
-    s = 1.0 / x + 1.0 / (x + 1.0) + 1.0 / (x + 2.0) + 1.0 / (x + 3.0)
-    s += 1.0 / (x + 4.0) + 1.0 / (x + 5.0) + 1.0 / (x + 6.0) + 1.0 / (x + 7.0)
-    z = x + 8.0
-    f = 1.0 / (z * z)
-    ser = f * (_B1 - f * (_B2 - f * (_B3 - f * (_B4 - f * (_B5 - f * _B6)))))
-    return vlog(z) - 0.5 / z - ser - s
-
-
 @njit(cache=True, forceinline=True, error_model="numpy")
 def singular_integral_dq_lane(t, h, lh, lt, l1p, q, v0, gi, psi):
     """d/dq of v0 ((t+h)^(2-q) - t^(2-q)) gi with gi = 1/Gamma(3-q) and psi = psi(3-q)

@@ -2,7 +2,7 @@
 
 The equations are those of :mod:`.am3_adjoint` (derived there), written as loops over the rows of a column-major
 batch that each write a few arrays, so that LLVM vectorises them, with the special functions of :mod:`.vmath`
-and :func:`.adjoint_block.vdigamma` (psi(2 - q) = psi(3 - q) - 1/(2 - q)). The interval driver is
+and :func:`.vmath.vdigamma` (psi(2 - q) = psi(3 - q) - 1/(2 - q)). The interval driver is
 :func:`.adjoint_block.interval_vjp_block` (its forward pass keeps the scalar columns, am3's previous-step
 columns among them, and the mode sums). Agrees with the row path to rounding (tests/gradients/test_gradients.py).
 """

@@ -187,3 +187,19 @@ def vsinpi(q):
     lo = ((_S[0] + z * _S[1]) + z2 * (_S[2] + z * _S[3])) + z4 * ((_S[4] + z * _S[5]) + z2 * (_S[6] + z * _S[7]))
     hi = (_S[8] + z * _S[9]) + z2 * (_S[10] + z * _S[11])
     return x * (lo + z8 * hi)
+
+
+# Bernoulli terms B_2k / (2k) of the digamma function's asymptotic series, k = 1..6
+_B1, _B2, _B3, _B4, _B5, _B6 = 1.0 / 12, 1.0 / 120, 1.0 / 252, 1.0 / 240, 1.0 / 132, 691.0 / 32760
+
+
+@njit(cache=True, forceinline=True, error_model="numpy")
+def vdigamma(x):
+    """psi(x) for 1 <= x <= 4, branch-free: psi(x) = psi(x + 8) - sum_{k<8} 1/(x + k), then the asymptotic
+    series at z = x + 8 >= 9 to z^-12 (truncation < 4e-15; ``tests/kernel/test_vmath.py`` checks it against mpmath)."""
+    s = 1.0 / x + 1.0 / (x + 1.0) + 1.0 / (x + 2.0) + 1.0 / (x + 3.0)
+    s += 1.0 / (x + 4.0) + 1.0 / (x + 5.0) + 1.0 / (x + 6.0) + 1.0 / (x + 7.0)
+    z = x + 8.0
+    f = 1.0 / (z * z)
+    ser = f * (_B1 - f * (_B2 - f * (_B3 - f * (_B4 - f * (_B5 - f * _B6)))))
+    return vlog(z) - 0.5 / z - ser - s

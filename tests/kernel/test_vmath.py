@@ -92,3 +92,23 @@ def test_rgamma3_coefficients_are_the_documented_fit():
     with mp.workdps(40):
         fit = mp.chebyfit(lambda w: 1 / mp.gamma(3 - (w + 1) / 2), [-1, 1], 16)
     assert tuple(float(c) for c in fit[::-1]) == RGAMMA3_COEFS
+
+
+def test_digamma_within_1e_14_of_mpmath_on_its_range():
+    """``vdigamma`` on [1, 4] (the reverse mode's psi(3 - q), q in [0, 1], and am3's psi(2 - q)) is within 1e-14
+    absolute of mpmath's digamma at 30 digits, on 20 000 random points and the ends and integers."""
+    import mpmath
+
+    from fracdamp_env.kernel.vmath import vdigamma
+
+    @njit(cache=False)
+    def apply(x):
+        out = np.empty_like(x)
+        for i in range(x.size):
+            out[i] = vdigamma(x[i])
+        return out
+
+    x = np.r_[np.random.default_rng(20261225).uniform(1.0, 4.0, 20_000), 1.0, 2.0, 3.0, 4.0]
+    with mpmath.workdps(30):
+        ref = np.array([float(mpmath.digamma(mpmath.mpf(float(v)))) for v in x])
+    assert float(np.max(np.abs(apply(x) - ref))) <= 1e-14
