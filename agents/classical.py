@@ -146,14 +146,16 @@ class PDController(Controller):
 
     Args:
         env: the made env; its configuration (and its reset distribution, for tuning) is read.
-        kp, kd: gains in N/m and N s/m; if both are given no tuning is done.
+        kp: the position gain in N/m; with ``kd`` given too, no tuning is done.
+        kd: the velocity gain in N s/m.
         n_train: training episodes for the tuning.
         seed_base: first training seed (default 1,000,000, disjoint from evaluation seeds).
         x0: starting gains of Nelder-Mead.
 
     Attributes:
-        kp, kd: the gains in use; ``tuning`` holds the tuning report (mean training J,
-        passive training J, seeds, iterations) when tuned.
+        kp: the position gain in use (N/m).
+        kd: the velocity gain in use (N s/m).
+        tuning: the tuning report when tuned: mean training J, passive training J, seeds, iterations.
     """
 
     name = "pd"

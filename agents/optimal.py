@@ -242,7 +242,8 @@ class OptimalControl(Controller):
         starts: starting points of L-BFGS-B (see :func:`solve_episode`); the problem is
             mildly non-convex for the state-dependent orders, so the default runs two
             (zero and a seeded random sequence) and keeps the better local optimum.
-        max_iter, pgtol: optimiser settings (see :func:`solve_episode`).
+        max_iter: the optimiser's iteration limit (see :func:`solve_episode`).
+        pgtol: the optimiser's projected-gradient tolerance (see :func:`solve_episode`).
     """
 
     name = "optimal"

@@ -290,8 +290,8 @@ def evaluate(
             not be among ``controllers``.
 
     Raises:
-        ValueError / TypeError for an unknown id, a bad episode count, or a controller
-        that returns a NaN or a wrongly shaped action (:class:`agents.ControllerError`).
+        ValueError: an unknown id or a bad episode count (TypeError for a wrong type), or a controller that
+            returns a NaN or a wrongly shaped action (:class:`agents.ControllerError`).
     """
     env_id = _check_env_id(env_id)
     n_episodes = _check_n_episodes(n_episodes)

@@ -122,9 +122,11 @@ def identify(x: object, force: object, *, dt: float = 0.01, x0: float = 0.0, v0:
         x: measured positions (m) at t_n = n dt, n = 0..N (N + 1 samples; x[0] is not fitted).
         force: the known total force (N) held over each interval [t_n, t_n+1), shape (N,).
         dt: the sampling interval (s).
-        x0, v0: the known initial state (m, m/s).
+        x0: the known initial position (m).
+        v0: the known initial velocity (m/s).
         laws: the candidate order laws (names of :data:`fracdamp_env.LAW_NAMES`).
-        mass, guide_length: the known mass (kg) and guide half-length (m).
+        mass: the known mass (kg).
+        guide_length: the known guide half-length (m).
         substeps: solver steps per dt (default: steps of at most 2.5 ms, the paper's plant).
     """
     xs = finite_array("x", x)

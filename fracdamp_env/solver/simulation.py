@@ -67,9 +67,14 @@ def simulate(
         law: ``"viscoelastic"`` (eq. 4.1.8), ``"viscous-viscoelastic"`` or
             ``"viscoelastic-viscous"`` (eq. 4.2.1), a constant order in [1e-6, 1], or a
             callable q(x, v).
-        eta, omega_n, mass, guide_length: physical parameters (:class:`OscillatorParams`).
-        x0, v0: initial position (m) and velocity (m/s).
-        t_final, dt: horizon and output step (s); t_final must be a multiple of dt.
+        eta: damping ratio, c = 2 eta m omega_n^1.5 (:class:`OscillatorParams`).
+        omega_n: natural angular frequency (rad/s).
+        mass: mass (kg).
+        guide_length: guide half-length L (m).
+        x0: initial position (m).
+        v0: initial velocity (m/s).
+        t_final: horizon (s), a multiple of ``dt``.
+        dt: output step (s).
         control: None (F = 0), an array of N = t_final/dt forces (N), or a callable
             f(t, x, v, q) giving the total external force on [t, t + dt).
         method: ``"fast"`` (fixed-node memory, O(1) per step) or ``"direct"``
@@ -83,9 +88,9 @@ def simulate(
             (:class:`BatchSolver`); the direct method is trapezoidal.
 
     Raises:
-        ValueError / TypeError naming the argument for bad input;
-        LeftGuideError / OrderRangeError if the order law is evaluated where q is not
-        in (0, 1] (e.g. a position law beyond its guide).
+        ValueError: bad input (TypeError for a wrong type), naming the argument.
+        OrderRangeError: the order law is evaluated where q is not in (0, 1] (``LeftGuideError``, a subclass: a
+            position law beyond its guide).
 
     Accuracy: with the default ``substeps``, max |x - x_exact| <= 2e-4 max |x_exact| over [0, t_final]
     (:data:`fracdamp_env.model.params.ACCURACY`) for every plant this accepts; a plant the memory preset cannot
