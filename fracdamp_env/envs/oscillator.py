@@ -92,7 +92,8 @@ class FracVarOrderOscillatorEnv(gym.Env[np.ndarray, np.ndarray]):
 
     Floats ``t`` (s), ``q``, ``force`` (F_n, N), ``u`` (N), ``derivative`` (D^q x, m/s^q),
     ``energy`` (m v^2/2 + k x^2/2, J), ``cost``, ``penalty``; the seismic task's
-    ``ground_acceleration`` (m/s^2); ``termination`` (str) when terminated.
+    ``ground_acceleration`` (m/s^2); when terminated, ``termination`` (str) and ``termination_code`` (int,
+    the key of ``fracdamp_env.envs.config.TERMINATION_REASONS``, the vector env's form).
 
     ## Arguments
 
@@ -202,6 +203,7 @@ class FracVarOrderOscillatorEnv(gym.Env[np.ndarray, np.ndarray]):
         code = int(res[RES_CODE, 0])
         if code:
             info["termination"] = TERMINATION_REASONS[code]
+            info["termination_code"] = code  # the vector env's numeric form of the same reason
         if self.render_mode == "human":
             self.render()
         return obs[0], float(res[RES_REWARD, 0]), code != 0, False, info  # terminated: a termination code

@@ -20,6 +20,7 @@ from gymnasium.vector import AutoresetMode
 
 from ..util.extras import require_extra
 from . import starts
+from .config import TERMINATION_REASONS
 from .step_layout import action_array
 from .vector import FracVarOrderOscillatorVectorEnv
 
@@ -141,7 +142,7 @@ def _make_class():
                 for i in np.flatnonzero(dones):
                     infos[i] = {"terminal_observation": final_obs[i],
                                 "TimeLimit.truncated": bool(truncated[i] and not terminated[i]),
-                                "termination": final_info["termination"][i]}
+                                "termination": TERMINATION_REASONS.get(int(final_info["termination_code"][i]), "")}
             return obs, rewards.astype(np.float32), dones, infos
 
         def close(self) -> None:

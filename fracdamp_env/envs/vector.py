@@ -14,7 +14,7 @@ from gymnasium.vector.utils import batch_space
 from ..solver.batch import BatchSolver
 from ..util.validation import positive_int, seed_value
 from . import starts, task_config
-from .config import MAX_EPISODE_STEPS, TERMINATION_REASONS
+from .config import MAX_EPISODE_STEPS
 from .step import StepFunction
 from .step_layout import C_MAX_STEPS, FLAG_DONE, FLAG_TERM, FLAG_TRUNC, INFO_ROWS, N_RES, RES_CODE, RES_F0, RES_REWARD
 
@@ -47,9 +47,12 @@ class FracVarOrderOscillatorVectorEnv(VectorEnv):
       elsewhere) and that step's info in ``info["final_info"]``, with their masks; DISABLED: an
       env that ended must be reset with ``reset(options={"reset_mask": mask})`` (bool array of
       shape (N,)) before the next step (ResetNeeded otherwise);
-    * ``info`` holds arrays of shape (N,) for ``t, q, force, u, derivative, energy, cost,
-      penalty`` with their ``_key`` masks, and ``termination`` (object array of str, ""
-      where not terminated) with the mask ``_termination``;
+    * ``info`` holds only numeric arrays of shape (N,), each with its ``_key`` mask, in every step and every
+      autoreset mode (``final_info`` included), so TorchRL, skrl and Tianshou read them as specs of fixed
+      dtype: ``t, q, force, u, derivative, energy, cost, penalty`` (float64) and ``termination_code`` (int64,
+      0 where not terminated; its mask ``_termination_code`` marks the envs that terminated); the reason's
+      name is :data:`fracdamp_env.envs.config.TERMINATION_REASONS` ``[code]``, the single env's
+      ``info["termination"]``;
     * ``render()`` (``render_mode="rgb_array"``) returns a list of N frames, one per env,
       each (240, 600, 3) uint8, as ``CartPoleVectorEnv`` does (not tiled);
     * ``reset(options={"x0": ..., "v0": ...})`` takes scalars or arrays of shape (N,).
@@ -95,10 +98,6 @@ class FracVarOrderOscillatorVectorEnv(VectorEnv):
         self._no_noise = np.zeros((0, fn.noise_dim))
         self._ones = np.ones(n, dtype=bool)
         self._ones.setflags(write=False)  # the info masks of every step: read-only, so no caller can change them
-        self._no_term = np.full(n, "", dtype=object)
-        # info["termination"] by code: one fancy index instead of a loop over the terminated envs
-        self._reasons = np.array([TERMINATION_REASONS.get(c, "") if c else ""
-                                  for c in range(max(TERMINATION_REASONS) + 1)], dtype=object)
         self._rows = np.arange(n)
         self._randomised = cfg.start.eta_range is not None or cfg.start.omega_n_range is not None
         self._renderers: list | None = None
@@ -295,8 +294,9 @@ class FracVarOrderOscillatorVectorEnv(VectorEnv):
 
     def _info(self, res: np.ndarray, mask: np.ndarray, terminated: np.ndarray | None = None) -> dict[str, Any]:
         """The info dict from the rows of ``res`` (:data:`.step.INFO_ROWS`), each with the mask ``_key``, and
-        ``termination`` (str, "" where not terminated) with its mask ``_termination``; the seismic task adds
-        ``ground_acceleration``, a_g(t_n + dt/2) of the step (0 at a reset)."""
+        ``termination_code`` (int64, 0 where not terminated) with its mask ``_termination_code`` (the envs that
+        terminated); the seismic task adds ``ground_acceleration``, a_g(t_n + dt/2) of the step (0 at a reset).
+        Every value is a numeric array: no client has to read an object array."""
         info: dict[str, Any] = {}
         for key, row in INFO_ROWS:
             info[key] = res[row]
@@ -305,11 +305,11 @@ class FracVarOrderOscillatorVectorEnv(VectorEnv):
             info["ground_acceleration"] = -res[RES_F0] / self.config.plant.mass
             info["_ground_acceleration"] = mask
         if terminated is None or not terminated.any():
-            info["termination"] = self._no_term.copy()
-            info["_termination"] = np.zeros(self.num_envs, dtype=bool)
+            info["termination_code"] = np.zeros(self.num_envs, dtype=np.int64)
+            info["_termination_code"] = np.zeros(self.num_envs, dtype=bool)
         else:
-            info["termination"] = np.where(terminated, self._reasons[res[RES_CODE].astype(np.int64)], "")
-            info["_termination"] = terminated.copy()
+            info["termination_code"] = np.where(terminated, res[RES_CODE], 0.0).astype(np.int64)
+            info["_termination_code"] = terminated.copy()
         return info
 
     # ------------------------------------------------------------------ rendering

@@ -30,6 +30,46 @@ def _pair(mode: AutoresetMode):
     return native, sync
 
 
+def _numeric(info: dict, where: str = "info") -> None:
+    """Every value of a native vector env's ``info`` is a numeric (N,) array, ``final_info``'s values included;
+    only Gymnasium's own ``final_obs`` is an object array."""
+    for key, value in info.items():
+        if key == "final_info":
+            _numeric(value, "final_info")
+        elif key != "final_obs":
+            assert isinstance(value, np.ndarray) and value.dtype.kind in "biuf" and value.shape == (N,), \
+                (where, key, value)
+
+
+@pytest.mark.parametrize("mode", list(AutoresetMode))
+def test_info_holds_only_numeric_arrays_in_every_mode(mode):
+    """In each autoreset mode, over 300 steps crossing terminations and truncations, every info value of reset and
+    step is a numeric array (``final_info`` included): no object array for TorchRL's specs to trip on. The
+    termination code is nonzero exactly where the env terminated in that step, and the reason's name is
+    ``TERMINATION_REASONS[code]``."""
+    from fracdamp_env.envs.config import TERMINATION_REASONS
+
+    native, _ = _pair(mode)
+    _, info = native.reset(seed=3)
+    _numeric(info)
+    rng = np.random.default_rng(1)
+    codes = set()
+    for _ in range(STEPS):
+        _, _, term, trunc, info = native.step(rng.uniform(-1.5, 1.5, (N, 1)).astype(np.float32))
+        _numeric(info)
+        ended = info["final_info"] if mode == AutoresetMode.SAME_STEP and "final_info" in info else info
+        if mode == AutoresetMode.SAME_STEP and "final_info" in info:
+            assert not info["_termination_code"].any()  # the reset rows' info: nothing terminated there
+        mask = ended["_termination_code"] & info.get("_final_info", np.ones(N, bool))
+        np.testing.assert_array_equal(mask, term)
+        np.testing.assert_array_equal(ended["termination_code"] != 0, term)
+        codes.update(int(c) for c in ended["termination_code"][term])
+        if mode == AutoresetMode.DISABLED and (term | trunc).any():
+            _, info = native.reset(options={"reset_mask": term | trunc})
+            _numeric(info)
+    assert codes and all(TERMINATION_REASONS[c] for c in codes), codes
+
+
 @pytest.mark.parametrize("mode", list(AutoresetMode))
 def test_each_autoreset_mode_matches_sync_vector_env_step_for_step(mode):
     """For each mode the native env reports that mode and, over 300 steps, its observations, rewards, terminated and

@@ -13,6 +13,7 @@ from gymnasium.vector import AutoresetMode
 
 import fracdamp_env  # noqa: F401
 from fracdamp_env.envs import ENV_IDS
+from fracdamp_env.envs.config import TERMINATION_REASONS
 
 os.environ.setdefault("SDL_VIDEODRIVER", "dummy")
 
@@ -54,7 +55,10 @@ def compare_with_singles(env_id, n, steps, seed, actions_scale=1.0, max_episode_
             assert (vt[i], vtr[i]) == (t, tr)
             for key in INFO_KEYS:
                 assert abs(vi[key][i] - info[key]) <= 1e-12, key
-            assert vi["termination"][i] == info.get("termination", "")
+            assert vi["termination_code"][i] == info.get("termination_code", 0)
+            assert vi["_termination_code"][i] == ("termination" in info)
+            if "termination" in info:
+                assert TERMINATION_REASONS[int(vi["termination_code"][i])] == info["termination"]
             done[i] = t or tr
             n_terms += bool(t)
     return n_resets, n_terms
