@@ -60,12 +60,14 @@ def _numba_cache_dir(source_dir: Path) -> Path | None:
     """The folder numba caches the compiled functions of the modules in ``source_dir`` in (creating it, as numba
     does), by numba's own locators in numba's order: ``NUMBA_CACHE_DIR``, the in-tree ``__pycache__``, the
     user-wide cache; None where none of them can be written."""
-    from numba.core.caching import InTreeCacheLocator, UserProvidedCacheLocator, UserWideCacheLocator
+    import numba.core.caching as caching
 
     anchor = next(iter(sorted(Path(source_dir).glob("*.py"))), None)
     if anchor is None:
         return None
-    for cls in (UserProvidedCacheLocator, InTreeCacheLocator, UserWideCacheLocator):
+    # public names from numba 0.61 on; numba 0.60 (the lowest supported) has them with a leading underscore
+    names = ("UserProvidedCacheLocator", "InTreeCacheLocator", "UserWideCacheLocator")
+    for cls in (getattr(caching, n, None) or getattr(caching, "_" + n) for n in names):
         locator = cls.from_function(_anchor, str(anchor))
         if locator is not None:
             return Path(locator.get_cache_path())
