@@ -22,6 +22,7 @@ import time
 from pathlib import Path
 
 import pytest
+from _ray import ray_env  # noqa: F401  (the fixture of a private Ray instance, for every test module)
 
 ROOT = Path(__file__).resolve().parents[1]
 

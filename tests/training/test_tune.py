@@ -7,20 +7,18 @@ The sweeps are tiny: SAC for 200 steps, two reports, one search episode.
 from __future__ import annotations
 
 import json
-import os
-import secrets
 import shlex
 import signal
 import subprocess
 import sys
 import sysconfig
-import tempfile
 import time
 from pathlib import Path
 
 import numpy as np
 import pytest
-from _extras import need, need_netns
+from _extras import need
+from _ray import cluster_script, netns, ray_processes
 
 ROOT = Path(__file__).resolve().parents[2]
 ENV = "FracVarOrderOscillator-v0"
@@ -28,47 +26,6 @@ need("ray")
 need("optuna")
 TINY = ["--algo", "sac", "--env", ENV, "--budget", "200", "--reports", "2", "--episodes", "1",
         "--hyperparams", "learning_starts=100", "batch_size=32"]
-
-
-@pytest.fixture
-def ray_env():
-    """Environment of a private Ray instance: its own token file and a short temp dir (Unix socket paths)."""
-    need_netns()
-    tmp = Path(tempfile.mkdtemp(prefix="rt", dir="/tmp"))
-    token = tmp / "auth_token"
-    token.write_text(secrets.token_hex(32))
-    token.chmod(0o600)
-    env = {**os.environ, "RAY_AUTH_TOKEN_PATH": str(token), "RAY_TMPDIR": str(tmp), "RAY_USAGE_STATS_ENABLED": "0",
-           "PYTHONUNBUFFERED": "1"}
-    env.pop("RAY_ADDRESS", None)
-    try:
-        yield tmp, env
-    finally:
-        left = _ray_processes(tmp)
-        for pid in left:  # only the processes of this test's instance (their command lines name its temp dir)
-            try:
-                os.kill(pid, signal.SIGKILL)
-            except ProcessLookupError:
-                pass
-        subprocess.run(["rm", "-rf", str(tmp)], check=False)
-
-
-def _ray_processes(tmp: Path) -> list[int]:
-    """Pids of live processes whose command line names ``tmp`` (the Ray instance's temp dir)."""
-    out = []
-    for d in Path("/proc").iterdir():
-        if d.name.isdigit() and d.name != str(os.getpid()):
-            try:
-                cmd = (d / "cmdline").read_bytes().replace(b"\0", b" ").decode(errors="replace")
-            except OSError:
-                continue
-            if str(tmp) in cmd and "ray" in cmd:
-                out.append(int(d.name))
-    return out
-
-
-def _netns(script: str) -> list[str]:
-    return ["unshare", "-n", "bash", "-c", "ip link set lo up && " + script]
 
 
 def _rows(out: Path) -> list[dict[str, str]]:
@@ -87,16 +44,11 @@ def test_a_sweep_on_a_running_cluster_survives_a_failing_trial(ray_env, tmp_path
     out, space = tmp_path / "out", tmp_path / "space.yml"
     space.write_text("default:\n  learning_rate: {type: categorical, choices: [0.001, 0.0003, 0.0001, -1.0]}\n")
     points = json.dumps([{"learning_rate": v} for v in (0.001, -1.0, 0.0003, 0.0001)])
-    port = (f"$({shlex.quote(sys.executable)} -c 'import socket; s = socket.socket(); s.bind((\"127.0.0.1\", 0)); "
-            "print(s.getsockname()[1])')")
-    ray = shlex.quote(str(Path(sysconfig.get_path("scripts")) / "ray"))  # this interpreter's, not the PATH's
+    ray = str(Path(sysconfig.get_path("scripts")) / "ray")  # this interpreter's, not the PATH's
     tune = shlex.join([sys.executable, "-m", "training.tune", *TINY, "--trials", "4", "--out", str(out),
                        "--space", str(space), "--enqueue", points])
-    script = (f"PORT={port}; {ray} start --head --node-ip-address=127.0.0.1 --port=$PORT --num-cpus=2 "
-              f"--include-dashboard=false --disable-usage-stats --temp-dir={tmp} > {tmp}/start.log 2>&1 "
-              f"|| {{ cat {tmp}/start.log; exit 90; }}; "
-              f"{tune} --address 127.0.0.1:$PORT; rc=$?; {ray} stop > {tmp}/stop.log 2>&1; echo STOP_RC=$?; exit $rc")
-    res = subprocess.run(_netns(script), cwd=ROOT, env=env, capture_output=True, text=True, timeout=240)
+    script = cluster_script(sys.executable, ray, tmp, f"{tune} --address 127.0.0.1:$PORT")
+    res = subprocess.run(netns(script), cwd=ROOT, env=env, capture_output=True, text=True, timeout=240)
     log = f"rc={res.returncode}\n" + res.stdout[-4000:] + res.stderr[-4000:]
     assert res.returncode == 0, log
     assert "STOP_RC=0" in res.stdout, log
@@ -110,7 +62,7 @@ def test_a_sweep_on_a_running_cluster_survives_a_failing_trial(ray_env, tmp_path
                for v in (0.001, 0.0003, 0.0001))
     assert (out / f"search_sac_{ENV}.png").stat().st_size > 1000
     time.sleep(0.5)
-    assert _ray_processes(tmp) == [], "the cluster's processes outlived ray stop"
+    assert ray_processes(tmp) == [], "the cluster's processes outlived ray stop"
 
     from training.train import train
 
@@ -140,7 +92,7 @@ def test_an_interrupted_sweep_resumes_without_rerunning_finished_trials(ray_env,
     def events() -> list[dict]:
         return [json.loads(x) for x in log.read_text().splitlines()] if log.exists() else []
 
-    proc = subprocess.Popen(_netns("exec " + shlex.join(args)), cwd=ROOT, env=env, stdout=subprocess.PIPE,
+    proc = subprocess.Popen(netns("exec " + shlex.join(args)), cwd=ROOT, env=env, stdout=subprocess.PIPE,
                             stderr=subprocess.STDOUT, text=True)
     try:
         deadline = time.monotonic() + 150
@@ -162,7 +114,7 @@ def test_an_interrupted_sweep_resumes_without_rerunning_finished_trials(ray_env,
     before = events()
     ended = {e["trial_id"] for e in before if e["event"] == "end"}
     assert len(ended) == 1, first_out[-3000:]
-    res = subprocess.run(_netns(shlex.join([*args, "--resume"])), cwd=ROOT, env=env, capture_output=True, text=True,
+    res = subprocess.run(netns(shlex.join([*args, "--resume"])), cwd=ROOT, env=env, capture_output=True, text=True,
                          timeout=240)
     assert res.returncode == 0, res.stdout[-3000:] + res.stderr[-3000:]
     after = events()[len(before):]
