@@ -8,7 +8,7 @@ from typing import Any
 import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
-from gymnasium.error import ResetNeeded
+from gymnasium.error import ClosedEnvironmentError, ResetNeeded
 
 from ..model.params import OscillatorParams
 from ..solver.batch import BatchSolver
@@ -138,6 +138,7 @@ class FracVarOrderOscillatorEnv(gym.Env[np.ndarray, np.ndarray]):
         self._row0 = np.zeros(1, dtype=np.int64)
         self._noisy = cfg.sensors.noise_std > 0.0
         self._needs_reset = True
+        self._closed = False
         self._renderer = None
         self.render_fps = self.metadata["render_fps"]
 
@@ -165,6 +166,8 @@ class FracVarOrderOscillatorEnv(gym.Env[np.ndarray, np.ndarray]):
         return float(fn.ground_row(1)[0]) if fn.ground is not None else 0.0
 
     def reset(self, *, seed: int | None = None, options: dict | None = None) -> tuple[np.ndarray, dict]:
+        if self._closed:
+            raise ClosedEnvironmentError("reset() on a closed env: make a new one with gym.make")
         cfg = self.config
         seed = seed_value("seed", seed)
         opts = starts.check_options(cfg, options)  # before anything is seeded or drawn
@@ -184,7 +187,9 @@ class FracVarOrderOscillatorEnv(gym.Env[np.ndarray, np.ndarray]):
 
     def step(self, action: np.ndarray) -> tuple[np.ndarray, float, bool, bool, dict]:
         """Advance by dt under the action: the vector env's step (:class:`.step.StepFunction`) for N = 1."""
-        if self._needs_reset:
+        if self._needs_reset:  # (also set by close(), so the open env's step tests one flag)
+            if self._closed:
+                raise ClosedEnvironmentError("step() on a closed env: make a new one with gym.make")
             raise ResetNeeded("Cannot call env.step() before calling env.reset()")
         fn = self.step_function
         # the common case without a call: a native float32/float64 array of shape (1,); anything else (another
@@ -226,6 +231,10 @@ class FracVarOrderOscillatorEnv(gym.Env[np.ndarray, np.ndarray]):
         return self._renderer.frame(float(s.x[0]), float(s.q[0]), float(fn.u[0]), t)
 
     def close(self) -> None:
+        """Release the renderer; later ``reset`` and ``step`` calls raise ``ClosedEnvironmentError``, as
+        Gymnasium's async vector env does."""
+        self._closed = True
+        self._needs_reset = True
         if self._renderer is not None:
             self._renderer.close()
             self._renderer = None

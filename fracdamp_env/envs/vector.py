@@ -6,7 +6,7 @@ from typing import Any
 
 import numpy as np
 from gymnasium import spaces
-from gymnasium.error import ResetNeeded
+from gymnasium.error import ClosedEnvironmentError, ResetNeeded
 from gymnasium.utils import seeding
 from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
@@ -218,6 +218,8 @@ class FracVarOrderOscillatorVectorEnv(VectorEnv):
               options: dict | None = None) -> tuple[np.ndarray, dict]:
         """Reset every env, or with ``options={"reset_mask": mask}`` only the envs where the bool array ``mask``
         (N,) is True (the others keep their state and observation; ``seed``, if given, seeds only those)."""
+        if self.closed:
+            raise ClosedEnvironmentError("reset() on a closed vector env: make a new one with gym.make_vec")
         n = self.num_envs
         opts = dict(options) if isinstance(options, dict) else options
         mask = _reset_mask(opts.pop("reset_mask"), n) if isinstance(opts, dict) and "reset_mask" in opts else None
@@ -244,7 +246,9 @@ class FracVarOrderOscillatorVectorEnv(VectorEnv):
 
     def step(self, actions: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, dict]:
         """One step of every env under ``actions`` (N, 1) or (N,), with the autoreset of :attr:`autoreset_mode`."""
-        if self._needs_reset:
+        if self._needs_reset:  # (also set by close(), so the open env's step tests one flag)
+            if self.closed:
+                raise ClosedEnvironmentError("step() on a closed vector env: make a new one with gym.make_vec")
             raise ResetNeeded("Cannot call step() before calling reset()")
         mode = self.autoreset_mode
         if mode == AutoresetMode.DISABLED and self._ended.any():
@@ -333,7 +337,10 @@ class FracVarOrderOscillatorVectorEnv(VectorEnv):
                 for i, r in enumerate(self._renderers)]
 
     def close_extras(self, **kwargs: Any) -> None:
+        """Release the renderers; ``close()`` then marks the env closed: ``reset`` and ``step`` raise
+        ``ClosedEnvironmentError``, as Gymnasium's async vector env does."""
         self._renderers = None
+        self._needs_reset = True
 
     def __getstate__(self) -> dict:
         state = self.__dict__.copy()
