@@ -14,6 +14,10 @@ kernel's ``__init__`` runs it for ``fracdamp_env``, ``agents/__init__`` for ``ag
   (a system-wide install used by another account), so the caches found there are copied once into the folder
   numba does use, where they load without compiling (the index of a cache is keyed by the source's content,
   not by its place, so a copy is valid);
+* **no unreadable cache**: numba stops with an unpickling error in every later process when one of its cache
+  files is truncated or corrupted (a full disk, a killed copy); each index and data file is checked once per
+  version (its size and modification time, recorded beside the caches) to be whole pickles, and a function whose
+  files are not is dropped, with one warning naming them, so numba compiles it again;
 * **no stale code**: numba invalidates a function's cache when its own source file changes, but not when a
   function it inlined from another file does; the SHA-256 of every source file of the package is kept in a
   stamp beside the caches, and when it differs the package's cache files there are deleted before anything is
@@ -158,6 +162,75 @@ def _drop_stale(folder: Path, name: str, digest: str, stems: set[str]) -> list[P
     return removed
 
 
+def _whole_pickles(data: bytes, count: int) -> bool:
+    """Whether ``data`` is exactly ``count`` complete pickles, one after the other (read by opcode, nothing
+    executed): what numba writes, an index being a version pickle and an (stamp, overloads) pickle."""
+    import pickletools
+
+    pos = 0
+    try:
+        for _ in range(count):
+            end = None
+            for op, _arg, at in pickletools.genops(data[pos:]):
+                if op.name == "STOP":
+                    end = pos + at + 1
+            if end is None:
+                return False
+            pos = end
+    except Exception:  # noqa: BLE001  (any parse failure means the file is not readable)
+        return False
+    return pos == len(data)
+
+
+def _drop_unreadable(folder: Path, name: str, stems: set[str]) -> list[Path]:
+    """Delete the cache files of every function of ``stems`` in ``folder`` that has an index or data file numba
+    could not read (:func:`_whole_pickles`), checking each file once per (size, mtime) version (the record
+    ``<name>.cache-checked`` in ``folder``); returns the deleted files."""
+    record_path = folder / f"{name}.cache-checked"
+    record: dict[str, str] = {}
+    try:
+        for line in record_path.read_text().splitlines():  # "<file> <size> <mtime_ns>"
+            parts = line.split()
+            if len(parts) == 3:
+                record[parts[0]] = f"{parts[1]} {parts[2]}"
+    except OSError:
+        pass
+    checked: dict[str, str] = {}
+    bad_groups: set[str] = set()
+    for f in _module_files(folder, stems):
+        try:
+            st = f.stat()
+        except OSError:
+            continue
+        version = f"{st.st_size} {st.st_mtime_ns}"
+        group = f.name[:-4] if f.suffix == ".nbi" else f.name.rsplit(".", 2)[0]  # X.nbi, X.<k>.nbc
+        if record.get(f.name) != version:
+            try:
+                ok = _whole_pickles(f.read_bytes(), 2 if f.suffix == ".nbi" else 1)
+            except OSError:
+                ok = False
+            if not ok:
+                bad_groups.add(group)
+                continue
+        checked[f.name] = version
+    removed = []
+    if bad_groups:
+        for f in _module_files(folder, stems):
+            group = f.name[:-4] if f.suffix == ".nbi" else f.name.rsplit(".", 2)[0]
+            if group in bad_groups:
+                f.unlink(missing_ok=True)
+                checked.pop(f.name, None)
+                removed.append(f)
+        warnings.warn(f"fracdamp_env: dropped unreadable numba cache files in {folder} (truncated or corrupted; "
+                      f"numba compiles these functions again): {', '.join(sorted(p.name for p in removed))}",
+                      RuntimeWarning, stacklevel=3)
+    if checked != record:
+        tmp = folder / f".{record_path.name}.{os.getpid()}"
+        tmp.write_text("".join(f"{k} {v}\n" for k, v in sorted(checked.items())))
+        os.replace(tmp, record_path)
+    return removed
+
+
 PACKAGE_DIR = Path(__file__).resolve().parents[1]
 """The folder of ``fracdamp_env``."""
 
@@ -192,6 +265,7 @@ def prepare(name: str, package_dir: Path, roots: Sequence[Path] | None = None) -
             if target != d / "__pycache__":
                 _seed(d / "__pycache__", target, name, digest, stems)
             removed += _drop_stale(target, name, digest, stems)
+            removed += _drop_unreadable(target, name, stems)
         except OSError:
             continue
     return removed
