@@ -46,6 +46,7 @@ nav:
   - Vector env and RL libraries: vector-env.md
   - Controllers: controllers.md
   - Benchmark: benchmark/README.md
+  - Training runs: runs.md
   - Tuning: tuning.md
   - Searches: search/README.md
   - Performance: performance.md

@@ -166,8 +166,25 @@ def load_obs_norm(path: Path) -> dict | None:
         rms = vn.obs_rms
         return {"mean": np.asarray(rms.mean), "var": np.asarray(rms.var), "epsilon": float(vn.epsilon),
                 "clip": float(vn.clip_obs)}
-    d = json.loads(path.read_text())
-    return {"mean": np.asarray(d["mean"]), "var": np.asarray(d["var"]), "epsilon": d["epsilon"], "clip": d["clip"]}
+    label = f"the observation normalisation {str(path)!r}"
+    try:
+        d = json.loads(path.read_text())
+    except (OSError, UnicodeDecodeError, json.JSONDecodeError) as exc:
+        raise ValueError(f"{label} cannot be read as JSON ({exc}): copy it again from its run folder") from None
+    if not isinstance(d, dict) or not {"mean", "var", "epsilon", "clip"} <= d.keys():
+        raise ValueError(f"{label} must hold 'mean', 'var', 'epsilon' and 'clip', got "
+                         f"{sorted(d) if isinstance(d, dict) else type(d).__name__}")
+    try:
+        mean, var = np.asarray(d["mean"], dtype=np.float64), np.asarray(d["var"], dtype=np.float64)
+        eps, clip = float(d["epsilon"]), float(d["clip"])
+    except (TypeError, ValueError) as exc:
+        raise ValueError(f"{label} holds a non-numeric entry ({exc})") from None
+    if mean.ndim != 1 or mean.shape != var.shape or not mean.size:
+        raise ValueError(f"{label}: 'mean' and 'var' must be vectors of one length, got shapes {mean.shape} and "
+                         f"{var.shape}")
+    if not (np.isfinite(mean).all() and np.isfinite(var).all() and (var >= 0).all() and eps > 0 and clip > 0):
+        raise ValueError(f"{label} holds a non-finite or negative statistic")
+    return {"mean": mean, "var": var, "epsilon": eps, "clip": clip}
 
 
 _POLICY_FAMILY = {"sac": "sac", "td3": "td3", "ddpg": "td3", "ppo": "common", "a2c": "common", "tqc": "tqc",
@@ -213,18 +230,33 @@ def check_model_zip(zip_path: str | Path, algo: str | None = None, name: str = "
 
 
 def load_model(algo: str, zip_path: Path, obs_norm_path: Path | None = None, residual: dict | None = None,
-               frame_stack: int | None = None):
+               frame_stack: int | None = None, normalize: bool | None = None):
     """Load an SB3 model zip (CPU) and its optional observation normalisation (``obs_norm.json``, or the
     ``vecnormalize.pkl`` of an SB3 or RL-Zoo run); ``frame_stack``: the k of a model trained on k stacked
     observations (:class:`PretrainedAgent`; ValueError naming it unless it divides the model's input).
 
-    The zip is checked first (:func:`check_model_zip`: it exists as given, is SB3's, of ``algo``).
+    The zip is checked first (:func:`check_model_zip`: it exists as given, is SB3's, of ``algo``), and the
+    normalisation against what the run recorded: ``normalize`` True (False) with the file missing (present), or a
+    file whose length is not the model's observation width, raises ValueError naming the file.
     With ``residual = {"base": name, "scale": s}`` the policy is wrapped in
     :class:`agents.residual.ResidualAgent` (bind it to an env before use).
     """
     cls = algo_class(algo)
     model = cls.load(str(check_model_zip(zip_path, algo)), device="cpu")
-    agent = PretrainedAgent(model, load_obs_norm(obs_norm_path) if obs_norm_path else None, frame_stack)
+    norm = load_obs_norm(obs_norm_path) if obs_norm_path else None
+    if normalize and norm is None:
+        raise ValueError(f"the model {str(zip_path)!r} was trained on normalised observations (normalize: true) but "
+                         f"its normalisation {str(obs_norm_path)!r} is missing: without it the policy sees raw "
+                         "observations and scores far lower; copy it from the run folder")
+    if normalize is False and norm is not None:
+        raise ValueError(f"the model {str(zip_path)!r} was trained without observation normalisation (normalize: "
+                         f"false), but {str(obs_norm_path)!r} exists: a file of another run, remove it")
+    if norm is not None:
+        width = int(np.prod(model.observation_space.shape)) // (frame_stack or 1)
+        if norm["mean"].size != width:
+            raise ValueError(f"the observation normalisation {str(obs_norm_path)!r} has {norm['mean'].size} "
+                             f"entries, the model's observations {width}: a file of another run")
+    agent = PretrainedAgent(model, norm, frame_stack)
     if residual:
         from .residual import ResidualAgent
 
@@ -246,5 +278,7 @@ def load_pretrained(algo: str, env_id: str) -> PretrainedAgent:
         import yaml
 
         meta = yaml.safe_load(meta_path.read_text()) or {}
+    config = meta.get("config") or {}
     return load_model(meta.get("algo", algo.partition("+")[0]), path, path.with_suffix(".obs_norm.json"),
-                      residual=meta.get("residual"), frame_stack=(meta.get("config") or {}).get("frame_stack"))
+                      residual=meta.get("residual"), frame_stack=config.get("frame_stack"),
+                      normalize=config.get("normalize"))

@@ -58,7 +58,6 @@ from __future__ import annotations
 
 import argparse
 import os
-import shutil
 import time
 from pathlib import Path
 from typing import Any
@@ -82,6 +81,7 @@ from .benchmark_report import (  # noqa: F401  (the tables' and plots' names: pu
 from .benchmark_runs import collect_runs, run_agent, run_kwargs, train_on_ray, train_run  # noqa: F401
 from .hyperparameters import CLASSICAL, EVAL_SEED, HELDOUT_SEED, VALIDATION_SEED_BASE
 from .iqm import IQM_REPS, iqm_intervals, plot_iqm  # noqa: F401  (IQM_REPS, iqm_intervals: public here too)
+from .run_folder import copy_atomic, write_text_atomic
 from .train import DEFAULT_ENV
 
 
@@ -131,6 +131,16 @@ def check_benchmark_args(env_id: str, algos: tuple[str, ...], seeds: tuple[int, 
         seed_arg("seeds", s)
     if timesteps is not None:
         count("timesteps", timesteps)
+        from .train import resolve_run
+
+        for label in algos:  # a budget below the validation period would leave the learning curve empty
+            algo, _, base = str(label).partition("+")
+            if label == "apg":
+                continue
+            period = resolve_run(algo, env_id, timesteps=timesteps, residual=base or None)["eval_freq"]
+            if timesteps < period:
+                raise ValueError(f"'timesteps' = {timesteps} is below {label}'s validation period (eval_freq = "
+                                 f"{period} steps): its learning curve would have no point; use at least {period}")
     count("episodes", episodes)
     if address:
         check_ray_address(address)
@@ -246,14 +256,14 @@ def _ship_pretrained(env_id: str, best: dict[str, dict[str, Any]], heldout: dict
     for algo, b in best.items():
         stem = PRETRAINED_DIR / f"{algo}_{env_id}"
         if algo == "apg":  # a torch policy file (agents.apg), not an SB3 zip
-            shutil.copy(b["dir"] / "model.pt", apg_path(env_id))
-        else:
-            for suffix in (".zip", ".obs_norm.json"):
-                stem.with_suffix(suffix).unlink(missing_ok=True)
-            shutil.copy(b["dir"] / "model.zip", stem.with_suffix(".zip"))
+            copy_atomic(b["dir"] / "model.pt", apg_path(env_id))
+        else:  # each file copied under a temporary name and renamed into place; a stale normalisation removed
+            copy_atomic(b["dir"] / "model.zip", stem.with_suffix(".zip"))
             norm = b["dir"] / "obs_norm.json"
             if norm.exists():
-                shutil.copy(norm, stem.with_suffix(".obs_norm.json"))
+                copy_atomic(norm, stem.with_suffix(".obs_norm.json"))
+            else:
+                stem.with_suffix(".obs_norm.json").unlink(missing_ok=True)
         meta = {"algo": b["algo"], "env_id": env_id, "seed": b["seed"], "residual": b["info"].get("residual"),
                 "env_kwargs": b["info"]["env_kwargs"], "config": b["info"],
                 "selection": f"the seed with {SELECTION} (seeds {VALIDATION_SEED_BASE}.."
@@ -268,7 +278,7 @@ def _ship_pretrained(env_id: str, best: dict[str, dict[str, Any]], heldout: dict
             meta["check"] = {"episodes": len(first), "seed": EVAL_SEED,
                              "mean_return": float(np.mean([e["return"] for e in first])),
                              "S": float(np.mean([e["S"] for e in first]))}
-        stem.with_suffix(".yml").write_text(yaml.safe_dump(meta, sort_keys=False))
+        write_text_atomic(stem.with_suffix(".yml"), yaml.safe_dump(meta, sort_keys=False))
 
 
 def apg_unavailable(env_id: str) -> str | None:
@@ -327,7 +337,16 @@ def main(argv: list[str] | None = None) -> None:
     """Command-line entry point (see module docstring)."""
     from fracdamp_env.envs import ENV_IDS
 
-    from .cli import agent_label, env_id_or_all, existing_dir_or_new, positive_int, preflight, ray_address, seed_int
+    from .cli import (
+        agent_label,
+        check_writable,
+        env_id_or_all,
+        existing_dir_or_new,
+        positive_int,
+        preflight,
+        ray_address,
+        seed_int,
+    )
 
     ap = argparse.ArgumentParser(prog="python -m training.benchmark", description=__doc__,
                                  formatter_class=argparse.RawDescriptionHelpFormatter)
@@ -356,7 +375,11 @@ def main(argv: list[str] | None = None) -> None:
                 algos[env_id] = tuple(x for x in a.algos if x != "apg")
                 print(f"{env_id}: no apg ({why})", flush=True)
     for env_id in ids:
-        preflight(ap, None, check_benchmark_args, env_id, algos[env_id], tuple(a.seeds), a.timesteps, a.episodes)
+        preflight(ap, "--timesteps" if a.timesteps else None, check_benchmark_args, env_id, algos[env_id],
+                  tuple(a.seeds), a.timesteps, a.episodes)
+    runs = sum(len(algos[e]) for e in ids) * len(a.seeds)  # about 20 MiB a run (model, logs), 50 MiB of outputs
+    preflight(ap, "--runs-dir", check_writable, a.runs_dir, 0 if a.reuse else runs * 20 * 2**20)
+    preflight(ap, "--out", check_writable, a.out, 50 * 2**20)
     t0 = time.perf_counter()
     for env_id in ids:
         benchmark(env_id, algos[env_id], tuple(a.seeds), timesteps=a.timesteps, episodes=a.episodes, out=a.out,

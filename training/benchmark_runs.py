@@ -51,9 +51,9 @@ def collect_runs(env_id: str, algos: tuple[str, ...], seeds: tuple[int, ...], *,
     for label in algos:
         for seed in seeds:
             run_dir = models / f"{label}_{env_id}_s{seed}"
-            model_file = run_dir / ("model.pt" if label == "apg" else "model.zip")
-            if reuse and model_file.exists() and (run_dir / "config.yml").exists():
-                done[label, seed] = run_dir, yaml.safe_load((run_dir / "config.yml").read_text())
+            found = reusable(run_dir, label, env_id, seed, timesteps, env_kwargs) if reuse else None
+            if found is not None:
+                done[label, seed] = run_dir, found
                 print(f"{label} seed {seed}: reusing {run_dir}", flush=True)
             else:
                 jobs.append((label, seed))
@@ -68,6 +68,41 @@ def collect_runs(env_id: str, algos: tuple[str, ...], seeds: tuple[int, ...], *,
                      "algo": label.partition("+")[0]} for seed in seeds] for label in algos}
 
 
+def reusable(run_dir: Path, label: str, env_id: str, seed: int, timesteps: int | None,
+             env_kwargs: dict | None) -> dict[str, Any] | None:
+    """The run info of ``run_dir`` if it is a complete run (:func:`training.run_folder.check_complete`) of the
+    budget this benchmark asks for (``timesteps``, else the yml's), else None, saying why where the folder exists:
+    an interrupted, older-format or other-budget run is trained again, never averaged in."""
+    from .run_folder import RunFolderError, check_complete
+
+    if not run_dir.exists():
+        return None
+    try:
+        if label == "apg":  # APG run folders have no manifest: the model and config, with the budget checked
+            from .apg_method import resolve_apg
+
+            budget = resolve_apg(env_id, seed=seed, timesteps=timesteps, env_kwargs=env_kwargs)["hp"]["n_timesteps"]
+            if not (run_dir / "model.pt").exists() or not (run_dir / "config.yml").exists():
+                raise RunFolderError(f"{run_dir} lacks model.pt or config.yml")
+            info = yaml.safe_load((run_dir / "config.yml").read_text())
+            recorded = (info.get("hyperparams") or {}).get("n_timesteps")
+        else:
+            from .train import resolve_run
+
+            algo, _, base = label.partition("+")
+            budget = resolve_run(algo, env_id, seed=seed, timesteps=timesteps, env_kwargs=env_kwargs,
+                                 residual=base or None)["timesteps"]
+            check_complete(run_dir, timesteps=budget)
+            info = yaml.safe_load((run_dir / "config.yml").read_text())
+            recorded = info.get("timesteps")
+        if recorded is None or int(recorded) != int(budget):
+            raise RunFolderError(f"{run_dir} was trained for {recorded} steps, not the {budget} asked for")
+    except RunFolderError as e:
+        print(f"{label} seed {seed}: not reusing it ({e}); training it again", flush=True)
+        return None
+    return info
+
+
 def run_agent(run: dict[str, Any]) -> Any:
     """The trained controller of one benchmark run (an entry of :func:`collect_runs`): its APG policy or its SB3
     model with its observation normalisation, residual base and frame stack."""
@@ -77,7 +112,8 @@ def run_agent(run: dict[str, Any]) -> Any:
     if run["algo"] == "apg":
         return load_apg(run["dir"] / "model.pt")
     return load_model(run["algo"], run["dir"] / "model.zip", run["dir"] / "obs_norm.json",
-                      residual=run["info"].get("residual"), frame_stack=run["info"].get("frame_stack"))
+                      residual=run["info"].get("residual"), frame_stack=run["info"].get("frame_stack"),
+                      normalize=run["info"].get("normalize"))
 
 
 def run_kwargs(rs: list[dict[str, Any]]) -> dict:

@@ -145,6 +145,33 @@ def existing_dir_or_new(text: str) -> Path:
     return p
 
 
+def check_writable(path: str | Path, need_bytes: int = 0) -> Path:
+    """``path`` (a folder, made when needed) if a file can be created there and its filesystem has ``need_bytes``
+    free; ValueError saying which otherwise. Checked on the nearest existing folder, by creating and removing a
+    file (permissions alone do not show a read-only filesystem)."""
+    import os
+    import shutil
+    import tempfile
+
+    p = Path(path)
+    base = p
+    while not base.exists():
+        base = base.parent
+    if not base.is_dir():
+        raise ValueError(f"{str(p)!r}: {str(base)!r} is a file, not a folder")
+    try:
+        fd, name = tempfile.mkstemp(prefix=".write-check-", dir=base)
+        os.close(fd)
+        os.unlink(name)
+    except OSError as exc:
+        raise ValueError(f"{str(p)!r} cannot be written ({exc.strerror or exc}): choose another folder") from None
+    free = shutil.disk_usage(base).free
+    if free < need_bytes:
+        raise ValueError(f"{str(p)!r}: its filesystem has {free / 2**20:.0f} MiB free, and this needs about "
+                         f"{need_bytes / 2**20:.0f} MiB: free some space or choose another folder")
+    return p
+
+
 def conf_file(text: str) -> Path:
     """An RL-Zoo hyperparameter file: readable UTF-8 YAML mapping env ids to mappings
     (:func:`training.hyperparameters.read_zoo_table`)."""

@@ -39,10 +39,16 @@ def run(algo: str, env_id: str, *, episodes: int = 1, seed: int = 0, video_dir: 
         check_model_zip(model_path, algo, "'model_path'")
     if model_path is None:
         agent = load_pretrained(algo, env_id)
-    else:  # a run folder of training.train: its config.yml says whether the policy saw stacked observations
-        cfg = Path(model_path).with_name("config.yml")
-        stack = (yaml.safe_load(cfg.read_text()) or {}).get("frame_stack") if cfg.exists() else None
-        agent = load_model(algo, Path(model_path), Path(model_path).with_name("obs_norm.json"), frame_stack=stack)
+    else:  # a run folder of training.train (a config.yml beside): complete, and its config says how the policy saw
+        cfg = Path(model_path).with_name("config.yml")  # its observations (normalised, stacked)
+        conf = {}
+        if cfg.exists():
+            from .run_folder import check_complete
+
+            check_complete(Path(model_path).parent)
+            conf = yaml.safe_load(cfg.read_text()) or {}
+        agent = load_model(algo, Path(model_path), Path(model_path).with_name("obs_norm.json"),
+                           frame_stack=conf.get("frame_stack"), normalize=conf.get("normalize"))
     env = gym.make(env_id, render_mode="rgb_array" if video_dir else "human")
     if video_dir:
         env = gym.wrappers.RecordVideo(env, video_dir, episode_trigger=lambda i: True, name_prefix=f"{algo}-{env_id}")

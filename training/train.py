@@ -59,6 +59,7 @@ from .hyperparameters import (
     train_env_seed,
     validation_seeds,
 )
+from .run_folder import RunFolderError, RunInterrupted, RunTransaction, interrupted_exit, replaced_whole
 from .runs import check_env_kwargs, removed_on_failure, run_info, save_run  # noqa: F401  (check_env_kwargs: public here too)
 from .validation import validation_callback_class
 
@@ -188,11 +189,13 @@ def train(
         eval_env = make_vec_env(algo, env_id, env_kwargs, 1, VALIDATION_SEED_BASE, normalize, gamma, training=False,
                                 residual=res, frame_stack=stack)
         tb = _tensorboard_dir(log_dir)
-        # the folders are made once the envs are (a bad env kwarg leaves none), and removed if the run fails
-        with removed_on_failure(run_dir, None if tb is None else Path(tb), f"{label}_{env_id}_s{seed}_"):
-            run_dir.mkdir(parents=True, exist_ok=True)
-            model, info = _learn(algo, env_id, plan, venv, eval_env, run_dir, tb, label, kwargs, torch_threads,
-                                 verbose, progress_bar, callbacks)
+        # the folders are made once the envs are (a bad env kwarg leaves none), and removed if the run fails; the
+        # run is written in a staging folder under the run folder's lock and put in place whole (run_folder)
+        with removed_on_failure(run_dir, None if tb is None else Path(tb), f"{label}_{env_id}_s{seed}_"), \
+                RunTransaction(run_dir) as tx:
+            model, info = _learn(algo, env_id, plan, venv, eval_env, tx.stage, tb, label, kwargs, torch_threads,
+                                 verbose, progress_bar, callbacks, interrupted=tx.interrupted)
+            tx.commit(info["timesteps"], {"algo": algo, "env_id": env_id, "seed": seed})
     finally:
         venv.close()
         if eval_env is not None:
@@ -213,9 +216,11 @@ def _tensorboard_dir(log_dir: str | Path | None) -> str | None:
 
 def _learn(algo: str, env_id: str, plan: dict[str, Any], venv: Any, eval_env: Any, run_dir: Path, tb: str | None,
            label: str, kwargs: dict[str, Any], torch_threads: int | None, verbose: int, progress_bar: bool,
-           callbacks: list | None) -> tuple[Any, dict]:
+           callbacks: list | None, interrupted: Path | None = None) -> tuple[Any, dict]:
     """The model of :func:`train` built, trained with the validation callback and saved into ``run_dir`` with its
-    ``config.yml``; returns (model, run info)."""
+    ``config.yml``; returns (model, run info). On KeyboardInterrupt the model so far is saved there with a
+    ``config.yml`` that says ``complete: false``, and :class:`RunInterrupted` raised (``interrupted``: where the
+    run folder's transaction keeps it)."""
     seed, total, n, normalize = plan["seed"], plan["timesteps"], plan["n_envs"], plan["normalize"]
     callback = validation_callback_class()(
         eval_env, validation_seeds(plan["eval_episodes"]), eval_freq=max(plan["eval_freq"] // n, 1),
@@ -231,8 +236,16 @@ def _learn(algo: str, env_id: str, plan: dict[str, Any], venv: Any, eval_env: An
     # episode evaluation episode `seed`; the training envs start from their own seeds instead.
     venv.seed(train_env_seed(seed))
     t0 = time.perf_counter()
-    model.learn(total_timesteps=total, callback=[callback, *callbacks] if callbacks else callback,
-                progress_bar=progress_bar, tb_log_name=f"{label}_{env_id}_s{seed}")
+    try:
+        model.learn(total_timesteps=total, callback=[callback, *callbacks] if callbacks else callback,
+                    progress_bar=progress_bar, tb_log_name=f"{label}_{env_id}_s{seed}")
+    except KeyboardInterrupt:  # keep the model so far, marked incomplete (no manifest), and say so
+        model.save(run_dir / "model.zip")
+        info = {**run_info(algo, env_id, plan, time.perf_counter() - t0, None), "complete": False,
+                "interrupted_at_timestep": int(model.num_timesteps)}
+        (run_dir / "config.yml").write_text(yaml.safe_dump(json.loads(json.dumps(info, default=str)),
+                                                           sort_keys=False))
+        raise RunInterrupted(int(model.num_timesteps), total, interrupted) from None
     wall = time.perf_counter() - t0
     selected = save_run(model, venv, callback, run_dir, normalize)
     info = run_info(algo, env_id, plan, wall, selected)
@@ -333,7 +346,7 @@ def _parser() -> argparse.ArgumentParser:
 
 def main(argv: list[str] | None = None) -> None:
     """Command-line entry point (see module docstring)."""
-    from .cli import preflight
+    from .cli import check_writable, preflight
 
     ap = _parser()
     args = ap.parse_args(argv)
@@ -350,11 +363,17 @@ def main(argv: list[str] | None = None) -> None:
                      residual_repeat=args.residual_repeat, conf_file=args.conf_file)
     preflight(ap, "--env-kwargs" if args.env_kwargs else ("--conf-file" if args.conf_file else None), check_env_kwargs,
               args.env, plan["env_kwargs"])
-    model, run_dir, info = train(args.algo, args.env, env_kwargs=env_kwargs, seed=args.seed,
-                                 timesteps=args.timesteps, n_envs=args.n_envs, save_dir=args.save_dir,
-                                 log_dir=args.log_dir, eval_freq=args.eval_freq, residual=args.residual,
-                                 residual_scale=args.residual_scale, residual_repeat=args.residual_repeat,
-                                 conf_file=args.conf_file)
+    preflight(ap, "--save-dir", check_writable, args.save_dir, 20 * 2**20)  # about 20 MiB: the model, its logs
+    try:
+        model, run_dir, info = train(args.algo, args.env, env_kwargs=env_kwargs, seed=args.seed,
+                                     timesteps=args.timesteps, n_envs=args.n_envs, save_dir=args.save_dir,
+                                     log_dir=args.log_dir, eval_freq=args.eval_freq, residual=args.residual,
+                                     residual_scale=args.residual_scale, residual_repeat=args.residual_repeat,
+                                     conf_file=args.conf_file)
+    except KeyboardInterrupt as e:
+        interrupted_exit(e, "training.train", argv)
+    except RunFolderError as e:  # another process writes the same run folder
+        ap.exit(2, f"{ap.prog}: error: {e}\n")
     print(f"trained {args.algo} on {args.env} for {info['timesteps']} steps in {info['wall_clock_s']} s -> {run_dir}")
     if not args.no_compare:
         from agents.pretrained import load_model
@@ -362,10 +381,14 @@ def main(argv: list[str] | None = None) -> None:
         from .evaluate import evaluate
 
         agent = load_model(args.algo, run_dir / "model.zip", run_dir / "obs_norm.json", residual=info["residual"],
-                           frame_stack=info.get("frame_stack"))
+                           frame_stack=info.get("frame_stack"), normalize=info.get("normalize"))
         label = args.algo if args.residual is None else f"{args.algo}+{args.residual}"
-        evaluate(args.env, ["passive", "pd", "lqr", "optimal", (label, agent)], n_episodes=args.eval_episodes,
-                 env_kwargs=info["env_kwargs"], out_dir=run_dir / "evaluation")
+        try:
+            with replaced_whole(run_dir / "evaluation") as out:  # in place whole, or not at all
+                evaluate(args.env, ["passive", "pd", "lqr", "optimal", (label, agent)], n_episodes=args.eval_episodes,
+                         env_kwargs=info["env_kwargs"], out_dir=out)
+        except KeyboardInterrupt as e:
+            interrupted_exit(e, "training.train", argv)
 
 
 if __name__ == "__main__":
