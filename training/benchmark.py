@@ -81,7 +81,7 @@ from .benchmark_report import (  # noqa: F401  (the tables' and plots' names: pu
 from .benchmark_runs import collect_runs, run_agent, run_kwargs, train_on_ray, train_run  # noqa: F401
 from .hyperparameters import CLASSICAL, EVAL_SEED, HELDOUT_SEED, VALIDATION_SEED_BASE
 from .iqm import IQM_REPS, iqm_intervals, plot_iqm  # noqa: F401  (IQM_REPS, iqm_intervals: public here too)
-from .run_folder import copy_atomic, write_text_atomic
+from .run_folder import copy_atomic, interrupted_exit, staged_files, write_text_atomic
 from .train import DEFAULT_ENV
 
 
@@ -133,10 +133,8 @@ def check_benchmark_args(env_id: str, algos: tuple[str, ...], seeds: tuple[int, 
         count("timesteps", timesteps)
         from .train import resolve_run
 
-        for label in algos:  # a budget below the validation period would leave the learning curve empty
+        for label in (x for x in algos if x != "apg"):  # a budget below the validation period: no curve
             algo, _, base = str(label).partition("+")
-            if label == "apg":
-                continue
             period = resolve_run(algo, env_id, timesteps=timesteps, residual=base or None)["eval_freq"]
             if timesteps < period:
                 raise ValueError(f"'timesteps' = {timesteps} is below {label}'s validation period (eval_freq = "
@@ -170,11 +168,13 @@ def benchmark(env_id: str = DEFAULT_ENV, algos: tuple[str, ...] = ("sac", "td3",
     rows, best, iqm = _tabulate(env_id, runs, ev)
     heldout = _heldout(env_id, best, episodes, opt_costs)
     out.mkdir(parents=True, exist_ok=True)  # (made once there is something to write: a failed run leaves none)
-    write_table(out, env_id, rows, best, heldout, episodes, ev["check"], structural_rows(ev["summary"], runs))
-    write_episode_scores(out, env_id, ev["episode_rows"])
-    plot_curves(out, env_id, runs)
-    plot_iqm(out, env_id, iqm, len(seeds), episodes)
-    plot_episode_trajectories(out, env_id, best, runs, run_agent)
+    with staged_files(out) as stage:  # tables, CSVs and figures: each renamed into place once all are written
+        write_table(stage, env_id, rows, best, heldout, episodes, ev["check"],
+                    structural_rows(ev["summary"], runs))
+        write_episode_scores(stage, env_id, ev["episode_rows"])
+        plot_curves(stage, env_id, runs)
+        plot_iqm(stage, env_id, iqm, len(seeds), episodes)
+        plot_episode_trajectories(stage, env_id, best, runs, run_agent)
     if update_pretrained:
         _ship_pretrained(env_id, best, heldout, opt_costs, ev["episode_rows"], episodes)
     return rows
@@ -381,10 +381,13 @@ def main(argv: list[str] | None = None) -> None:
     preflight(ap, "--runs-dir", check_writable, a.runs_dir, 0 if a.reuse else runs * 20 * 2**20)
     preflight(ap, "--out", check_writable, a.out, 50 * 2**20)
     t0 = time.perf_counter()
-    for env_id in ids:
-        benchmark(env_id, algos[env_id], tuple(a.seeds), timesteps=a.timesteps, episodes=a.episodes, out=a.out,
-                  runs_dir=a.runs_dir, update_pretrained=a.update_pretrained, reuse=a.reuse, use_ray=a.ray,
-                  address=a.address)
+    try:
+        for env_id in ids:
+            benchmark(env_id, algos[env_id], tuple(a.seeds), timesteps=a.timesteps, episodes=a.episodes, out=a.out,
+                      runs_dir=a.runs_dir, update_pretrained=a.update_pretrained, reuse=a.reuse, use_ray=a.ray,
+                      address=a.address)
+    except KeyboardInterrupt as e:  # the runs finished so far are complete and --reuse takes them
+        interrupted_exit(e, "training.benchmark", argv, "add --reuse to keep the runs completed so far")
     if a.env == ["all"]:  # the statistics over the suite, from every id's per-episode scores
         from .suite import read_episode_scores, suite_statistics, write_suite
 

@@ -242,13 +242,34 @@ def replaced_whole(final: str | Path) -> Iterator[Path]:
     swap_in(tmp, final)
 
 
-def interrupted_exit(e: KeyboardInterrupt, module: str, argv: list[str] | None) -> None:
+@contextlib.contextmanager
+def staged_files(out: str | Path) -> Iterator[Path]:
+    """A fresh folder beside ``out``'s files to write outputs into; when the body ends without an exception each
+    file written is renamed into ``out`` (replacing the one of the same name: every file is whole, old or new),
+    and the folder removed (also on failure, leaving ``out`` as it was)."""
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    stage = out / f".partial-{os.getpid()}"
+    shutil.rmtree(stage, ignore_errors=True)
+    stage.mkdir()
+    try:
+        yield stage
+        for f in sorted(p for p in stage.rglob("*") if p.is_file()):
+            target = out / f.relative_to(stage)
+            target.parent.mkdir(parents=True, exist_ok=True)
+            os.replace(f, target)
+    finally:
+        shutil.rmtree(stage, ignore_errors=True)
+
+
+def interrupted_exit(e: KeyboardInterrupt, module: str, argv: list[str] | None, hint: str = "") -> None:
     """What a SIGINT to ``python -m module`` left, said in one message, then exit 130 with no traceback: the model
-    so far of an interrupted run (:class:`RunInterrupted`), kept incomplete, or nothing."""
+    so far of an interrupted run (:class:`RunInterrupted`), kept incomplete, or nothing; ``hint`` is added."""
     import shlex
     import sys
 
     again = shlex.join(["python", "-m", module, *(sys.argv[1:] if argv is None else argv)])
+    again += f" ({hint})" if hint else ""
     if isinstance(e, RunInterrupted):
         print(f"interrupted at step {e.timestep} of {e.total}: the model so far is in {e.folder} (incomplete: "
               "benchmark --reuse and enjoy refuse it); a previous complete run of the same folder is untouched. "

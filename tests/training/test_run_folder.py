@@ -118,3 +118,24 @@ def test_a_manifest_that_is_not_complete_is_refused(tmp_path):
     (run / MANIFEST).write_text("{not json")
     with pytest.raises(RunFolderError, match="cannot be read"):
         check_complete(run)
+
+
+def test_staged_outputs_replace_each_file_whole_and_a_failure_changes_nothing(tmp_path):
+    """``staged_files``: outputs written in the staging folder are renamed into ``out`` when the body ends (replacing
+    files of the same name, keeping the others); when the body raises, ``out`` is as it was and no staging folder
+    is left."""
+    from training.run_folder import staged_files
+
+    out = tmp_path / "out"
+    out.mkdir()
+    (out / "a.md").write_text("old a")
+    (out / "other.md").write_text("kept")
+    with staged_files(out) as stage:
+        (stage / "a.md").write_text("new a")
+        (stage / "b.png").write_bytes(b"png")
+    assert {p.name: p.read_bytes() for p in out.iterdir()} == {"a.md": b"new a", "b.png": b"png", "other.md": b"kept"}
+    with pytest.raises(RuntimeError), staged_files(out) as stage:
+        (stage / "a.md").write_text("half")
+        raise RuntimeError("a figure failed")
+    assert (out / "a.md").read_text() == "new a" and sorted(p.name for p in out.iterdir()) == ["a.md", "b.png",
+                                                                                             "other.md"]
