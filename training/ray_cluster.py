@@ -33,3 +33,17 @@ def ray_init(address: str | None, num_cpus: int | None) -> None:
         from .runs import cpu_count
 
         ray.init(num_cpus=int(num_cpus or cpu_count()), include_dashboard=False, log_to_driver=False)
+        start_watchdog()
+
+
+def start_watchdog() -> None:
+    """Start :mod:`training.ray_watchdog` for this process (Linux), in a session of its own: if this process dies
+    in any way, SIGKILL included, the local Ray instance it started is ended too."""
+    import subprocess
+    import sys
+
+    if not os.path.isdir("/proc"):
+        return
+    subprocess.Popen([sys.executable, "-m", "training.ray_watchdog", str(os.getpid())], start_new_session=True,
+                     stdin=subprocess.DEVNULL, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
+                     cwd=os.path.dirname(os.path.dirname(os.path.abspath(__file__))))

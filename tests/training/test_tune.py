@@ -125,6 +125,52 @@ def test_an_interrupted_sweep_resumes_without_rerunning_finished_trials(ray_env,
     assert {e["trial_id"] for e in events() if e["event"] == "end"} == {r["trial"] for r in rows}
 
 
+def _instance_processes(tmp: Path) -> list[int]:
+    """Pids of live processes of the Ray instance in ``tmp``: its command line or its environment names ``tmp`` (Ray
+    renames some processes, e.g. ``ray::DashboardAgent``, so the command line alone misses them)."""
+    out = set(ray_processes(tmp))
+    for d in Path("/proc").iterdir():
+        if d.name.isdigit():
+            try:
+                if f"RAY_TMPDIR={tmp}".encode() in (d / "environ").read_bytes().split(b"\0"):
+                    state = (d / "stat").read_text().rsplit(")", 1)[1].split()[0]
+                    if state not in ("Z", "X"):
+                        out.add(int(d.name))
+            except OSError:
+                continue
+    return sorted(out)
+
+
+@pytest.mark.slow
+@pytest.mark.early
+def test_a_sigkilled_sweep_leaves_no_ray_process_behind(ray_env, tmp_path):
+    """SIGKILL to a local-default sweep once a trial has started: within 20 s no process of its Ray instance is
+    alive (its watchdog, training.ray_watchdog, ends them; they used to live on with parent 1 for minutes)."""
+    tmp, env = ray_env
+    out = tmp_path / "out"
+    args = [sys.executable, "-m", "training.tune", *TINY, "--budget", "100000", "--trials", "2", "--out", str(out),
+            "--num-cpus", "1", "--scheduler", "none"]
+    log = out / "trials.log"
+    proc = subprocess.Popen(netns("exec " + shlex.join(args)), cwd=ROOT, env=env, stdout=subprocess.PIPE,
+                            stderr=subprocess.STDOUT, text=True)
+    try:
+        deadline = time.monotonic() + 150
+        while not (log.exists() and '"start"' in log.read_text()):
+            assert proc.poll() is None and time.monotonic() < deadline, "no trial started"
+            time.sleep(0.2)
+        assert len(_instance_processes(tmp)) >= 3  # the GCS, the raylet, the trial's worker, ...: there to end
+        proc.send_signal(signal.SIGKILL)
+        proc.communicate(timeout=60)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+            proc.communicate()
+    deadline = time.monotonic() + 20
+    while _instance_processes(tmp) and time.monotonic() < deadline:
+        time.sleep(0.5)
+    assert _instance_processes(tmp) == []
+
+
 def test_iqm_intervals_are_rliables_and_reproducible():
     """The intervals are rliable's own: rliable's API called directly on the same scores with the same
     bootstrap settings (500 replications; its StratifiedBootstrap draws from numpy's global generator,
