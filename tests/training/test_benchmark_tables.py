@@ -109,11 +109,21 @@ def test_the_classical_rows_are_scored_on_the_registered_configuration(tmp_path,
             cost, done = cost - r, term or trunc
         costs.append(cost)
     assert costs[0] != costs[1]  # the reason
-    run = tmp_path / "models" / f"sac_{env_id}_s0"
-    run.mkdir(parents=True)
-    (run / "model.zip").write_bytes(b"")
-    (run / "config.yml").write_text(yaml.safe_dump({"env_kwargs": {"observation": "full"}, "timesteps": 1,
-                                                    "wall_clock_s": 0.0}))
+    import training.benchmark_runs as runs_mod
+    from training.run_folder import RunTransaction
+    from training.train import resolve_run
+
+    budget = resolve_run("sac", env_id)["timesteps"]  # a complete run of the budget asked for: --reuse takes it
+    with RunTransaction(tmp_path / "models" / f"sac_{env_id}_s0") as tx:
+        (tx.stage / "model.zip").write_bytes(b"")
+        (tx.stage / "config.yml").write_text(yaml.safe_dump({"env_kwargs": {"observation": "full"},
+                                                             "timesteps": budget, "wall_clock_s": 0.0}))
+        tx.commit(budget)
+
+    def no_training(*args, **kwargs):
+        raise AssertionError("the run was to be reused, not trained")
+
+    monkeypatch.setattr(runs_mod, "train_run", no_training)
     calls = []
 
     class Stop(Exception):
