@@ -13,14 +13,18 @@ are the reference. Then, each trial in a fresh folder:
 After each trial: every run folder that :func:`training.run_folder.check_complete` accepts must be complete (its
 model loads, its config's budget is the manifest's), the run folder must hold the previous complete run or a new
 complete one (no model lost), and ``benchmark --reuse`` with budget B must give tables identical to the reference
-(the wall-clock column aside). Prints each trial and the totals (JSON with ``--json``).
+(the wall-clock column aside; with ``--tables-every K`` only every K-th trial runs it, the others compare the model
+``--reuse`` would take with the reference's byte for byte). Prints each trial and the totals (JSON with
+``--json``).
 
-Usage: python -m benchmarks.faults [--trials 20] [--writers 10] [--budget 2048] [--other 4096] [--seed 0]
+Usage: python -m benchmarks.faults [--trials 20] [--writers 10] [--budget 10240] [--other 20480] [--seed 0]
 """
 
 from __future__ import annotations
 
 import argparse
+import contextlib
+import io
 import json
 import random
 import shutil
@@ -121,9 +125,12 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--trials", type=int, default=20, help="kills per kind (train/bench x SIGINT/SIGKILL)")
     ap.add_argument("--writers", type=int, default=10, help="second-writer trials")
-    ap.add_argument("--budget", type=int, default=2048)
-    ap.add_argument("--other", type=int, default=4096)
+    ap.add_argument("--budget", type=int, default=10240)
+    ap.add_argument("--other", type=int, default=20480)
     ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--tables-every", type=int, default=1,
+                    help="run benchmark --reuse and compare its tables every K-th trial (1: every trial); in the "
+                         "others compare the model --reuse would take with the reference's, byte for byte")
     ap.add_argument("--json", default=None, help="write the trials and totals to this file")
     a = ap.parse_args()
     rng = random.Random(a.seed)
@@ -139,6 +146,7 @@ def main() -> None:
     print(f"reference: benchmark {t_bench:.0f} s, --reuse identical to it: {same}; train of {a.other} steps "
           f"{t_train:.0f} s", flush=True)
     run_name = f"ppo_{ENV}_s0"
+    ref_model = (ref / "runs" / "models" / run_name / "model.zip").read_bytes()
     kinds = [("train", signal.SIGINT), ("train", signal.SIGKILL), ("bench", signal.SIGINT), ("bench", signal.SIGKILL)]
     plan = [(k, s) for k, s in kinds for _ in range(a.trials)] + [("writer", None)] * a.writers
     trials = []
@@ -172,11 +180,21 @@ def main() -> None:
             except RunFolderError:
                 pass
         shutil.rmtree(work / "out", ignore_errors=True)  # what the killed benchmark wrote is not compared
-        rc_reuse, _, _ = _run(_bench_cmd(work, a.budget, reuse=True))
-        identical = rc_reuse == 0 and bool(reference) and _tables(work / "out") == reference
+        from training.benchmark_runs import reusable
+
+        with contextlib.redirect_stdout(io.StringIO()):
+            taken = reusable(folder, "ppo", ENV, 0, a.budget, None)
+        same_model = taken is None or (folder / "model.zip").read_bytes() == ref_model
+        if i % a.tables_every == 0:  # the full check: benchmark --reuse, tables against the reference
+            rc_reuse, _, _ = _run(_bench_cmd(work, a.budget, reuse=True))
+            identical = rc_reuse == 0 and bool(reference) and _tables(work / "out") == reference
+            checked = "tables"
+        else:  # the model --reuse would take is the reference's, byte for byte (or it would train it again)
+            identical = same_model
+            checked = "reused model" if taken is not None else "would retrain"
         row = {"trial": i, "kind": kind, "signal": None if sig is None else signal.Signals(sig).name,
                "at_s": round(t, 2), "rc": rc, "note": note, "complete_folders": accepted, "false_complete": false,
-               "previous_model_kept": kept, "reuse_identical": identical,
+               "previous_model_kept": kept, "reuse_identical": identical, "checked": checked,
                "traceback": "Traceback" in err and sig == signal.SIGINT}
         trials.append(row)
         print(json.dumps(row), flush=True)
@@ -186,6 +204,8 @@ def main() -> None:
               "reuse_not_identical": sum(not r["reuse_identical"] for r in trials),
               "sigint_tracebacks": sum(r["traceback"] for r in trials),
               "second_writers_refused": sum(r["note"] == "refused" for r in trials),
+              "tables_compared": sum(r["checked"] == "tables" for r in trials),
+              "retrained_in_tables_check": sum(r["checked"] == "tables" and r["rc"] == 0 for r in trials),
               "reference_reuse_identical": same, "benchmark_s": round(t_bench, 1), "train_s": round(t_train, 1)}
     print("TOTALS " + json.dumps(totals), flush=True)
     if a.json:
