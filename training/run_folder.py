@@ -273,7 +273,7 @@ def interrupted_exit(e: KeyboardInterrupt, module: str, argv: list[str] | None, 
     if isinstance(e, RunInterrupted):
         print(f"interrupted at step {e.timestep} of {e.total}: the model so far is in {e.folder} (incomplete: "
               "benchmark --reuse and enjoy refuse it); a previous complete run of the same folder is untouched. "
-              f"Train again with: {again}", file=sys.stderr, flush=True)
+              f"Resume with: {again} --resume", file=sys.stderr, flush=True)
     else:
         print(f"interrupted: no complete run was written (a previous one is untouched). Run again with: {again}",
               file=sys.stderr, flush=True)

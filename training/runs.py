@@ -97,3 +97,14 @@ def check_env_kwargs(env_id: str, env_kwargs: dict[str, Any]) -> None:
     import fracdamp_env  # noqa: F401  (registers the ids)
 
     gym.make(env_id, **env_kwargs).close()
+
+
+def tensorboard_dir(log_dir: str | Path | None) -> str | None:
+    """``log_dir`` as the TensorBoard folder of a run, or None without one (or without tensorboard installed)."""
+    if log_dir is None:
+        return None
+    try:
+        import tensorboard  # noqa: F401
+    except ImportError:
+        return None
+    return str(log_dir)

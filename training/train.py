@@ -40,6 +40,7 @@ from __future__ import annotations
 import argparse
 import ast
 import json
+import shutil
 import time
 from pathlib import Path
 from typing import Any
@@ -59,8 +60,9 @@ from .hyperparameters import (
     train_env_seed,
     validation_seeds,
 )
+from .resume import ResumeError, check_interrupted, resume_model, save_interrupted
 from .run_folder import RunFolderError, RunInterrupted, RunTransaction, interrupted_exit, replaced_whole
-from .runs import check_env_kwargs, removed_on_failure, run_info, save_run  # noqa: F401  (check_env_kwargs: public here too)
+from .runs import check_env_kwargs, removed_on_failure, run_info, save_run, tensorboard_dir  # noqa: F401  (check_env_kwargs: public here too)
 from .validation import validation_callback_class
 
 DEFAULT_ENV = "FracVarOrderOscillator-v0"
@@ -134,6 +136,7 @@ def train(
     residual_repeat: int | None = None,
     conf_file: str | Path | None = None,
     callbacks: list | None = None,
+    resume: bool = False,
 ) -> tuple[Any, Path, dict]:
     """Train ``algo`` on ``env_id`` and save it; returns (model, run directory, run info).
 
@@ -157,7 +160,8 @@ def train(
     and ``evaluations.npz`` with the validation returns. ``conf_file`` reads the RL-Zoo entry
     from that file instead of ``<algo>.yml`` (:func:`training.hyperparameters.load_hyperparams`);
     ``callbacks`` are further SB3 callbacks run after the validation one (e.g. the reports of
-    :mod:`training.tune`).
+    :mod:`training.tune`). ``resume`` continues the interrupted run of the same arguments from
+    ``<run folder>.interrupted/`` (:mod:`training.resume`).
 
     ``algo = "apg"`` trains by analytic policy gradients instead (:func:`training.apg.train_apg`: ``n_envs``
     the batch of training episodes, ``eval_freq`` in env steps, no residual, no ``callbacks``); the model
@@ -188,14 +192,16 @@ def train(
     try:
         eval_env = make_vec_env(algo, env_id, env_kwargs, 1, VALIDATION_SEED_BASE, normalize, gamma, training=False,
                                 residual=res, frame_stack=stack)
-        tb = _tensorboard_dir(log_dir)
+        tb = tensorboard_dir(log_dir)
         # the folders are made once the envs are (a bad env kwarg leaves none), and removed if the run fails; the
         # run is written in a staging folder under the run folder's lock and put in place whole (run_folder)
         with removed_on_failure(run_dir, None if tb is None else Path(tb), f"{label}_{env_id}_s{seed}_"), \
                 RunTransaction(run_dir) as tx:
             model, info = _learn(algo, env_id, plan, venv, eval_env, tx.stage, tb, label, kwargs, torch_threads,
-                                 verbose, progress_bar, callbacks, interrupted=tx.interrupted)
+                                 verbose, progress_bar, callbacks, interrupted=tx.interrupted, resume=resume)
             tx.commit(info["timesteps"], {"algo": algo, "env_id": env_id, "seed": seed})
+            if resume:
+                shutil.rmtree(tx.interrupted, ignore_errors=True)
     finally:
         venv.close()
         if eval_env is not None:
@@ -203,20 +209,9 @@ def train(
     return model, run_dir, info
 
 
-def _tensorboard_dir(log_dir: str | Path | None) -> str | None:
-    """``log_dir`` as the TensorBoard folder of a run, or None without one (or without tensorboard installed)."""
-    if log_dir is None:
-        return None
-    try:
-        import tensorboard  # noqa: F401
-    except ImportError:
-        return None
-    return str(log_dir)
-
-
 def _learn(algo: str, env_id: str, plan: dict[str, Any], venv: Any, eval_env: Any, run_dir: Path, tb: str | None,
            label: str, kwargs: dict[str, Any], torch_threads: int | None, verbose: int, progress_bar: bool,
-           callbacks: list | None, interrupted: Path | None = None) -> tuple[Any, dict]:
+           callbacks: list | None, interrupted: Path | None = None, resume: bool = False) -> tuple[Any, dict]:
     """The model of :func:`train` built, trained with the validation callback and saved into ``run_dir`` with its
     ``config.yml``; returns (model, run info). On KeyboardInterrupt the model so far is saved there with a
     ``config.yml`` that says ``complete: false``, and :class:`RunInterrupted` raised (``interrupted``: where the
@@ -231,24 +226,27 @@ def _learn(algo: str, env_id: str, plan: dict[str, Any], venv: Any, eval_env: An
         torch.set_num_threads(int(torch_threads))
     cls = algo_class(algo)
     policy = kwargs.pop("policy", "MlpLstmPolicy" if algo == "recurrentppo" else "MlpPolicy")
-    model = cls(policy, venv, seed=seed, verbose=verbose, tensorboard_log=tb, device="cpu", **kwargs)
+    resumed = None
+    if resume:  # the interrupted run of these arguments, loaded with its statistics, buffer and curve
+        resumed = check_interrupted(interrupted, run_info(algo, env_id, plan, 0.0, None))["interrupted_at_timestep"]
+        model = resume_model(cls, interrupted, venv, callback, run_dir, tb)
+    else:
+        model = cls(policy, venv, seed=seed, verbose=verbose, tensorboard_log=tb, device="cpu", **kwargs)
     # SB3 seeds the env with the model's seed (set_random_seed), which would make the first training
     # episode evaluation episode `seed`; the training envs start from their own seeds instead.
     venv.seed(train_env_seed(seed))
     t0 = time.perf_counter()
     try:
-        model.learn(total_timesteps=total, callback=[callback, *callbacks] if callbacks else callback,
-                    progress_bar=progress_bar, tb_log_name=f"{label}_{env_id}_s{seed}")
-    except KeyboardInterrupt:  # keep the model so far, marked incomplete (no manifest), and say so
-        model.save(run_dir / "model.zip")
-        info = {**run_info(algo, env_id, plan, time.perf_counter() - t0, None), "complete": False,
-                "interrupted_at_timestep": int(model.num_timesteps)}
-        (run_dir / "config.yml").write_text(yaml.safe_dump(json.loads(json.dumps(info, default=str)),
-                                                           sort_keys=False))
+        model.learn(total_timesteps=total - (model.num_timesteps if resume else 0),
+                    callback=[callback, *callbacks] if callbacks else callback, progress_bar=progress_bar,
+                    tb_log_name=f"{label}_{env_id}_s{seed}", reset_num_timesteps=not resume)
+    except KeyboardInterrupt:  # keep what a resume needs, marked incomplete (no manifest), and say so
+        save_interrupted(model, venv, run_dir, {**run_info(algo, env_id, plan, time.perf_counter() - t0, None),
+                                                "complete": False, "interrupted_at_timestep": int(model.num_timesteps)})
         raise RunInterrupted(int(model.num_timesteps), total, interrupted) from None
     wall = time.perf_counter() - t0
     selected = save_run(model, venv, callback, run_dir, normalize)
-    info = run_info(algo, env_id, plan, wall, selected)
+    info = {**run_info(algo, env_id, plan, wall, selected), **({"resumed_at_timestep": resumed} if resume else {})}
     info = json.loads(json.dumps(info, default=str))  # plain data (torch's version is a str subclass)
     (run_dir / "config.yml").write_text(yaml.safe_dump(info, sort_keys=False))
     return model, info
@@ -334,6 +332,7 @@ def _parser() -> argparse.ArgumentParser:
                     help="EvalCallback period (yml eval_freq, else 5000)")
     ap.add_argument("--eval-episodes", type=positive_int, default=20, help="episodes of the final comparison table")
     ap.add_argument("--no-compare", action="store_true", help="skip the comparison with classical controllers")
+    ap.add_argument("--resume", action="store_true", help="continue the interrupted run of these arguments")
     ap.add_argument("--residual", default=None, type=controller_name,
                     help="learn a correction on top of this controller (e.g. lqr)")
     ap.add_argument("--residual-scale", type=positive_float, default=None)
@@ -369,10 +368,10 @@ def main(argv: list[str] | None = None) -> None:
                                      timesteps=args.timesteps, n_envs=args.n_envs, save_dir=args.save_dir,
                                      log_dir=args.log_dir, eval_freq=args.eval_freq, residual=args.residual,
                                      residual_scale=args.residual_scale, residual_repeat=args.residual_repeat,
-                                     conf_file=args.conf_file)
+                                     conf_file=args.conf_file, resume=args.resume)
     except KeyboardInterrupt as e:
         interrupted_exit(e, "training.train", argv)
-    except RunFolderError as e:  # another process writes the same run folder
+    except (RunFolderError, ResumeError) as e:  # another process writes the folder; nothing (or another) to resume
         ap.exit(2, f"{ap.prog}: error: {e}\n")
     print(f"trained {args.algo} on {args.env} for {info['timesteps']} steps in {info['wall_clock_s']} s -> {run_dir}")
     if not args.no_compare:

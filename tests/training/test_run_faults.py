@@ -128,7 +128,7 @@ def test_sigint_keeps_the_model_so_far_aside_exits_130_and_loses_nothing(tmp_pat
     out, err = proc.communicate(timeout=120)
     assert proc.returncode == 130, err[-3000:]
     assert "Traceback" not in err and "sys.meta_path" not in err, err[-3000:]
-    assert f"the model so far is in {save / (run_dir.name + '.interrupted')}" in err and "Train again with" in err
+    assert f"the model so far is in {save / (run_dir.name + '.interrupted')}" in err and "--resume" in err
     assert (run_dir / "model.zip").read_bytes() == before and check_complete(run_dir, timesteps=256)
     kept = save / f"{run_dir.name}.interrupted"
     assert (kept / "model.zip").exists() and not (kept / MANIFEST).exists()
@@ -197,3 +197,49 @@ def test_benchmark_and_train_refuse_an_output_folder_that_cannot_take_the_run(tm
         assert ("cannot be written" if fs == "read-only" else "MiB free") in res.stderr
         assert time.monotonic() - t0 < 60
 
+
+
+def _interrupt_at(step: int):
+    """An SB3 callback that raises KeyboardInterrupt (what SIGINT raises) once ``step`` steps are done."""
+    from stable_baselines3.common.callbacks import BaseCallback
+
+    class Interrupt(BaseCallback):
+        def _on_step(self) -> bool:
+            if self.num_timesteps >= step:
+                raise KeyboardInterrupt
+            return True
+
+    return Interrupt()
+
+
+@pytest.mark.parametrize("algo", ["sac", "ppo"])
+def test_an_interrupted_run_resumes_to_a_complete_run(tmp_path, algo):
+    """A run interrupted after 300 of 600 steps keeps model, normalisation (PPO), replay buffer (SAC) and curve in
+    ``<name>.interrupted``; ``resume=True`` loads them, trains the remaining steps (the model's step counter goes on
+    from 300) and writes a complete run of the full budget whose config records ``resumed_at_timestep``; the
+    interrupted folder is then gone. Resuming with other hyperparameters, or with nothing to resume, is refused naming
+    why."""
+    from training.resume import ResumeError
+    from training.run_folder import RunInterrupted
+
+    hp = {"learning_starts": 100, "batch_size": 32} if algo == "sac" else {"n_steps": 100, "batch_size": 50,
+                                                                          "n_epochs": 1}
+    kw = dict(timesteps=600, save_dir=tmp_path, hyperparams=hp, eval_freq=200, eval_episodes=1, log_dir=None,
+              progress_bar=False)
+    with pytest.raises(RunInterrupted) as err:
+        train_mod.train(algo, ENV, callbacks=[_interrupt_at(300)], **kw)
+    kept = err.value.folder
+    assert 300 <= err.value.timestep < 600 and (kept / "model.zip").exists()
+    assert (kept / ("replay_buffer.pkl" if algo == "sac" else "vecnormalize.pkl")).exists()
+    assert (kept / "evaluations.npz").exists()
+    with pytest.raises(ResumeError, match="its hyperparams is"):  # the same folder, another run
+        train_mod.train(algo, ENV, resume=True, **{**kw, "hyperparams": {**hp, "learning_rate": 1e-5}})
+    model, run_dir, info = train_mod.train(algo, ENV, resume=True, **kw)
+    assert info["resumed_at_timestep"] == err.value.timestep and model.num_timesteps >= 600
+    assert check_complete(run_dir, timesteps=600) and not kept.exists()
+    import numpy as np
+
+    with np.load(run_dir / "evaluations.npz") as d:  # the curve goes on: 200 (before) and 400, 600 (after)
+        assert list(d["timesteps"]) == sorted(set(d["timesteps"])) and d["timesteps"][0] <= 300 < d["timesteps"][-1]
+    with pytest.raises(ResumeError, match="nothing to resume"):
+        train_mod.train(algo, ENV, resume=True, **kw)
