@@ -51,16 +51,19 @@ def _bench_cmd(work: Path, budget: int, reuse: bool) -> list[str]:
 
 
 def _run(cmd: list[str], kill_after: float | None = None, sig: int = signal.SIGINT) -> tuple[int, float, str]:
-    """Run ``cmd`` (killed with ``sig`` after ``kill_after`` s); returns (exit code, seconds, stderr tail)."""
+    """Run ``cmd`` (killed with ``sig`` after ``kill_after`` s); returns (exit code, seconds, stderr)."""
     t0 = time.monotonic()
-    proc = subprocess.Popen(cmd, cwd=ROOT, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
+    # SIGINT as a terminal sends it: the child starts with the default disposition even where this script runs in
+    # the background (where a shell would have it ignored)
+    proc = subprocess.Popen(cmd, cwd=ROOT, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True,
+                            preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
     if kill_after is not None:
         try:
             proc.wait(timeout=kill_after)
         except subprocess.TimeoutExpired:
             proc.send_signal(sig)
     _, err = proc.communicate(timeout=900)
-    return proc.returncode, time.monotonic() - t0, err[-2000:]
+    return proc.returncode, time.monotonic() - t0, err
 
 
 def _drop_wall_clock(text: str, suffix: str) -> str:
@@ -163,7 +166,7 @@ def main() -> None:
             rc, _, err = _run(_bench_cmd(work, a.other, reuse=False), kill_after=t, sig=sig)
         else:
             first = subprocess.Popen(_train_cmd(models, a.other), cwd=ROOT, stdout=subprocess.DEVNULL,
-                                     stderr=subprocess.DEVNULL)
+                                     stderr=subprocess.DEVNULL)  # (the second writer's stderr is the one kept)
             time.sleep(t)
             rc, _, err = _run(_train_cmd(models, a.budget))
             first.wait(timeout=900)
@@ -195,14 +198,15 @@ def main() -> None:
         row = {"trial": i, "kind": kind, "signal": None if sig is None else signal.Signals(sig).name,
                "at_s": round(t, 2), "rc": rc, "note": note, "complete_folders": accepted, "false_complete": false,
                "previous_model_kept": kept, "reuse_identical": identical, "checked": checked,
-               "traceback": "Traceback" in err and sig == signal.SIGINT}
+               "traceback": "Traceback" in err, "message": err.strip().splitlines()[-1][:160] if err.strip() else ""}
         trials.append(row)
         print(json.dumps(row), flush=True)
         shutil.rmtree(work, ignore_errors=True)
     totals = {"trials": len(trials), "false_complete": sum(r["false_complete"] for r in trials),
               "previous_models_lost": sum(not r["previous_model_kept"] for r in trials),
               "reuse_not_identical": sum(not r["reuse_identical"] for r in trials),
-              "sigint_tracebacks": sum(r["traceback"] for r in trials),
+              "sigint_not_130": sum(r["signal"] == "SIGINT" and r["rc"] not in (0, 130) for r in trials),
+              "tracebacks": sum(r["traceback"] for r in trials),
               "second_writers_refused": sum(r["note"] == "refused" for r in trials),
               "tables_compared": sum(r["checked"] == "tables" for r in trials),
               "retrained_in_tables_check": sum(r["checked"] == "tables" and r["rc"] == 0 for r in trials),

@@ -381,13 +381,10 @@ def main(argv: list[str] | None = None) -> None:
     preflight(ap, "--runs-dir", check_writable, a.runs_dir, 0 if a.reuse else runs * 20 * 2**20)
     preflight(ap, "--out", check_writable, a.out, 50 * 2**20)
     t0 = time.perf_counter()
-    try:
-        for env_id in ids:
-            benchmark(env_id, algos[env_id], tuple(a.seeds), timesteps=a.timesteps, episodes=a.episodes, out=a.out,
-                      runs_dir=a.runs_dir, update_pretrained=a.update_pretrained, reuse=a.reuse, use_ray=a.ray,
-                      address=a.address)
-    except KeyboardInterrupt as e:  # the runs finished so far are complete and --reuse takes them
-        interrupted_exit(e, "training.benchmark", argv, "add --reuse to keep the runs completed so far")
+    for env_id in ids:
+        benchmark(env_id, algos[env_id], tuple(a.seeds), timesteps=a.timesteps, episodes=a.episodes, out=a.out,
+                  runs_dir=a.runs_dir, update_pretrained=a.update_pretrained, reuse=a.reuse, use_ray=a.ray,
+                  address=a.address)
     if a.env == ["all"]:  # the statistics over the suite, from every id's per-episode scores
         from .suite import read_episode_scores, suite_statistics, write_suite
 
@@ -396,4 +393,7 @@ def main(argv: list[str] | None = None) -> None:
 
 
 if __name__ == "__main__":
-    main()
+    try:
+        main()
+    except KeyboardInterrupt as exc:  # the runs finished so far are complete, and --reuse takes them
+        interrupted_exit(exc, "training.benchmark", None, "add --reuse to keep the runs completed so far")

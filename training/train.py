@@ -391,4 +391,7 @@ def main(argv: list[str] | None = None) -> None:
 
 
 if __name__ == "__main__":
-    main()
+    try:
+        main()
+    except KeyboardInterrupt as exc:  # before or after the runs (their own interrupts are handled in main)
+        interrupted_exit(exc, "training.train", None)
