@@ -125,6 +125,14 @@ def test_an_interrupted_sweep_resumes_without_rerunning_finished_trials(ray_env,
     assert {e["trial_id"] for e in events() if e["event"] == "end"} == {r["trial"] for r in rows}
 
 
+def _cmdline(pid: int) -> str:
+    """The command line of ``pid`` (empty if it is gone)."""
+    try:
+        return (Path("/proc") / str(pid) / "cmdline").read_bytes().replace(b"\0", b" ").decode(errors="replace")
+    except OSError:
+        return ""
+
+
 def _instance_processes(tmp: Path) -> list[int]:
     """Pids of live processes of the Ray instance in ``tmp``: its command line or its environment names ``tmp`` (Ray
     renames some processes, e.g. ``ray::DashboardAgent``, so the command line alone misses them)."""
@@ -144,8 +152,10 @@ def _instance_processes(tmp: Path) -> list[int]:
 @pytest.mark.slow
 @pytest.mark.early
 def test_a_sigkilled_sweep_leaves_no_ray_process_behind(ray_env, tmp_path):
-    """SIGKILL to a local-default sweep once a trial has started: within 20 s no process of its Ray instance is
-    alive (its watchdog, training.ray_watchdog, ends them; they used to live on with parent 1 for minutes)."""
+    """SIGKILL to a local-default sweep once a trial has started and Ray's agents are up: within 20 s no process of
+    its Ray instance is alive (its watchdog, training.ray_watchdog, ends them in about 4 s). Without the watchdog
+    the defect is intermittent: in 1 of 3 runs ray::DashboardAgent and ray::RuntimeEnvAgent were alive 40 s later,
+    in the others all had gone in 2.5 s; tests/training/test_ray_watchdog.py checks the watchdog deterministically."""
     tmp, env = ray_env
     out = tmp_path / "out"
     args = [sys.executable, "-m", "training.tune", *TINY, "--budget", "100000", "--trials", "2", "--out", str(out),
@@ -158,7 +168,11 @@ def test_a_sigkilled_sweep_leaves_no_ray_process_behind(ray_env, tmp_path):
         while not (log.exists() and '"start"' in log.read_text()):
             assert proc.poll() is None and time.monotonic() < deadline, "no trial started"
             time.sleep(0.2)
-        assert len(_instance_processes(tmp)) >= 3  # the GCS, the raylet, the trial's worker, ...: there to end
+        while not any("agent" in _cmdline(p).lower() for p in _instance_processes(tmp)):
+            # Ray's dashboard and runtime-env agents: the processes that outlived the sweep
+            assert proc.poll() is None and time.monotonic() < deadline, "Ray's agents did not start"
+            time.sleep(0.2)
+        assert len(_instance_processes(tmp)) >= 3  # the GCS, the raylet, the agents, the trial's worker
         proc.send_signal(signal.SIGKILL)
         proc.communicate(timeout=60)
     finally:
