@@ -8,7 +8,7 @@ complete last by a manifest, and put in place whole.
   run is renamed aside first and removed only once the new one is in place, so no failure or interrupt loses it
   (a leftover ``.<name>.old-<pid>`` is put back by the next writer if the run folder is missing).
 * **Interrupted**: on KeyboardInterrupt the staging folder becomes ``<name>.interrupted`` (no manifest, so nothing
-  takes it as complete); on any other failure it is removed. After SIGKILL only a staging folder is left, which
+  takes it as complete; a later complete run of the folder removes it); on any other failure it is removed. After SIGKILL only a staging folder is left, which
   the next writer removes.
 * **Checked on use**: :func:`check_complete` refuses a folder without a manifest, with a missing or changed file,
   or trained for another budget, naming what is wrong.
@@ -181,6 +181,7 @@ class RunTransaction:
             os.fsync(fh.fileno())
         swap_in(self.stage, self.run_dir)
         self.committed = True
+        shutil.rmtree(self.interrupted, ignore_errors=True)  # superseded: a later --resume must not go back to it
         return self.run_dir
 
     def __exit__(self, exc_type, exc, tb) -> None:

@@ -58,7 +58,7 @@ def test_a_failed_rerun_keeps_the_previous_run_and_leaves_no_partial_folder(tmp_
 
 def test_an_interrupted_rerun_is_kept_aside_incomplete_and_the_previous_run_untouched(tmp_path):
     """A KeyboardInterrupt during a re-run keeps what it wrote in ``<name>.interrupted`` (no manifest: refused), and
-    the previous complete run is untouched."""
+    the previous complete run is untouched; a later complete run removes the interrupted folder."""
     run = tmp_path / "r"
     _write_run(run, 100, {"model.zip": "old"})
     with pytest.raises(KeyboardInterrupt), RunTransaction(run) as tx:
@@ -68,6 +68,8 @@ def test_an_interrupted_rerun_is_kept_aside_incomplete_and_the_previous_run_unto
     with pytest.raises(RunFolderError, match="not a complete run"):
         check_complete(tmp_path / "r.interrupted")
     assert (run / "model.zip").read_text() == "old" and check_complete(run, timesteps=100)
+    _write_run(run, 200, {"model.zip": "new"})  # a later complete run supersedes what was interrupted
+    assert not (tmp_path / "r.interrupted").exists()
 
 
 def test_a_rerun_replaces_the_whole_folder_so_no_earlier_file_survives(tmp_path):
