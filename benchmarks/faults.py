@@ -134,6 +134,8 @@ def main() -> None:
     ap.add_argument("--tables-every", type=int, default=1,
                     help="run benchmark --reuse and compare its tables every K-th trial (1: every trial); in the "
                          "others compare the model --reuse would take with the reference's, byte for byte")
+    ap.add_argument("--kinds", nargs="+", default=["train-SIGINT", "train-SIGKILL", "bench-SIGINT", "bench-SIGKILL",
+                                                   "writer"], help="which kinds of trial to run")
     ap.add_argument("--json", default=None, help="write the trials and totals to this file")
     a = ap.parse_args()
     rng = random.Random(a.seed)
@@ -151,7 +153,8 @@ def main() -> None:
     run_name = f"ppo_{ENV}_s0"
     ref_model = (ref / "runs" / "models" / run_name / "model.zip").read_bytes()
     kinds = [("train", signal.SIGINT), ("train", signal.SIGKILL), ("bench", signal.SIGINT), ("bench", signal.SIGKILL)]
-    plan = [(k, s) for k, s in kinds for _ in range(a.trials)] + [("writer", None)] * a.writers
+    plan = [(k, s) for k, s in kinds if f"{k}-{signal.Signals(s).name}" in a.kinds for _ in range(a.trials)]
+    plan += [("writer", None)] * (a.writers if "writer" in a.kinds else 0)
     trials = []
     for i, (kind, sig) in enumerate(plan):
         work = base / f"trial{i}"

@@ -58,6 +58,7 @@ from __future__ import annotations
 
 import argparse
 import os
+import signal
 import time
 from pathlib import Path
 from typing import Any
@@ -169,8 +170,7 @@ def benchmark(env_id: str = DEFAULT_ENV, algos: tuple[str, ...] = ("sac", "td3",
     heldout = _heldout(env_id, best, episodes, opt_costs)
     out.mkdir(parents=True, exist_ok=True)  # (made once there is something to write: a failed run leaves none)
     with staged_files(out) as stage:  # tables, CSVs and figures: each renamed into place once all are written
-        write_table(stage, env_id, rows, best, heldout, episodes, ev["check"],
-                    structural_rows(ev["summary"], runs))
+        write_table(stage, env_id, rows, best, heldout, episodes, ev["check"], structural_rows(ev["summary"], runs))
         write_episode_scores(stage, env_id, ev["episode_rows"])
         plot_curves(stage, env_id, runs)
         plot_iqm(stage, env_id, iqm, len(seeds), episodes)
@@ -395,5 +395,6 @@ def main(argv: list[str] | None = None) -> None:
 if __name__ == "__main__":
     try:
         main()
-    except KeyboardInterrupt as exc:  # the runs finished so far are complete, and --reuse takes them
+        signal.signal(signal.SIGINT, signal.SIG_IGN)  # done: a late SIGINT must not kill the interpreter's exit
+    except KeyboardInterrupt as exc:  # the runs finished so far are complete: --reuse takes them
         interrupted_exit(exc, "training.benchmark", None, "add --reuse to keep the runs completed so far")

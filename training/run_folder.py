@@ -8,8 +8,8 @@ complete last by a manifest, and put in place whole.
   run is renamed aside first and removed only once the new one is in place, so no failure or interrupt loses it
   (a leftover ``.<name>.old-<pid>`` is put back by the next writer if the run folder is missing).
 * **Interrupted**: on KeyboardInterrupt the staging folder becomes ``<name>.interrupted`` (no manifest, so nothing
-  takes it as complete; a later complete run of the folder removes it); on any other failure it is removed. After SIGKILL only a staging folder is left, which
-  the next writer removes.
+  takes it as complete; a later complete run of the folder removes it); on any other failure it is removed.
+  After SIGKILL only a staging folder is left, which the next writer removes.
 * **Checked on use**: :func:`check_complete` refuses a folder without a manifest, with a missing or changed file,
   or trained for another budget, naming what is wrong.
 """

@@ -41,6 +41,7 @@ import argparse
 import ast
 import json
 import shutil
+import signal
 import time
 from pathlib import Path
 from typing import Any
@@ -393,5 +394,6 @@ def main(argv: list[str] | None = None) -> None:
 if __name__ == "__main__":
     try:
         main()
+        signal.signal(signal.SIGINT, signal.SIG_IGN)  # done: a late SIGINT must not kill the interpreter's exit
     except KeyboardInterrupt as exc:  # before or after the runs (their own interrupts are handled in main)
         interrupted_exit(exc, "training.train", None)
