@@ -14,7 +14,7 @@ After each trial: every run folder that :func:`training.run_folder.check_complet
 model loads, its config's budget is the manifest's), the run folder must hold the previous complete run or a new
 complete one (no model lost), and ``benchmark --reuse`` with budget B must give tables identical to the reference
 (the wall-clock column aside; with ``--tables-every K`` only every K-th trial runs it, the others compare the model
-``--reuse`` would take with the reference's byte for byte). Prints each trial and the totals (JSON with
+``--reuse`` would take with the reference's, parameter for parameter). Prints each trial and the totals (JSON with
 ``--json``).
 
 Usage: python -m benchmarks.faults [--trials 20] [--writers 10] [--budget 10240] [--other 20480] [--seed 0]
@@ -99,6 +99,21 @@ def _tables(out: Path) -> dict[str, str]:
             if f.suffix in (".md", ".csv")}
 
 
+def _same_policy(a: Path, b: Path) -> bool:
+    """Whether two SB3 model zips hold the same policy parameters, tensor for tensor (their bytes differ: a zip
+    records when each entry was written)."""
+    import zipfile
+
+    import torch
+
+    def params(z: Path) -> dict:
+        with zipfile.ZipFile(z) as zf:
+            return torch.load(io.BytesIO(zf.read("policy.pth")), map_location="cpu", weights_only=True)
+
+    pa, pb = params(a), params(b)
+    return pa.keys() == pb.keys() and all(torch.equal(pa[k], pb[k]) for k in pa)
+
+
 def _complete_folders_are_true(models: Path) -> tuple[int, int]:
     """(accepted, false): run folders check_complete accepts, and those of them that are not truly complete (the
     model does not load, or the config's budget is not the manifest's)."""
@@ -133,7 +148,7 @@ def main() -> None:
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--tables-every", type=int, default=1,
                     help="run benchmark --reuse and compare its tables every K-th trial (1: every trial); in the "
-                         "others compare the model --reuse would take with the reference's, byte for byte")
+                         "others compare the policy --reuse would take with the reference's, tensor for tensor")
     ap.add_argument("--kinds", nargs="+", default=["train-SIGINT", "train-SIGKILL", "bench-SIGINT", "bench-SIGKILL",
                                                    "writer"], help="which kinds of trial to run")
     ap.add_argument("--json", default=None, help="write the trials and totals to this file")
@@ -151,7 +166,7 @@ def main() -> None:
     print(f"reference: benchmark {t_bench:.0f} s, --reuse identical to it: {same}; train of {a.other} steps "
           f"{t_train:.0f} s", flush=True)
     run_name = f"ppo_{ENV}_s0"
-    ref_model = (ref / "runs" / "models" / run_name / "model.zip").read_bytes()
+    ref_model = ref / "runs" / "models" / run_name / "model.zip"
     kinds = [("train", signal.SIGINT), ("train", signal.SIGKILL), ("bench", signal.SIGINT), ("bench", signal.SIGKILL)]
     plan = [(k, s) for k, s in kinds if f"{k}-{signal.Signals(s).name}" in a.kinds for _ in range(a.trials)]
     plan += [("writer", None)] * (a.writers if "writer" in a.kinds else 0)
@@ -190,12 +205,12 @@ def main() -> None:
 
         with contextlib.redirect_stdout(io.StringIO()):
             taken = reusable(folder, "ppo", ENV, 0, a.budget, None)
-        same_model = taken is None or (folder / "model.zip").read_bytes() == ref_model
+        same_model = taken is None or _same_policy(folder / "model.zip", ref_model)
         if i % a.tables_every == 0:  # the full check: benchmark --reuse, tables against the reference
             rc_reuse, _, _ = _run(_bench_cmd(work, a.budget, reuse=True))
             identical = rc_reuse == 0 and bool(reference) and _tables(work / "out") == reference
             checked = "tables"
-        else:  # the model --reuse would take is the reference's, byte for byte (or it would train it again)
+        else:  # the policy --reuse would take is the reference's (or it would train it again)
             identical = same_model
             checked = "reused model" if taken is not None else "would retrain"
         row = {"trial": i, "kind": kind, "signal": None if sig is None else signal.Signals(sig).name,
