@@ -38,18 +38,39 @@ def ray_env():
         subprocess.run(["rm", "-rf", str(tmp)], check=False)
 
 
+def cmdline(pid: int | str) -> str:
+    """The command line of ``pid`` (empty if it is gone or unreadable)."""
+    try:
+        return (Path("/proc") / str(pid) / "cmdline").read_bytes().replace(b"\0", b" ").decode(errors="replace")
+    except OSError:
+        return ""
+
+
 def ray_processes(tmp: Path) -> list[int]:
     """Pids of live processes whose command line names ``tmp`` (the Ray instance's temp dir)."""
     out = []
     for d in Path("/proc").iterdir():
         if d.name.isdigit() and d.name != str(os.getpid()):
-            try:
-                cmd = (d / "cmdline").read_bytes().replace(b"\0", b" ").decode(errors="replace")
-            except OSError:
-                continue
+            cmd = cmdline(d.name)
             if str(tmp) in cmd and "ray" in cmd:
                 out.append(int(d.name))
     return out
+
+
+def instance_processes(tmp: Path) -> list[int]:
+    """Pids of live processes of the Ray instance in ``tmp``: its command line or its environment names ``tmp`` (Ray
+    renames some processes, e.g. ``ray::DashboardAgent``, so the command line alone misses them)."""
+    out = set(ray_processes(tmp))
+    for d in Path("/proc").iterdir():
+        if d.name.isdigit():
+            try:
+                if f"RAY_TMPDIR={tmp}".encode() in (d / "environ").read_bytes().split(b"\0"):
+                    state = (d / "stat").read_text().rsplit(")", 1)[1].split()[0]
+                    if state not in ("Z", "X"):
+                        out.add(int(d.name))
+            except OSError:
+                continue
+    return sorted(out)
 
 
 def netns(script: str) -> list[str]:

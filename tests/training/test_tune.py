@@ -18,7 +18,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 from _extras import need
-from _ray import cluster_script, netns, ray_processes
+from _ray import cluster_script, cmdline, instance_processes, netns, ray_processes
 
 ROOT = Path(__file__).resolve().parents[2]
 ENV = "FracVarOrderOscillator-v0"
@@ -125,30 +125,6 @@ def test_an_interrupted_sweep_resumes_without_rerunning_finished_trials(ray_env,
     assert {e["trial_id"] for e in events() if e["event"] == "end"} == {r["trial"] for r in rows}
 
 
-def _cmdline(pid: int) -> str:
-    """The command line of ``pid`` (empty if it is gone)."""
-    try:
-        return (Path("/proc") / str(pid) / "cmdline").read_bytes().replace(b"\0", b" ").decode(errors="replace")
-    except OSError:
-        return ""
-
-
-def _instance_processes(tmp: Path) -> list[int]:
-    """Pids of live processes of the Ray instance in ``tmp``: its command line or its environment names ``tmp`` (Ray
-    renames some processes, e.g. ``ray::DashboardAgent``, so the command line alone misses them)."""
-    out = set(ray_processes(tmp))
-    for d in Path("/proc").iterdir():
-        if d.name.isdigit():
-            try:
-                if f"RAY_TMPDIR={tmp}".encode() in (d / "environ").read_bytes().split(b"\0"):
-                    state = (d / "stat").read_text().rsplit(")", 1)[1].split()[0]
-                    if state not in ("Z", "X"):
-                        out.add(int(d.name))
-            except OSError:
-                continue
-    return sorted(out)
-
-
 @pytest.mark.slow
 @pytest.mark.early
 def test_a_sigkilled_sweep_leaves_no_ray_process_behind(ray_env, tmp_path):
@@ -168,11 +144,11 @@ def test_a_sigkilled_sweep_leaves_no_ray_process_behind(ray_env, tmp_path):
         while not (log.exists() and '"start"' in log.read_text()):
             assert proc.poll() is None and time.monotonic() < deadline, "no trial started"
             time.sleep(0.2)
-        while not any("agent" in _cmdline(p).lower() for p in _instance_processes(tmp)):
+        while not any("agent" in cmdline(p).lower() for p in instance_processes(tmp)):
             # Ray's dashboard and runtime-env agents: the processes that outlived the sweep
             assert proc.poll() is None and time.monotonic() < deadline, "Ray's agents did not start"
             time.sleep(0.2)
-        assert len(_instance_processes(tmp)) >= 3  # the GCS, the raylet, the agents, the trial's worker
+        assert len(instance_processes(tmp)) >= 3  # the GCS, the raylet, the agents, the trial's worker
         proc.send_signal(signal.SIGKILL)
         proc.communicate(timeout=60)
     finally:
@@ -180,9 +156,9 @@ def test_a_sigkilled_sweep_leaves_no_ray_process_behind(ray_env, tmp_path):
             proc.kill()
             proc.communicate()
     deadline = time.monotonic() + 20
-    while _instance_processes(tmp) and time.monotonic() < deadline:
+    while instance_processes(tmp) and time.monotonic() < deadline:
         time.sleep(0.5)
-    assert _instance_processes(tmp) == []
+    assert instance_processes(tmp) == []
 
 
 def test_iqm_intervals_are_rliables_and_reproducible():
