@@ -51,7 +51,8 @@ def _fake(transitions: list[dict]) -> int:
 
 def test_same_step_stores_no_fake_transition_and_next_step_would():
     """Under SAME_STEP skrl stores 0 fake transitions over at least 10 episode ends (terminations and truncations at
-    staggered steps); under NEXT_STEP the same loop stores one per episode end, so the count detects them."""
+    staggered steps); under NEXT_STEP the same loop stores one after each episode end (all but at most one per env,
+    whose reset step may fall after the last step), so the count detects them."""
     same, ends = _transitions("same_step")
     assert ends >= 10 and _fake(same) == 0, (ends, _fake(same))
     assert all(np.all(t["rewards"] != 0.0) for t in same)  # every stored step was a real step of the plant

@@ -58,9 +58,10 @@ def test_gym_wrapper_of_the_native_vector_env_equals_the_env_by_hand(mode):
     """``GymWrapper(make_vec(..., autoreset_mode=mode))`` passes ``check_env_specs``. Over 200 steps of a policy
     that makes the four envs end at staggered steps (terminations and truncations), TorchRL's rollout holds the true
     final observation in ``("next", "observation")`` at every end and a fresh start in the next step's
-    ``"observation"``, identical to the same vector env driven by hand with the same actions (TorchRL resets every
-    env itself when all end in one step, as the hand loop does); the info's ``termination_code`` is read as a spec
-    and equals the env's."""
+    ``"observation"``, identical to the same vector env driven by hand with the same actions (rewards to float32's
+    precision; TorchRL resets every env itself when all end in one step, as the hand loop does); the info's
+    ``termination_code`` is read as a spec and equals the env's. At least 5 steps end some but not all envs, with
+    at least 2 terminations, at 8 or more distinct steps."""
     w = GymWrapper(native(mode))
     if mode == "disabled":  # in SAME_STEP TorchRL registers the info reader itself
         w.auto_register_info_dict()
