@@ -21,11 +21,13 @@ ROOT = Path(__file__).resolve().parents[2]
 
 
 def test_the_wheel_ships_fracdamp_env_agents_and_training_with_their_data_and_no_build_warning(tmp_path):
-    """``pip wheel .`` builds with no warning (pip's own notes on this machine's index locations aside); its top-level
+    """``pip wheel .`` builds with no warning (pip's own notes on this machine's index locations and on running as
+    root outside a virtual environment, as CI does, aside); its top-level
     packages are exactly fracdamp_env, agents and training (not the repository's benchmarks), with the pretrained
     models, the hyperparameter files and ``py.typed``, no compiled cache, and the license as an SPDX expression
     with its file."""
     env = {k: v for k, v in os.environ.items() if k != "PYTHONDONTWRITEBYTECODE"}
+    env["PIP_ROOT_USER_ACTION"] = "ignore"  # pip's documented switch for its root-user note; says nothing of the build
     res = subprocess.run([sys.executable, "-m", "pip", "wheel", "-v", "--no-deps", "-w", str(tmp_path), str(ROOT)],
                          capture_output=True, text=True, timeout=600, env=env)
     assert res.returncode == 0, res.stdout[-3000:] + res.stderr[-3000:]
