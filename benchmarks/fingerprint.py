@@ -1,7 +1,7 @@
 """Bit-level fingerprints of the numbers the package produces, to check that a refactor changes none.
 
     python -m benchmarks.fingerprint --save before.json      # on the old code
-    python -m benchmarks.fingerprint --compare before.json   # on the new code: lists every difference
+    python -m benchmarks.fingerprint --compare before.json   # on the new code: lists every difference (new keys apart)
 
 Each entry is the SHA-256 of the float64 bytes of one result, computed through the public API only
 (so the same script runs on both sides of a refactor): ``simulate`` for every order law, both
@@ -25,7 +25,7 @@ import gymnasium as gym
 import numpy as np
 
 import fracdamp_env as fe
-from fracdamp_env.envs import ENV_IDS
+from fracdamp_env.envs import REGISTERED_IDS
 
 
 def _h(*arrays: object) -> str:
@@ -72,7 +72,7 @@ def solver_prints(out: dict[str, str]) -> None:
 
 def env_prints(out: dict[str, str]) -> None:
     """Single and vector envs of every id: observations, rewards, flags and info over 250 steps."""
-    for env_id in ENV_IDS:
+    for env_id in REGISTERED_IDS:  # the earlier versions kept too: their numbers must not move
         for obs_mode in ("default", "full"):
             rng = np.random.default_rng(1)
             env = gym.make(env_id, observation=obs_mode)
@@ -142,10 +142,13 @@ def main(argv: list[str] | None = None) -> int:
     if a.compare:
         with open(a.compare) as fh:
             ref = json.load(fh)
-        diff = sorted(k for k in set(ref) | set(out) if ref.get(k) != out.get(k))
+        diff = sorted(k for k in ref if ref[k] != out.get(k))  # changed, or gone (None)
+        new = sorted(set(out) - set(ref))
         for k in diff:
-            print(f"  differs: {k}: {ref.get(k)} -> {out.get(k)}")
-        print(f"{len(ref) - len(diff)} of {len(ref)} identical")
+            print(f"  differs: {k}: {ref[k]} -> {out.get(k)}")
+        for k in new:
+            print(f"  new: {k}: {out[k]}")
+        print(f"{len(ref) - len(diff)} of {len(ref)} identical" + (f"; {len(new)} new" if new else ""))
         return 1 if diff else 0
     return 0
 

@@ -186,9 +186,9 @@ def _evaluate_runs(env_id: str, runs: dict[str, list[dict[str, Any]]], episodes:
     the summaries (``summary``, ``validation``), the per-episode S of each run (``episode_s``), the rows of the
     episodes' scores file (``episode_rows``) and the optimal control's convergence (``check``)."""
     # Agents may observe differently (observation="default" or "full"): one evaluation per env configuration;
-    # the classical controllers in one of their own on the registered configuration, since with sensor noise
-    # (the seismic task) what a PD reads, so its cost, depends on the observation mode (the noise is drawn per
-    # observed entry).
+    # the classical controllers in one of their own on the registered configuration, since an agent's env_kwargs
+    # may change what a PD reads: with FracVarOrderSeismic-v0's noise, drawn per observed entry, the observation
+    # mode alone does (v1 draws x, v and q alike in every mode).
     groups: dict[str, list[str]] = {}
     for label, rs in runs.items():
         groups.setdefault(yaml.safe_dump(run_kwargs(rs)), []).append(label)

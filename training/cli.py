@@ -100,10 +100,10 @@ def env_id(text: str) -> str:
     import gymnasium as gym
 
     import fracdamp_env  # noqa: F401  (registers the ids)
-    from fracdamp_env.envs import ENV_IDS
+    from fracdamp_env.envs import REGISTERED_IDS
 
     if text not in gym.envs.registry:
-        _fail(f"unknown env id {text!r}; this package registers: {', '.join(ENV_IDS)}")
+        _fail(f"unknown env id {text!r}; this package registers: {', '.join(REGISTERED_IDS)}")
     return text
 
 

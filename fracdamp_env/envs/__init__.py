@@ -9,16 +9,18 @@
 * :mod:`.vector`: :class:`FracVarOrderOscillatorVectorEnv`, N environments in one batch;
 * :mod:`.sb3`: the vector env as a Stable-Baselines3 ``VecEnv`` (needs the ``train`` extra);
 * :mod:`.rendering`: pygame drawing (needs the ``render`` extra);
-* :mod:`.registration`: the registered ids.
+* :mod:`.sensor_noise`: how the observation noise is drawn;
+* :mod:`.registration`: the registered ids (the current tasks and the earlier versions kept).
 
 The environment classes are imported lazily, so ``import fracdamp_env`` stays light.
 """
 
 from __future__ import annotations
 
-from .registration import ENV_IDS, register_envs
+from .registration import ENV_IDS, LEGACY_IDS, REGISTERED_IDS, register_envs
 
-__all__ = ["ENV_IDS", "FracVarOrderOscillatorEnv", "FracVarOrderOscillatorVectorEnv", "register_envs"]
+__all__ = ["ENV_IDS", "LEGACY_IDS", "REGISTERED_IDS", "FracVarOrderOscillatorEnv", "FracVarOrderOscillatorVectorEnv",
+           "register_envs"]
 
 
 def __getattr__(name: str):

@@ -33,6 +33,12 @@ TERMINATION_REASONS = {**STATUS_MESSAGES, OUT_OF_BOUNDS: "out_of_bounds"}
 """info["termination"] for each termination code (0 = not terminated)."""
 
 OBSERVATIONS = ("default", "full")
+NOISE_DRAWS = ("shared", "per_entry")
+"""How the observation noise is drawn (``obs_noise_draw``): ``"shared"`` draws the noise of x, v and q, the
+entries every observation shows, from ``np_random`` in every observation mode and the full observation's other
+entries from a second generator seeded from ``np_random`` at each reset, so that both modes see the same noise on
+(x, v, q) for one seed; ``"per_entry"`` draws every observed entry from ``np_random`` in turn, so the modes' noise
+streams part after the first step (``FracVarOrderSeismic-v0``)."""
 FORCINGS = ("none", "impulse", "harmonic", "seismic")
 N_FULL_SCALARS = 8
 """Number of scalar entries of the "full" observation before the J scaled memory modes."""
@@ -130,10 +136,12 @@ class Sensors:
         observation: ``"default"`` (x, v, q) or ``"full"`` (the Markov state, see the env's docstring).
         noise_std: standard deviation of the Gaussian noise added to the solver's entries of every observation
             (drawn from ``np_random``); 0 for none.
+        noise_draw: how that noise is drawn, one of :data:`NOISE_DRAWS`.
     """
 
     observation: str
     noise_std: float
+    noise_draw: str = "shared"
 
 
 @dataclass(frozen=True)

@@ -13,7 +13,7 @@ from gymnasium.error import ClosedEnvironmentError, ResetNeeded
 from ..model.params import OscillatorParams
 from ..solver.batch import BatchSolver
 from ..util.validation import seed_value
-from . import starts, task_config
+from . import sensor_noise, starts, task_config
 from .config import TERMINATION_REASONS, external_force
 from .step import StepFunction
 from .step_layout import INFO_HI, INFO_LO, RES_CODE, RES_F0, RES_REWARD
@@ -42,7 +42,7 @@ class FracVarOrderOscillatorEnv(gym.Env[np.ndarray, np.ndarray]):
     | `FracVarOrderImpulse-v0`    | visc.-visco. | 0.5  | 1 N s at t = 0  | rest, v0 = 1/m      | 0.05, 6  |
     | `FracVarOrderHarmonic-v0`   | viscoelastic | 0.5  | 0.5 sin(3 t) N  | amplitude 0.2-0.5 m | 0.05, 10 |
     | `FracVarOrderMemory-v0`     | viscoelastic | 1.77 | none (3 N act.) | amplitude 0.2-0.5 m | 0.05, 10 |
-    | `FracVarOrderSeismic-v0`    | viscoelastic | 0.05 | ground motion   | rest                | 0.05, 20 |
+    | `FracVarOrderSeismic-v1`    | viscoelastic | 0.05 | ground motion   | rest                | 0.05, 20 |
 
     (dt the control interval and T the episode's ``horizon``, in s; ``max_episode_steps`` = T / dt.
     Why each task is posed as it is: ``docs/tasks.md``.) The paper's case 1 is
@@ -63,7 +63,7 @@ class FracVarOrderOscillatorEnv(gym.Env[np.ndarray, np.ndarray]):
     steps, ``forcing="seismic"`` the ground acceleration a_g(t_n) (and, when full, the ground
     filter's state), ``action_delay`` the pending actions. Layout and bounds of every entry:
     ``docs/environment.md``. Observations are clipped to the bounds; ``obs_noise_std > 0`` adds
-    Gaussian noise from ``np_random`` to every physical entry.
+    Gaussian noise to every physical entry, drawn as ``obs_noise_draw`` says (:mod:`.sensor_noise`).
 
     ## Rewards
 
@@ -103,7 +103,8 @@ class FracVarOrderOscillatorEnv(gym.Env[np.ndarray, np.ndarray]):
     (0 decisions); the reward ``position_weight``, ``velocity_weight``, ``action_cost``; ``forcing``
     (None, "impulse", "harmonic", "seismic" or a callable F0(t), N) with ``impulse``,
     ``forcing_amplitude``, ``forcing_frequency``, ``forcing_phase`` and ``ground_frequency``,
-    ``ground_damping``, ``ground_rms``, ``ground_envelope``; ``observation``, ``obs_noise_std``; the
+    ``ground_damping``, ``ground_rms``, ``ground_envelope``; ``observation``, ``obs_noise_std``,
+    ``obs_noise_draw`` ("shared" or "per_entry"); the
     starts ``eta_range``, ``omega_n_range``, ``x0_range``, ``v0_range``, ``amplitude_range``;
     ``velocity_limit`` (5.0 m/s), ``horizon`` (600 dt); the solver's ``substeps`` (default: the
     fewest that keep max |x - x_exact| <= 2e-4 max |x_exact|), ``accuracy`` and ``scheme``
@@ -116,6 +117,8 @@ class FracVarOrderOscillatorEnv(gym.Env[np.ndarray, np.ndarray]):
     * v0: the six tasks above. (``FracVarOrderOscillator-v0`` was redesigned once under the same
       version, before the project's versioning rule; its former configuration is
       ``FracVarOrderPrecision-v0``; see ``CHANGELOG.md``.)
+    * ``FracVarOrderSeismic-v1``: x, v and q get the same noise in either observation mode for one seed;
+      ``-v0`` (``obs_noise_draw="per_entry"``) stays registered (``CHANGELOG.md``).
     """
 
     metadata = {"render_modes": ["human", "rgb_array"], "render_fps": 30}
@@ -137,6 +140,9 @@ class FracVarOrderOscillatorEnv(gym.Env[np.ndarray, np.ndarray]):
         self._no_noise = np.zeros((0, fn.noise_dim))
         self._row0 = np.zeros(1, dtype=np.int64)
         self._noisy = cfg.sensors.noise_std > 0.0
+        self._per_entry = cfg.sensors.noise_draw == "per_entry"
+        self._spawns = self._noisy and not self._per_entry and fn.noise_dim > sensor_noise.SHARED
+        self._episode_rng: np.random.Generator | None = None  # the noise of the full observation's other entries
         self._needs_reset = True
         self._closed = False
         self._renderer = None
@@ -176,6 +182,8 @@ class FracVarOrderOscillatorEnv(gym.Env[np.ndarray, np.ndarray]):
         x0, v0 = starts.initial_state(cfg, self.np_random, self.params, opts)
         if self.step_function.ground is not None:  # the episode's ground motion, drawn after the start
             self.step_function.ground.set(self._row0, self.step_function.ground.draw([self.np_random]))
+        if self._spawns:  # the full observation's other noisy entries (.sensor_noise); draws nothing
+            self._episode_rng = sensor_noise.episode_generator(self.np_random)
         self.solver.set_params([self.params])
         if self.solver.reset(x0, v0)[0] != 0:
             raise self.solver.law.start_error(x0, v0)
@@ -241,9 +249,14 @@ class FracVarOrderOscillatorEnv(gym.Env[np.ndarray, np.ndarray]):
 
     # ------------------------------------------------------------------ internals
     def _noise(self) -> np.ndarray:
-        """This step's observation noise, (1, dim) drawn from ``np_random`` (or none)."""
+        """This step's observation noise, (1, dim), drawn as ``obs_noise_draw`` says (:mod:`.sensor_noise`), or
+        none."""
         std = self.config.sensors.noise_std
-        return self.np_random.normal(0.0, std, size=(1, self.step_function.noise_dim)) if std > 0.0 else self._no_noise
+        if std <= 0.0:
+            return self._no_noise
+        noise = np.empty((1, self.step_function.noise_dim))
+        sensor_noise.draw_into(noise[0], self.np_random, self._episode_rng, std, self._per_entry)
+        return noise
 
     def __getstate__(self) -> dict:
         state = self.__dict__.copy()

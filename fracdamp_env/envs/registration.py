@@ -22,7 +22,7 @@ ENV_KWARGS: dict[str, dict] = {
     # one and a half periods; every episode starts with an amplitude of 0.2-0.5 m at a random phase.
     "FracVarOrderOscillator-v0": {"order_law": "viscoelastic", "eta": 0.05, "dt": 0.05, "horizon": 10.0,
                                   "amplitude_range": (0.2, 0.5)},
-    # The precision task (the flagship before 2026-12): eta = 0.5 damps the mass within a period,
+    # The precision task (the flagship's former configuration): eta = 0.5 damps the mass within a period,
     # so control gains little (J_optimal / J_passive ~ 0.87), at dt = 0.01 s over the paper's 6 s.
     "FracVarOrderPrecision-v0": {"order_law": "viscoelastic", "eta": 0.5, "dt": 0.01, "horizon": 6.0},
     # The paper's case 2 as a control task: viscous-viscoelastic damper on the guide L = 1, at rest, hit by
@@ -43,24 +43,44 @@ ENV_KWARGS: dict[str, dict] = {
     # Vibration control under random ground motion: the flagship's light damper as one structural mode (period
     # pi s, a tall building's first mode) at rest, shaken by a Kanai-Tajimi ground acceleration on firm soil
     # (omega_g = 15.6 rad/s, zeta_g = 0.6) of RMS 1 m/s^2 in the strong phase (PGA about 0.3 g), drawn every
-    # episode; the actuator acts one decision (0.05 s) late and the sensors have 1 cm (1 cm/s) noise. 20 s.
-    "FracVarOrderSeismic-v0": {"order_law": "viscoelastic", "eta": 0.05, "forcing": "seismic",
+    # episode; the actuator acts one decision (0.05 s) late and the sensors have 1 cm (1 cm/s) noise, the same
+    # on (x, v, q) in either observation mode for one seed (obs_noise_draw="shared"). 20 s.
+    "FracVarOrderSeismic-v1": {"order_law": "viscoelastic", "eta": 0.05, "forcing": "seismic",
                                "ground_frequency": 15.6, "ground_damping": 0.6, "ground_rms": 1.0,
                                "ground_envelope": (2.0, 8.0, 0.5), "x0_range": 0.0, "v0_range": 0.0,
                                "dt": 0.05, "horizon": 20.0, "action_delay": 1, "obs_noise_std": 0.01},
 }
 ENV_IDS = tuple(ENV_KWARGS)
+"""The current tasks: the suite that the benchmark, the gallery and the tables cover."""
+
+LEGACY_ENV_KWARGS: dict[str, dict] = {
+    # The seismic task before its noise was drawn alike in every observation mode: every observed entry from
+    # np_random in turn, so "default" and "full" see different noise after the first step. Kept for the users
+    # and models that depend on it (agents/pretrained ships its v0 agents); CHANGELOG.md says what moved.
+    "FracVarOrderSeismic-v0": {**ENV_KWARGS["FracVarOrderSeismic-v1"], "obs_noise_draw": "per_entry"},
+}
+LEGACY_IDS = tuple(LEGACY_ENV_KWARGS)
+"""Earlier versions of the tasks, still registered (``gym.make`` works, nothing else runs them by default)."""
+
+REGISTERED_IDS = ENV_IDS + LEGACY_IDS
+"""Every id this package registers: :data:`ENV_IDS` and :data:`LEGACY_IDS`."""
+
+
+def registered_kwargs(env_id: str) -> dict:
+    """The ``gym.make`` defaults of a registered id (a copy); KeyError for another id."""
+    return dict(ENV_KWARGS[env_id] if env_id in ENV_KWARGS else LEGACY_ENV_KWARGS[env_id])
 
 
 def max_episode_steps(env_id: str) -> int:
     """The registered TimeLimit of ``env_id``: its horizon / dt control steps."""
-    kw = ENV_KWARGS[env_id]
+    kw = registered_kwargs(env_id)
     return int(round(kw["horizon"] / kw["dt"]))
 
 
 def register_envs() -> None:
-    """Register every id of :data:`ENV_IDS` (single and vector entry points); idempotent."""
-    for env_id, kwargs in ENV_KWARGS.items():
+    """Register every id of :data:`REGISTERED_IDS` (single and vector entry points); idempotent."""
+    for env_id in REGISTERED_IDS:
+        kwargs = registered_kwargs(env_id)
         if env_id in registry:
             continue
         register(id=env_id, entry_point=ENTRY_POINT, vector_entry_point=VECTOR_ENTRY_POINT,

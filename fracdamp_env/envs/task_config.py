@@ -26,6 +26,7 @@ from .config import (
     DEFAULT_X0_RANGE,
     FORCINGS,
     MAX_EPISODE_STEPS,
+    NOISE_DRAWS,
     OBSERVATIONS,
     VELOCITY_LIMIT_FACTOR,
     Actuator,
@@ -168,6 +169,7 @@ def make_config(
     ground_envelope: tuple = (2.0, 8.0, 0.5),
     observation: str = "default",
     obs_noise_std: float = 0.0,
+    obs_noise_draw: str = "shared",
     eta_range: object = None,
     omega_n_range: object = None,
     x0_range: object = None,
@@ -202,6 +204,8 @@ def make_config(
                    (ground_frequency, ground_damping, ground_rms, ground_envelope))
     if observation not in OBSERVATIONS:
         raise ValueError(f"'observation' must be one of {OBSERVATIONS}, got {observation!r}")
+    if obs_noise_draw not in NOISE_DRAWS:
+        raise ValueError(f"'obs_noise_draw' must be one of {NOISE_DRAWS}, got {obs_noise_draw!r}")
     omega_r = _range("omega_n_range", omega_n_range, lower=0.0, strict_lower=True)
     x0r, v0r, ampr = _starts(x0_range, v0_range, amplitude_range, omega_r, velocity_limit, params, frc, law)
     horizon = positive("horizon", MAX_EPISODE_STEPS * dt if horizon is None else horizon)
@@ -215,7 +219,8 @@ def make_config(
         reward=reward,
         start=Start(eta_range=eta_r, omega_n_range=omega_r, x0_range=x0r, v0_range=v0r, amplitude_range=ampr),
         actuator=actuator,
-        sensors=Sensors(observation=observation, noise_std=non_negative("obs_noise_std", obs_noise_std)),
+        sensors=Sensors(observation=observation, noise_std=non_negative("obs_noise_std", obs_noise_std),
+                        noise_draw=obs_noise_draw),
         stepping=stepping,
         velocity_limit=velocity_limit,
         horizon=horizon,

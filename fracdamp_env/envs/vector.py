@@ -13,7 +13,7 @@ from gymnasium.vector.utils import batch_space
 
 from ..solver.batch import BatchSolver
 from ..util.validation import positive_int, seed_value
-from . import starts, task_config
+from . import sensor_noise, starts, task_config
 from .config import MAX_EPISODE_STEPS
 from .step import StepFunction
 from .step_layout import C_MAX_STEPS, FLAG_DONE, FLAG_TERM, FLAG_TRUNC, INFO_ROWS, N_RES, RES_CODE, RES_F0, RES_REWARD
@@ -100,6 +100,10 @@ class FracVarOrderOscillatorVectorEnv(VectorEnv):
         self._ones.setflags(write=False)  # the info masks of every step: read-only, so no caller can change them
         self._rows = np.arange(n)
         self._randomised = cfg.start.eta_range is not None or cfg.start.omega_n_range is not None
+        self._shared_noise = cfg.sensors.noise_std > 0.0 and cfg.sensors.noise_draw == "shared"
+        self._spawns = self._shared_noise and fn.noise_dim > sensor_noise.SHARED
+        # each env's generator of the full observation's other noisy entries (.sensor_noise), made at its resets
+        self._episode_rngs: list[np.random.Generator | None] = [None] * n
         self._renderers: list | None = None
         self._needs_reset = True
         self.autoreset_mode = mode
@@ -153,7 +157,8 @@ class FracVarOrderOscillatorVectorEnv(VectorEnv):
         """Draw the parameters, initial states and (the seismic task) ground motions of ``rows`` from their own
         generators, changing nothing else.
 
-        Returns (params, x0, v0, ground records or None). If a draw raises (a callable law undefined at the drawn
+        Returns (params, x0, v0, ground records or None, the episode noise generators of :mod:`.sensor_noise`
+        or None). If a draw raises (a callable law undefined at the drawn
         start), the
         generators of ``rows`` are put back as they were, so a refused reset or step has changed nothing.
         """
@@ -181,13 +186,18 @@ class FracVarOrderOscillatorVectorEnv(VectorEnv):
             raise
         fn = self.step_function
         ground = fn.ground.draw([rngs[i] for i in rows]) if fn.ground is not None else None
-        return plist, x0, v0, ground
+        episode_rngs = ([sensor_noise.episode_generator(rngs[i], f"np_randoms[{i}]") for i in rows]
+                        if self._spawns else None)
+        return plist, x0, v0, ground, episode_rngs
 
     def _apply_starts(self, rows: np.ndarray, plist: list, x0: np.ndarray, v0: np.ndarray,
-                      ground: np.ndarray | None = None) -> None:
+                      ground: np.ndarray | None = None, episode_rngs: list | None = None) -> None:
         """Reset ``rows`` to the starts of :meth:`_draw_starts`."""
         if ground is not None:
             self.step_function.ground.set(rows, ground)
+        if episode_rngs is not None:
+            for k, i in enumerate(rows):
+                self._episode_rngs[i] = episode_rngs[k]
         for k, i in enumerate(rows):
             self.params[i] = plist[k]
         self.solver.set_params(plist, rows)
@@ -196,15 +206,18 @@ class FracVarOrderOscillatorVectorEnv(VectorEnv):
             raise self.solver.law.start_error(float(x0[bad[0]]), float(v0[bad[0]]))
 
     def _noise(self, rows: np.ndarray) -> np.ndarray:
-        """Observation noise (N, dim) with the rows ``rows`` drawn from their own generators (or none)."""
+        """Observation noise (N, dim) with the rows ``rows`` drawn from their own generators as ``obs_noise_draw``
+        says (:mod:`.sensor_noise`), the other rows zero (or none)."""
         std = self.config.sensors.noise_std
         if std <= 0.0:
             return self._no_noise
         dim = self.step_function.noise_dim
         noise = np.zeros((self.num_envs, dim))
         rngs = self.np_randoms
+        episode = self._episode_rngs
+        per_entry = not self._shared_noise
         for i in rows:
-            noise[i] = rngs[i].normal(0.0, std, size=dim)
+            sensor_noise.draw_into(noise[i], rngs[i], episode[i], std, per_entry)
         return noise
 
     def _observe_reset(self, rows: np.ndarray, obs: np.ndarray, res: np.ndarray) -> None:

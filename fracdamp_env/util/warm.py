@@ -42,7 +42,7 @@ def warm(scheme: str = "trapezoid") -> None:
 
     kw = {"scheme": scheme, "max_episode_steps": 3}
     for env_id, extra in (("FracVarOrderOscillator-v0", {}), ("FracVarOrderOscillator-v0", {"observation": "full"}),
-                          ("FracVarOrderSeismic-v0", {}), ("FracVarOrderImpulse-v0", {})):
+                          ("FracVarOrderSeismic-v1", {}), ("FracVarOrderImpulse-v0", {})):
         env = gym.make(env_id, **kw, **extra)
         env.reset(seed=0)
         for a in (np.array([0.1], np.float32), np.array([0.1])):

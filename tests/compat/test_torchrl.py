@@ -105,7 +105,7 @@ def test_gym_wrapper_of_the_native_vector_env_equals_the_env_by_hand(mode):
 def test_the_same_step_recipe_needs_no_info_workaround():
     """The recipe of docs/vector-env.md (``GymWrapper`` of ``make_vec(..., autoreset_mode="same_step")``) builds and
     rolls out on the flagship and the seismic task, whose info has one more key (``ground_acceleration``)."""
-    for env_id in (ENV.replace("Precision", "Oscillator"), "FracVarOrderSeismic-v0"):
+    for env_id in (ENV.replace("Precision", "Oscillator"), "FracVarOrderSeismic-v1"):
         venv = gym.make_vec(env_id, num_envs=8, vectorization_mode="vector_entry_point", autoreset_mode="same_step")
         env = GymWrapper(venv)
         check_env_specs(env)

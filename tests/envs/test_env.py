@@ -14,7 +14,7 @@ import pytest
 from _extras import need
 
 import fracdamp_env
-from fracdamp_env.envs import ENV_IDS, config, starts, task_config
+from fracdamp_env.envs import ENV_IDS, LEGACY_IDS, REGISTERED_IDS, config, starts, task_config
 
 os.environ.setdefault("SDL_VIDEODRIVER", "dummy")
 
@@ -57,7 +57,8 @@ def test_checkers_pass_without_warnings(env_id, observation):
 
 def test_make_with_module_prefix_and_spec():
     """``gym.make("fracdamp_env:...")`` gives the flagship's spec and defaults (200 steps, eta = dt = 0.05, 10 s, 20
-    substeps, amplitudes (0.2, 0.5), action Box(-1, 1, (1,))); exactly the six ids are registered, each with
+    substeps, amplitudes (0.2, 0.5), action Box(-1, 1, (1,))); the six current tasks are ``ENV_IDS`` and
+    ``FracVarOrderSeismic-v0`` stays registered as ``LEGACY_IDS``, each id with
     max_episode_steps x dt = horizon, sub-steps of at most 2.5 ms and both entry points."""
     env = gym.make("fracdamp_env:FracVarOrderOscillator-v0")
     assert env.spec.max_episode_steps == 200  # 10 s of 0.05 s decisions
@@ -66,8 +67,9 @@ def test_make_with_module_prefix_and_spec():
     assert (cfg.stepping.substeps, cfg.start.amplitude_range) == (20, (0.2, 0.5))
     assert env.action_space == gym.spaces.Box(-1.0, 1.0, (1,), np.float32)
     assert set(ENV_IDS) == {"FracVarOrderOscillator-v0", "FracVarOrderPrecision-v0", "FracVarOrderImpulse-v0",
-                            "FracVarOrderHarmonic-v0", "FracVarOrderMemory-v0", "FracVarOrderSeismic-v0"}
-    for env_id in ENV_IDS:
+                            "FracVarOrderHarmonic-v0", "FracVarOrderMemory-v0", "FracVarOrderSeismic-v1"}
+    assert LEGACY_IDS == ("FracVarOrderSeismic-v0",) and REGISTERED_IDS == ENV_IDS + LEGACY_IDS
+    for env_id in REGISTERED_IDS:
         spec = gym.spec(env_id)
         cfg = gym.make(env_id).unwrapped.config
         assert spec.max_episode_steps * cfg.stepping.dt == pytest.approx(cfg.horizon)  # the TimeLimit is the horizon

@@ -13,7 +13,7 @@ import scipy.linalg as sla
 import fracdamp_env  # noqa: F401
 from fracdamp_env.envs.ground_motion import GroundMotion, draw_record, filter_matrices
 
-ENV_ID = "FracVarOrderSeismic-v0"
+ENV_ID = "FracVarOrderSeismic-v1"
 SHORT = {"max_episode_steps": 80}
 
 

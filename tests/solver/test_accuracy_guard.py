@@ -19,8 +19,8 @@ import pytest
 
 import fracdamp_env as fe
 from benchmarks import accuracy_guard as guard
-from fracdamp_env.envs import ENV_IDS
-from fracdamp_env.envs.registration import ENV_KWARGS
+from fracdamp_env.envs import REGISTERED_IDS
+from fracdamp_env.envs.registration import registered_kwargs
 from fracdamp_env.model.params import ACCURACY, default_substeps, resolved_substeps
 from fracdamp_env.reference.exact import exact_constant_order, half_order_closed_form
 
@@ -100,17 +100,17 @@ def test_the_env_at_high_natural_frequency_follows_the_exact_solution():
 
 
 PAPER_PLANT_IDS = ("FracVarOrderOscillator-v0", "FracVarOrderPrecision-v0", "FracVarOrderImpulse-v0",
-                   "FracVarOrderHarmonic-v0", "FracVarOrderSeismic-v0")
+                   "FracVarOrderHarmonic-v0", "FracVarOrderSeismic-v1", "FracVarOrderSeismic-v0")
 """The ids on the paper's plant with eta <= 0.5, which the rule must leave at their 2.5 ms steps."""
 
 
 def test_the_registered_tasks_keep_their_steps():
     """The rule gives the paper's plant its 2.5 ms steps, so no registered number changes; a heavier damper
     (the memory task, eta = sqrt(pi)) gets finer steps, never coarser ones."""
-    assert set(PAPER_PLANT_IDS) <= set(ENV_IDS)
-    for env_id in ENV_IDS:
+    assert set(PAPER_PLANT_IDS) <= set(REGISTERED_IDS)
+    for env_id in REGISTERED_IDS:
         cfg = gym.make(env_id).unwrapped.config
-        default = default_substeps("trapezoid", ENV_KWARGS[env_id]["dt"])
+        default = default_substeps("trapezoid", registered_kwargs(env_id)["dt"])
         if env_id in PAPER_PLANT_IDS:
             assert cfg.stepping.substeps == default, env_id
             if cfg.horizon <= 10.0:  # (over the seismic task's 20 s the rule refines a heavier range's steps)

@@ -139,12 +139,12 @@ def test_bad_input_is_refused_by_name(tmp_path):
     with pytest.raises(ValueError, match="action_delay=2: env_rollout applies each action at once"):
         resolve_apg(ENV, env_kwargs={"action_delay": 2})  # the rollout would silently act at once
     conf = tmp_path / "apg.yml"
-    conf.write_text(yaml.safe_dump({"FracVarOrderSeismic-v0": {}}))
+    conf.write_text(yaml.safe_dump({"FracVarOrderSeismic-v1": {}}))
     with pytest.raises(ValueError, match="action_delay=1"):
-        resolve_apg("FracVarOrderSeismic-v0", conf_file=conf)
-    conf.write_text(yaml.safe_dump({"FracVarOrderSeismic-v0": {"env_kwargs": {"action_delay": 0}}}))
+        resolve_apg("FracVarOrderSeismic-v1", conf_file=conf)
+    conf.write_text(yaml.safe_dump({"FracVarOrderSeismic-v1": {"env_kwargs": {"action_delay": 0}}}))
     with pytest.raises(ValueError, match="forcing='seismic'"):
-        resolve_apg("FracVarOrderSeismic-v0", conf_file=conf)
+        resolve_apg("FracVarOrderSeismic-v1", conf_file=conf)
     conf.write_text(yaml.safe_dump({ENV: {"batch_size": 4, "gamma": 0.99}}))
     with pytest.raises(ValueError, match="gamma"):
         resolve_apg(ENV, conf_file=conf)
@@ -163,9 +163,9 @@ def test_the_benchmark_runs_apg_where_it_applies_and_says_where_not():
     from training.benchmark import apg_unavailable, check_benchmark_args
 
     assert apg_unavailable(ENV) is None and apg_unavailable("FracVarOrderMemory-v0") is None
-    assert "no entry" in apg_unavailable("FracVarOrderSeismic-v0")
-    with pytest.raises(ValueError, match="'algos' entry 'apg' cannot run on FracVarOrderSeismic-v0"):
-        check_benchmark_args("FracVarOrderSeismic-v0", ("ppo", "apg"), (0,), None, 1)
+    assert "no entry" in apg_unavailable("FracVarOrderSeismic-v1")
+    with pytest.raises(ValueError, match="'algos' entry 'apg' cannot run on FracVarOrderSeismic-v1"):
+        check_benchmark_args("FracVarOrderSeismic-v1", ("ppo", "apg"), (0,), None, 1)
     with pytest.raises(ValueError, match="'algos' entries"):
         check_benchmark_args(ENV, ("apg+lqr",), (0,), None, 1)
     check_benchmark_args(ENV, ("sac", "apg"), (0,), None, 1)

@@ -79,16 +79,19 @@ def test_the_seismic_table_carries_the_structural_criteria(tmp_path):
            "S_IQM_high": ""}
     st = [{"algo": "pd", "peak_x_rel": 0.5, "rms_x_rel": 0.4, "peak_acc_rel": 0.9, "peak_x": 0.1, "rms_x": 0.05,
            "peak_acc": 2.0, "max_u": 0.7}]
-    write_table(tmp_path, "FracVarOrderSeismic-v0", [dict(row, env_id="FracVarOrderSeismic-v0")], {}, {}, 20, {},
+    write_table(tmp_path, "FracVarOrderSeismic-v1", [dict(row, env_id="FracVarOrderSeismic-v1")], {}, {}, 20, {},
                  st)
-    text = (tmp_path / "FracVarOrderSeismic-v0.md").read_text()
+    text = (tmp_path / "FracVarOrderSeismic-v1.md").read_text()
     assert "| pd | 0.500 | 0.400 | 0.900 | 0.100 | 0.050 | 2.000 | 0.700 |" in text
 
 
 def test_the_classical_rows_are_scored_on_the_registered_configuration(tmp_path, monkeypatch):
-    """With sensor noise (the seismic task) a PD's cost depends on the observation mode, since the noise is drawn
-    per observed entry; so the benchmark scores the classical controllers on the registered configuration, not in
-    whichever configuration the first agent was trained in (here observation="full")."""
+    """With FracVarOrderSeismic-v0's sensor noise, drawn per observed entry, a PD's cost depends on the observation
+    mode (on v1, which draws x, v and q alike in every mode, it does not); an agent's env_kwargs may change what a
+    PD reads, so the benchmark scores the classical controllers on the registered configuration, not in whichever
+    configuration the first agent was trained in (here observation="full")."""
+    import warnings
+
     import gymnasium as gym
     import numpy as np
     import yaml
@@ -97,18 +100,22 @@ def test_the_classical_rows_are_scored_on_the_registered_configuration(tmp_path,
     from agents.classical import PDController
     from training.hyperparameters import CLASSICAL
 
-    env_id = "FracVarOrderSeismic-v0"
     pd = PDController(kp=0.24, kd=1.7)  # about the seismic task's tuned gains
-    costs = []
-    for obs in ("default", "full"):
-        env = gym.make(env_id, observation=obs, max_episode_steps=40)
-        o, _ = env.reset(seed=0)
-        cost, done = 0.0, False
-        while not done:
-            o, r, term, trunc, _ = env.step(pd.predict(o)[0].astype(np.float32))
-            cost, done = cost - r, term or trunc
-        costs.append(cost)
-    assert costs[0] != costs[1]  # the reason
+    costs = {}
+    for env_id in ("FracVarOrderSeismic-v0", "FracVarOrderSeismic-v1"):
+        for obs in ("default", "full"):
+            with warnings.catch_warnings():
+                warnings.simplefilter("ignore", DeprecationWarning)  # Gymnasium's note that v0 is out of date
+                env = gym.make(env_id, observation=obs, max_episode_steps=40)
+            o, _ = env.reset(seed=0)
+            cost, done = 0.0, False
+            while not done:
+                o, r, term, trunc, _ = env.step(pd.predict(o)[0].astype(np.float32))
+                cost, done = cost - r, term or trunc
+            costs[env_id, obs] = cost
+    assert costs["FracVarOrderSeismic-v0", "default"] != costs["FracVarOrderSeismic-v0", "full"]  # the reason
+    assert costs["FracVarOrderSeismic-v1", "default"] == costs["FracVarOrderSeismic-v1", "full"]  # the fix
+    assert costs["FracVarOrderSeismic-v1", "default"] == costs["FracVarOrderSeismic-v0", "default"]
     import training.benchmark_runs as runs_mod
     from training.run_folder import RunTransaction
     from training.train import resolve_run

@@ -15,7 +15,7 @@ from training.metrics import episode_metrics, settling_time
 
 N_EPISODES = {"FracVarOrderOscillator-v0": 3, "FracVarOrderPrecision-v0": 3, "FracVarOrderImpulse-v0": 1,
               "FracVarOrderHarmonic-v0": 3, "FracVarOrderMemory-v0": 1,  # (the memory task: one, to save time)
-              "FracVarOrderSeismic-v0": 2}
+              "FracVarOrderSeismic-v1": 2}
 
 
 @pytest.mark.slow

@@ -35,5 +35,7 @@ FracVarOrderPrecision-v0:
   gamma: 0.995
 FracVarOrderMemory-v0:
   <<: *ppo_default            # the memory task: the flagship's entry (not searched); the ladder's first rung
-FracVarOrderSeismic-v0:
+FracVarOrderSeismic-v0: &ppo_seismic
   <<: *ppo_default            # S = 0.770 (search 2026-12-21, the flagship's entry kept; lr 3e-4: 0.731; "full": 0.353, lr 3e-4: 0.517)
+FracVarOrderSeismic-v1: *ppo_seismic   # v0's entry, searched on v0: v1 draws the noise of its full
+                                      # observation otherwise, from the same distribution

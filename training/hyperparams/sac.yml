@@ -46,8 +46,10 @@ FracVarOrderMemory-v0:
     net_arch: [256, 256]
   env_kwargs:
     observation: full
-FracVarOrderSeismic-v0:
+FracVarOrderSeismic-v0: &sac_seismic
   <<: *sac_default            # S = 0.735 in 464 s (search 2026-12-21; 20k steps: 0.692; lr 3e-4: -0.037; "default": -0.233)
   n_timesteps: 40000
   env_kwargs:
     observation: full         # the pending action of the 1-step delay and the ground filter's state
+FracVarOrderSeismic-v1: *sac_seismic   # v0's entry, searched on v0: v1 draws the noise of its full
+                                      # observation otherwise, from the same distribution

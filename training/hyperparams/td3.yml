@@ -32,7 +32,7 @@ FracVarOrderMemory-v0:
   <<: *td3_default            # S = 0.899 (search 2026-12-21; lr 3e-4: 0.828; "default": 0.704, lr 3e-4: 0.801)
   env_kwargs:
     observation: full
-FracVarOrderSeismic-v0:
+FracVarOrderSeismic-v0: &td3_seismic
   # training.tune, 12 trials (docs/search/tune_td3_FracVarOrderSeismic-v0.md): S = 0.704 at seed 0; checked with
   # seeds 0 1 2 on the search episodes: 0.704, 0.666, -2.257 against the grid entry's 0.467, 0.623, -3.137
   # (lr 1e-3, batch 256, gamma 0.99, learning_starts 1000, noise 0.1; training seed 2 diverges with both)
@@ -45,3 +45,5 @@ FracVarOrderSeismic-v0:
   gamma: 0.98
   learning_starts: 500
   noise_std: 0.2
+FracVarOrderSeismic-v1: *td3_seismic   # v0's entry, searched on v0: v1 draws the noise of its full
+                                      # observation otherwise, from the same distribution
