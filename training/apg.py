@@ -28,6 +28,7 @@ from .apg_method import (  # noqa: F401  (the method's names, public here too)
     train_apg,
     validation_returns,
 )
+from .run_folder import copy_atomic, write_text_atomic
 
 CHECK_EPISODES = 3
 """Evaluation episodes (seeds 0..2) whose scores a shipped policy's yml records for tests/training/test_apg.py."""
@@ -72,7 +73,7 @@ def benchmark_apg(env_id: str, seeds: list[int], *, out_dir: str | Path = "runs/
     runs = []
     for s in seeds:
         run_dir = out_dir / "models" / f"apg_{env_id}_s{s}"
-        if reuse and (run_dir / "model.pt").exists() and (run_dir / "config.yml").exists():
+        if reuse and _complete(run_dir, env_id, s):
             info = yaml.safe_load((run_dir / "config.yml").read_text())
         else:
             _, run_dir, info = train_apg(env_id, seed=s, save_dir=out_dir / "models", verbose=0)
@@ -101,7 +102,7 @@ def benchmark_apg(env_id: str, seeds: list[int], *, out_dir: str | Path = "runs/
     if ship:
         summary["shipped"] = _ship_apg(env_id, runs)
     out_dir.mkdir(parents=True, exist_ok=True)
-    (out_dir / f"{env_id}.yml").write_text(yaml.safe_dump(summary, sort_keys=False))
+    write_text_atomic(out_dir / f"{env_id}.yml", yaml.safe_dump(summary, sort_keys=False))
     if verbose:
         print(f"{env_id}: S = {summary['S_mean']:.4f} +- {summary['S_std']:.4f} over seeds {list(seeds)} "
               f"(per seed {' '.join(f'{x:.4f}' for x in S)}), return {summary['return_mean']:.5f} +- "
@@ -111,12 +112,19 @@ def benchmark_apg(env_id: str, seeds: list[int], *, out_dir: str | Path = "runs/
     return summary
 
 
+def _complete(run_dir: Path, env_id: str, seed: int) -> bool:
+    """Whether ``run_dir`` holds a complete APG run of its entry's budget (else it is trained again, saying why
+    where the folder exists)."""
+    from .benchmark_runs import reusable
+
+    return reusable(run_dir, "apg", env_id, seed, None, None) is not None
+
+
 def _ship_apg(env_id: str, runs: list[dict[str, Any]]) -> dict[str, Any]:
     """:func:`benchmark_apg`'s ``ship``: the run with the best validation return copied to
     ``agents/pretrained/apg_<env_id>.pt`` with its ``.yml`` (configuration, evaluation, check and held-out
-    scores); returns the shipped seed and its two scores."""
-    import shutil
-
+    scores, computed from the run's file before anything is copied); returns the shipped seed and its two
+    scores."""
     import yaml
 
     from agents.apg import apg_path
@@ -126,15 +134,15 @@ def _ship_apg(env_id: str, runs: list[dict[str, Any]]) -> dict[str, Any]:
     best = max(runs, key=lambda r: r["best_validation_return"])
     run_dir = Path(best["run_dir"])
     info = yaml.safe_load((run_dir / "config.yml").read_text())
-    dest = apg_path(env_id)
-    shutil.copy(run_dir / "model.pt", dest)
+    dest, model = apg_path(env_id), run_dir / "model.pt"
     meta = {"algo": "apg", "env_id": env_id, "seed": best["seed"], "residual": None,
             "env_kwargs": info["env_kwargs"], "config": info,
             "selected_by": "best mean validation return over the seeds (episodes 10000..)",
             "evaluation": best["evaluation"],
-            "check": evaluate_policy_file(env_id, dest, info["env_kwargs"], CHECK_EPISODES, EVAL_SEED),
-            "heldout": evaluate_policy_file(env_id, dest, info["env_kwargs"], 20, HELDOUT_SEED)}
-    dest.with_suffix(".yml").write_text(yaml.safe_dump(meta, sort_keys=False))
+            "check": evaluate_policy_file(env_id, model, info["env_kwargs"], CHECK_EPISODES, EVAL_SEED),
+            "heldout": evaluate_policy_file(env_id, model, info["env_kwargs"], 20, HELDOUT_SEED)}
+    copy_atomic(model, dest)  # each file renamed into place (the pair is replaced model first, yml last)
+    write_text_atomic(dest.with_suffix(".yml"), yaml.safe_dump(meta, sort_keys=False))
     return {"seed": best["seed"], "evaluation": meta["evaluation"], "heldout": meta["heldout"]}
 
 

@@ -29,7 +29,9 @@ standard deviation of (x, v, q) over the first batch under the initial policy (t
 Hyperparameters: ``training/hyperparams/apg.yml``, keyed by env id, with the keys of :data:`DEFAULTS`.
 A run writes ``<save_dir>/apg_<env_id>_s<seed>/``: ``model.pt`` (the chosen checkpoint, :mod:`agents.apg`),
 ``config.yml``, ``evaluations.npz`` (validation returns, as SB3's EvalCallback writes them) and
-``progress.csv`` (per iteration: env steps, training cost, gradient norm, learning rate, seconds).
+``progress.csv`` (per iteration: env steps, training cost, gradient norm, learning rate, seconds), as a
+:class:`training.run_folder.RunTransaction`: locked while it trains, written staged and marked complete by its
+``manifest.json`` (the budget ``n_timesteps``), so a failed or interrupted run leaves the previous one whole.
 """
 
 from __future__ import annotations
@@ -280,10 +282,26 @@ def train_apg(env_id: str, *, seed: int = 0, timesteps: int | None = None, batch
     rollout) override the entry of ``apg.yml`` (or ``conf_file``), ``hyperparams`` any of its keys
     (:func:`resolve_apg` checks them all before any work). ``torch_threads`` caps torch's threads.
     """
-    import torch
 
     plan = resolve_apg(env_id, seed=seed, timesteps=timesteps, batch_size=batch_size, horizon=horizon,
                        hyperparams=hyperparams, env_kwargs=env_kwargs, conf_file=conf_file)
+    hp, seed = plan["hp"], plan["seed"]
+    if save_dir is None:
+        return _train_apg(env_id, plan, None, torch_threads, verbose)
+    from .run_folder import RunTransaction
+
+    # the run folder is locked from before the training to its commit; written staged, marked complete last
+    with RunTransaction(Path(save_dir) / f"apg_{env_id}_s{seed}") as tx:
+        policy, _, info = _train_apg(env_id, plan, tx.stage, torch_threads, verbose)
+        run_dir = tx.commit(int(hp["n_timesteps"]), {"algo": "apg", "env_id": env_id, "seed": seed})
+    return policy, run_dir, info
+
+
+def _train_apg(env_id: str, plan: dict[str, Any], stage: Path | None, torch_threads: int | None,
+               verbose: int) -> tuple[Any, Path | None, dict]:
+    """:func:`train_apg` on a resolved ``plan``, the run's files written into ``stage`` (None: not saved)."""
+    import torch
+
     hp, seed, kw = plan["hp"], plan["seed"], plan["env_kwargs"]
     if torch_threads is not None:
         torch.set_num_threads(int(torch_threads))
@@ -303,8 +321,7 @@ def train_apg(env_id: str, *, seed: int = 0, timesteps: int | None = None, batch
     best = log["best"]
     policy.load_state_dict(best[3])
     info = _apg_info(env_id, plan, log["env_steps"], best, wall)
-    run_dir = None if save_dir is None else _save_apg_run(Path(save_dir) / f"apg_{env_id}_s{seed}", policy, dt,
-                                                            info, log)
+    run_dir = None if stage is None else _save_apg_run(stage, policy, dt, info, log)
     return policy, run_dir, info
 
 
@@ -367,8 +384,9 @@ def _apg_info(env_id: str, plan: dict[str, Any], env_steps: int, best: tuple, wa
 
 
 def _save_apg_run(run_dir: Path, policy: Any, dt: float, info: dict[str, Any], log: dict[str, Any]) -> Path:
-    """The run folder: ``model.pt`` (the chosen policy), ``config.yml``, ``evaluations.npz`` (the validation
-    returns) and ``progress.csv`` (one row per iteration)."""
+    """The run folder's files (into the staging folder of a :class:`training.run_folder.RunTransaction`):
+    ``model.pt`` (the chosen policy), ``config.yml``, ``evaluations.npz`` (the validation returns) and
+    ``progress.csv`` (one row per iteration)."""
     import yaml
 
     from agents.apg import save_policy

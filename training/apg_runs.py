@@ -71,6 +71,8 @@ def main_apg(ap: argparse.ArgumentParser, args: argparse.Namespace, env_kwargs: 
         from agents.apg import load_apg
 
         from .evaluate import evaluate
+        from .run_folder import replaced_whole
 
-        evaluate(args.env, ["passive", "pd", "lqr", "optimal", ("apg", load_apg(run_dir / "model.pt"))],
-                 n_episodes=args.eval_episodes, env_kwargs=info["env_kwargs"], out_dir=run_dir / "evaluation")
+        with replaced_whole(run_dir / "evaluation") as out:  # in place whole, or not at all
+            evaluate(args.env, ["passive", "pd", "lqr", "optimal", ("apg", load_apg(run_dir / "model.pt"))],
+                     n_episodes=args.eval_episodes, env_kwargs=info["env_kwargs"], out_dir=out)

@@ -78,12 +78,11 @@ def reusable(run_dir: Path, label: str, env_id: str, seed: int, timesteps: int |
     if not run_dir.exists():
         return None
     try:
-        if label == "apg":  # APG run folders have no manifest: the model and config, with the budget checked
+        if label == "apg":  # the budget is the entry's n_timesteps (the env steps a run takes may exceed it)
             from .apg_method import resolve_apg
 
             budget = resolve_apg(env_id, seed=seed, timesteps=timesteps, env_kwargs=env_kwargs)["hp"]["n_timesteps"]
-            if not (run_dir / "model.pt").exists() or not (run_dir / "config.yml").exists():
-                raise RunFolderError(f"{run_dir} lacks model.pt or config.yml")
+            check_complete(run_dir, timesteps=budget)
             info = yaml.safe_load((run_dir / "config.yml").read_text())
             recorded = (info.get("hyperparams") or {}).get("n_timesteps")
         else:

@@ -351,10 +351,16 @@ def main(argv: list[str] | None = None) -> None:
     ap = _parser()
     args = ap.parse_args(argv)
     env_kwargs = preflight(ap, "--env-kwargs", parse_env_kwargs, args.env_kwargs)
-    if args.algo == "apg":
+    if args.algo == "apg":  # its run folder is a RunTransaction too; an interrupted APG run keeps nothing
         from .apg_runs import main_apg
 
-        main_apg(ap, args, env_kwargs)
+        preflight(ap, "--save-dir", check_writable, args.save_dir, 20 * 2**20)
+        try:
+            main_apg(ap, args, env_kwargs)
+        except KeyboardInterrupt as e:
+            interrupted_exit(e, "training.train", argv)
+        except RunFolderError as e:  # another process writes the folder
+            ap.exit(2, f"{ap.prog}: error: {e}\n")
         return
     # the flags together, before anything is made: the entry of --env in the file, and the env it configures
     plan = preflight(ap, "--conf-file" if args.conf_file else None, resolve_run, args.algo, args.env,

@@ -22,6 +22,7 @@ from training.apg import (  # noqa: E402
     train_apg,
 )
 from training.hyperparameters import train_env_seed  # noqa: E402
+from training.run_folder import RunLocked, check_complete  # noqa: E402
 
 ENV = "FracVarOrderOscillator-v0"
 HARMONIC = "FracVarOrderHarmonic-v0"
@@ -62,7 +63,9 @@ def test_trainer_gradient_matches_a_finite_difference(env_id, clock):
 def test_a_tiny_training_run_lowers_the_training_cost(tmp_path):
     """A 12-iteration APG run reports its iterations, timesteps and rollout steps, and the trained policy's cost on the
     first training batch is below 0.8 of progress.csv's first train_cost; model.pt loads as an agent acting as the
-    policy, and config.yml records a selected iteration in 1..12 and validation seeds 10_000, 10_001."""
+    policy, and config.yml records a selected iteration in 1..12 and validation seeds 10_000, 10_001. The folder is a
+    complete run (its manifest lists the four files, with the budget); a re-run that fails while training (an
+    injected ENOSPC) leaves it as it was, and a second writer during that training is refused."""
     hp = {"net_arch": [8], "learning_rate": 3e-2, "validation_freq": 1, "validation_episodes": 2}
     policy, run_dir, info = train_apg(ENV, seed=0, timesteps=4 * 40 * 12, batch_size=4, horizon=40,
                                       hyperparams=hp, save_dir=tmp_path)
@@ -83,6 +86,28 @@ def test_a_tiny_training_run_lowers_the_training_cost(tmp_path):
     assert got == pytest.approx(want.astype(np.float32))
     meta = yaml.safe_load((run_dir / "config.yml").read_text())
     assert meta["selected_iteration"] in range(1, 13) and meta["validation_seeds"] == [10_000, 10_001]
+    # a complete run folder (training.run_folder): its manifest records the budget and every file
+    manifest = check_complete(run_dir, timesteps=4 * 40 * 12)
+    assert set(manifest["files"]) == {"model.pt", "config.yml", "evaluations.npz", "progress.csv"}
+    assert sorted(p.name for p in tmp_path.iterdir()) == [run_dir.name]  # no lock or staging folder left
+    # a re-run that fails half-way leaves that run whole, and a second writer is refused while one trains
+    import training.apg_method as am
+
+    def broken(*args, **kwargs):
+        assert (tmp_path / f".{run_dir.name}.lock").exists()  # held while training
+        with pytest.raises(RunLocked, match="is being written by process"):
+            train_apg(ENV, seed=0, timesteps=4 * 40 * 12, batch_size=4, horizon=40, hyperparams=hp,
+                      save_dir=tmp_path)
+        raise OSError(28, "No space left on device")
+
+    before = (run_dir / "model.pt").read_bytes()
+    with pytest.MonkeyPatch.context() as mp:
+        mp.setattr(am, "_optimise", broken)
+        with pytest.raises(OSError, match="No space left"):
+            train_apg(ENV, seed=0, timesteps=4 * 40 * 12, batch_size=4, horizon=40, hyperparams=hp,
+                      save_dir=tmp_path)
+    assert (run_dir / "model.pt").read_bytes() == before and check_complete(run_dir, timesteps=4 * 40 * 12)
+    assert sorted(p.name for p in tmp_path.iterdir()) == [run_dir.name]
 
 
 def test_the_clock_travels_in_the_state():
