@@ -2,8 +2,9 @@
 
 ``"passive"``, ``"pd"``, ``"lqr"``, ``"optimal"``, ``"fopid"``, ``"mpc"``, and the pretrained RL agents of
 ``agents/pretrained/`` (``"sac"``, ``"td3"``, ``"ppo"``, ... and the residual ones shipped there,
-``"sac+lqr"``; ``"recurrentppo"``, an LSTM policy), and the APG policies there (``"apg"``,
-:mod:`agents.apg`). Adding a controller is one entry::
+``"sac+lqr"``; ``"recurrentppo"``, an LSTM policy), the APG policies there (``"apg"``,
+:mod:`agents.apg`) and the distilled MPC (``"mpc-distilled"``, :mod:`agents.mlp_policy`). Adding a controller
+is one entry::
 
     register_controller("mine", lambda env, **kw: MyController(env, **kw))
 """
@@ -67,6 +68,27 @@ def _apg(env: Any, **kwargs: Any) -> Any:
     return agent
 
 
+def _distilled(env: Any, **kwargs: Any) -> Any:
+    """The shipped distilled MPC of ``env.spec.id`` (agents/pretrained/mpc-distilled_<id>.npz, numpy only)."""
+    if kwargs:
+        raise TypeError(f"'mpc-distilled' takes no keyword arguments, got {sorted(kwargs)}")
+    if env.spec is None:
+        raise ValueError("'mpc-distilled' is chosen by the env id: make 'env' with gym.make(id, ...); "
+                         f"this {type(env.unwrapped).__name__} has no spec")
+    from .mlp_policy import distilled_path, load_mlp_policy
+
+    path = distilled_path(env.spec.id)
+    if not path.is_file():
+        raise ValueError(f"no distilled MPC is shipped for {env.spec.id!r} ({path}): train one with python -m "
+                         f"training.offline --env {env.spec.id} --algo distill --update-pretrained (needs its "
+                         "expert dataset, python -m training.datasets)")
+    agent = load_mlp_policy(path)
+    if env.observation_space.shape != agent.mean.shape:
+        raise ValueError(f"'mpc-distilled' observes {agent.mean.shape}, the env gives {env.observation_space.shape}: "
+                         "make the env with its registered observation")
+    return agent
+
+
 _SHIPPED: dict[str, Builder] = {
     "passive": PassiveController,
     "pd": PDController,
@@ -78,6 +100,8 @@ _SHIPPED: dict[str, Builder] = {
     **{algo: _pretrained(algo) for algo in ("sac", "td3", "ppo", "a2c", "ddpg", "tqc", "recurrentppo")},
     # analytic policy gradients through the plant (training/apg.py): agents/pretrained/apg_<id>.pt
     "apg": _apg,
+    # the MPC distilled into a small network (training/offline.py): agents/pretrained/mpc-distilled_<id>.npz
+    "mpc-distilled": _distilled,
 }
 # ... and the residual agents shipped there ("sac+lqr", ...).
 _SHIPPED.update({label: _pretrained(label) for label in sorted({a for a, _ in available()}) if "+" in label})

@@ -12,6 +12,8 @@ train    ``training`` (``python -m training.*``), pretrained RL and APG agents s
 tune     ``training.tune``, ``training.benchmark --ray``, RL Zoo, rliable      ray, optuna, rl_zoo3, rliable
 plots    ``python -m fracdamp_env.paper.reproduce``, the benchmark's figures    matplotlib
 render   ``render_mode="human"`` / ``"rgb_array"``                              pygame
+offline  ``training.datasets`` (Minari datasets), ``training.offline`` (BC,    minari, h5py, torchrl, tensordict,
+         TD3+BC, the distilled MPC)                                            torch
 ======== ===================================================================== ===================================
 
 ``tests/meta/test_extras.py`` checks that every extra here is one of ``pyproject.toml`` and holds the distributions
@@ -29,6 +31,7 @@ EXTRAS: dict[str, tuple[str, ...]] = {
     "tune": ("ray", "optuna", "rl_zoo3", "rliable"),
     "plots": ("matplotlib",),
     "render": ("pygame",),
+    "offline": ("minari", "h5py", "torchrl", "tensordict", "torch"),
 }
 """Each extra -> the import names :func:`require_extra` checks for it."""
 

@@ -48,6 +48,9 @@ ENTRIES = [
     ("matplotlib", ["-m fracdamp_env.paper.reproduce", "--help"], "plots"),
     ("rliable", ["from training.suite import suite_statistics\nsuite_statistics([])"], "tune"),
     ("ray", ["from training.tune import ray_init\nray_init(None, 1)"], "tune"),
+    ("minari", ["-m training.datasets", "--env", "FracVarOrderOscillator-v0", "--episodes", "1"], "offline"),
+    ("torchrl", ["from training.offline import train_offline\ntrain_offline('FracVarOrderOscillator-v0', 'td3bc', 0)"],
+     "offline"),
 ]
 
 
