@@ -40,7 +40,7 @@ nav:
       - FracVarOrderImpulse-v0: gallery/FracVarOrderImpulse-v0.md
       - FracVarOrderPrecision-v0: gallery/FracVarOrderPrecision-v0.md
       - FracVarOrderMemory-v0: gallery/FracVarOrderMemory-v0.md
-      - FracVarOrderSeismic-v0: gallery/FracVarOrderSeismic-v0.md
+      - FracVarOrderSeismic-v1: gallery/FracVarOrderSeismic-v1.md
   - Numerics: numerics.md
   - Gradients and identification: gradients.md
   - Vector env and RL libraries: vector-env.md
