@@ -47,6 +47,7 @@ nav:
   - Controllers: controllers.md
   - Benchmark: benchmark/README.md
   - Training runs: runs.md
+  - Offline datasets: datasets.md
   - Tuning: tuning.md
   - Searches: search/README.md
   - Performance: performance.md
