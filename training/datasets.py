@@ -106,10 +106,13 @@ def _minari():
 def load_dataset(env_id: str, kind: str, root: str | Path | None = None) -> Any:
     """The ``kind`` dataset of ``env_id`` (a ``minari.MinariDataset``) from ``root`` (:func:`datasets_root`).
 
-    Raises :class:`DatasetMissing` naming the command that generates it when it is not there."""
+    Raises :class:`DatasetMissing` naming the command that generates it when it is not there (after putting back
+    a dataset that a killed writer had renamed aside, :func:`_recover`)."""
     minari = _minari()
     did = dataset_id(env_id, kind)
     base = datasets_root(root)
+    if base.is_dir():
+        _recover(base, base / did)
     if not (base / did / "data" / "metadata.json").is_file():
         flag = "" if root is None else f" --root {root}"
         raise DatasetMissing(f"dataset {did!r} is not in {base}: generate it with "
@@ -335,6 +338,7 @@ def write_dataset(env_id: str, kind: str, episodes: list[dict[str, Any]], refs: 
     base = datasets_root(root)
     base.mkdir(parents=True, exist_ok=True)
     did = dataset_id(env_id, kind)
+    _recover(base, base / did)
     stage = base / f".staging-{os.getpid()}"
     shutil.rmtree(stage, ignore_errors=True)
     old = os.environ.get("MINARI_DATASETS_PATH")
@@ -372,6 +376,24 @@ def write_dataset(env_id: str, kind: str, episodes: list[dict[str, Any]], refs: 
     finally:
         _restore_env(old)
         shutil.rmtree(stage, ignore_errors=True)
+
+
+def _recover(base: Path, final: Path) -> None:
+    """What a killed writer left: staging roots of dead processes are removed, and a dataset renamed aside by
+    :func:`training.run_folder.swap_in` just before the kill is put back where no dataset replaced it."""
+    from training.run_folder import _alive
+
+    for p in base.glob(".staging-*"):
+        pid = p.name.rpartition("-")[2]
+        if pid.isdigit() and not _alive(int(pid)):
+            shutil.rmtree(p, ignore_errors=True)
+    for p in sorted(final.parent.glob(f".{final.name}.old-*")) if final.parent.is_dir() else []:
+        pid = p.name.rpartition("-")[2]
+        if pid.isdigit() and not _alive(int(pid)):
+            if final.exists():
+                shutil.rmtree(p, ignore_errors=True)
+            else:
+                os.rename(p, final)
 
 
 def generate(env_id: str, kinds: Sequence[str] = KINDS, steps: int = DEFAULT_STEPS, root: str | Path | None = None,

@@ -128,6 +128,32 @@ def test_a_missing_dataset_names_the_command_and_a_failed_write_leaves_nothing(t
     assert not [p for p in root.iterdir() if p.name.startswith(".staging")]
 
 
+def test_a_killed_writers_leftovers_are_cleared_or_put_back(tiny, tmp_path):
+    """A staging root of a dead process is removed by the next write, and a dataset that a killed writer had
+    renamed aside (between swap_in's two renames) is put back by the next load or write of it."""
+    import shutil
+    import subprocess
+    import sys
+
+    root, _ = tiny
+    dead = subprocess.run([sys.executable, "-c", "import os; print(os.getpid())"], capture_output=True,
+                          text=True).stdout.strip()
+    work = tmp_path / "root"
+    shutil.copytree(root, work)
+    (work / f".staging-{dead}").mkdir()
+    final = work / tds.dataset_id(ENV, "medium")
+    final.rename(final.with_name(f".{final.name}.old-{dead}"))
+    monkey = pytest.MonkeyPatch()
+    monkey.setenv("MINARI_DATASETS_PATH", str(work))
+    with pytest.raises(FileNotFoundError):  # Minari alone does not find it
+        minari.load_dataset(tds.dataset_id(ENV, "medium"))
+    monkey.undo()
+    episodes = tds.episodes_of(tds.load_dataset(ENV, "random", work))
+    tds.write_dataset(ENV, "random", episodes, {"ref_min_score": -1.0, "ref_max_score": 0.0}, work)
+    assert not (work / f".staging-{dead}").exists()
+    assert tds.load_dataset(ENV, "medium", work).total_steps == 400
+
+
 def test_bad_arguments_are_refused_naming_them(tmp_path):
     """An unknown kind names 'kind' / 'kinds'; zero episodes names 'episodes'; mixing episodes of other seeds is
     refused."""
