@@ -325,8 +325,10 @@ def offline_benchmark(env_id: str, algos: Sequence[str] = ALGOS, seeds: Sequence
         res = evaluate(env_id, list(ctrls.items()), n_episodes=episodes, seed=seed0, out_dir=None, plot=False,
                        progress=False,
                        verbose=False, optimal_costs=stored_optimal_costs(env_id, seed0, episodes))
+        episode_rows[seed0] = res.episodes
         return {r["controller"]: r for r in res.summary}
 
+    episode_rows: dict[int, list[dict[str, Any]]] = {}
     validation = scores(VALIDATION_SEED_BASE, [])
     import gymnasium as gym
 
@@ -373,6 +375,15 @@ def offline_benchmark(env_id: str, algos: Sequence[str] = ALGOS, seeds: Sequence
         w.writerows(rows)
         write_text_atomic(out / f"{env_id}.csv", buf.getvalue())
         write_text_atomic(out / f"{env_id}.md", offline_markdown(env_id, rows, trained, episodes))
+        buf = io.StringIO()  # the per-episode S, in the benchmark's <id>_episodes.csv format (training.suite)
+        w = csv.writer(buf)
+        w.writerow(["env_id", "algo", "seed", "episode", "S"])
+        for e in episode_rows[EVAL_SEED]:
+            algo, _, seed = e["controller"].rpartition("-s")
+            if not algo or not seed.isdigit():
+                algo, seed = e["controller"], ""
+            w.writerow([env_id, algo, seed, e["episode"], repr(float(e["S"]))])
+        write_text_atomic(out / f"{env_id}_episodes.csv", buf.getvalue())
     return rows
 
 
