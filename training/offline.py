@@ -168,7 +168,7 @@ def fit_td3bc(env_id: str, data: dict[str, np.ndarray], hp: dict[str, Any], seed
 
     qvalue = ValueOperator(Q(), in_keys=["observation", "action"])
     loss = TD3BCLoss(actor, qvalue, action_spec=Bounded(-1.0, 1.0, (1,)), alpha=hp["alpha"],
-                     num_qvalue_nets=2, loss_function="l2")
+                     num_qvalue_nets=2, loss_function="l2", deactivate_vmap=True)  # (a loop: faster on a CPU)
     loss.make_value_estimator(gamma=hp["gamma"])
     target = SoftUpdate(loss, tau=hp["tau"])
     q_opt = torch.optim.Adam(loss.qvalue_network_params.values(True, True), lr=hp["learning_rate"])
@@ -228,9 +228,11 @@ def dagger_data(env_id: str, agent: MLPPolicy, round_: int, episodes: int) -> di
 
 
 def train_offline(env_id: str, algo: str, seed: int, root: str | Path | None = None,
-                  hyperparams: dict[str, Any] | None = None) -> tuple[MLPPolicy, dict[str, Any]]:
+                  hyperparams: dict[str, Any] | None = None,
+                  torch_threads: int | None = 1) -> tuple[MLPPolicy, dict[str, Any]]:
     """Train ``algo`` (:data:`ALGOS`) with ``seed`` on its dataset of ``env_id`` (:func:`training.datasets.load_dataset`
-    from ``root``); returns the agent (its ``meta`` the run's record) and the validation log."""
+    from ``root``); returns the agent (its ``meta`` the run's record) and the validation log. ``torch_threads`` caps
+    torch's threads (1: the measured fastest on these 2 shared cores; None leaves torch's setting)."""
     from .datasets import episodes_of, load_dataset
 
     if algo not in ALGOS:
@@ -238,6 +240,10 @@ def train_offline(env_id: str, algo: str, seed: int, root: str | Path | None = N
     from fracdamp_env.util.extras import require_extra
 
     require_extra("offline", "training.offline")
+    import torch
+
+    if torch_threads is not None:  # (torch's default, every core, oversubscribes beside another job: 8x slower)
+        torch.set_num_threads(int(torch_threads))
     hp = {**DEFAULTS[algo], **(hyperparams or {})}
     t0 = time.perf_counter()
     ds = load_dataset(env_id, hp["dataset"], root)
