@@ -46,8 +46,8 @@ class MLPPolicy:
 
     def predict(self, observation: np.ndarray, state: Any = None, episode_start: Any = None,
                 deterministic: bool = True) -> tuple[np.ndarray, None]:
-        """SB3's ``predict``: (action, None)."""
-        a = self.act(observation)
+        """SB3's ``predict``: (action as float32, None)."""
+        a = self.act(observation).astype(np.float32)
         return (a.reshape(1) if np.ndim(observation) == 1 else a.reshape(-1, 1)), None
 
     def save(self, path: str | Path) -> Path:
