@@ -381,15 +381,15 @@ def write_dataset(env_id: str, kind: str, episodes: list[dict[str, Any]], refs: 
 def _recover(base: Path, final: Path) -> None:
     """What a killed writer left: staging roots of dead processes are removed, and a dataset renamed aside by
     :func:`training.run_folder.swap_in` just before the kill is put back where no dataset replaced it."""
-    from training.run_folder import _alive
+    from training.run_folder import process_alive
 
     for p in base.glob(".staging-*"):
         pid = p.name.rpartition("-")[2]
-        if pid.isdigit() and not _alive(int(pid)):
+        if pid.isdigit() and not process_alive(int(pid)):
             shutil.rmtree(p, ignore_errors=True)
     for p in sorted(final.parent.glob(f".{final.name}.old-*")) if final.parent.is_dir() else []:
         pid = p.name.rpartition("-")[2]
-        if pid.isdigit() and not _alive(int(pid)):
+        if pid.isdigit() and not process_alive(int(pid)):
             if final.exists():
                 shutil.rmtree(p, ignore_errors=True)
             else:

@@ -55,7 +55,7 @@ def sha256(path: Path) -> str:
     return h.hexdigest()
 
 
-def _alive(pid: int) -> bool:
+def process_alive(pid: int) -> bool:
     """Whether process ``pid`` exists on this machine."""
     try:
         os.kill(pid, 0)
@@ -136,7 +136,7 @@ class RunTransaction:
                 fd = os.open(self.lock, os.O_CREAT | os.O_EXCL | os.O_WRONLY, 0o644)
             except FileExistsError:
                 holder = _holder(self.lock)
-                if holder is not None and holder[1] == socket.gethostname() and _alive(holder[0]):
+                if holder is not None and holder[1] == socket.gethostname() and process_alive(holder[0]):
                     raise RunLocked(f"the run folder {self.run_dir} is being written by process {holder[0]} "
                                     f"(lock file {self.lock}): wait for it to finish, or write elsewhere "
                                     "(another --save-dir / --runs-dir)") from None
