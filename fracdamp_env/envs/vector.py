@@ -18,6 +18,9 @@ from .config import MAX_EPISODE_STEPS
 from .step import StepFunction
 from .step_layout import C_MAX_STEPS, FLAG_DONE, FLAG_TERM, FLAG_TRUNC, INFO_ROWS, N_RES, RES_CODE, RES_F0, RES_REWARD
 
+NOISE_BLOCK = 16
+"""Steps of the full observation's noise (beyond x, v, q) that each env draws ahead in one call."""
+
 
 class FracVarOrderOscillatorVectorEnv(VectorEnv):
     """``num_envs`` copies of :class:`~fracdamp_env.envs.oscillator.FracVarOrderOscillatorEnv` stepped in batch.
@@ -102,8 +105,11 @@ class FracVarOrderOscillatorVectorEnv(VectorEnv):
         self._randomised = cfg.start.eta_range is not None or cfg.start.omega_n_range is not None
         self._shared_noise = cfg.sensors.noise_std > 0.0 and cfg.sensors.noise_draw == "shared"
         self._spawns = self._shared_noise and fn.noise_dim > sensor_noise.SHARED
-        # each env's generator of the full observation's other noisy entries (.sensor_noise), made at its resets
+        # each env's generator of the full observation's other noisy entries (.sensor_noise), made at its resets,
+        # and its next NOISE_BLOCK draws of them drawn ahead in one call (the same numbers as one call a step)
         self._episode_rngs: list[np.random.Generator | None] = [None] * n
+        self._ahead = np.zeros((n, NOISE_BLOCK, max(fn.noise_dim - sensor_noise.SHARED, 0))) if self._spawns else None
+        self._ahead_at = np.full(n, NOISE_BLOCK, dtype=np.int64)
         self._renderers: list | None = None
         self._needs_reset = True
         self.autoreset_mode = mode
@@ -198,6 +204,7 @@ class FracVarOrderOscillatorVectorEnv(VectorEnv):
         if episode_rngs is not None:
             for k, i in enumerate(rows):
                 self._episode_rngs[i] = episode_rngs[k]
+            self._ahead_at[rows] = NOISE_BLOCK  # (drawn at the first use)
         for k, i in enumerate(rows):
             self.params[i] = plist[k]
         self.solver.set_params(plist, rows)
@@ -214,10 +221,19 @@ class FracVarOrderOscillatorVectorEnv(VectorEnv):
         dim = self.step_function.noise_dim
         noise = np.zeros((self.num_envs, dim))
         rngs = self.np_randoms
-        episode = self._episode_rngs
-        per_entry = not self._shared_noise
+        if not self._spawns:  # every entry from np_random ("per_entry", or "shared" with only x, v, q observed)
+            for i in rows:
+                noise[i] = rngs[i].normal(0.0, std, size=dim)
+            return noise
+        shared = sensor_noise.SHARED
         for i in rows:
-            sensor_noise.draw_into(noise[i], rngs[i], episode[i], std, per_entry)
+            noise[i, :shared] = rngs[i].normal(0.0, std, size=shared)
+        at = self._ahead_at
+        for i in rows[at[rows] >= NOISE_BLOCK]:  # the rows whose numbers drawn ahead are used up
+            self._ahead[i] = self._episode_rngs[i].normal(0.0, std, size=self._ahead.shape[1:])  # type: ignore
+            at[i] = 0
+        noise[rows, shared:] = self._ahead[rows, at[rows]]  # type: ignore[index]
+        at[rows] += 1
         return noise
 
     def _observe_reset(self, rows: np.ndarray, obs: np.ndarray, res: np.ndarray) -> None:
