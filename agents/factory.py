@@ -49,13 +49,20 @@ def _pretrained(algo: str) -> Builder:
     return build
 
 
+def _shipped_id(env: Any, label: str, kwargs: dict[str, Any]) -> str:
+    """The id that chooses a shipped file for ``env``: TypeError for keyword arguments, ValueError for an env made
+    without a spec, each naming ``label``."""
+    if kwargs:
+        raise TypeError(f"{label} takes no keyword arguments, got {sorted(kwargs)}")
+    if env.spec is None:
+        raise ValueError(f"{label} is chosen by the env id: make 'env' with gym.make(id, ...); "
+                         f"this {type(env.unwrapped).__name__} has no spec")
+    return env.spec.id
+
+
 def _apg(env: Any, **kwargs: Any) -> Any:
     """The shipped APG policy for ``env.spec.id`` (agents/pretrained/apg_<id>.pt; needs torch)."""
-    if kwargs:
-        raise TypeError(f"pretrained 'apg' takes no keyword arguments, got {sorted(kwargs)}")
-    if env.spec is None:
-        raise ValueError("pretrained 'apg' is chosen by the env id: make 'env' with gym.make(id, ...); "
-                         f"this {type(env.unwrapped).__name__} has no spec")
+    _shipped_id(env, "pretrained 'apg'", kwargs)
     from .apg import OBS_DIM, load_pretrained_apg
 
     agent = load_pretrained_apg(env.spec.id)
@@ -70,11 +77,7 @@ def _apg(env: Any, **kwargs: Any) -> Any:
 
 def _distilled(env: Any, **kwargs: Any) -> Any:
     """The shipped distilled MPC of ``env.spec.id`` (agents/pretrained/mpc-distilled_<id>.npz, numpy only)."""
-    if kwargs:
-        raise TypeError(f"'mpc-distilled' takes no keyword arguments, got {sorted(kwargs)}")
-    if env.spec is None:
-        raise ValueError("'mpc-distilled' is chosen by the env id: make 'env' with gym.make(id, ...); "
-                         f"this {type(env.unwrapped).__name__} has no spec")
+    _shipped_id(env, "'mpc-distilled'", kwargs)
     from .mlp_policy import distilled_path, load_mlp_policy
 
     path = distilled_path(env.spec.id)

@@ -105,6 +105,33 @@ def _validation_return(env_id: str, agent: MLPPolicy, episodes: int = VALIDATION
 
 
 # ---------------------------------------------------------------------------------------------- training
+class _BestCheckpoint:
+    """The validation schedule of a fit: every ``validation_every`` steps (and at the last) the actor ``net`` plays
+    the validation episodes; the state with the best mean return is kept, and each check is logged."""
+
+    def __init__(self, env_id: str, net: Any, mean: np.ndarray, std: np.ndarray, hp: dict[str, Any],
+                 log: list[dict[str, Any]] | None) -> None:
+        self.env_id, self.net, self.mean, self.std, self.hp, self.log = env_id, net, mean, std, hp, log
+        self.best: tuple[float, Any, int] = (-np.inf, None, 0)
+
+    def step(self, step: int, loss_name: str, loss: Any) -> None:
+        """Validate at ``step`` if it is due, logging ``loss_name`` = ``loss`` (a torch scalar)."""
+        if step % self.hp["validation_every"] and step != self.hp["steps"]:
+            return
+        ret = _validation_return(self.env_id, _agent_of(self.net, self.mean, self.std, {}))
+        if self.log is not None:
+            self.log.append({"step": step, loss_name: loss.item(), "validation_return": ret})
+        if ret > self.best[0]:
+            self.best = (ret, copy.deepcopy(self.net.state_dict()), step)
+
+    def agent(self) -> MLPPolicy:
+        """The kept checkpoint as an :class:`~agents.mlp_policy.MLPPolicy` (its step and validation return in
+        ``meta``)."""
+        self.net.load_state_dict(self.best[1])
+        return _agent_of(self.net, self.mean, self.std,
+                         {"selected_step": self.best[2], "best_validation_return": self.best[0]})
+
+
 def fit_bc(env_id: str, data: dict[str, np.ndarray], hp: dict[str, Any], seed: int,
            log: list[dict[str, Any]] | None = None) -> MLPPolicy:
     """Behaviour cloning on ``data``: the checkpoint with the best mean validation return."""
@@ -118,21 +145,15 @@ def fit_bc(env_id: str, data: dict[str, np.ndarray], hp: dict[str, Any], seed: i
     y = torch.as_tensor(act, dtype=torch.float32)
     net = _mlp([obs.shape[1], *hp["net_arch"], 1], tanh_out=True)
     opt = torch.optim.Adam(net.parameters(), lr=hp["learning_rate"])
-    best = (-np.inf, None, 0)
+    keep = _BestCheckpoint(env_id, net, mean, std, hp, log)
     for step in range(1, hp["steps"] + 1):
         idx = torch.as_tensor(rng.integers(0, len(x), hp["batch_size"]))
         loss = torch.nn.functional.mse_loss(net(x[idx]), y[idx])
         opt.zero_grad()
         loss.backward()
         opt.step()
-        if step % hp["validation_every"] == 0 or step == hp["steps"]:
-            ret = _validation_return(env_id, _agent_of(net, mean, std, {}))
-            if log is not None:
-                log.append({"step": step, "loss": loss.item(), "validation_return": ret})
-            if ret > best[0]:
-                best = (ret, copy.deepcopy(net.state_dict()), step)
-    net.load_state_dict(best[1])
-    return _agent_of(net, mean, std, {"selected_step": best[2], "best_validation_return": best[0]})
+        keep.step(step, "loss", loss)
+    return keep.agent()
 
 
 def fit_td3bc(env_id: str, data: dict[str, np.ndarray], hp: dict[str, Any], seed: int,
@@ -174,7 +195,7 @@ def fit_td3bc(env_id: str, data: dict[str, np.ndarray], hp: dict[str, Any], seed
     q_opt = torch.optim.Adam(loss.qvalue_network_params.values(True, True), lr=hp["learning_rate"])
     a_opt = torch.optim.Adam(loss.actor_network_params.values(True, True), lr=hp["learning_rate"])
     n = len(act)
-    best = (-np.inf, None, 0)
+    keep = _BestCheckpoint(env_id, actor_net, mean, std, hp, log)
     for step in range(1, hp["steps"] + 1):
         idx = torch.as_tensor(rng.integers(0, n, hp["batch_size"]))
         td = TensorDict({"observation": norm["observation"][idx], "action": act[idx],
@@ -190,14 +211,8 @@ def fit_td3bc(env_id: str, data: dict[str, np.ndarray], hp: dict[str, Any], seed
             a_loss.backward()
             a_opt.step()
             target.step()
-        if step % hp["validation_every"] == 0 or step == hp["steps"]:
-            ret = _validation_return(env_id, _agent_of(actor_net, mean, std, {}))
-            if log is not None:
-                log.append({"step": step, "q_loss": q_loss.item(), "validation_return": ret})
-            if ret > best[0]:
-                best = (ret, copy.deepcopy(actor_net.state_dict()), step)
-    actor_net.load_state_dict(best[1])
-    return _agent_of(actor_net, mean, std, {"selected_step": best[2], "best_validation_return": best[0]})
+        keep.step(step, "q_loss", q_loss)
+    return keep.agent()
 
 
 def dagger_data(env_id: str, agent: MLPPolicy, round_: int, episodes: int) -> dict[str, np.ndarray]:
