@@ -170,9 +170,10 @@ def test_bad_arguments_are_refused_naming_them(tmp_path):
 
 def test_the_offline_baselines_and_the_distilled_mpc_train_on_a_dataset(tiny, tmp_path):
     """BC, TD3+BC (TorchRL's TD3BCLoss) and the distilled MPC (BC + one DAgger round labelled by the MPC) train on
-    the tiny datasets and act in [-1, 1]; BC fits the expert's actions better than the untrained network; a saved
-    policy loads with the same actions; make_controller("mpc-distilled") names the command where none is
-    shipped."""
+    the tiny datasets and act in [-1, 1], each recording its dataset and a finite validation log; BC's mean squared
+    error on the expert's actions is below half that of the zero action; the distilled MPC trains on the expert's
+    400 samples plus one labelled episode; a saved policy loads with the same actions;
+    make_controller("mpc-distilled") names the command where none is shipped."""
     from agents import make_controller
     from agents.mlp_policy import load_mlp_policy
     from training.offline import train_offline, transitions
