@@ -82,6 +82,7 @@ from .benchmark_report import (  # noqa: F401  (the tables' and plots' names: pu
 from .benchmark_runs import collect_runs, run_agent, run_kwargs, train_on_ray, train_run  # noqa: F401
 from .hyperparameters import CLASSICAL, EVAL_SEED, HELDOUT_SEED, VALIDATION_SEED_BASE
 from .iqm import IQM_REPS, iqm_intervals, plot_iqm  # noqa: F401  (IQM_REPS, iqm_intervals: public here too)
+from .offline_report import keep_section
 from .run_folder import copy_atomic, interrupted_exit, staged_files, write_text_atomic
 from .train import DEFAULT_ENV
 
@@ -171,6 +172,7 @@ def benchmark(env_id: str = DEFAULT_ENV, algos: tuple[str, ...] = ("sac", "td3",
     out.mkdir(parents=True, exist_ok=True)  # (made once there is something to write: a failed run leaves none)
     with staged_files(out) as stage:  # tables, CSVs and figures: each renamed into place once all are written
         write_table(stage, env_id, rows, best, heldout, episodes, ev["check"], structural_rows(ev["summary"], runs))
+        keep_section(out / f"{env_id}.md", stage / f"{env_id}.md")  # (training.offline's rows stay)
         write_episode_scores(stage, env_id, ev["episode_rows"])
         plot_curves(stage, env_id, runs)
         plot_iqm(stage, env_id, iqm, len(seeds), episodes)

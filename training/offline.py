@@ -37,6 +37,8 @@ from agents.mlp_policy import (
     load_mlp_policy,  # noqa: F401  (public here too)
 )
 
+from .offline_report import COLUMNS, offline_markdown, write_section
+
 ALGOS = ("bc", "td3bc", "distill")
 DEFAULTS: dict[str, dict[str, Any]] = {
     "bc": {"dataset": "medium", "steps": 5000, "batch_size": 256, "learning_rate": 1e-3, "net_arch": [64, 64],
@@ -308,11 +310,13 @@ def _timed(agent: Any) -> tuple[Any, list[float]]:
 def offline_benchmark(env_id: str, algos: Sequence[str] = ALGOS, seeds: Sequence[int] = (0, 1, 2),
                       root: str | Path | None = None, runs_dir: str | Path = "runs/offline",
                       out: str | Path | None = "docs/offline", update_pretrained: bool = False,
-                      episodes: int = 20,
-                      hyperparams: dict[str, dict[str, Any]] | None = None) -> list[dict[str, Any]]:
+                      episodes: int = 20, hyperparams: dict[str, dict[str, Any]] | None = None,
+                      benchmark_dir: str | Path | None = None) -> list[dict[str, Any]]:
     """Train ``algos`` with ``seeds`` on their datasets of ``env_id``, choose each algorithm's seed by its mean S
     on the validation episodes, score every seed, the behaviour policies and the MPC on the evaluation episodes
-    (0..19) with the stored optimal costs, and write ``out/<env_id>.md`` and ``.csv``; with
+    (0..19) with the stored optimal costs, and write ``out/<env_id>.md`` and ``.csv`` and the offline section of
+    ``<benchmark_dir>/<env_id>.md`` (:mod:`training.offline_report`; the command line's default is
+    ``docs/benchmark``, this function's None writes no section); with
     ``update_pretrained`` the chosen distilled MPC is copied to ``agents/pretrained/mpc-distilled_<env_id>.npz``.
     ``hyperparams`` overrides :data:`DEFAULTS` per algorithm. Returns the table's rows."""
     import csv
@@ -391,11 +395,12 @@ def offline_benchmark(env_id: str, algos: Sequence[str] = ALGOS, seeds: Sequence
         out = Path(out)
         out.mkdir(parents=True, exist_ok=True)
         buf = io.StringIO()
-        w = csv.DictWriter(buf, fieldnames=list(rows[0]))
+        w = csv.DictWriter(buf, fieldnames=list(COLUMNS))
         w.writeheader()
         w.writerows(rows)
         write_text_atomic(out / f"{env_id}.csv", buf.getvalue())
-        write_text_atomic(out / f"{env_id}.md", offline_markdown(env_id, rows, trained, episodes))
+        hp = {a: lst[0][1].meta["hyperparams"] for a, lst in trained.items()}
+        write_text_atomic(out / f"{env_id}.md", offline_markdown(env_id, rows, hp, episodes, DEFAULTS))
         buf = io.StringIO()  # the per-episode S, in the benchmark's <id>_episodes.csv format (training.suite)
         w = csv.writer(buf)
         w.writerow(["env_id", "algo", "seed", "episode", "S"])
@@ -405,30 +410,9 @@ def offline_benchmark(env_id: str, algos: Sequence[str] = ALGOS, seeds: Sequence
                 algo, seed = e["controller"], ""
             w.writerow([env_id, algo, seed, e["episode"], repr(float(e["S"]))])
         write_text_atomic(out / f"{env_id}_episodes.csv", buf.getvalue())
+        if benchmark_dir is not None:
+            write_section(env_id, out, benchmark_dir, DEFAULTS)
     return rows
-
-
-def offline_markdown(env_id: str, rows: list[dict[str, Any]], trained: dict[str, list], episodes: int) -> str:
-    """The offline table of ``env_id`` (markdown)."""
-    from .hyperparameters import VALIDATION_SEED_BASE
-
-    lines = [f"**{env_id}**: offline and imitation baselines, {episodes} evaluation episodes "
-             f"(seeds 0..{episodes - 1}); "
-             "S = (J_passive - J)/(J_passive - J_optimal) per episode, averaged; algorithm rows: mean ± std over the "
-             "training seeds of each seed's mean S. The shipped seed: the best mean S on the validation episodes "
-             f"(seeds {VALIDATION_SEED_BASE}..{VALIDATION_SEED_BASE + episodes - 1}).", "",
-             "| policy | dataset | S | S per seed | validation S per seed | shipped seed | µs per decision |",
-             "|---|---|---|---|---|---|---|"]
-    for r in rows:
-        ds = DEFAULTS[r["algo"]]["dataset"] if r["algo"] in DEFAULTS else ("medium" if "medium" in r["algo"] else
-                                                                           "expert")
-        us = "" if not np.isfinite(r["us_per_decision"]) else f"{r['us_per_decision']:.0f}"
-        lines.append(f"| {r['algo']} | {ds} | {r['S']:.3f} ± {r['S_std']:.3f} | {r['S_per_seed']} | "
-                     f"{r['validation_S']} | {r['shipped_seed']} | {us} |")
-    hp = {a: lst[0][1].meta["hyperparams"] for a, lst in trained.items()}
-    lines += ["", "Hyperparameters (`training.offline.DEFAULTS`, fixed beforehand): "
-              + "; ".join(f"{a}: " + ", ".join(f"{k} {v}" for k, v in h.items()) for a, h in hp.items()) + "."]
-    return "\n".join(lines) + "\n"
 
 
 def main(argv: Sequence[str] | None = None) -> None:
@@ -443,10 +427,20 @@ def main(argv: Sequence[str] | None = None) -> None:
     ap.add_argument("--runs-dir", default="runs/offline", type=existing_dir_or_new)
     ap.add_argument("--out", default="docs/offline", type=existing_dir_or_new)
     ap.add_argument("--update-pretrained", action="store_true", help="ship the chosen distilled MPC")
+    ap.add_argument("--benchmark-dir", default="docs/benchmark",
+                    help="the benchmark tables that get the offline section (<dir>/<id>.md)")
+    ap.add_argument("--sections", action="store_true",
+                    help="train nothing: rewrite the offline section of each benchmark table from <out>/<id>.csv")
     a = ap.parse_args(argv)
+    if a.sections:
+        for e in a.env:
+            path = write_section(e, a.out, a.benchmark_dir, DEFAULTS)
+            print(f"{e}: {path if path else 'no benchmark table in ' + repr(a.benchmark_dir)}", flush=True)
+        return
     for e in a.env:
         t0 = time.perf_counter()
-        rows = offline_benchmark(e, a.algos, a.seeds, a.root, a.runs_dir, a.out, a.update_pretrained)
+        rows = offline_benchmark(e, a.algos, a.seeds, a.root, a.runs_dir, a.out, a.update_pretrained,
+                                 benchmark_dir=a.benchmark_dir)
         for r in rows:
             print(f"{e} {r['algo']}: S {r['S']:.3f} ± {r['S_std']:.3f} {r['S_per_seed']}", flush=True)
         print(f"{e}: {time.perf_counter() - t0:.0f} s", flush=True)

@@ -2,11 +2,15 @@
 episode) with its stratified-bootstrap interval, performance profiles, and the probability of improvement of each
 agent over each classical controller (the ``tune`` extra).
 
-    python -m training.suite [--dir docs/benchmark] [--out docs/benchmark]
+    python -m training.suite [--dir docs/benchmark] [--offline-dir docs/offline] [--out docs/benchmark]
 
 reads the per-episode scores ``<dir>/<env_id>_episodes.csv`` that :mod:`training.benchmark` writes for every id
-(columns ``env_id, algo, seed, episode, S``; one row per controller or training seed and evaluation episode) and
-writes ``<out>/suite.md``, ``<out>/suite.csv`` and the figure ``<out>/suite.png``.
+(columns ``env_id, algo, seed, episode, S``; one row per controller or training seed and evaluation episode), and
+those of the offline baselines, ``<offline-dir>/<env_id>_episodes.csv`` (:mod:`training.offline`, the same
+columns and episodes; their group ``offline``: the behaviour policy, BC, TD3+BC and the distilled MPC, the MPC
+expert's rows left out as the benchmark's ``mpc`` scores the same episodes), and writes ``<out>/suite.md``,
+``<out>/suite.csv`` and the figure ``<out>/suite.png``, with each algorithm's group (classical, online,
+offline).
 
 The scores follow rliable (Agarwal et al., 2021): S is already normalised per episode (0 passive, 1 the
 clairvoyant optimum), so the episodes of every id are the *tasks* of rliable, a matrix (runs, tasks) per
@@ -39,14 +43,28 @@ PROFILE_TAUS = np.linspace(0.0, 1.0, 41)
 """The thresholds tau of the performance profiles: the fraction of (run, task) scores with S > tau."""
 
 
-def read_episode_scores(folder: str | Path) -> list[dict[str, Any]]:
-    """The rows of every ``<folder>/*_episodes.csv`` (env_id, algo, seed, episode, S), S as float, seed as str."""
+GROUPS = ("classical", "online", "offline")
+"""The groups of the suite's table and figure: the classical controllers (:data:`CLASSICAL`), the online agents
+of :mod:`training.benchmark` and the offline baselines of :mod:`training.offline`."""
+OFFLINE_LEFT_OUT = ("mpc (expert)",)
+"""Offline rows not pooled: the expert MPC is the benchmark's ``mpc`` on the same episodes."""
+
+
+def read_episode_scores(folder: str | Path, group: str | None = None) -> list[dict[str, Any]]:
+    """The rows of every ``<folder>/*_episodes.csv`` (env_id, algo, seed, episode, S), S as float, seed as str,
+    and each row's ``group`` (:data:`GROUPS`): ``group`` where given (then the algorithms of
+    :data:`OFFLINE_LEFT_OUT` are left out when it is ``offline``), else classical or online."""
+    if group is not None and group not in GROUPS:
+        raise ValueError(f"'group' must be one of {GROUPS} or None, got {group!r}")
     rows: list[dict[str, Any]] = []
     for path in sorted(Path(folder).glob("*_episodes.csv")):
         with path.open() as f:
             for r in csv.DictReader(f):
+                if group == "offline" and r["algo"] in OFFLINE_LEFT_OUT:
+                    continue
+                g = group or ("classical" if r["algo"] in CLASSICAL else "online")
                 rows.append({"env_id": r["env_id"], "algo": r["algo"], "seed": r["seed"],
-                             "episode": int(r["episode"]), "S": float(r["S"])})
+                             "episode": int(r["episode"]), "S": float(r["S"]), "group": g})
     return rows
 
 
@@ -130,13 +148,21 @@ def suite_statistics(rows: list[dict[str, Any]], reps: int = IQM_REPS) -> dict[s
 
     Returns ``{"iqm": {algo: (IQM, low, high)}, "profiles": {algo: (fractions, low, high)} over
     :data:`PROFILE_TAUS`, "improvement": {(agent, classical): (P, low, high)}, "tasks": {algo: n_tasks},
-    "runs": {algo: n_runs}, "ids": {algo: [env ids]}}``; the agents are the algorithms not in
-    :data:`training.hyperparameters.CLASSICAL`."""
+    "runs": {algo: n_runs}, "ids": {algo: [env ids]}, "groups": {algo: group}}``, the algorithms ordered by
+    group (:data:`GROUPS`; a row without ``group`` is classical or online by its name); the agents are the
+    algorithms not in :data:`training.hyperparameters.CLASSICAL`. An algorithm in two groups is refused."""
     require_extra("tune", "training.suite (rliable)")
     from rliable import library as rly
     from rliable import metrics
+    groups: dict[str, str] = {}
+    for r in rows:
+        g = r.get("group") or ("classical" if r["algo"] in CLASSICAL else "online")
+        if groups.setdefault(r["algo"], g) != g:
+            raise ValueError(f"algorithm {r['algo']!r} is in the groups {groups[r['algo']]!r} and {g!r}: rename one")
     mats, tasks = score_matrices(rows)
-    out: dict[str, Any] = {"iqm": {}, "profiles": {}, "improvement": {},
+    order = sorted(mats, key=lambda a: GROUPS.index(groups[a]))  # (stable: each group keeps its order)
+    mats = {a: mats[a] for a in order}
+    out: dict[str, Any] = {"groups": {a: groups[a] for a in order}, "iqm": {}, "profiles": {}, "improvement": {},
                            "tasks": {a: m.shape[1] for a, m in mats.items()},
                            "runs": {a: m.shape[0] for a, m in mats.items()},
                            "ids": {a: sorted({t[0] for t in tasks[a]}) for a in mats}}
@@ -178,11 +204,16 @@ def write_suite(stats: dict[str, Any], out: str | Path) -> dict[str, Path]:
              "the spread over training seeds, not over episodes. An algorithm scored on fewer ids (the `ids` "
              "column) is pooled over other tasks than the rest; compare it through P(agent > controller), which "
              "uses only the tasks both have.", "",
-             "| controller | IQM of S | 95 % interval | runs | tasks (episodes) | ids |", "|---|---|---|---|---|---|"]
+             "The group `offline` holds the baselines trained on the Minari datasets (`python -m training.offline`, "
+             "[docs/datasets.md](../datasets.md)): `medium (behaviour)` is the policy that collected their `medium` "
+             "dataset, `distill` the distilled MPC.", "",
+             "| controller | group | IQM of S | 95 % interval | runs | tasks (episodes) | ids |",
+             "|---|---|---|---|---|---|---|"]
+    groups = stats.get("groups", {})
     for a in algos:
         p, lo, hi = stats["iqm"][a]
-        lines.append(f"| {a} | {p:.3f} | [{lo:.3f}, {hi:.3f}] | {stats['runs'][a]} | {stats['tasks'][a]} | "
-                     f"{len(stats['ids'][a])} |")
+        lines.append(f"| {a} | {groups.get(a, '')} | {p:.3f} | [{lo:.3f}, {hi:.3f}] | {stats['runs'][a]} | "
+                     f"{stats['tasks'][a]} | {len(stats['ids'][a])} |")
     if stats["improvement"]:
         lines += ["", "| P(agent > controller) | value | 95 % interval |", "|---|---|---|"]
         for (agent, ref), (p, lo, hi) in stats["improvement"].items():
@@ -191,9 +222,9 @@ def write_suite(stats: dict[str, Any], out: str | Path) -> dict[str, Path]:
     paths["markdown"].write_text("\n".join(lines) + "\n")
     with paths["csv"].open("w", newline="") as f:
         w = csv.writer(f)
-        w.writerow(["algo", "S_IQM", "S_IQM_low", "S_IQM_high", "runs", "tasks"])
+        w.writerow(["algo", "group", "S_IQM", "S_IQM_low", "S_IQM_high", "runs", "tasks"])
         for a in algos:
-            w.writerow([a, *stats["iqm"][a], stats["runs"][a], stats["tasks"][a]])
+            w.writerow([a, groups.get(a, ""), *stats["iqm"][a], stats["runs"][a], stats["tasks"][a]])
     _plot(stats, paths["png"])
     return paths
 
@@ -205,16 +236,20 @@ def _plot(stats: dict[str, Any], path: Path) -> None:
     import matplotlib.pyplot as plt
 
     algos = [a for a in stats["iqm"] if a != "passive"]
+    groups = stats.get("groups", {})
     fig, (ax1, ax2) = plt.subplots(1, 2, figsize=(11, 0.45 * len(algos) + 2.2))
     for k, a in enumerate(algos):
         p, lo, hi = stats["iqm"][a]
         ax1.plot([lo, hi], [k, k], lw=6, alpha=0.5)
         ax1.plot([p], [k], "k|", ms=14)
-    ax1.set_yticks(range(len(algos)), algos)
+        if k and groups.get(a) != groups.get(algos[k - 1]):  # (a rule between the groups)
+            ax1.axhline(k - 0.5, color="0.6", lw=0.8)
+    ax1.set_yticks(range(len(algos)), [f"{a} ({groups[a]})" if a in groups else a for a in algos])
+    ax1.invert_yaxis()
     ax1.set_xlabel("IQM of S over every id, seed and episode (95 % CI)")
     for a in algos:
         frac, lo, hi = stats["profiles"][a]
-        ax2.plot(PROFILE_TAUS, frac, label=a)
+        ax2.plot(PROFILE_TAUS, frac, label=a, ls="--" if groups.get(a) == "offline" else "-")
         ax2.fill_between(PROFILE_TAUS, lo, hi, alpha=0.15)
     ax2.set_xlabel("tau")
     ax2.set_ylabel("fraction of scores with S > tau")
@@ -228,11 +263,15 @@ def main(argv: Sequence[str] | None = None) -> dict[str, Path]:
     """The command line of the module docstring."""
     p = argparse.ArgumentParser(prog="python -m training.suite", description=__doc__.split("\n\n")[0])
     p.add_argument("--dir", default="docs/benchmark", help="folder of the <env_id>_episodes.csv files")
+    p.add_argument("--offline-dir", default="docs/offline",
+                   help="folder of the offline baselines' <env_id>_episodes.csv (the group offline; '' for none)")
     p.add_argument("--out", default=None, help="output folder (default: --dir)")
     a = p.parse_args(argv)
     rows = read_episode_scores(a.dir)
     if not rows:
         p.error(f"no *_episodes.csv in {a.dir!r}: run python -m training.benchmark first")
+    if a.offline_dir:
+        rows += read_episode_scores(a.offline_dir, group="offline")
     paths = write_suite(suite_statistics(rows), a.out or a.dir)
     print(paths["markdown"].read_text())
     return paths

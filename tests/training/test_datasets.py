@@ -223,8 +223,9 @@ def test_every_task_has_its_datasets(env_id, tmp_path, monkeypatch):
 @pytest.mark.slow
 def test_the_offline_table_scores_every_seed_and_ships_the_validation_choice(tiny, tmp_path, monkeypatch):
     """offline_benchmark with BC and the distilled MPC (2 seeds, tiny budgets) writes the table with the behaviour
-    policy's and the MPC's rows, each algorithm's S per seed and its seed chosen by the validation S, and ships
-    the chosen distilled MPC where make_controller("mpc-distilled") finds it, with its record."""
+    policy's and the MPC's rows, each algorithm's S per seed and its seed chosen by the validation S, puts the rows in
+    the benchmark's table, and ships the chosen distilled MPC where make_controller("mpc-distilled") finds it, with
+    its record."""
     import agents.mlp_policy as mp
     from agents import make_controller
     from training.offline import offline_benchmark
@@ -233,7 +234,10 @@ def test_the_offline_table_scores_every_seed_and_ships_the_validation_choice(tin
     monkeypatch.setattr(mp, "distilled_path", lambda env_id: tmp_path / f"mpc-distilled_{env_id}.npz")
     hp = {"bc": {"steps": 100, "validation_every": 100},
           "distill": {"steps": 100, "validation_every": 100, "dagger_rounds": 1, "dagger_episodes": 1}}
-    rows = offline_benchmark(ENV, ("bc", "distill"), (0, 1), root, tmp_path / "runs", tmp_path / "out", True, 2, hp)
+    (tmp_path / "bench").mkdir()
+    (tmp_path / "bench" / f"{ENV}.md").write_text("| algo | S |\n")
+    rows = offline_benchmark(ENV, ("bc", "distill"), (0, 1), root, tmp_path / "runs", tmp_path / "out", True, 2, hp,
+                             benchmark_dir=tmp_path / "bench")
     by = {r["algo"]: r for r in rows}
     assert set(by) == {"medium (behaviour)", "mpc (expert)", "bc", "distill"}
     assert by["mpc (expert)"]["S"] > 0.99 and by["mpc (expert)"]["us_per_decision"] > by["distill"]["us_per_decision"]
@@ -241,6 +245,8 @@ def test_the_offline_table_scores_every_seed_and_ships_the_validation_choice(tin
     assert by["distill"]["shipped_seed"] == int(np.argmax(val))
     text = (tmp_path / "out" / f"{ENV}.md").read_text()
     assert "| distill | expert |" in text and "| medium (behaviour) | medium |" in text
+    section = (tmp_path / "bench" / f"{ENV}.md").read_text()  # (the same rows in the benchmark's table)
+    assert section.startswith("| algo | S |\n") and "| distill | expert |" in section
     shipped = make_controller("mpc-distilled", gym.make(ENV))
     assert shipped.meta["seed"] == by["distill"]["shipped_seed"]
     assert shipped.meta["validation_S"] == pytest.approx(max(val), abs=5e-4)  # (the table rounds to 3 decimals)

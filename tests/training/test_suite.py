@@ -101,3 +101,42 @@ def test_the_vectorised_improvement_bootstrap_is_rliables_statistic_and_resampli
     assert low < metrics.probability_of_improvement(x, y) < high
     with pytest.raises(ValueError, match="same tasks"):
         improvement_samples(x, y[:, :5], reps=10)
+
+
+def test_the_offline_baselines_are_their_own_group(tmp_path):
+    """Rows read with ``group="offline"`` (the files of training.offline) join the suite as the group ``offline``:
+    the expert MPC's rows are left out (the benchmark's ``mpc`` scores the same episodes), the table and the CSV
+    name each algorithm's group, ordered classical, online, offline, and the other algorithms' statistics are
+    those of the suite without them; a name in two groups is refused, and so is an unknown group."""
+    from training.suite import read_episode_scores
+
+    rows = _rows(np.random.default_rng(4))
+    (tmp_path / "online").mkdir()
+    (tmp_path / "offline").mkdir()
+    with (tmp_path / "online" / "A-v0_episodes.csv").open("w", newline="") as f:
+        w = csv.DictWriter(f, ["env_id", "algo", "seed", "episode", "S"])
+        w.writeheader()
+        w.writerows(rows)
+    with (tmp_path / "offline" / "A-v0_episodes.csv").open("w", newline="") as f:
+        w = csv.DictWriter(f, ["env_id", "algo", "seed", "episode", "S"])
+        w.writeheader()
+        for r in rows:
+            if r["algo"] == "pd":
+                w.writerow({**r, "algo": "mpc (expert)", "S": 1.0})
+                for seed in range(2):
+                    w.writerow({**r, "algo": "bc", "seed": str(seed), "S": r["S"] - 0.1})
+    offline = read_episode_scores(tmp_path / "offline", group="offline")
+    assert {r["algo"] for r in offline} == {"bc"} and {r["group"] for r in offline} == {"offline"}
+    online = read_episode_scores(tmp_path / "online")
+    both = suite_statistics(offline + online, reps=50)
+    alone = suite_statistics(online, reps=50)
+    assert list(both["groups"].items()) == [("pd", "classical"), ("sac", "online"), ("td3", "online"),
+                                            ("bc", "offline")]
+    assert all(both["iqm"][a] == alone["iqm"][a] for a in alone["iqm"])
+    assert both["improvement"][("bc", "pd")][0] == 0.0  # below the PD on every task
+    text = write_suite(both, tmp_path / "out")["markdown"].read_text()
+    assert "| bc | offline |" in text and "| sac | online |" in text and "| pd | classical |" in text
+    with pytest.raises(ValueError, match="'bc' is in the groups"):
+        suite_statistics(offline + [{**offline[0], "group": "online"}], reps=10)
+    with pytest.raises(ValueError, match="'group' must be one of"):
+        read_episode_scores(tmp_path / "offline", group="imitation")

@@ -1,0 +1,130 @@
+"""The offline baselines' tables: ``docs/offline/<id>.md`` and the offline section of each benchmark table.
+
+:func:`training.offline.offline_benchmark` writes ``<out>/<id>.csv`` (one row per policy: the behaviour policy,
+the MPC expert, then BC, TD3+BC and the distilled MPC over their training seeds), ``<out>/<id>.md`` from it
+(:func:`offline_markdown`), and puts the same rows in the benchmark's own table ``docs/benchmark/<id>.md``,
+between the markers :data:`SECTION_BEGIN` and :data:`SECTION_END` (:func:`write_section`), beside the online
+agents and the classical controllers scored on the same 20 evaluation episodes. ``python -m training.benchmark``
+keeps that section when it rewrites a table (:func:`keep_section`), and ``python -m training.offline --sections``
+rewrites every section from the CSVs without training.
+"""
+
+from __future__ import annotations
+
+import csv
+import math
+from pathlib import Path
+from typing import Any
+
+SECTION_BEGIN = "<!-- offline section: python -m training.offline writes it, python -m training.benchmark keeps it -->"
+SECTION_END = "<!-- end of the offline section -->"
+COLUMNS = ("algo", "S", "S_std", "S_per_seed", "shipped_seed", "validation_S", "us_per_decision")
+"""The columns of ``docs/offline/<id>.csv``."""
+BEHAVIOUR, EXPERT = "medium (behaviour)", "mpc (expert)"
+"""The labels of the behaviour policy of the ``medium`` dataset and of the ``expert`` dataset's MPC."""
+
+
+def dataset_of(algo: str, defaults: dict[str, dict[str, Any]]) -> str:
+    """The dataset a row of the offline table was trained on (``algo`` in ``defaults``) or collected as."""
+    if algo in defaults:
+        return str(defaults[algo]["dataset"])
+    return "medium" if algo == BEHAVIOUR else "expert"
+
+
+def _rows_table(rows: list[dict[str, Any]], defaults: dict[str, dict[str, Any]]) -> list[str]:
+    lines = ["| policy | dataset | S | S per seed | validation S per seed | shipped seed | µs per decision |",
+             "|---|---|---|---|---|---|---|"]
+    for r in rows:
+        us = float(r["us_per_decision"])
+        us_text = f"{us:.0f}" if math.isfinite(us) else ""
+        lines.append(f"| {r['algo']} | {dataset_of(r['algo'], defaults)} | {float(r['S']):.3f} ± "
+                     f"{float(r['S_std']):.3f} | {r['S_per_seed']} | {r['validation_S']} | {r['shipped_seed']} | "
+                     f"{us_text} |")
+    return lines
+
+
+def offline_markdown(env_id: str, rows: list[dict[str, Any]], hyperparams: dict[str, dict[str, Any]],
+                     episodes: int, defaults: dict[str, dict[str, Any]]) -> str:
+    """The offline table of ``env_id`` (markdown): ``rows`` (:data:`COLUMNS`) scored on ``episodes`` evaluation
+    episodes, and the ``hyperparams`` each algorithm was trained with."""
+    from .hyperparameters import VALIDATION_SEED_BASE
+
+    lines = [f"**{env_id}**: offline and imitation baselines, {episodes} evaluation episodes "
+             f"(seeds 0..{episodes - 1}); "
+             "S = (J_passive - J)/(J_passive - J_optimal) per episode, averaged; algorithm rows: mean ± std over the "
+             "training seeds of each seed's mean S. The shipped seed: the best mean S on the validation episodes "
+             f"(seeds {VALIDATION_SEED_BASE}..{VALIDATION_SEED_BASE + episodes - 1}).", "",
+             *_rows_table(rows, defaults)]
+    lines += ["", "Hyperparameters (`training.offline.DEFAULTS`, fixed beforehand): "
+              + "; ".join(f"{a}: " + ", ".join(f"{k} {v}" for k, v in h.items()) for a, h in hyperparams.items())
+              + "."]
+    return "\n".join(lines) + "\n"
+
+
+def read_rows(path: str | Path) -> list[dict[str, Any]]:
+    """The rows of an offline table's CSV (``docs/offline/<id>.csv``), numbers as floats."""
+    with Path(path).open(newline="") as f:
+        rows = list(csv.DictReader(f))
+    if not rows or set(COLUMNS) - set(rows[0]):
+        raise ValueError(f"{str(path)!r} is not an offline table (columns {COLUMNS}), got "
+                         f"{sorted(rows[0]) if rows else 'no rows'}")
+    for r in rows:
+        for k in ("S", "S_std", "us_per_decision"):
+            r[k] = float(r[k]) if r[k] != "" else math.nan
+    return rows
+
+
+def section(env_id: str, rows: list[dict[str, Any]], defaults: dict[str, dict[str, Any]]) -> str:
+    """The offline section of the benchmark table of ``env_id``: ``rows`` with the markers around them."""
+    lines = [SECTION_BEGIN, "",
+             f"Offline and imitation baselines (the suite's group `offline`), trained on the Minari datasets of "
+             f"[docs/datasets.md](../datasets.md) and scored on the same evaluation episodes as the table above, "
+             f"beside their behaviour policy (`{BEHAVIOUR}`: the PD with the `medium` dataset's action noise) and "
+             f"the `expert` dataset's MPC; `distill` is the distilled MPC (`make_controller(\"mpc-distilled\", env)`). "
+             f"Rows: mean ± std over the training seeds; the shipped seed is chosen on the validation episodes. "
+             f"Hyperparameters and the command: [docs/offline/{env_id}.md](../offline/{env_id}.md).", "",
+             *_rows_table(rows, defaults), "", SECTION_END]
+    return "\n".join(lines) + "\n"
+
+
+def put_section(text: str, block: str) -> str:
+    """``text`` (a benchmark table) with its offline section replaced by ``block`` (appended where it has none;
+    ``block`` empty removes it)."""
+    head, tail = text, ""
+    if SECTION_BEGIN in text:
+        head, _, rest = text.partition(SECTION_BEGIN)
+        if SECTION_END not in rest:
+            raise ValueError(f"the offline section has no end marker {SECTION_END!r}")
+        tail = rest.partition(SECTION_END)[2].lstrip("\n")
+    head = head.rstrip("\n") + "\n"
+    return head + ("\n" + block if block else "") + (("\n" + tail) if tail else "")
+
+
+def keep_section(old: str | Path, new: str | Path) -> None:
+    """Copy the offline section of the table ``old`` (if it exists and has one) into the table ``new``."""
+    old, new = Path(old), Path(new)
+    if not old.exists():
+        return
+    text = old.read_text()
+    if SECTION_BEGIN not in text:
+        return
+    block = SECTION_BEGIN + text.partition(SECTION_BEGIN)[2].partition(SECTION_END)[0] + SECTION_END + "\n"
+    new.write_text(put_section(new.read_text(), block))
+
+
+def write_section(env_id: str, offline_dir: str | Path, benchmark_dir: str | Path,
+                  defaults: dict[str, dict[str, Any]]) -> Path | None:
+    """Put the rows of ``<offline_dir>/<env_id>.csv`` in ``<benchmark_dir>/<env_id>.md`` (atomically); returns
+    the table's path, or None where there is no benchmark table of ``env_id``."""
+    from .run_folder import write_text_atomic
+
+    table = Path(benchmark_dir) / f"{env_id}.md"
+    if not table.exists():
+        return None
+    src = Path(offline_dir) / f"{env_id}.csv"
+    if not src.exists():
+        raise FileNotFoundError(f"no offline table {str(src)!r}: run python -m training.offline --env {env_id} "
+                                f"--out {offline_dir} first")
+    rows = read_rows(src)
+    write_text_atomic(table, put_section(table.read_text(), section(env_id, rows, defaults)))
+    return table
