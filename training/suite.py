@@ -8,9 +8,9 @@ reads the per-episode scores ``<dir>/<env_id>_episodes.csv`` that :mod:`training
 (columns ``env_id, algo, seed, episode, S``; one row per controller or training seed and evaluation episode), and
 those of the offline baselines, ``<offline-dir>/<env_id>_episodes.csv`` (:mod:`training.offline`, the same
 columns and episodes; their group ``offline``: the behaviour policy, BC, TD3+BC and the distilled MPC, the MPC
-expert's rows left out as the benchmark's ``mpc`` scores the same episodes), and writes ``<out>/suite.md``,
-``<out>/suite.csv`` and the figure ``<out>/suite.png``, with each algorithm's group (classical, online,
-offline).
+expert's and the classical controllers' rows left out as the benchmark's score the same episodes), and writes
+``<out>/suite.md``, ``<out>/suite.csv`` and the figure ``<out>/suite.png``, with each algorithm's group
+(classical, online, offline).
 
 The scores follow rliable (Agarwal et al., 2021): S is already normalised per episode (0 passive, 1 the
 clairvoyant optimum), so the episodes of every id are the *tasks* of rliable, a matrix (runs, tasks) per
@@ -46,8 +46,9 @@ PROFILE_TAUS = np.linspace(0.0, 1.0, 41)
 GROUPS = ("classical", "online", "offline")
 """The groups of the suite's table and figure: the classical controllers (:data:`CLASSICAL`), the online agents
 of :mod:`training.benchmark` and the offline baselines of :mod:`training.offline`."""
-OFFLINE_LEFT_OUT = ("mpc (expert)",)
-"""Offline rows not pooled: the expert MPC is the benchmark's ``mpc`` on the same episodes."""
+OFFLINE_LEFT_OUT = ("mpc (expert)", *CLASSICAL)
+"""Offline rows not pooled: the expert MPC is the benchmark's ``mpc`` on the same episodes, and the classical
+controllers the offline evaluation scores (the passive one, for S) are the benchmark's rows."""
 
 
 def read_episode_scores(folder: str | Path, group: str | None = None) -> list[dict[str, Any]]:
@@ -238,14 +239,23 @@ def _plot(stats: dict[str, Any], path: Path) -> None:
     algos = [a for a in stats["iqm"] if a != "passive"]
     groups = stats.get("groups", {})
     fig, (ax1, ax2) = plt.subplots(1, 2, figsize=(11, 0.45 * len(algos) + 2.2))
+    # the axis starts at 0.5 where every interval but a few lies above it; the few are marked at its left edge
+    left = 0.5 if sum(stats["iqm"][a][1] >= 0.5 for a in algos) > len(algos) / 2 else None
     for k, a in enumerate(algos):
         p, lo, hi = stats["iqm"][a]
+        if left is not None and lo < left:
+            ax1.annotate(f"IQM {p:.3f}, off the axis", (left, k), xytext=(8, -3), textcoords="offset points",
+                         fontsize=8)
+            ax1.plot([left], [k], "k<", ms=6)
+            continue
         ax1.plot([lo, hi], [k, k], lw=6, alpha=0.5)
         ax1.plot([p], [k], "k|", ms=14)
         if k and groups.get(a) != groups.get(algos[k - 1]):  # (a rule between the groups)
             ax1.axhline(k - 0.5, color="0.6", lw=0.8)
     ax1.set_yticks(range(len(algos)), [f"{a} ({groups[a]})" if a in groups else a for a in algos])
     ax1.invert_yaxis()
+    if left is not None:
+        ax1.set_xlim(left, 1.02)
     ax1.set_xlabel("IQM of S over every id, seed and episode (95 % CI)")
     for a in algos:
         frac, lo, hi = stats["profiles"][a]

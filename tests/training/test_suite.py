@@ -105,9 +105,10 @@ def test_the_vectorised_improvement_bootstrap_is_rliables_statistic_and_resampli
 
 def test_the_offline_baselines_are_their_own_group(tmp_path):
     """Rows read with ``group="offline"`` (the files of training.offline) join the suite as the group ``offline``:
-    the expert MPC's rows are left out (the benchmark's ``mpc`` scores the same episodes), the table and the CSV
-    name each algorithm's group, ordered classical, online, offline, and the other algorithms' statistics are
-    those of the suite without them; a name in two groups is refused, and so is an unknown group."""
+    the expert MPC's and the classical controllers' rows are left out (the benchmark's score the same episodes), the
+    table and the CSV name each algorithm's group, ordered classical, online, offline, and the other algorithms'
+    statistics are those of the suite without them; a name in two groups is refused, and so is an unknown
+    group."""
     from training.suite import read_episode_scores
 
     rows = _rows(np.random.default_rng(4))
@@ -123,6 +124,7 @@ def test_the_offline_baselines_are_their_own_group(tmp_path):
         for r in rows:
             if r["algo"] == "pd":
                 w.writerow({**r, "algo": "mpc (expert)", "S": 1.0})
+                w.writerow({**r, "algo": "passive", "S": 0.0})
                 for seed in range(2):
                     w.writerow({**r, "algo": "bc", "seed": str(seed), "S": r["S"] - 0.1})
     offline = read_episode_scores(tmp_path / "offline", group="offline")
@@ -134,8 +136,11 @@ def test_the_offline_baselines_are_their_own_group(tmp_path):
                                             ("bc", "offline")]
     assert all(both["iqm"][a] == alone["iqm"][a] for a in alone["iqm"])
     assert both["improvement"][("bc", "pd")][0] == 0.0  # below the PD on every task
-    text = write_suite(both, tmp_path / "out")["markdown"].read_text()
+    paths = write_suite(both, tmp_path / "out")
+    text = paths["markdown"].read_text()
     assert "| bc | offline |" in text and "| sac | online |" in text and "| pd | classical |" in text
+    with paths["csv"].open() as f:
+        assert [(r["algo"], r["group"]) for r in csv.DictReader(f)] == list(both["groups"].items())
     with pytest.raises(ValueError, match="'bc' is in the groups"):
         suite_statistics(offline + [{**offline[0], "group": "online"}], reps=10)
     with pytest.raises(ValueError, match="'group' must be one of"):
