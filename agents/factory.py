@@ -83,7 +83,7 @@ def _distilled(env: Any, **kwargs: Any) -> Any:
     path = distilled_path(env.spec.id)
     if not path.is_file():
         raise ValueError(f"no distilled MPC is shipped for {env.spec.id!r} ({path}): train one with python -m "
-                         f"training.offline --env {env.spec.id} --algo distill --update-pretrained (needs its "
+                         f"training.offline --env {env.spec.id} --algos distill --update-pretrained (needs its "
                          "expert dataset, python -m training.datasets)")
     agent = load_mlp_policy(path)
     if env.observation_space.shape != agent.mean.shape:

@@ -1,6 +1,7 @@
 """Offline and imitation baselines on the datasets of :mod:`training.datasets`, and the distilled MPC.
 
-``python -m training.offline --env ID --algo bc|td3bc|distill [--dataset medium] [--seeds 0 1 2] [--root DIR]``
+``python -m training.offline --env ID [ID ...] | all [--algos bc td3bc distill] [--seeds 0 1 2] [--root DIR]
+[--runs-dir DIR] [--out docs/offline] [--benchmark-dir docs/benchmark] [--update-pretrained] [--sections]``
 
 * ``bc``: behaviour cloning, a tanh MLP regressed on the dataset's (observation, action) pairs (mean squared
   error, Adam; torch);
@@ -37,7 +38,7 @@ from agents.mlp_policy import (
     load_mlp_policy,  # noqa: F401  (public here too)
 )
 
-from .offline_report import COLUMNS, offline_markdown, write_section
+from .offline_report import COLUMNS, offline_markdown, write_section, write_summary
 
 ALGOS = ("bc", "td3bc", "distill")
 DEFAULTS: dict[str, dict[str, Any]] = {
@@ -417,10 +418,10 @@ def offline_benchmark(env_id: str, algos: Sequence[str] = ALGOS, seeds: Sequence
 
 def main(argv: Sequence[str] | None = None) -> None:
     """Command-line entry point (see the module docstring): :func:`offline_benchmark` for each ``--env``."""
-    from .cli import env_id, existing_dir_or_new, seed_int
+    from .cli import env_id_or_all, existing_dir_or_new, seed_int
 
     ap = argparse.ArgumentParser(prog="python -m training.offline", description=__doc__.splitlines()[0])
-    ap.add_argument("--env", nargs="+", required=True, type=env_id)
+    ap.add_argument("--env", nargs="+", required=True, type=env_id_or_all, help="registered ids, or all (ENV_IDS)")
     ap.add_argument("--algos", nargs="+", choices=ALGOS, default=list(ALGOS))
     ap.add_argument("--seeds", nargs="+", type=seed_int, default=[0, 1, 2])
     ap.add_argument("--root", default=None, help="the datasets' root (training.datasets)")
@@ -430,14 +431,19 @@ def main(argv: Sequence[str] | None = None) -> None:
     ap.add_argument("--benchmark-dir", default="docs/benchmark",
                     help="the benchmark tables that get the offline section (<dir>/<id>.md)")
     ap.add_argument("--sections", action="store_true",
-                    help="train nothing: rewrite the offline section of each benchmark table from <out>/<id>.csv")
+                    help="train nothing: rewrite the offline section of each benchmark table from <out>/<id>.csv, "
+                         "and the summary <out>/README.md")
     a = ap.parse_args(argv)
+    from fracdamp_env.envs import ENV_IDS
+
+    ids = list(ENV_IDS) if "all" in a.env else a.env
     if a.sections:
-        for e in a.env:
+        for e in ids:
             path = write_section(e, a.out, a.benchmark_dir, DEFAULTS)
             print(f"{e}: {path if path else 'no benchmark table in ' + repr(a.benchmark_dir)}", flush=True)
+        print(write_summary(a.out, list(ENV_IDS)), flush=True)
         return
-    for e in a.env:
+    for e in ids:
         t0 = time.perf_counter()
         rows = offline_benchmark(e, a.algos, a.seeds, a.root, a.runs_dir, a.out, a.update_pretrained,
                                  benchmark_dir=a.benchmark_dir)

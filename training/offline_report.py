@@ -6,7 +6,8 @@ the MPC expert, then BC, TD3+BC and the distilled MPC over their training seeds)
 between the markers :data:`SECTION_BEGIN` and :data:`SECTION_END` (:func:`write_section`), beside the online
 agents and the classical controllers scored on the same 20 evaluation episodes. ``python -m training.benchmark``
 keeps that section when it rewrites a table (:func:`keep_section`), and ``python -m training.offline --sections``
-rewrites every section from the CSVs without training.
+rewrites every section from the CSVs without training, and the summary over the ids, ``docs/offline/README.md``
+(:func:`summary_markdown`).
 """
 
 from __future__ import annotations
@@ -128,3 +129,45 @@ def write_section(env_id: str, offline_dir: str | Path, benchmark_dir: str | Pat
     rows = read_rows(src)
     write_text_atomic(table, put_section(table.read_text(), section(env_id, rows, defaults)))
     return table
+def summary_markdown(offline_dir: str | Path, env_ids: list[str]) -> str:
+    """One row per id of ``env_ids`` with an offline table in ``offline_dir``: the behaviour policy's S, BC's,
+    TD3+BC's and the distilled MPC's (mean ± std over the seeds), the MPC's, and the microseconds per decision
+    of the MPC and of the shipped distilled MPC with their ratio (markdown, each id linked to its table
+    ``<id>.md`` beside it; ids without a table are left out)."""
+    lines = ["| id | behaviour (medium) | BC | TD3+BC | MPC (expert) | distilled MPC | MPC µs per decision | "
+             "distilled µs per decision | ratio |", "|---|---|---|---|---|---|---|---|---|"]
+    for env_id in env_ids:
+        path = Path(offline_dir) / f"{env_id}.csv"
+        if not path.exists():
+            continue
+        by = {r["algo"]: r for r in read_rows(path)}
+        cells = [f"{by[a]['S']:.3f} ± {by[a]['S_std']:.3f}" if a in by else ""
+                 for a in (BEHAVIOUR, "bc", "td3bc", EXPERT, "distill")]
+        mpc_us = by[EXPERT]["us_per_decision"] if EXPERT in by else math.nan
+        dist_us = by["distill"]["us_per_decision"] if "distill" in by else math.nan
+        ratio = f"{mpc_us / dist_us:.0f}" if math.isfinite(mpc_us) and math.isfinite(dist_us) else ""
+        us = [f"{u:.0f}" if math.isfinite(u) else "" for u in (mpc_us, dist_us)]
+        lines.append(f"| [`{env_id}`]({env_id}.md) | " + " | ".join(cells) + f" | {us[0]} | {us[1]} | {ratio} |")
+    return "\n".join(lines) + "\n"
+
+
+def write_summary(offline_dir: str | Path, env_ids: list[str]) -> Path:
+    """``<offline_dir>/README.md``: the summary over ``env_ids`` (:func:`summary_markdown`) under a heading that
+    says what the numbers are and which command wrote them (atomically)."""
+    from .hyperparameters import VALIDATION_SEED_BASE
+    from .run_folder import write_text_atomic
+
+    text = ("# Offline baselines: every task\n\n"
+            "S on the 20 evaluation episodes of each id (seeds 0..19, the benchmark's stored optimal costs), mean ± "
+            "std over 3 training seeds (0, 1, 2) of each seed's mean S; the behaviour policy and the MPC: mean ± std "
+            "over the episodes. Each algorithm's shipped seed is the best on the validation episodes (seeds "
+            f"{VALIDATION_SEED_BASE}..{VALIDATION_SEED_BASE + 19}). µs per decision: the mean of a `predict` call "
+            "over the evaluation episodes, the MPC and the shipped distilled MPC timed in the same run (two ids were "
+            "trained at a time on the 2 shared cores, so each timing had another such job beside it). Each id's "
+            "table links from the first column; how they are trained: [docs/datasets.md](../datasets.md). Written by "
+            "`python -m training.offline --env ID --update-pretrained` (one id: 14-22 min on the 2 shared cores) "
+            "and `python -m training.offline --env all --sections` (this table from the CSVs).\n\n"
+            + summary_markdown(offline_dir, env_ids))
+    path = Path(offline_dir) / "README.md"
+    write_text_atomic(path, text)
+    return path

@@ -168,7 +168,7 @@ def test_bad_arguments_are_refused_naming_them(tmp_path):
     assert not list(tmp_path.iterdir())
 
 
-def test_the_offline_baselines_and_the_distilled_mpc_train_on_a_dataset(tiny, tmp_path):
+def test_the_offline_baselines_and_the_distilled_mpc_train_on_a_dataset(tiny, tmp_path, monkeypatch):
     """BC, TD3+BC (TorchRL's TD3BCLoss) and the distilled MPC (BC + one DAgger round labelled by the MPC) train on
     the tiny datasets and act in [-1, 1], each recording its dataset and a finite validation log; BC's mean squared
     error on the expert's actions is below half that of the zero action; the distilled MPC trains on the expert's
@@ -197,8 +197,11 @@ def test_the_offline_baselines_and_the_distilled_mpc_train_on_a_dataset(tiny, tm
             assert agent.meta["training_samples"] == 400 + 200  # the expert's 400 and one labelled episode
     path = agent.save(tmp_path / "p.npz")
     np.testing.assert_array_equal(load_mlp_policy(path).predict(obs)[0], agent.predict(obs)[0])
+    import agents.mlp_policy as mp
+
+    monkeypatch.setattr(mp, "distilled_path", lambda env_id: tmp_path / "none" / f"mpc-distilled_{env_id}.npz")
     env = gym.make("FracVarOrderImpulse-v0")
-    with pytest.raises(ValueError, match="python -m training.offline --env FracVarOrderImpulse-v0 --algo distill"):
+    with pytest.raises(ValueError, match="python -m training.offline --env FracVarOrderImpulse-v0 --algos distill"):
         make_controller("mpc-distilled", env)
 
 

@@ -71,3 +71,14 @@ def test_the_benchmark_keeps_the_section_and_missing_inputs_are_named(tmp_path):
     assert (tmp_path / "X-v0.md").read_text() == TABLE
     with pytest.raises(ValueError, match="no end marker"):
         rep.put_section(TABLE + rep.SECTION_BEGIN + "\n", block)
+
+
+def test_the_summary_has_a_row_per_id_with_a_table(tmp_path):
+    """write_summary gives one row per id that has an offline CSV (linked to its table), the S of each policy as
+    the CSV has it, and the MPC's microseconds per decision over the distilled MPC's; an id without a CSV has
+    no row."""
+    _csv(tmp_path / "X-v0.csv", ROWS)
+    text = rep.write_summary(tmp_path, ["X-v0", "Y-v0"]).read_text()
+    rows = [ln for ln in text.splitlines() if ln.startswith("| [`")]
+    assert rows == ["| [`X-v0`](X-v0.md) | 0.740 ± 0.120 |  |  | 1.000 ± 0.000 | 1.000 ± 0.000 | 4183 | 8 | 498 |"]
+    assert "python -m training.offline --env all --sections" in text
