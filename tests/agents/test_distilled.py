@@ -15,9 +15,11 @@ pytestmark = pytest.mark.slow
 SHIPPED = sorted(p.stem.partition("_")[2] for p in PRETRAINED_DIR.glob("mpc-distilled_*.npz"))
 
 
-def test_a_distilled_mpc_is_shipped():
-    """At least one id ships a distilled MPC (the flagship's)."""
-    assert "FracVarOrderOscillator-v0" in SHIPPED
+def test_every_task_ships_a_distilled_mpc():
+    """Every task of ``ENV_IDS`` ships a distilled MPC (the legacy ids need none)."""
+    from fracdamp_env.envs import ENV_IDS
+
+    assert sorted(ENV_IDS) == SHIPPED
 
 
 @pytest.mark.parametrize("env_id", SHIPPED)
