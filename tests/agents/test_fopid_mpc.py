@@ -402,7 +402,8 @@ def test_add_controllers_only_inserts_lines(tmp_path):
     for ext in (".csv", ".md"):
         new = (tmp_path / f"{env_id}{ext}").read_bytes()
         sep = b"\r\n" if ext == ".csv" else b"\n"
-        old_lines = [ln for ln in old[ext].split(sep) if b"fopid" not in ln and not ln.startswith((b"mpc", b"| mpc"))]
+        old_lines = [ln for ln in old[ext].split(sep)  # (the offline section's "| mpc (expert) |" row stays)
+                     if b"fopid" not in ln and not ln.startswith((b"mpc,", b"| mpc |"))]
         new_lines = new.split(sep)
         assert [ln for ln in new_lines if ln in old_lines] == old_lines
         added = [ln for ln in new_lines if ln not in old_lines]

@@ -57,7 +57,7 @@ def test_the_shipped_seed_is_the_best_on_validation_not_on_the_table():
 
 def test_the_episode_scores_file_is_what_the_suite_reads(tmp_path):
     """write_episode_scores names each row's algorithm and training seed (none for a classical controller), and
-    training.suite reads them back exactly."""
+    training.suite reads them back exactly, each with its group (classical or online by its name)."""
     pytest.importorskip("rliable")
     from training.benchmark import write_episode_scores
     from training.suite import read_episode_scores
@@ -66,9 +66,10 @@ def test_the_episode_scores_file_is_what_the_suite_reads(tmp_path):
            {"controller": "sac+lqr-s10", "episode": 1, "S": -0.25}]
     write_episode_scores(tmp_path, "X-v0", eps)
     rows = read_episode_scores(tmp_path)
-    assert rows == [{"env_id": "X-v0", "algo": "pd", "seed": "", "episode": 0, "S": 0.91},
-                    {"env_id": "X-v0", "algo": "sac", "seed": "2", "episode": 0, "S": 0.1 + 0.2},
-                    {"env_id": "X-v0", "algo": "sac+lqr", "seed": "10", "episode": 1, "S": -0.25}]
+    assert rows == [{"env_id": "X-v0", "algo": "pd", "seed": "", "episode": 0, "S": 0.91, "group": "classical"},
+                    {"env_id": "X-v0", "algo": "sac", "seed": "2", "episode": 0, "S": 0.1 + 0.2, "group": "online"},
+                    {"env_id": "X-v0", "algo": "sac+lqr", "seed": "10", "episode": 1, "S": -0.25,
+                     "group": "online"}]
 
 
 def test_the_seismic_table_carries_the_structural_criteria(tmp_path):
