@@ -439,7 +439,10 @@ def main(argv: Sequence[str] | None = None) -> None:
     ids = list(ENV_IDS) if "all" in a.env else a.env
     if a.sections:
         for e in ids:
-            path = write_section(e, a.out, a.benchmark_dir, DEFAULTS)
+            try:
+                path = write_section(e, a.out, a.benchmark_dir, DEFAULTS)
+            except (FileNotFoundError, ValueError) as err:  # (no offline table for the id, or not one)
+                ap.error(str(err))
             print(f"{e}: {path if path else 'no benchmark table in ' + repr(a.benchmark_dir)}", flush=True)
         print(write_summary(a.out, list(ENV_IDS)), flush=True)
         return

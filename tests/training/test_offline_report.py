@@ -82,3 +82,24 @@ def test_the_summary_has_a_row_per_id_with_a_table(tmp_path):
     rows = [ln for ln in text.splitlines() if ln.startswith("| [`")]
     assert rows == ["| [`X-v0`](X-v0.md) | 0.740 ± 0.120 |  |  | 1.000 ± 0.000 | 1.000 ± 0.000 | 4183 | 8 | 498 |"]
     assert "python -m training.offline --env all --sections" in text
+
+
+def test_the_sections_command_rewrites_from_the_csvs_and_names_a_missing_one(tmp_path, capsys):
+    """``python -m training.offline --env ID --sections`` trains nothing: it puts the CSV's rows in the benchmark
+    table and writes the summary; an id without an offline CSV exits with status 2 and names the command, leaving
+    the table as it was."""
+    from training.offline import main
+
+    env_id = "FracVarOrderOscillator-v0"
+    (tmp_path / "off").mkdir()
+    (tmp_path / "bench").mkdir()
+    (tmp_path / "bench" / f"{env_id}.md").write_text(TABLE)
+    argv = ["--env", env_id, "--sections", "--out", str(tmp_path / "off"), "--benchmark-dir", str(tmp_path / "bench")]
+    with pytest.raises(SystemExit) as e:
+        main(argv)
+    assert e.value.code == 2 and f"python -m training.offline --env {env_id}" in capsys.readouterr().err
+    assert (tmp_path / "bench" / f"{env_id}.md").read_text() == TABLE
+    _csv(tmp_path / "off" / f"{env_id}.csv", ROWS)
+    main(argv)
+    assert "| distill | expert |" in (tmp_path / "bench" / f"{env_id}.md").read_text()
+    assert f"| [`{env_id}`]({env_id}.md) |" in (tmp_path / "off" / "README.md").read_text()
