@@ -27,17 +27,26 @@ def summary_row(summary: list[dict[str, Any]], label: str) -> dict[str, Any]:
     return next(r for r in summary if r["controller"] == label)
 
 
+def run_label_parts(label: str) -> tuple[str, str]:
+    """The (algorithm, training seed) of an evaluation label: ``"sac-s2"`` gives ("sac", "2"); a classical
+    controller or any label without a trailing ``-s<digits>`` gives (label, "")."""
+    algo, sep, seed = label.rpartition("-s")
+    if label in CLASSICAL or not sep or not algo or not seed.isdigit():
+        return label, ""
+    return algo, seed
+
+
 def write_episode_scores(out: Path, env_id: str, episodes: list[dict[str, Any]]) -> Path:
     """``<out>/<env_id>_episodes.csv``: env_id, algo, seed, episode, S of every classical controller (seed empty)
-    and every training seed of every algorithm on the table episodes, what :mod:`training.suite` pools."""
+    and every training seed of every algorithm on the table episodes (:func:`run_label_parts`), what
+    :mod:`training.suite` pools."""
     path = out / f"{env_id}_episodes.csv"
     with open(path, "w", newline="") as fh:
         w = csv.writer(fh)
         w.writerow(["env_id", "algo", "seed", "episode", "S"])
         for e in episodes:
-            lab = e["controller"]
-            algo, sep, seed = lab.rpartition("-s") if lab not in CLASSICAL else (lab, "", "")
-            w.writerow([env_id, algo if sep else lab, seed, e["episode"], repr(float(e["S"]))])
+            algo, seed = run_label_parts(e["controller"])
+            w.writerow([env_id, algo, seed, e["episode"], repr(float(e["S"]))])
     return path
 
 

@@ -38,7 +38,7 @@ from agents.mlp_policy import (
     load_mlp_policy,  # noqa: F401  (public here too)
 )
 
-from .offline_report import COLUMNS, offline_markdown, write_section, write_summary
+from .offline_report import write_section, write_summary, write_tables
 
 ALGOS = ("bc", "td3bc", "distill")
 DEFAULTS: dict[str, dict[str, Any]] = {
@@ -320,9 +320,6 @@ def offline_benchmark(env_id: str, algos: Sequence[str] = ALGOS, seeds: Sequence
     ``docs/benchmark``, this function's None writes no section); with
     ``update_pretrained`` the chosen distilled MPC is copied to ``agents/pretrained/mpc-distilled_<env_id>.npz``.
     ``hyperparams`` overrides :data:`DEFAULTS` per algorithm. Returns the table's rows."""
-    import csv
-    import io
-
     from agents import make_controller
     from agents.mlp_policy import distilled_path
 
@@ -331,7 +328,7 @@ def offline_benchmark(env_id: str, algos: Sequence[str] = ALGOS, seeds: Sequence
     from .evaluate import evaluate
     from .hyperparameters import EVAL_SEED, VALIDATION_SEED_BASE
     from .references import stored_optimal_costs
-    from .run_folder import copy_atomic, write_text_atomic
+    from .run_folder import copy_atomic
 
     runs = Path(runs_dir)
     runs.mkdir(parents=True, exist_ok=True)
@@ -393,24 +390,8 @@ def offline_benchmark(env_id: str, algos: Sequence[str] = ALGOS, seeds: Sequence
             copy_atomic(path, dest)
             copy_atomic(path.with_suffix(".json"), dest.with_suffix(".json"))
     if out is not None:
-        out = Path(out)
-        out.mkdir(parents=True, exist_ok=True)
-        buf = io.StringIO()
-        w = csv.DictWriter(buf, fieldnames=list(COLUMNS))
-        w.writeheader()
-        w.writerows(rows)
-        write_text_atomic(out / f"{env_id}.csv", buf.getvalue())
         hp = {a: lst[0][1].meta["hyperparams"] for a, lst in trained.items()}
-        write_text_atomic(out / f"{env_id}.md", offline_markdown(env_id, rows, hp, episodes, DEFAULTS))
-        buf = io.StringIO()  # the per-episode S, in the benchmark's <id>_episodes.csv format (training.suite)
-        w = csv.writer(buf)
-        w.writerow(["env_id", "algo", "seed", "episode", "S"])
-        for e in episode_rows[EVAL_SEED]:
-            algo, _, seed = e["controller"].rpartition("-s")
-            if not algo or not seed.isdigit():
-                algo, seed = e["controller"], ""
-            w.writerow([env_id, algo, seed, e["episode"], repr(float(e["S"]))])
-        write_text_atomic(out / f"{env_id}_episodes.csv", buf.getvalue())
+        write_tables(out, env_id, rows, episode_rows[EVAL_SEED], hp, episodes, DEFAULTS)
         if benchmark_dir is not None:
             write_section(env_id, out, benchmark_dir, DEFAULTS)
     return rows

@@ -62,6 +62,23 @@ def offline_markdown(env_id: str, rows: list[dict[str, Any]], hyperparams: dict[
     return "\n".join(lines) + "\n"
 
 
+def write_tables(out: str | Path, env_id: str, rows: list[dict[str, Any]], episode_rows: list[dict[str, Any]],
+                 hyperparams: dict[str, dict[str, Any]], episodes: int, defaults: dict[str, dict[str, Any]]) -> None:
+    """``<out>/<env_id>.csv`` (``rows``, :data:`COLUMNS`), ``.md`` (:func:`offline_markdown`) and
+    ``_episodes.csv`` (the per-episode S of ``episode_rows`` in the benchmark's format,
+    :func:`training.benchmark_report.write_episode_scores`), each renamed into place once all are written."""
+    from .benchmark_report import write_episode_scores
+    from .run_folder import staged_files
+
+    with staged_files(out) as stage:
+        with (stage / f"{env_id}.csv").open("w", newline="") as f:
+            w = csv.DictWriter(f, fieldnames=list(COLUMNS))
+            w.writeheader()
+            w.writerows(rows)
+        (stage / f"{env_id}.md").write_text(offline_markdown(env_id, rows, hyperparams, episodes, defaults))
+        write_episode_scores(stage, env_id, episode_rows)
+
+
 def read_rows(path: str | Path) -> list[dict[str, Any]]:
     """The rows of an offline table's CSV (``docs/offline/<id>.csv``), numbers as floats."""
     with Path(path).open(newline="") as f:
@@ -104,13 +121,10 @@ def put_section(text: str, block: str) -> str:
 def keep_section(old: str | Path, new: str | Path) -> None:
     """Copy the offline section of the table ``old`` (if it exists and has one) into the table ``new``."""
     old, new = Path(old), Path(new)
-    if not old.exists():
-        return
-    text = old.read_text()
-    if SECTION_BEGIN not in text:
-        return
-    block = SECTION_BEGIN + text.partition(SECTION_BEGIN)[2].partition(SECTION_END)[0] + SECTION_END + "\n"
-    new.write_text(put_section(new.read_text(), block))
+    text = old.read_text() if old.exists() else ""
+    if SECTION_BEGIN in text:
+        block = SECTION_BEGIN + text.partition(SECTION_BEGIN)[2].partition(SECTION_END)[0] + SECTION_END + "\n"
+        new.write_text(put_section(new.read_text(), block))
 
 
 def write_section(env_id: str, offline_dir: str | Path, benchmark_dir: str | Path,
