@@ -107,7 +107,7 @@ def test_the_offline_baselines_are_their_own_group(tmp_path):
     """Rows read with ``group="offline"`` (the files of training.offline) join the suite as the group ``offline``:
     the expert MPC's and the classical controllers' rows are left out (the benchmark's score the same episodes), the
     table and the CSV name each algorithm's group, ordered classical, online, offline, and the other algorithms'
-    statistics are those of the suite without them; a name in two groups is refused, and so is an unknown
+    IQMs are those of the suite without them; a name in two groups is refused, and so is an unknown
     group."""
     from training.suite import read_episode_scores
 
